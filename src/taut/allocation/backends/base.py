@@ -1,0 +1,47 @@
+"""The interface every back-end implements."""
+
+from __future__ import annotations
+
+from typing import Any, Protocol, runtime_checkable
+
+from taut.allocation.problem import QPData
+from taut.allocation.result import BackendSolution
+
+
+@runtime_checkable
+class Backend(Protocol):
+    """A solver of :class:`~taut.allocation.problem.QPData`.
+
+    A back-end object may keep state between calls (a persistent solver
+    workspace, a compiled cvxpy problem, the last solution for warm starts);
+    :meth:`reset` forgets it.  ``solve`` must not raise for a well-formed
+    problem: solver exceptions become ``BackendSolution(status=FAILED,
+    message=...)``.
+    """
+
+    name: str
+
+    def solve(self, qp: QPData) -> BackendSolution: ...
+
+    def reset(self) -> None: ...
+
+
+class BackendUnavailable(ImportError):
+    """A back-end's package is not installed; the message names it."""
+
+
+class BackendOptionError(ValueError):
+    """An option given to a back-end is unknown or has a wrong value."""
+
+
+def check_options(backend: str, options: dict[str, Any], allowed: dict[str, type | tuple[type, ...]]) -> None:
+    """Raise :class:`BackendOptionError` for unknown or mistyped options."""
+    for key, value in options.items():
+        if key not in allowed:
+            raise BackendOptionError(
+                f"unknown option {key!r} for back-end {backend!r}; allowed: {sorted(allowed)}"
+            )
+        if not isinstance(value, allowed[key]):
+            raise BackendOptionError(
+                f"option {key!r} of back-end {backend!r} must be {allowed[key]}, got {type(value).__name__}"
+            )

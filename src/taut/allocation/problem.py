@@ -1,0 +1,250 @@
+"""The tension-allocation problem and the QP data every back-end receives.
+
+A cable robot with ``n`` cables and ``m`` controlled wrench components asks for
+tensions ``T`` (N) with ``W T = w`` and ``t_min <= T <= t_max``.  Among the
+feasible tensions taut picks the minimiser of
+
+    J(T) = 1/2 * sum_i c_i (T_i - T_ref,i)^2 + 1/2 * sum_k rho_k (a_k . T - b_k)^2
+
+which is the QP ``minimise 1/2 T' H T + f' T`` with
+
+    H = diag(c) + sum_k rho_k a_k a_k'        f = -c * T_ref - sum_k rho_k b_k a_k.
+
+The factor 1/2 on the quadratic terms is chosen so that ``rho`` weighs a term
+against the tension cost ``c`` one for one (the paper's reduced controller,
+``min ||T||^2 + rho (w_psi . T - I_B psi_b_dd* - D_psi)^2``, has the same
+minimiser).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Sequence
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+FloatArray = NDArray[np.float64]
+
+#: Relative singular-value threshold below which W is treated as rank deficient.
+RANK_TOL = 1e-10
+
+
+def _as_finite_array(name: str, value: ArrayLike, ndim: int) -> FloatArray:
+    try:
+        array = np.asarray(value, dtype=float)
+    except (TypeError, ValueError) as error:
+        raise TypeError(f"{name} must be a numeric array, got {type(value).__name__}") from error
+    if array.ndim != ndim:
+        raise ValueError(f"{name} must be {ndim}-D, got shape {array.shape}")
+    if not np.all(np.isfinite(array)):
+        raise ValueError(f"{name} contains NaN or inf")
+    return array
+
+
+def _as_bound(name: str, value: ArrayLike, n: int) -> FloatArray:
+    array = np.asarray(value, dtype=float)
+    if array.ndim == 0:
+        array = np.full(n, float(array))
+    if array.shape != (n,):
+        raise ValueError(f"{name} must be a scalar or have shape ({n},), got shape {array.shape}")
+    if np.any(np.isnan(array)):
+        raise ValueError(f"{name} contains NaN")
+    return array
+
+
+@dataclass(frozen=True)
+class QuadraticTerm:
+    """A soft objective term ``1/2 * rho * (a . T - b)^2``.
+
+    Parameters
+    ----------
+    a : (n,) array
+        Row acting on the tensions, e.g. the psi_b row of the full structure
+        matrix (N m per N of tension).
+    b : float
+        Target of ``a . T`` in the units of ``a . T`` (e.g. N m).
+    rho : float
+        Non-negative weight relative to the tension cost weights ``c``.
+    """
+
+    a: FloatArray
+    b: float
+    rho: float
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "a", _as_finite_array("QuadraticTerm.a", self.a, 1))
+        b = float(self.b)
+        rho = float(self.rho)
+        if not np.isfinite(b):
+            raise ValueError("QuadraticTerm.b must be finite")
+        if not np.isfinite(rho) or rho < 0.0:
+            raise ValueError(f"QuadraticTerm.rho must be finite and >= 0, got {rho}")
+        object.__setattr__(self, "b", b)
+        object.__setattr__(self, "rho", rho)
+
+
+@dataclass(frozen=True)
+class QPData:
+    """What a back-end sees: the QP ``min 1/2 T'HT + f'T, W T = w, t_lo <= T <= t_hi``.
+
+    ``term_rows``, ``term_targets`` and ``term_weights`` repeat the quadratic
+    terms that went into ``H`` and ``f``; only rule-based back-ends (the
+    paper's ``interval`` rule) read them, QP back-ends use ``H`` and ``f``.
+    ``t_warm`` is a warm-start guess (the previous tensions) or ``None``.
+    """
+
+    H: FloatArray
+    f: FloatArray
+    W: FloatArray
+    w: FloatArray
+    t_lo: FloatArray
+    t_hi: FloatArray
+    term_rows: FloatArray
+    term_targets: FloatArray
+    term_weights: FloatArray
+    t_warm: FloatArray | None = None
+
+    @property
+    def n(self) -> int:
+        return self.W.shape[1]
+
+    @property
+    def m(self) -> int:
+        return self.W.shape[0]
+
+    def objective(self, tensions: FloatArray) -> float:
+        """Value of ``1/2 T'HT + f'T`` (the constant of J is dropped)."""
+        return float(0.5 * tensions @ self.H @ tensions + self.f @ tensions)
+
+
+@dataclass(frozen=True)
+class AllocationProblem:
+    """One tension-allocation problem ``W T = w, t_min <= T <= t_max``.
+
+    Parameters
+    ----------
+    W : (m, n) array
+        Structure matrix: column i is the generalised force (N, N m) of a unit
+        tension in cable i, in the frame the wrench ``w`` is expressed in.
+    w : (m,) array
+        Wrench (generalised force) the controller asks for, same frame.
+    t_min, t_max : float or (n,) array
+        Tension bounds in N; ``t_max`` may be ``inf``, ``t_min`` may be
+        ``-inf`` (an unconstrained, fully actuated solve).
+    weights : float or (n,) array, optional
+        Cost weights ``c`` (> 0) of ``1/2 sum c_i (T_i - T_ref,i)^2``; default 1.
+    t_ref : float or (n,) array, optional
+        Reference tensions ``T_ref`` in N; default 0 (minimum 2-norm).
+    terms : sequence of QuadraticTerm
+        Extra soft terms ``1/2 rho (a . T - b)^2``.
+
+    Raises
+    ------
+    ValueError
+        On wrong shapes, NaN or inf in ``W``/``w``, ``t_min > t_max``,
+        non-positive weights, or a rank-deficient ``W`` (rank < m).
+    """
+
+    W: FloatArray
+    w: FloatArray
+    t_min: FloatArray | float = 0.0
+    t_max: FloatArray | float = np.inf
+    weights: FloatArray | float | None = None
+    t_ref: FloatArray | float | None = None
+    terms: Sequence[QuadraticTerm] = field(default_factory=tuple)
+
+    def __post_init__(self) -> None:
+        W = _as_finite_array("W", self.W, 2)
+        m, n = W.shape
+        if m == 0 or n == 0:
+            raise ValueError(f"W must have at least one row and one column, got shape {W.shape}")
+        if n < m:
+            raise ValueError(f"W has more rows than cables (shape {W.shape}): no redundancy can make it square")
+        w = _as_finite_array("w", self.w, 1)
+        if w.shape != (m,):
+            raise ValueError(f"w must have shape ({m},) to match W {W.shape}, got {w.shape}")
+        t_min = _as_bound("t_min", self.t_min, n)
+        t_max = _as_bound("t_max", self.t_max, n)
+        if np.any(t_min == np.inf):
+            raise ValueError("t_min must be < inf")
+        if np.any(t_max == -np.inf):
+            raise ValueError("t_max must be > -inf")
+        bad = np.flatnonzero(t_min > t_max)
+        if bad.size:
+            i = int(bad[0])
+            raise ValueError(f"t_min > t_max for cable {i}: {t_min[i]} > {t_max[i]}")
+        weights = _as_bound("weights", 1.0 if self.weights is None else self.weights, n)
+        if not np.all(np.isfinite(weights)) or np.any(weights <= 0.0):
+            raise ValueError("weights must be finite and > 0")
+        t_ref = _as_bound("t_ref", 0.0 if self.t_ref is None else self.t_ref, n)
+        if not np.all(np.isfinite(t_ref)):
+            raise ValueError("t_ref must be finite")
+        terms = tuple(self.terms)
+        for k, term in enumerate(terms):
+            if not isinstance(term, QuadraticTerm):
+                raise TypeError(f"terms[{k}] must be a QuadraticTerm, got {type(term).__name__}")
+            if term.a.shape != (n,):
+                raise ValueError(f"terms[{k}].a must have shape ({n},), got {term.a.shape}")
+        singular_values = np.linalg.svd(W, compute_uv=False)
+        if singular_values[-1] <= RANK_TOL * singular_values[0]:
+            raise ValueError(
+                f"W is rank deficient (smallest/largest singular value "
+                f"{singular_values[-1] / singular_values[0]:.2e}): the wrench cannot be allocated"
+            )
+        for name, value in (("W", W), ("w", w), ("t_min", t_min), ("t_max", t_max),
+                            ("weights", weights), ("t_ref", t_ref), ("terms", terms)):
+            object.__setattr__(self, name, value)
+
+    @property
+    def n(self) -> int:
+        """Number of cables."""
+        return self.W.shape[1]
+
+    @property
+    def m(self) -> int:
+        """Number of wrench rows."""
+        return self.W.shape[0]
+
+    @property
+    def redundancy(self) -> int:
+        """``r = n - m``."""
+        return self.n - self.m
+
+    def qp(self, t_lo: FloatArray | None = None, t_hi: FloatArray | None = None,
+           t_warm: FloatArray | None = None) -> QPData:
+        """The QP data of this problem, with bounds optionally tightened.
+
+        Parameters
+        ----------
+        t_lo, t_hi : (n,) arrays, optional
+            Bounds to use instead of ``t_min``/``t_max`` (the allocator passes
+            the rate-limited bounds here).
+        t_warm : (n,) array, optional
+            Warm-start tensions.
+        """
+        c = self.weights
+        if self.terms:
+            rows = np.array([term.a for term in self.terms])
+            targets = np.array([term.b for term in self.terms])
+            rhos = np.array([term.rho for term in self.terms])
+        else:
+            rows = np.zeros((0, self.n))
+            targets = np.zeros(0)
+            rhos = np.zeros(0)
+        H = np.diag(c) + (rows.T * rhos) @ rows
+        f = -c * self.t_ref - rows.T @ (rhos * targets)
+        return QPData(
+            H=H, f=f, W=self.W, w=self.w,
+            t_lo=self.t_min if t_lo is None else t_lo,
+            t_hi=self.t_max if t_hi is None else t_hi,
+            term_rows=rows, term_targets=targets, term_weights=rhos, t_warm=t_warm,
+        )
+
+    def objective(self, tensions: ArrayLike) -> float:
+        """J(T) in N^2 (with its constant), for reporting and comparisons."""
+        tensions = np.asarray(tensions, dtype=float)
+        value = 0.5 * np.sum(self.weights * (tensions - self.t_ref) ** 2)
+        for term in self.terms:
+            value += 0.5 * term.rho * (term.a @ tensions - term.b) ** 2
+        return float(value)
