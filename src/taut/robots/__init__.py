@@ -1,0 +1,28 @@
+"""Robot models: bodies, cable routing, the dual-stage robot, ship motion.
+
+This layer knows geometry and dynamics only; it never imports a solver.
+"""
+
+from taut.robots.bodies import RigidBody
+from taut.robots.dual_stage import REDUCED_DROP, SCENARIOS, dual_stage
+from taut.robots.layout import PlanarStateLayout
+from taut.robots.loader import load_robot, robot_from_dict
+from taut.robots.robot import CableRobot
+from taut.robots.routing import BodyPoint, CableRoute
+from taut.robots.ship import ShipMotion, ShipState, Sinusoid
+
+__all__ = [
+    "BodyPoint",
+    "CableRobot",
+    "CableRoute",
+    "PlanarStateLayout",
+    "REDUCED_DROP",
+    "RigidBody",
+    "SCENARIOS",
+    "ShipMotion",
+    "ShipState",
+    "Sinusoid",
+    "dual_stage",
+    "load_robot",
+    "robot_from_dict",
+]

@@ -1,0 +1,51 @@
+"""The paper's dual-stage robot (Table 1) and the ``crane`` variant, loaded from ``taut/data``.
+
+Both are ordinary data files (``paper.toml``, ``crane.toml``) read by
+:func:`taut.robots.load_robot`; this module only picks the file and sets
+gravity.  Frame A has ``z`` pointing down; gravity acts along ``+z`` of N
+(``gravity_sign=+1``), which is the only sign for which the printed geometry
+can hold C up with non-negative tensions (see docs/model.md).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+from taut.robots.loader import load_robot
+from taut.robots.robot import CableRobot
+
+SCENARIOS = ("paper", "crane")
+
+#: Coordinate dropped in the paper's reduced system (eq. 30): the orientation of B.
+REDUCED_DROP = "psi_b"
+
+
+def dual_stage(scenario: str = "paper", gravity_sign: int = +1, g: float = 9.81) -> CableRobot:
+    """The dual-stage planar cable robot.
+
+    Parameters
+    ----------
+    scenario
+        ``"paper"``: Table 1 as printed (a4-a6 at ``z = 4`` m, below C).
+        ``"crane"``: a4-a6 moved to the top of frame A (``z = 0``) so cables
+        4-6 loop under their pulleys on C.
+    gravity_sign
+        ``+1``: gravity along ``+z`` of N (z down, the default); ``-1``: along ``-z``.
+    g
+        Magnitude of gravity, m/s^2 (``>= 0``).
+
+    Returns
+    -------
+    CableRobot
+        State ``x = [y_b, z_b, psi_b, y_c, z_c, psi_c]`` (m, rad, frame A),
+        cables ``1..6``.
+    """
+    if scenario not in SCENARIOS:
+        raise ValueError(f"unknown dual-stage scenario {scenario!r}; choose one of {SCENARIOS}")
+    if gravity_sign not in (1, -1):
+        raise ValueError(f"gravity_sign must be +1 or -1, got {gravity_sign!r}")
+    if not isinstance(g, (int, float)) or not math.isfinite(g) or g < 0:
+        raise ValueError(f"g must be a finite number >= 0 m/s^2, got {g!r}")
+    robot = load_robot(scenario)
+    return dataclasses.replace(robot, gravity=(0.0, gravity_sign * float(g)))

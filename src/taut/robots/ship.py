@@ -1,0 +1,205 @@
+"""Motion of the ship frame A in the inertial frame N: ``X_A(t) = (y_A, z_A, psi_A)``.
+
+A :class:`ShipMotion` holds one signal per axis and returns the full
+:class:`ShipState` (position, velocity, acceleration) at any time.  Signals
+are sums of sinusoids (the paper's ``0.05 sin(0.5 pi t)`` on every axis by
+default, section 4), or a recorded time series interpolated by a cubic spline
+so that velocity and acceleration exist.  Units: m, rad, s; frame N with ``z``
+down, like frame A.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Protocol, Sequence
+
+import numpy as np
+from numpy.typing import ArrayLike
+from scipy.interpolate import CubicSpline
+
+from taut.robots.layout import FloatArray
+
+AXES = ("y", "z", "psi")
+
+
+@dataclass(frozen=True)
+class ShipState:
+    """Kinematic state of frame A relative to N at one instant.
+
+    Attributes
+    ----------
+    position
+        ``(y_A, z_A)`` of the origin of A in N, m.
+    angle
+        ``psi_A``, rad.
+    velocity, acceleration
+        Time derivatives of ``position`` in N, m/s and m/s^2.
+    angular_velocity, angular_acceleration
+        ``dpsi_A/dt`` (rad/s) and ``d2psi_A/dt2`` (rad/s^2).
+    """
+
+    position: FloatArray
+    angle: float
+    velocity: FloatArray
+    angular_velocity: float
+    acceleration: FloatArray
+    angular_acceleration: float
+
+    @classmethod
+    def still(cls) -> "ShipState":
+        """Frame A coincident with N and at rest."""
+        zero = np.zeros(2)
+        return cls(zero, 0.0, zero, 0.0, zero, 0.0)
+
+
+class AxisSignal(Protocol):
+    """One axis of the ship motion: value and first two derivatives at time ``t``."""
+
+    def evaluate(self, t: float) -> tuple[float, float, float]: ...
+
+
+@dataclass(frozen=True)
+class Sinusoid:
+    """``amplitude * sin(omega * t + phase)`` (amplitude in m or rad, omega in rad/s)."""
+
+    amplitude: float
+    omega: float
+    phase: float = 0.0
+
+    def __post_init__(self) -> None:
+        for name in ("amplitude", "omega", "phase"):
+            value = getattr(self, name)
+            if not isinstance(value, (int, float)) or not math.isfinite(value):
+                raise ValueError(f"sinusoid {name} must be a finite number, got {value!r}")
+
+
+@dataclass(frozen=True)
+class SinusoidSignal:
+    """A sum of sinusoids (an empty sum is a motionless axis)."""
+
+    components: tuple[Sinusoid, ...] = ()
+
+    def evaluate(self, t: float) -> tuple[float, float, float]:
+        value = velocity = acceleration = 0.0
+        for s in self.components:
+            phase = s.omega * t + s.phase
+            value += s.amplitude * math.sin(phase)
+            velocity += s.amplitude * s.omega * math.cos(phase)
+            acceleration -= s.amplitude * s.omega**2 * math.sin(phase)
+        return value, velocity, acceleration
+
+
+class SplineSignal:
+    """A recorded axis, interpolated by a C2 cubic spline; outside the record it errs."""
+
+    def __init__(self, times: ArrayLike, values: ArrayLike, name: str = "signal") -> None:
+        times = np.asarray(times, dtype=float)
+        values = np.asarray(values, dtype=float)
+        if times.ndim != 1 or times.shape != values.shape or times.size < 4:
+            raise ValueError(f"{name}: need matching 1-D times and values with at least 4 samples")
+        if not (np.all(np.isfinite(times)) and np.all(np.isfinite(values))):
+            raise ValueError(f"{name}: times and values must be finite")
+        if np.any(np.diff(times) <= 0):
+            raise ValueError(f"{name}: times must be strictly increasing")
+        self.name = name
+        self.t_start, self.t_end = float(times[0]), float(times[-1])
+        self._spline = CubicSpline(times, values, bc_type="natural")
+
+    def evaluate(self, t: float) -> tuple[float, float, float]:
+        if not self.t_start <= t <= self.t_end:
+            raise ValueError(f"{self.name}: t = {t} s is outside the record [{self.t_start}, {self.t_end}] s")
+        return float(self._spline(t)), float(self._spline(t, 1)), float(self._spline(t, 2))
+
+
+class ShipMotion:
+    """The motion ``X_A(t)`` of the ship frame, one signal per axis ``y``, ``z``, ``psi``.
+
+    Use the constructors: :meth:`paper`, :meth:`sinusoids`, :meth:`from_csv`,
+    :meth:`from_samples`, :meth:`still`.
+    """
+
+    def __init__(self, y: AxisSignal, z: AxisSignal, psi: AxisSignal) -> None:
+        self.signals = {"y": y, "z": z, "psi": psi}
+
+    @classmethod
+    def still(cls) -> "ShipMotion":
+        """Frame A fixed in N."""
+        return cls(SinusoidSignal(), SinusoidSignal(), SinusoidSignal())
+
+    @classmethod
+    def paper(cls, amplitude: float = 0.05, omega: float = 0.5 * math.pi) -> "ShipMotion":
+        """The paper's ``X_A = 0.05 sin(0.5 pi t) [1, 1, 1]`` (m, m, rad), section 4."""
+        return cls.sinusoids(y=[(amplitude, omega)], z=[(amplitude, omega)], psi=[(amplitude, omega)])
+
+    @classmethod
+    def sinusoids(
+        cls,
+        y: Sequence[Sequence[float]] = (),
+        z: Sequence[Sequence[float]] = (),
+        psi: Sequence[Sequence[float]] = (),
+    ) -> "ShipMotion":
+        """Sums of sinusoids per axis, each ``(amplitude, omega[, phase])`` (m or rad, rad/s, rad)."""
+        def signal(axis: str, parts: Sequence[Sequence[float]]) -> SinusoidSignal:
+            components = []
+            for part in parts:
+                if len(part) not in (2, 3):
+                    raise ValueError(f"ship axis {axis}: each sinusoid is (amplitude, omega[, phase]), got {part!r}")
+                components.append(Sinusoid(*(float(v) for v in part)))
+            return SinusoidSignal(tuple(components))
+
+        return cls(signal("y", y), signal("z", z), signal("psi", psi))
+
+    @classmethod
+    def from_samples(cls, times: ArrayLike, y: ArrayLike, z: ArrayLike, psi: ArrayLike) -> "ShipMotion":
+        """A recorded motion (s; m, m, rad), interpolated by cubic splines."""
+        return cls(*(SplineSignal(times, values, f"ship axis {axis}") for axis, values in zip(AXES, (y, z, psi))))
+
+    @classmethod
+    def from_csv(cls, path: str | Path) -> "ShipMotion":
+        """A recorded motion from a CSV file with header ``t,y,z,psi`` (s; m, m, rad)."""
+        path = Path(path)
+        with path.open(newline="") as handle:
+            reader = csv.DictReader(handle)
+            missing = {"t", *AXES} - set(reader.fieldnames or ())
+            if missing:
+                raise ValueError(f"{path}: missing column(s) {sorted(missing)}; expected header t,y,z,psi")
+            try:
+                rows = [[float(row[key]) for key in ("t", *AXES)] for row in reader]
+            except ValueError as error:
+                raise ValueError(f"{path}: non-numeric entry ({error})") from None
+        data = np.array(rows, dtype=float).reshape(-1, 4)
+        return cls.from_samples(data[:, 0], data[:, 1], data[:, 2], data[:, 3])
+
+    @property
+    def components(self) -> dict[str, list[tuple[float, float, float]]]:
+        """Per axis, the ``(amplitude, omega, phase)`` of each sinusoid (for the eq. 29 bound).
+
+        Raises
+        ------
+        ValueError
+            If an axis is a recorded series (it has no sinusoid components).
+        """
+        out: dict[str, list[tuple[float, float, float]]] = {}
+        for axis, signal in self.signals.items():
+            if not isinstance(signal, SinusoidSignal):
+                raise ValueError(f"ship axis {axis} is a recorded series, it has no sinusoid components")
+            out[axis] = [(s.amplitude, s.omega, s.phase) for s in signal.components]
+        return out
+
+    def state(self, t: float) -> ShipState:
+        """Position, velocity and acceleration of frame A at time ``t`` (s)."""
+        t = float(t)
+        if not math.isfinite(t):
+            raise ValueError(f"time must be finite, got {t}")
+        (y, vy, ay), (z, vz, az), (psi, vpsi, apsi) = (self.signals[a].evaluate(t) for a in AXES)
+        return ShipState(
+            position=np.array([y, z]),
+            angle=psi,
+            velocity=np.array([vy, vz]),
+            angular_velocity=vpsi,
+            acceleration=np.array([ay, az]),
+            angular_acceleration=apsi,
+        )
