@@ -3,16 +3,22 @@
 from taut.allocation import (
     AllocationProblem,
     AllocationResult,
+    Allocator,
     QuadraticTerm,
     Status,
+    allocate,
     available_backends,
+    null_space_interval,
 )
 
 __all__ = [
     "AllocationProblem",
     "AllocationResult",
+    "Allocator",
     "QuadraticTerm",
     "Status",
+    "allocate",
     "available_backends",
+    "null_space_interval",
 ]
 __version__ = "0.1.0"

@@ -19,10 +19,14 @@ minimiser).
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Sequence
+from functools import cached_property
+from typing import TYPE_CHECKING, Sequence
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+
+if TYPE_CHECKING:
+    from taut.allocation.verify import ProblemScale
 
 FloatArray = NDArray[np.float64]
 
@@ -223,6 +227,17 @@ class AllocationProblem:
         t_warm : (n,) array, optional
             Warm-start tensions.
         """
+        H, f, rows, targets, rhos, _ = self._quadratic
+        return QPData(
+            H=H, f=f, W=self.W, w=self.w,
+            t_lo=self.t_min if t_lo is None else t_lo,
+            t_hi=self.t_max if t_hi is None else t_hi,
+            term_rows=rows, term_targets=targets, term_weights=rhos, t_warm=t_warm,
+        )
+
+    @cached_property
+    def _quadratic(self) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, float]:
+        """H, f, term rows, targets, weights and the constant of J, built once per problem."""
         c = self.weights
         if self.terms:
             rows = np.array([term.a for term in self.terms])
@@ -234,12 +249,20 @@ class AllocationProblem:
             rhos = np.zeros(0)
         H = np.diag(c) + (rows.T * rhos) @ rows
         f = -c * self.t_ref - rows.T @ (rhos * targets)
-        return QPData(
-            H=H, f=f, W=self.W, w=self.w,
-            t_lo=self.t_min if t_lo is None else t_lo,
-            t_hi=self.t_max if t_hi is None else t_hi,
-            term_rows=rows, term_targets=targets, term_weights=rhos, t_warm=t_warm,
-        )
+        constant = 0.5 * float(c @ self.t_ref**2) + 0.5 * float(rhos @ targets**2)
+        return H, f, rows, targets, rhos, constant
+
+    @property
+    def objective_constant(self) -> float:
+        """``J(T) - (1/2 T'HT + f'T)`` in N^2: the part of J that does not depend on T."""
+        return self._quadratic[5]
+
+    @cached_property
+    def scale(self) -> "ProblemScale":
+        """Magnitudes the allocator's tolerances are relative to (see :mod:`taut.allocation.verify`)."""
+        from taut.allocation.verify import ProblemScale
+
+        return ProblemScale.of(self.W, self.w, self.t_min, self.t_max)
 
     def objective(self, tensions: ArrayLike) -> float:
         """J(T) in N^2 (with its constant), for reporting and comparisons."""

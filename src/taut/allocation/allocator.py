@@ -1,0 +1,305 @@
+"""The stateful allocation service a controller owns: back-end, verification, fallback.
+
+``Allocator.solve(problem)``:
+
+1. tightens the bounds by the rate limit around the previous tensions,
+   ``t_lo = max(t_min, T_prev - max_rate)``, ``t_hi = min(t_max, T_prev + max_rate)``,
+   and passes ``T_prev`` as warm start;
+2. calls the back-end (timed with ``time.perf_counter``; exceptions become FAILED);
+3. checks the answer itself (:mod:`taut.allocation.verify`): a claimed
+   OPTIMAL that fails becomes INACCURATE;
+4. when the back-end failed, claimed infeasibility or failed the checks,
+   asks an independent LP (:mod:`taut.allocation.feasibility`) whether a
+   feasible T exists, so every back-end reports the same status: infeasible
+   problems become INFEASIBLE (fallback ``none``) or RELAXED (fallback
+   ``least-squares``) with the bounded least-squares tensions; feasible ones
+   become INACCURATE (the back-end's finite tensions kept) or FAILED (the LP's
+   feasible point returned);
+5. for r = 1 fills ``info["m_interval"]`` and ``info["m"]`` (eq. 34).
+
+The tensions of the result are always finite and within the (rate-limited)
+bounds except for an INACCURATE answer, whose violation is in ``message``.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Any, Literal, Mapping
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field, ValidationError
+
+from taut.allocation.backends.base import Backend, BackendOptionError
+from taut.allocation.fallback import FALLBACKS, least_squares_tensions
+from taut.allocation.feasibility import feasible_tensions
+from taut.allocation.nullspace import TransposeQR, interval_of_m
+from taut.allocation.problem import AllocationProblem, FloatArray, QPData
+from taut.allocation.registry import make_backend
+from taut.allocation.result import AllocationResult, BackendSolution, Status
+from taut.allocation.verify import RTOL_BOUND, RTOL_RESIDUAL, Check, ProblemScale, check_tensions
+
+#: The project's default back-end (``taut simulate``, configs).
+DEFAULT_BACKEND = "qpsolvers:daqp"
+
+
+class AllocatorConfig(BaseModel):
+    """Validated settings of an :class:`Allocator` (a TOML table ``[allocator]``).
+
+    Unknown or mistyped keys are errors; nest this model in a larger config
+    to get the key paths in its errors for free.
+    """
+
+    model_config = ConfigDict(extra="forbid")
+
+    backend: str = Field(DEFAULT_BACKEND, description="back-end name, see taut.available_backends()")
+    options: dict[str, Any] = Field(default_factory=dict, description="the back-end's own options")
+    fallback: Literal["none", "least-squares"] = "least-squares"
+    max_rate: float | None = Field(None, gt=0.0, description="largest tension change per tick, N")
+    rtol_residual: float = Field(RTOL_RESIDUAL, gt=0.0, description="relative wrench residual tolerance")
+    rtol_bound: float = Field(RTOL_BOUND, gt=0.0, description="relative bound violation tolerance")
+    null_space_info: bool = Field(True, description="fill info['m_interval'] and info['m'] for r = 1")
+
+
+class AllocatorConfigError(ValueError):
+    """A bad allocator setting; the message starts with the key path."""
+
+
+class Allocator:
+    """Stateful allocation: warm start, rate limit, verification, infeasibility confirmation, fallback.
+
+    Parameters
+    ----------
+    backend : str or Backend
+        A registry name (``"qpsolvers:daqp"``, ``"closed-form"``, ...) or a
+        ready back-end object implementing the :class:`Backend` protocol.
+    options : dict, optional
+        The back-end's options (only with a name).
+    fallback : {"none", "least-squares"}
+        What to return when no feasible T exists (see :mod:`taut.allocation.fallback`).
+    max_rate : float, optional
+        Largest change of any tension between two calls, N per tick.
+    rtol_residual, rtol_bound : float
+        Verification tolerances (see :mod:`taut.allocation.verify`).
+    null_space_info : bool
+        Fill ``info["m_interval"]``/``info["m"]`` for r = 1 problems.
+
+    Raises
+    ------
+    ValueError
+        Unknown back-end name or fallback, non-positive ``max_rate``.
+    BackendUnavailable
+        The back-end's package is not installed (the message names it).
+    BackendOptionError
+        Unknown or mistyped back-end option.
+    """
+
+    def __init__(self, backend: str | Backend = DEFAULT_BACKEND, options: Mapping[str, Any] | None = None,
+                 fallback: str = "least-squares", max_rate: float | None = None,
+                 rtol_residual: float = RTOL_RESIDUAL, rtol_bound: float = RTOL_BOUND,
+                 null_space_info: bool = True) -> None:
+        if isinstance(backend, str):
+            self._backend = make_backend(backend, dict(options or {}))
+        elif isinstance(backend, Backend):
+            if options:
+                raise ValueError("options can only be given with a back-end name, not a back-end object")
+            self._backend = backend
+        else:
+            raise TypeError(f"backend must be a name or a Backend object, got {type(backend).__name__}")
+        if fallback not in FALLBACKS:
+            raise ValueError(f"unknown fallback {fallback!r}; choose one of {FALLBACKS}")
+        if max_rate is not None and not (np.isfinite(max_rate) and max_rate > 0.0):
+            raise ValueError(f"max_rate must be a finite number > 0 (N per tick) or None, got {max_rate}")
+        for name, value in (("rtol_residual", rtol_residual), ("rtol_bound", rtol_bound)):
+            if not (np.isfinite(value) and value > 0.0):
+                raise ValueError(f"{name} must be finite and > 0, got {value}")
+        self.backend_name: str = self._backend.name
+        self.fallback = fallback
+        self.max_rate = None if max_rate is None else float(max_rate)
+        self.rtol_residual = float(rtol_residual)
+        self.rtol_bound = float(rtol_bound)
+        self.null_space_info = bool(null_space_info)
+        self._t_prev: FloatArray | None = None
+
+    @classmethod
+    def from_config(cls, table: Mapping[str, Any] | AllocatorConfig, path: str = "allocator") -> "Allocator":
+        """Build from a mapping (e.g. a TOML table); errors name the key path, e.g. ``allocator.options``.
+
+        Raises
+        ------
+        AllocatorConfigError
+            Unknown or mistyped key, unknown back-end, bad back-end option.
+        BackendUnavailable
+            The back-end's package is missing.
+        """
+        if isinstance(table, AllocatorConfig):
+            config = table
+        else:
+            try:
+                config = AllocatorConfig.model_validate(dict(table))
+            except ValidationError as error:
+                lines = [f"{'.'.join([path, *map(str, issue['loc'])])}: {issue['msg']}"
+                         for issue in error.errors()]
+                raise AllocatorConfigError("; ".join(lines)) from None
+            except TypeError as error:
+                raise AllocatorConfigError(f"{path}: must be a table, got {type(table).__name__}") from error
+        try:
+            backend = make_backend(config.backend, config.options)
+        except BackendOptionError as error:
+            raise AllocatorConfigError(f"{path}.options: {error}") from None
+        except ValueError as error:
+            raise AllocatorConfigError(f"{path}.backend: {error}") from None
+        return cls(backend, fallback=config.fallback, max_rate=config.max_rate,
+                   rtol_residual=config.rtol_residual, rtol_bound=config.rtol_bound,
+                   null_space_info=config.null_space_info)
+
+    @property
+    def backend(self) -> Backend:
+        """The back-end object (e.g. to inspect its settings)."""
+        return self._backend
+
+    @property
+    def previous_tensions(self) -> FloatArray | None:
+        """The tensions of the last call (warm start, rate limit), or None."""
+        return self._t_prev
+
+    def reset(self) -> None:
+        """Forget the previous tensions and the back-end's warm-start state."""
+        self._t_prev = None
+        self._backend.reset()
+
+    def _bounds(self, problem: AllocationProblem) -> tuple[FloatArray, FloatArray, FloatArray | None]:
+        """Rate-limited bounds and warm start (the problem's own bounds without history)."""
+        t_prev = self._t_prev
+        if t_prev is None or t_prev.shape != (problem.n,):
+            return problem.t_min, problem.t_max, None
+        if self.max_rate is None:
+            return problem.t_min, problem.t_max, t_prev
+        t_lo = np.maximum(problem.t_min, t_prev - self.max_rate)
+        t_hi = np.minimum(problem.t_max, t_prev + self.max_rate)
+        clash = t_lo > t_hi
+        if clash.any():
+            # Only when T_prev was outside [t_min, t_max] by more than max_rate (the
+            # bounds changed between ticks): the physical bound nearest to T_prev wins.
+            nearest = np.clip(t_prev, problem.t_min, problem.t_max)
+            t_lo = np.where(clash, nearest, t_lo)
+            t_hi = np.where(clash, nearest, t_hi)
+        return t_lo, t_hi, t_prev
+
+    def solve(self, problem: AllocationProblem) -> AllocationResult:
+        """Allocate tensions for ``problem``; never raises for a valid problem.
+
+        Parameters
+        ----------
+        problem : AllocationProblem
+
+        Returns
+        -------
+        AllocationResult
+            Verified tensions (always finite) and what happened.
+        """
+        if not isinstance(problem, AllocationProblem):
+            raise TypeError(f"solve needs an AllocationProblem, got {type(problem).__name__}")
+        t_lo, t_hi, t_warm = self._bounds(problem)
+        qp = problem.qp(t_lo, t_hi, t_warm)
+        start = time.perf_counter()
+        try:
+            solution = self._backend.solve(qp)
+        except Exception as error:  # noqa: BLE001 -- a back-end's failure must not escape the control loop
+            solution = BackendSolution(None, Status.FAILED, f"back-end raised {type(error).__name__}: {error}")
+        solve_time = time.perf_counter() - start
+        scale = problem.scale
+        tensions = solution.tensions
+        check = None
+        if tensions is not None:
+            tensions = np.asarray(tensions, dtype=float)
+            if tensions.shape != (problem.n,) or not np.all(np.isfinite(tensions)):
+                solution.message += f" [tensions of shape {tensions.shape} or non-finite rejected]"
+                tensions = None
+            else:
+                check = check_tensions(qp.W, qp.w, t_lo, t_hi, tensions, scale, self.rtol_residual,
+                                       self.rtol_bound)
+                if solution.status is Status.OPTIMAL and check.passed:
+                    result = self._result(problem, qp, tensions, Status.OPTIMAL, check, solve_time,
+                                          self.backend_name, solution.message, solution)
+                    self._t_prev = tensions
+                    return result
+        result = self._recover(problem, qp, solution, tensions, check, solve_time)
+        self._t_prev = result.tensions
+        return result
+
+    def _recover(self, problem: AllocationProblem, qp: QPData, solution: BackendSolution,
+                 tensions: FloatArray | None, check: Check | None, solve_time: float) -> AllocationResult:
+        """Status and tensions when the back-end's answer is not a verified optimum."""
+        claim = solution.message or "(no message)"
+        if check is not None and not check.passed:
+            reason = f"back-end claimed {solution.status.value} ({claim}) but {check.describe()}"
+        elif check is not None:
+            reason = f"back-end reported {solution.status.value} ({claim}); its tensions pass the checks"
+        else:
+            reason = f"back-end reported {solution.status.value} without usable tensions ({claim})"
+        verdict = feasible_tensions(qp.W, qp.w, qp.t_lo, qp.t_hi)
+        if verdict.feasible:
+            if check is not None:
+                return self._result(problem, qp, tensions, Status.INACCURATE, check, solve_time,
+                                    self.backend_name, f"{reason}; the LP finds the problem feasible", solution)
+            lp_tensions = np.clip(verdict.tensions, qp.t_lo, qp.t_hi)
+            return self._result(problem, qp, lp_tensions, Status.FAILED, self._check(problem, qp, lp_tensions),
+                                solve_time, self.backend_name,
+                                f"{reason}; the LP finds the problem feasible: its feasible point "
+                                f"(not optimal) is returned", solution)
+        best = least_squares_tensions(qp.W, qp.w, qp.t_lo, qp.t_hi)
+        status = Status.RELAXED if self.fallback == "least-squares" else Status.INFEASIBLE
+        if not best.ok:
+            status = Status.FAILED
+        return self._result(problem, qp, best.tensions, status, self._check(problem, qp, best.tensions),
+                            solve_time, f"{self.backend_name}+least-squares",
+                            f"{reason}; infeasible (confirmed by LP: {verdict.message}); "
+                            f"tensions from {best.message}", solution)
+
+    def _check(self, problem: AllocationProblem, qp: QPData, tensions: FloatArray) -> Check:
+        return check_tensions(qp.W, qp.w, qp.t_lo, qp.t_hi, tensions, problem.scale, self.rtol_residual,
+                              self.rtol_bound)
+
+    def _result(self, problem: AllocationProblem, qp: QPData, tensions: FloatArray, status: Status,
+                check: Check, solve_time: float, backend: str, message: str,
+                solution: BackendSolution) -> AllocationResult:
+        info = dict(solution.info)
+        if tensions is not solution.tensions:
+            info.pop("m", None)  # the back-end's m belongs to tensions that were replaced
+        if self.null_space_info and qp.n - qp.m == 1:
+            self._fill_null_space_info(qp, tensions, info)
+        return AllocationResult(
+            tensions=tensions, status=status, wrench_residual=check.residual,
+            bound_violation=check.bound_violation, margin=check.margin,
+            objective=qp.objective(tensions) + problem.objective_constant, solve_time=solve_time,
+            backend=backend, message=message, iterations=solution.iterations,
+            eq_multipliers=solution.eq_multipliers, bound_multipliers=solution.bound_multipliers, info=info,
+        )
+
+    @staticmethod
+    def _fill_null_space_info(qp: QPData, tensions: FloatArray, info: dict[str, Any]) -> None:
+        """``m_interval`` and ``m`` (eq. 34) of the returned tensions, unless the back-end gave them."""
+        if "m_interval" in info and "m" in info:
+            return
+        t_particular, basis = TransposeQR(qp.W).particular_and_basis(qp.w)
+        direction = basis[:, 0]
+        info["m_interval"] = interval_of_m(t_particular, direction, qp.t_lo, qp.t_hi)
+        info["m"] = float(direction @ (tensions - t_particular))
+
+
+def allocate(problem: AllocationProblem, backend: str | Backend = DEFAULT_BACKEND,
+             options: Mapping[str, Any] | None = None, fallback: str = "none", **settings: Any) -> AllocationResult:
+    """One-off allocation: ``Allocator(backend, options, fallback, **settings).solve(problem)``.
+
+    Parameters
+    ----------
+    problem : AllocationProblem
+    backend : str or Backend
+        Back-end name or object.
+    options : dict, optional
+        The back-end's options.
+    fallback : {"none", "least-squares"}
+    **settings
+        Further :class:`Allocator` arguments (``rtol_residual``, ...).
+    """
+    return Allocator(backend, options, fallback=fallback, **settings).solve(problem)

@@ -1,0 +1,137 @@
+"""Independent feasibility and margin LPs (scipy.optimize.linprog with HiGHS).
+
+The allocator uses :func:`feasible_tensions` to confirm a back-end's
+"infeasible" (or failure) so that every back-end reports the same status on
+the same problem; the robots' feasibility analysis uses :func:`tension_margin`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike
+from scipy.optimize import linprog
+
+from taut.allocation.problem import FloatArray
+
+#: HiGHS exit codes of scipy.optimize.linprog.
+_LP_OPTIMAL, _LP_INFEASIBLE, _LP_UNBOUNDED = 0, 2, 3
+
+
+@dataclass(frozen=True)
+class FeasibilityVerdict:
+    """Whether some T has ``W T = w`` and ``t_lo <= T <= t_hi``.
+
+    Attributes
+    ----------
+    feasible : bool
+    tensions : (n,) array or None
+        A feasible point found by the LP (N), None when infeasible.
+    message : str
+        HiGHS's own words.
+    """
+
+    feasible: bool
+    tensions: FloatArray | None
+    message: str
+
+
+@dataclass(frozen=True)
+class TensionMargin:
+    """The largest uniform margin ``s`` (N) the bounds allow, and a T achieving it.
+
+    ``margin`` is negative when the bounds cannot be met (it is then the
+    smallest uniform relaxation that makes them feasible) and ``inf`` when
+    the margin is unbounded (e.g. only lower bounds and a null-space
+    direction along which every cable tightens).
+    """
+
+    margin: float
+    tensions: FloatArray | None
+    message: str
+
+
+def _vectors(W: ArrayLike, w: ArrayLike, t_lo: ArrayLike, t_hi: ArrayLike
+             ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    W = np.asarray(W, dtype=float)
+    w = np.asarray(w, dtype=float)
+    if W.ndim != 2 or w.shape != (W.shape[0],):
+        raise ValueError(f"W must be (m, n) and w (m,), got {W.shape} and {w.shape}")
+    n = W.shape[1]
+    return (W, w, np.broadcast_to(np.asarray(t_lo, dtype=float), (n,)),
+            np.broadcast_to(np.asarray(t_hi, dtype=float), (n,)))
+
+
+def feasible_tensions(W: ArrayLike, w: ArrayLike, t_lo: ArrayLike, t_hi: ArrayLike) -> FeasibilityVerdict:
+    """Is there T with ``W T = w``, ``t_lo <= T <= t_hi``?  (LP with a zero objective.)
+
+    Parameters
+    ----------
+    W : (m, n) array
+        Structure matrix.
+    w : (m,) array
+        Wrench.
+    t_lo, t_hi : float or (n,) arrays
+        Bounds in N (may be infinite).
+
+    Returns
+    -------
+    FeasibilityVerdict
+        HiGHS's primal feasibility tolerance (1e-7, absolute) decides the
+        borderline cases.
+    """
+    W, w, t_lo, t_hi = _vectors(W, w, t_lo, t_hi)
+    bounds = [(None if np.isinf(lo) else lo, None if np.isinf(hi) else hi) for lo, hi in zip(t_lo, t_hi)]
+    outcome = linprog(np.zeros(W.shape[1]), A_eq=W, b_eq=w, bounds=bounds, method="highs")
+    if outcome.status == _LP_OPTIMAL:
+        return FeasibilityVerdict(True, np.asarray(outcome.x, dtype=float), outcome.message)
+    if outcome.status == _LP_INFEASIBLE:
+        return FeasibilityVerdict(False, None, outcome.message)
+    raise RuntimeError(f"feasibility LP ended with status {outcome.status}: {outcome.message}")
+
+
+def tension_margin(W: ArrayLike, w: ArrayLike, t_lo: ArrayLike, t_hi: ArrayLike = np.inf, *,
+                   use_upper: bool = True) -> TensionMargin:
+    """Largest s with ``W T = w``, ``T >= t_lo + s`` (and ``T <= t_hi - s`` if ``use_upper``).
+
+    Parameters
+    ----------
+    W : (m, n) array
+        Structure matrix.
+    w : (m,) array
+        Wrench.
+    t_lo, t_hi : float or (n,) arrays
+        Bounds in N; infinite entries impose nothing.
+    use_upper : bool
+        False gives the lower-bound-only margin ``T >= t_min + s`` of the
+        feasibility analysis (issue 3).
+
+    Returns
+    -------
+    TensionMargin
+    """
+    W, w, t_lo, t_hi = _vectors(W, w, t_lo, t_hi)
+    m, n = W.shape
+    eye = np.eye(n)
+    rows, limits = [], []
+    finite_lo = np.isfinite(t_lo)
+    if finite_lo.any():  # -T + s <= -t_lo
+        rows.append(np.hstack((-eye[finite_lo], np.ones((int(finite_lo.sum()), 1)))))
+        limits.append(-t_lo[finite_lo])
+    finite_hi = np.isfinite(t_hi) & use_upper
+    if finite_hi.any():  # T + s <= t_hi
+        rows.append(np.hstack((eye[finite_hi], np.ones((int(finite_hi.sum()), 1)))))
+        limits.append(t_hi[finite_hi])
+    if not rows:
+        return TensionMargin(np.inf, None, "no finite bound: the margin is unbounded")
+    cost = np.zeros(n + 1)
+    cost[-1] = -1.0
+    outcome = linprog(cost, A_ub=np.vstack(rows), b_ub=np.concatenate(limits),
+                      A_eq=np.hstack((W, np.zeros((m, 1)))), b_eq=w, bounds=[(None, None)] * (n + 1),
+                      method="highs")
+    if outcome.status == _LP_OPTIMAL:
+        return TensionMargin(float(outcome.x[-1]), np.asarray(outcome.x[:n], dtype=float), outcome.message)
+    if outcome.status == _LP_UNBOUNDED:
+        return TensionMargin(np.inf, None, outcome.message)
+    raise RuntimeError(f"margin LP ended with status {outcome.status}: {outcome.message}")

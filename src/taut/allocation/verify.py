@@ -1,0 +1,111 @@
+"""The allocator's own checks of a back-end's tensions.
+
+The allocator never trusts a solver's word: it recomputes the wrench residual
+and the bound violation itself and compares them with tolerances scaled to
+the problem,
+
+    residual  = ||W T - w||_inf               <= rtol_residual * max(||w||_inf, ||W||_inf ||T||_inf)
+    violation = max_i max(t_lo,i - T_i, T_i - t_hi,i, 0)
+                                              <= rtol_bound * max(||T||_inf, bound_scale)
+
+with ``||W||_inf`` the largest absolute row sum of W (so the residual scale is
+the size of the largest sum W T could form, where rounding errors live) and
+``bound_scale`` the largest finite |t_min|, |t_max| of the problem in N.  Both
+scales are floored at the smallest normal double so that a zero problem
+(``w = 0``, ``T = 0``) passes exactly.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from taut.allocation.problem import FloatArray
+
+#: Default relative tolerance of the wrench residual.
+RTOL_RESIDUAL = 1e-6
+#: Default relative tolerance of the bound violation.
+RTOL_BOUND = 1e-6
+
+_TINY = np.finfo(float).tiny
+
+
+@dataclass(frozen=True)
+class ProblemScale:
+    """Per-problem magnitudes the tolerances are relative to.
+
+    Attributes
+    ----------
+    wrench : float
+        ``||w||_inf`` (N, N m).
+    matrix : float
+        ``||W||_inf``, largest absolute row sum of W.
+    bounds : float
+        Largest finite |t_min|, |t_max| in N (0 if none is finite).
+    """
+
+    wrench: float
+    matrix: float
+    bounds: float
+
+    @classmethod
+    def of(cls, W: FloatArray, w: FloatArray, t_min: FloatArray, t_max: FloatArray) -> "ProblemScale":
+        """Scales of one problem (done once per problem, not per check)."""
+        finite = np.concatenate((t_min[np.isfinite(t_min)], t_max[np.isfinite(t_max)]))
+        return cls(wrench=float(np.max(np.abs(w))),
+                   matrix=float(np.max(np.sum(np.abs(W), axis=1))),
+                   bounds=float(np.max(np.abs(finite))) if finite.size else 0.0)
+
+
+@dataclass(frozen=True)
+class Check:
+    """Outcome of :func:`check_tensions` (all in the problem's units)."""
+
+    residual: float
+    bound_violation: float
+    margin: float
+    residual_tol: float
+    bound_tol: float
+
+    @property
+    def passed(self) -> bool:
+        return self.residual <= self.residual_tol and self.bound_violation <= self.bound_tol
+
+    def describe(self) -> str:
+        """The numbers behind a failed check, for ``AllocationResult.message``."""
+        return (f"wrench residual {self.residual:.3g} (tol {self.residual_tol:.3g}), "
+                f"bound violation {self.bound_violation:.3g} N (tol {self.bound_tol:.3g} N)")
+
+
+def check_tensions(W: FloatArray, w: FloatArray, t_lo: FloatArray, t_hi: FloatArray, tensions: FloatArray,
+                   scale: ProblemScale, rtol_residual: float = RTOL_RESIDUAL,
+                   rtol_bound: float = RTOL_BOUND) -> Check:
+    """Residual, bound violation and margin of finite ``tensions``, with their tolerances.
+
+    Parameters
+    ----------
+    W, w : (m, n), (m,) arrays
+        Structure matrix and wrench.
+    t_lo, t_hi : (n,) arrays
+        Bounds the tensions must satisfy (N), possibly rate-limited.
+    tensions : (n,) array
+        Finite tensions to check (N).
+    scale : ProblemScale
+        Magnitudes of the problem, see the module docstring for the formulas.
+
+    Returns
+    -------
+    Check
+        ``margin`` is ``min_i min(T_i - t_lo,i, t_hi,i - T_i)`` (N; inf when
+        no bound is finite, negative when one is violated).
+    """
+    # The hot path: plain floats after two vector operations (numpy reductions on
+    # 5-element arrays cost more than the Python max over their lists).
+    residual = max(map(abs, (W @ tensions - w).tolist()))
+    worst = max(np.maximum(t_lo - tensions, tensions - t_hi).tolist())
+    t_abs = max(map(abs, tensions.tolist()))
+    residual_tol = rtol_residual * max(scale.wrench, scale.matrix * t_abs, _TINY)
+    bound_tol = rtol_bound * max(t_abs, scale.bounds, _TINY)
+    return Check(residual=residual, bound_violation=max(worst, 0.0), margin=-worst,
+                 residual_tol=residual_tol, bound_tol=bound_tol)
