@@ -1,0 +1,161 @@
+"""The ``taut`` command line: ``simulate``, ``backends``, ``bench``.
+
+Exit codes: 0 success, 1 a run that stopped early (diverged), 2 invalid
+input (config, back-end name), 130 interrupted.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import json
+import sys
+from pathlib import Path
+from typing import Sequence
+
+EXIT_DIVERGED = 1
+EXIT_USAGE = 2
+EXIT_INTERRUPTED = 130
+
+
+def _error(message: str) -> int:
+    print(f"taut: error: {message}", file=sys.stderr)
+    return EXIT_USAGE
+
+
+def _add_simulate(sub: argparse._SubParsersAction) -> None:
+    parser = sub.add_parser("simulate", help="run one closed-loop scenario",
+                            description="Run a closed-loop scenario (default: crane, reduced controller, "
+                                        "qpsolvers:daqp) and write log.npz, summary.json and figures.")
+    parser.add_argument("config", nargs="?", default=None,
+                        help="scenario TOML file or packaged scenario name (default: crane-reduced; "
+                             "packaged: paper-full, paper-reduced, crane-full, crane-reduced)")
+    parser.add_argument("--backend", help="allocation back-end, e.g. interval, closed-form, osqp, qpsolvers:daqp")
+    parser.add_argument("--duration", type=float, help="simulated time, s")
+    parser.add_argument("--out", type=Path, default=None, help="output folder (default: runs/<scenario>)")
+    parser.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    parser.set_defaults(handler=_simulate)
+
+
+def _simulate(args: argparse.Namespace) -> int:
+    from tqdm import tqdm
+
+    from taut.config import ConfigError, load_config
+    from taut.sim.closed_loop import build_scenario, run_closed_loop
+
+    overrides = {}
+    if args.duration is not None:
+        overrides["simulation.duration"] = args.duration
+    if args.backend is not None:
+        overrides["allocation.backend"] = args.backend
+    try:
+        config = load_config(args.config, overrides)
+    except ConfigError as error:
+        return _error(str(error))
+    try:
+        scenario = build_scenario(config)
+    except (ValueError, ImportError) as error:
+        return _error(f"{config.source}: {error}".replace("\n", " "))
+    name = config.name or Path(config.source).stem
+    out = args.out if args.out is not None else Path("runs") / name
+    n_ticks = int(round(scenario.duration * scenario.control_rate))
+    print(f"taut simulate: {name} ({config.controller.mode}, back-end {scenario.backend}, "
+          f"{scenario.duration:g} s at {scenario.control_rate:g} Hz) -> {out}", file=sys.stderr)
+    bar = tqdm(total=n_ticks, unit="tick", disable=args.quiet, mininterval=0.5, file=sys.stderr)
+    try:
+        result = run_closed_loop(scenario, out, progress=bar.update)
+    except KeyboardInterrupt:
+        bar.close()
+        print(f"taut simulate: interrupted; the log so far is in {out / 'log.npz'}", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    finally:
+        bar.close()
+    summary = result.summary
+    (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+    if not args.no_plots:
+        from taut.plots import plot_run
+
+        plot_run(result.log, out)
+    _print_summary(summary, out)
+    if not result.completed:
+        print(f"taut simulate: stopped early: {result.message} (log kept in {out / 'log.npz'})", file=sys.stderr)
+        return EXIT_DIVERGED
+    return 0
+
+
+def _print_summary(summary: dict, out: Path) -> None:
+    def fmt(values: list[float]) -> str:
+        return "[" + ", ".join(f"{v:.1f}" for v in values) + "]"
+
+    psi = summary.get("psi_b_range_deg")
+    factor = summary.get("realtime_factor")
+    lines = [f"completed: {summary['completed']}   ticks: {summary['n_ticks']}   real-time factor: "
+             + (f"{factor:.2f}" if factor else "-")]
+    if summary["n_ticks"]:
+        lines += [
+            f"tension min per cable (after {summary['transient_s']:g} s) [N]: {fmt(summary['tension_min'])}",
+            f"tension max per cable [N]: {fmt(summary['tension_max'])}",
+            f"allocation status: optimal {summary['fraction_optimal']:.4f}, relaxed {summary['fraction_relaxed']:.4f},"
+            f" infeasible {summary['fraction_infeasible']:.4f}, singular {summary['fraction_singular']:.4f}",
+            f"psi_b range [deg]: {psi[0]:.2f} .. {psi[1]:.2f}" if psi else "psi_b: -",
+            "tracking rms: " + ", ".join(f"{k} {v:.2e}" for k, v in summary["tracking_rms"].items()),
+        ]
+        if summary.get("allocation_time_median_s") is not None:
+            lines.append(f"allocation time median {summary['allocation_time_median_s'] * 1e6:.0f} us, "
+                         f"p99 {summary['allocation_time_p99_s'] * 1e6:.0f} us")
+    lines.append(f"wrote {out}/log.npz, summary.json and figures")
+    print("\n".join(lines))
+
+
+def _add_backends(sub: argparse._SubParsersAction) -> None:
+    parser = sub.add_parser("backends", help="list the allocation back-ends and the packages they need")
+    parser.set_defaults(handler=_backends)
+
+
+def _backends(args: argparse.Namespace) -> int:
+    from taut.allocation.registry import available_backends, backend_table
+
+    rows = backend_table()
+    width = max(len(r[0]) for r in rows)
+    pkg_width = max(len(r[1]) for r in rows)
+    print(f"{'family':<{width}}  {'packages':<{pkg_width}}  installed  description")
+    for family, packages, description, installed in rows:
+        print(f"{family:<{width}}  {packages:<{pkg_width}}  {'yes' if installed else 'no ':<9}  {description}")
+    print("\nusable names here: " + ", ".join(available_backends()))
+    return 0
+
+
+def _add_bench(sub: argparse._SubParsersAction) -> None:
+    parser = sub.add_parser("bench", help="benchmark the allocation back-ends (taut.bench)")
+    try:
+        command = importlib.import_module("taut.bench.command")
+    except ModuleNotFoundError as error:
+        if not (error.name or "").startswith("taut.bench"):
+            raise
+        parser.set_defaults(handler=lambda args: _error("the benchmark module taut.bench.command is not "
+                                                        "installed in this version of taut"))
+        return
+    command.add_arguments(parser)
+    parser.set_defaults(handler=command.main)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argparse parser of ``taut``."""
+    parser = argparse.ArgumentParser(prog="taut", description="Tension allocation for cable-driven robots.")
+    sub = parser.add_subparsers(dest="command", required=True)
+    _add_simulate(sub)
+    _add_backends(sub)
+    _add_bench(sub)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``taut`` script; returns the exit code."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    return int(args.handler(args) or 0)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

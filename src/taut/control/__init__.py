@@ -1,0 +1,33 @@
+"""The outer loop: sliding-mode law (eqs. 15-21), disturbance bound (eqs. 22-29),
+reduced redundant system with the psi_b soft term (eqs. 30-35)."""
+
+from taut.control.controller import AllocationRequest, CableController, ControllerSettings
+from taut.control.disturbance import (
+    BodyCoordinates,
+    ShipMotionBounds,
+    body_coordinates,
+    computed_bound,
+    eq29_bound,
+    gravity_bound,
+    printed_bound,
+)
+from taut.control.sliding_mode import SlidingModeLaw, SlidingModeOutput, saturation, switching_gains
+from taut.control.trajectory import SinusoidTrajectory
+
+__all__ = [
+    "AllocationRequest",
+    "BodyCoordinates",
+    "CableController",
+    "ControllerSettings",
+    "ShipMotionBounds",
+    "SinusoidTrajectory",
+    "SlidingModeLaw",
+    "SlidingModeOutput",
+    "body_coordinates",
+    "computed_bound",
+    "eq29_bound",
+    "gravity_bound",
+    "printed_bound",
+    "saturation",
+    "switching_gains",
+]

@@ -1,0 +1,219 @@
+"""The outer loop: from the measured state to the allocation problem of one tick.
+
+Two modes (paper sections 3.1 and 3.3):
+
+``full``
+    All states controlled; the wrench is eq. 21's ``u`` and the allocation
+    problem is square (``W T = u``, r = 0): ``T = W^-1 u``.
+``reduced``
+    The states named in ``uncontrolled`` (psi_b in the paper) are dropped
+    (eq. 30).  The allocator is asked for ``W_s T = u_s`` with ``W_s`` the rows
+    of W of the controlled states, and the soft term
+    ``rho (w_psi . T - b)^2`` with ``w_psi`` the dropped state's row of W and
+    ``b = I_B psi_dd_b* + D_psi,b`` the moment that gives the PD target
+    ``psi_dd_b* = -k_p psi_b - k_d psi_d_b`` of eq. 35.
+
+What the controller knows of D: by default nothing (eq. 32 has no D; the
+switching term covers it).  With ``gravity_compensation`` the nominal gravity
+``D_0 = D(x, 0, ship at rest)`` is added to the wrench (``u_s + D_0,s``) and to
+``b`` (``D_0,psi`` = 0: gravity acts at the centre of mass), and the
+disturbance bound shrinks to what the ship's roll changes of gravity.
+``D_psi,b = I_B psi_dd_A`` itself is unknown to the controller and is left
+out of ``b``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Literal, Sequence
+
+import numpy as np
+from numpy.typing import NDArray
+
+from taut.allocation import AllocationProblem, QuadraticTerm
+from taut.control.disturbance import (
+    ShipMotionBounds,
+    body_coordinates,
+    computed_bound,
+    eq29_bound,
+    gravity_bound,
+    printed_bound,
+)
+from taut.control.sliding_mode import SlidingModeLaw
+
+FloatArray = NDArray[np.float64]
+BoundKind = Literal["computed", "printed", "eq29"]
+Mode = Literal["full", "reduced"]
+
+
+@dataclass(frozen=True)
+class ControllerSettings:
+    """Parameters of the outer loop (units per state: m or rad).
+
+    Attributes
+    ----------
+    mode : "full" or "reduced"
+    lam : (n,) array
+        Diagonal of Lambda (eq. 15), 1/s.
+    eta : (n,) array
+        Reaching margins eta (eq. 19), m/s^2 or rad/s^2.
+    boundary_layer : (n,) array
+        Phi (eq. 20), m/s or rad/s.
+    bound : "computed", "printed" or "eq29"
+        Which disturbance bound Dbar feeds eq. 19.
+    gravity_compensation : bool
+        Add the nominal gravity to the wrench.
+    uncontrolled : tuple of str
+        States dropped in reduced mode (the paper: ``("psi_b",)``).
+    psi_kp, psi_kd : float
+        PD gains of the target ``psi_dd* = -k_p psi - k_d psi_d`` (1/s^2, 1/s).
+    rho : float
+        Weight of the soft term (relative to the tension cost 1), 1/m^2.
+    """
+
+    mode: Mode = "reduced"
+    lam: FloatArray = field(default_factory=lambda: np.full(6, 10.0))
+    eta: FloatArray = field(default_factory=lambda: np.full(6, 1.0))
+    boundary_layer: FloatArray = field(default_factory=lambda: np.full(6, 0.1))
+    bound: BoundKind = "computed"
+    gravity_compensation: bool = False
+    uncontrolled: tuple[str, ...] = ("psi_b",)
+    psi_kp: float = 25.0
+    psi_kd: float = 10.0
+    rho: float = 1.0
+
+
+@dataclass(frozen=True)
+class AllocationRequest:
+    """What the controller asks the allocator for at one tick, and why.
+
+    Attributes
+    ----------
+    W : (m, n) array
+        Structure matrix rows of the controlled states.
+    w : (m,) array
+        Requested generalised force (N, N m).
+    term_a : (n,) array or None
+        Row of the soft term (reduced mode), N m per N.
+    term_b : float
+        Target of ``term_a . T`` (N m); 0 without a term.
+    rho : float
+        Weight of the term (0 without a term).
+    sliding : (m,) array
+        Sliding variable s (eq. 15).
+    gains : (m,) array
+        Switching gains k (eq. 19).
+    disturbance_bound : (n_dof,) array
+        Dbar at this state.
+    psi_target : float
+        ``psi_dd*`` of eq. 35 (rad/s^2); NaN in full mode.
+    """
+
+    W: FloatArray
+    w: FloatArray
+    term_a: FloatArray | None
+    term_b: float
+    rho: float
+    sliding: FloatArray
+    gains: FloatArray
+    disturbance_bound: FloatArray
+    psi_target: float
+
+    def problem(self, t_min: float | FloatArray, t_max: float | FloatArray) -> AllocationProblem:
+        """The :class:`~taut.allocation.AllocationProblem` of this request.
+
+        Raises
+        ------
+        ValueError
+            From the problem's own checks, e.g. a rank-deficient W (a
+            singular pose).
+        """
+        terms = () if self.term_a is None else (QuadraticTerm(self.term_a, self.term_b, self.rho),)
+        return AllocationProblem(W=self.W, w=self.w, t_min=t_min, t_max=t_max, terms=terms)
+
+
+class CableController:
+    """Sliding-mode outer loop of the paper for a robot of ``taut.robots``.
+
+    Parameters
+    ----------
+    robot
+        Object with ``dof_names``, ``mass_matrix()``, ``structure_matrix(x)``
+        and ``bias(x, xdot, ship_state)``.
+    ship_bounds : ShipMotionBounds
+        Bounds of the frame-A motion (used by the computed bound).
+    settings : ControllerSettings
+    ship_axes : three (amplitude, omega) pairs, optional
+        Sinusoidal ship motion per axis; needed by ``bound = "eq29"``.
+    g : float
+        Gravitational acceleration for ``bound = "eq29"``, m/s^2.
+    """
+
+    def __init__(self, robot, ship_bounds: ShipMotionBounds, settings: ControllerSettings,
+                 ship_axes: Sequence[tuple[float, float]] | None = None, g: float = 9.81) -> None:
+        from taut.robots.ship import ShipState
+
+        self.robot = robot
+        self.settings = settings
+        self.ship_bounds = ship_bounds
+        names = list(robot.dof_names)
+        n = len(names)
+        unknown = [name for name in settings.uncontrolled if name not in names]
+        if settings.mode == "reduced":
+            if unknown:
+                raise ValueError(f"uncontrolled state(s) {unknown} not among the robot's states {names}")
+            if len(settings.uncontrolled) != 1:
+                raise ValueError("the reduced controller drops exactly one state (one soft term)")
+            self.uncontrolled = names.index(settings.uncontrolled[0])
+            controlled = [i for i in range(n) if i != self.uncontrolled]
+        elif settings.mode == "full":
+            self.uncontrolled = None
+            controlled = list(range(n))
+        else:
+            raise ValueError(f"controller mode must be 'full' or 'reduced', got {settings.mode!r}")
+        if settings.bound in ("printed", "eq29") and n != 6:
+            raise ValueError(f"bound = {settings.bound!r} is the paper's 6-DOF formula; use 'computed'")
+        if settings.bound == "eq29" and ship_axes is None:
+            raise ValueError("bound = 'eq29' needs a sinusoidal ship motion (amplitude, omega per axis)")
+        self.controlled = np.array(controlled)
+        self.mass_matrix = np.asarray(robot.mass_matrix(), dtype=float)
+        self.masses = np.diag(self.mass_matrix).copy()
+        self.law = SlidingModeLaw(self.mass_matrix, self.controlled, settings.lam, settings.eta,
+                                  settings.boundary_layer)
+        self.bodies = body_coordinates(names)
+        zero = np.zeros(n)
+        #: Gravity part of D with the ship at rest (N, N m); D has no other part then.
+        self.nominal_gravity = np.asarray(robot.bias(zero, zero, ShipState.still()), dtype=float)
+        self._gravity_bound = gravity_bound(self.nominal_gravity, self.bodies, ship_bounds.angle,
+                                            settings.gravity_compensation)
+        self.ship_axes = ship_axes
+        self.g = g
+
+    def disturbance_bound(self, x: FloatArray, xdot: FloatArray) -> FloatArray:
+        """Dbar(x, xdot) of the configured kind (N, N m)."""
+        kind = self.settings.bound
+        if kind == "computed":
+            return computed_bound(x, xdot, self.bodies, self.masses, self.ship_bounds, self._gravity_bound)
+        if kind == "printed":
+            return printed_bound(x, self.masses)
+        return eq29_bound(x, self.masses, self.ship_axes, self.g)
+
+    def request(self, x: FloatArray, xdot: FloatArray, x_d: FloatArray, xdot_d: FloatArray,
+                xddot_d: FloatArray) -> AllocationRequest:
+        """The allocation request of one tick (eqs. 21, 32 and 35)."""
+        bound = self.disturbance_bound(x, xdot)
+        law = self.law.evaluate(x, xdot, x_d, xdot_d, xddot_d, bound)
+        W = np.asarray(self.robot.structure_matrix(x), dtype=float)
+        idx = self.controlled
+        wrench = law.force + (self.nominal_gravity[idx] if self.settings.gravity_compensation else 0.0)
+        if self.uncontrolled is None:
+            return AllocationRequest(W=W, w=wrench, term_a=None, term_b=0.0, rho=0.0, sliding=law.sliding,
+                                     gains=law.gains, disturbance_bound=bound, psi_target=float("nan"))
+        j = self.uncontrolled
+        target = -self.settings.psi_kp * x[j] - self.settings.psi_kd * xdot[j]
+        b = self.mass_matrix[j, j] * target
+        if self.settings.gravity_compensation:
+            b += self.nominal_gravity[j]
+        return AllocationRequest(W=W[idx], w=wrench, term_a=W[j].copy(), term_b=float(b),
+                                 rho=float(self.settings.rho), sliding=law.sliding, gains=law.gains,
+                                 disturbance_bound=bound, psi_target=float(target))

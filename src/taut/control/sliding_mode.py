@@ -1,0 +1,134 @@
+"""Sliding-mode law of the paper (eqs. 15-21) on a chosen subset of the states.
+
+With ``e = x - x_d`` on the controlled states the sliding variable is
+``s = edot + Lambda e`` (eq. 15) and the requested generalised force is
+
+    u = M_s (xdd_d - Lambda edot - K sat(s / Phi))                 (eq. 21)
+
+with ``M_s`` the rows and columns of M of the controlled states and
+``k_i = sum_j |M^-1|_ij Dbar_j + eta_i`` (eq. 19).  With all six states
+controlled this is the fully actuated law (T = W^-1 u); with psi_b dropped it
+is the reduced law whose u is the wrench W_s T must produce (eq. 32, where D
+is left to the robustness term).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+FloatArray = NDArray[np.float64]
+
+
+def saturation(value: FloatArray) -> FloatArray:
+    """``sat(v) = v`` for ``|v| <= 1`` and ``sgn(v)`` otherwise (eq. 20)."""
+    return np.clip(value, -1.0, 1.0)
+
+
+def switching_gains(mass_matrix: FloatArray, disturbance_bound: FloatArray, eta: FloatArray) -> FloatArray:
+    """Gains ``k_i = sum_j |M^-1_ij| Dbar_j + eta_i`` of eq. 19 for all states.
+
+    Parameters
+    ----------
+    mass_matrix : (n, n) array
+        M (kg, kg m^2).
+    disturbance_bound : (n,) array
+        Dbar (N, N m).
+    eta : (n,) array
+        Reaching margins (m/s^2, rad/s^2).
+
+    Returns
+    -------
+    (n,) array in m/s^2 and rad/s^2.
+    """
+    inverse = np.linalg.inv(mass_matrix)
+    return np.abs(inverse) @ disturbance_bound + eta
+
+
+@dataclass(frozen=True)
+class SlidingModeOutput:
+    """What the law computed at one sample (all on the controlled states).
+
+    Attributes
+    ----------
+    force : (m,) array
+        Requested generalised force u (N, N m), eq. 21.
+    sliding : (m,) array
+        s of eq. 15 (m/s, rad/s).
+    gains : (m,) array
+        k of eq. 19 (m/s^2, rad/s^2).
+    """
+
+    force: FloatArray
+    sliding: FloatArray
+    gains: FloatArray
+
+
+class SlidingModeLaw:
+    """Eq. 21 on the states ``controlled`` (indices into the full state).
+
+    Parameters
+    ----------
+    mass_matrix : (n, n) array
+        Full M.
+    controlled : sequence of int
+        Indices of the controlled states (all for the full law; psi_b dropped
+        for the reduced law, eq. 30).
+    lam : (n,) array
+        Diagonal of Lambda, 1/s (entries of uncontrolled states are ignored).
+    eta : (n,) array
+        Reaching margins of eq. 19, m/s^2 and rad/s^2.
+    boundary_layer : (n,) array
+        Phi of eq. 20, m/s and rad/s (> 0).
+    """
+
+    def __init__(self, mass_matrix: ArrayLike, controlled: ArrayLike, lam: ArrayLike, eta: ArrayLike,
+                 boundary_layer: ArrayLike) -> None:
+        self.mass_matrix = np.asarray(mass_matrix, dtype=float)
+        n = self.mass_matrix.shape[0]
+        if self.mass_matrix.shape != (n, n):
+            raise ValueError(f"mass_matrix must be square, got shape {self.mass_matrix.shape}")
+        self.controlled = np.asarray(controlled, dtype=int)
+        if self.controlled.ndim != 1 or self.controlled.size == 0 or np.unique(self.controlled).size != self.controlled.size \
+                or self.controlled.min() < 0 or self.controlled.max() >= n:
+            raise ValueError(f"controlled must be distinct state indices in [0, {n}), got {self.controlled.tolist()}")
+        arrays = {}
+        for name, value in (("lam", lam), ("eta", eta), ("boundary_layer", boundary_layer)):
+            array = np.broadcast_to(np.asarray(value, dtype=float), (n,)).copy()
+            if not np.all(np.isfinite(array)):
+                raise ValueError(f"{name} must be finite")
+            arrays[name] = array
+        if np.any(arrays["lam"] <= 0) or np.any(arrays["boundary_layer"] <= 0) or np.any(arrays["eta"] < 0):
+            raise ValueError("lam and boundary_layer must be > 0 and eta >= 0")
+        self.lam = arrays["lam"]
+        self.eta = arrays["eta"]
+        self.boundary_layer = arrays["boundary_layer"]
+        idx = self.controlled
+        self._mass_s = self.mass_matrix[np.ix_(idx, idx)]
+
+    def sliding_variable(self, x: FloatArray, xdot: FloatArray, x_d: FloatArray, xdot_d: FloatArray) -> FloatArray:
+        """s = (xdot - xdot_d) + Lambda (x - x_d) on the controlled states (eq. 15)."""
+        idx = self.controlled
+        return (xdot[idx] - xdot_d[idx]) + self.lam[idx] * (x[idx] - x_d[idx])
+
+    def evaluate(self, x: FloatArray, xdot: FloatArray, x_d: FloatArray, xdot_d: FloatArray,
+                 xddot_d: FloatArray, disturbance_bound: FloatArray) -> SlidingModeOutput:
+        """Requested generalised force of eq. 21 at one sample.
+
+        Parameters
+        ----------
+        x, xdot : (n,) arrays
+            Measured state (frame A).
+        x_d, xdot_d, xddot_d : (n,) arrays
+            Desired state and acceleration.
+        disturbance_bound : (n,) array
+            Dbar at this state (N, N m).
+        """
+        idx = self.controlled
+        gains = switching_gains(self.mass_matrix, disturbance_bound, self.eta)[idx]
+        sliding = self.sliding_variable(x, xdot, x_d, xdot_d)
+        acceleration = (xddot_d[idx] - self.lam[idx] * (xdot[idx] - xdot_d[idx])
+                        - gains * saturation(sliding / self.boundary_layer[idx]))
+        return SlidingModeOutput(force=self._mass_s @ acceleration, sliding=sliding, gains=gains)

@@ -1,0 +1,126 @@
+"""Figures of a closed-loop run (matplotlib, Agg back-end), after the paper's Figs. 4-8."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from taut.sim.log import SimulationLog  # noqa: E402
+
+_UNITS = {"y": "m", "z": "m", "psi": "rad"}
+
+
+def _unit(name: str) -> str:
+    return _UNITS.get(name.partition("_")[0], "")
+
+
+def plot_states(log: SimulationLog, path: str | Path) -> Path:
+    """States (solid) against the desired trajectory (dashed), one panel per state (Figs. 4 and 6)."""
+    names = log.metadata["dof_names"]
+    controlled = set(log.metadata.get("controlled", range(len(names))))
+    t = log["t"]
+    columns = 3
+    rows = math.ceil(len(names) / columns)
+    fig, axes = plt.subplots(rows, columns, figsize=(4.0 * columns, 2.6 * rows), sharex=True, squeeze=False)
+    for i, name in enumerate(names):
+        ax = axes.flat[i]
+        ax.plot(t, log["x"][:, i], label="actual", lw=1.2)
+        if i in controlled:
+            ax.plot(t, log["x_d"][:, i], "--", label="desired", lw=1.0)
+        else:
+            ax.set_title("(not controlled)", fontsize=8, loc="right")
+        ax.set_ylabel(f"{name} [{_unit(name)}]")
+        ax.grid(alpha=0.3)
+    for ax in axes[-1]:
+        ax.set_xlabel("t [s]")
+    for ax in list(axes.flat)[len(names):]:
+        ax.set_visible(False)
+    axes.flat[0].legend(fontsize=8)
+    fig.suptitle(f"states vs desired ({log.metadata.get('mode')}, {log.metadata.get('backend')})")
+    return _save(fig, path)
+
+
+def plot_tensions(log: SimulationLog, path: str | Path) -> Path:
+    """Cable tensions with the T_min line (Figs. 5 and 7)."""
+    t = log["t"]
+    fig, ax = plt.subplots(figsize=(8, 4))
+    for j, name in enumerate(log.metadata["cable_names"]):
+        ax.plot(t, log["tensions"][:, j], lw=1.0, label=f"T{name}" if str(name).isdigit() else str(name))
+    t_min = log.metadata.get("t_min", -math.inf)
+    if math.isfinite(t_min):
+        ax.axhline(t_min, color="k", ls="--", lw=1.0, label=f"T_min = {t_min:g} N")
+    ax.axhline(0.0, color="grey", lw=0.6)
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel("tension [N]")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8, ncol=4)
+    ax.set_title(f"cable tensions ({log.metadata.get('mode')}, {log.metadata.get('backend')})")
+    return _save(fig, path)
+
+
+def plot_null_space(log: SimulationLog, path: str | Path) -> Path | None:
+    """Feasible interval [m_lo, m_hi] of the null-space variable over time with the chosen m (Fig. 8).
+
+    Returns None when the run has no r = 1 interval (full actuation).
+    """
+    interval = log["m_interval"]
+    if not np.any(np.isfinite(interval)):
+        return None
+    t = log["t"]
+    lo, hi = interval[:, 0], interval[:, 1]
+    fig, ax = plt.subplots(figsize=(8, 4))
+    finite_lo, finite_hi = np.where(np.isfinite(lo), lo, np.nan), np.where(np.isfinite(hi), hi, np.nan)
+    feasible = lo <= hi
+    ax.fill_between(t, finite_lo, finite_hi, where=feasible, color="tab:green", alpha=0.25, label="feasible m")
+    ax.plot(t, finite_lo, color="tab:green", lw=0.8)
+    ax.plot(t, finite_hi, color="tab:green", lw=0.8)
+    ax.plot(t, log["m"], color="tab:blue", lw=1.0, label="chosen m")
+    if np.any(~feasible):
+        ax.plot(t[~feasible], log["m"][~feasible], "rx", ms=3, label="empty interval")
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel("m [N]")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    ax.set_title("null-space variable m: feasible interval and choice (r = 1)")
+    return _save(fig, path)
+
+
+def plot_psi_b(log: SimulationLog, path: str | Path) -> Path | None:
+    """The orientation psi_b of the upper stage, with the paper's +-20 degree band."""
+    psi = log["psi_b"]
+    if not np.any(np.isfinite(psi)):
+        return None
+    fig, ax = plt.subplots(figsize=(8, 3))
+    ax.plot(log["t"], np.degrees(psi), lw=1.0)
+    for level in (-20.0, 20.0):
+        ax.axhline(level, color="k", ls="--", lw=0.8)
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel("psi_b [deg]")
+    ax.grid(alpha=0.3)
+    ax.set_title("upper-stage orientation psi_b (paper: within +-20 deg)")
+    return _save(fig, path)
+
+
+def plot_run(log: SimulationLog, folder: str | Path) -> list[Path]:
+    """All figures of a run into ``folder``: states.png, tensions.png, null_space.png, psi_b.png."""
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    if len(log) == 0:
+        return []
+    made = [plot_states(log, folder / "states.png"), plot_tensions(log, folder / "tensions.png"),
+            plot_null_space(log, folder / "null_space.png"), plot_psi_b(log, folder / "psi_b.png")]
+    return [p for p in made if p is not None]
+
+
+def _save(fig, path: str | Path) -> Path:
+    path = Path(path)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path

@@ -1,0 +1,330 @@
+"""Closed loop: sampled sliding-mode controller -> allocator -> plant (RK4), logged per tick.
+
+Each control period ``dt = 1 / control_rate``:
+
+1. stop if the state is non-finite or outside the workspace box;
+2. the controller (:class:`taut.control.CableController`) turns the measured
+   state and the desired trajectory into an allocation request;
+3. the allocator (any back-end) returns tensions, verified; a pose where W
+   loses rank is a ``singular`` tick (min-norm least-squares tensions clipped
+   to the bounds, counted, never silent);
+4. the plant is advanced by ``substeps`` RK4 steps with the tensions held
+   (zero-order hold), or, with ``integrator = "continuous"``, by solve_ivp
+   with the controller and allocator evaluated at every right-hand-side call
+   (the reference the sampled loop approximates).
+
+The log is written as the run goes (:class:`taut.sim.log.LogWriter`) and
+closed in a ``finally`` block, so a divergence, an exception or Ctrl-C keeps
+every tick recorded so far.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.integrate import solve_ivp
+
+from taut.allocation import AllocationResult, Status
+from taut.allocation.nullspace import null_space_interval
+from taut.config import ScenarioConfig
+from taut.control import (
+    AllocationRequest,
+    CableController,
+    ControllerSettings,
+    ShipMotionBounds,
+    SinusoidTrajectory,
+)
+from taut.sim.log import LogWriter, SimulationLog
+from taut.sim.summary import summarize
+
+FloatArray = NDArray[np.float64]
+
+#: Status string of a tick whose W was rank deficient (no allocation problem exists).
+SINGULAR = "singular"
+
+
+class Divergence(RuntimeError):
+    """The state left the workspace box or became non-finite."""
+
+
+@dataclass
+class Scenario:
+    """The objects a closed-loop run is made of (built from a config by :func:`build_scenario`)."""
+
+    robot: Any
+    ship: Any
+    trajectory: SinusoidTrajectory
+    controller: CableController
+    allocator: Any
+    x0: FloatArray
+    xdot0: FloatArray
+    t_min: float
+    t_max: float
+    duration: float
+    control_rate: float
+    substeps: int
+    integrator: str
+    workspace_min: FloatArray
+    workspace_max: FloatArray
+    transient: float
+    flush_every: int
+    backend: str
+    metadata: dict[str, Any] = field(default_factory=dict)
+
+
+@dataclass
+class RunResult:
+    """Outcome of :func:`run_closed_loop`.
+
+    Attributes
+    ----------
+    log : SimulationLog
+    summary : dict
+        See :func:`taut.sim.summary.summarize`.
+    completed : bool
+        False when the run stopped early.
+    message : str
+        Why it stopped early ("" when completed).
+    """
+
+    log: SimulationLog
+    summary: dict[str, Any]
+    completed: bool
+    message: str
+
+
+def _ship_from_config(config: ScenarioConfig):
+    from taut.robots import ShipMotion
+
+    if config.ship.csv is not None:
+        return ShipMotion.from_csv(config.resolve(config.ship.csv))
+    return ShipMotion.sinusoids(y=config.ship.y, z=config.ship.z, psi=config.ship.psi)
+
+
+def _robot_from_config(config: ScenarioConfig):
+    from taut.robots import dual_stage, load_robot
+
+    if config.robot.scenario is not None:
+        return dual_stage(config.robot.scenario)
+    return load_robot(config.resolve(config.robot.file))
+
+
+def build_scenario(config: ScenarioConfig, backend: str | None = None) -> Scenario:
+    """Robot, ship, trajectory, controller and allocator of a scenario.
+
+    Parameters
+    ----------
+    config : ScenarioConfig
+    backend : str, optional
+        Overrides ``allocation.backend`` (its options are looked up under the new name).
+
+    Raises
+    ------
+    ValueError
+        If the scenario does not fit the robot (state count, names), or the
+        back-end is unknown or cannot do the problem (``interval`` needs r = 1).
+    """
+    from taut.allocation.allocator import Allocator
+
+    robot = _robot_from_config(config)
+    n = robot.n_dof
+    if len(config.trajectory.offset) != n:
+        raise ValueError(f"trajectory.offset: the robot has {n} states {robot.dof_names}, "
+                         f"the scenario gives {len(config.trajectory.offset)}")
+    ship = _ship_from_config(config)
+    if config.controller.bound == "computed" or config.controller.bound == "eq29":
+        try:
+            components = ship.components
+        except ValueError as error:
+            raise ValueError(f"controller.bound = {config.controller.bound!r} needs a sinusoidal ship motion "
+                             f"({error}); use bound = \"printed\" with a recorded motion") from None
+        ship_bounds = ShipMotionBounds.from_components(components)
+        ship_axes = [(parts[0][0], parts[0][1]) if parts else (0.0, 0.0) for parts in
+                     (components["y"], components["z"], components["psi"])]
+    else:
+        ship_bounds, ship_axes = ShipMotionBounds(0.0, 0.0, 0.0, 0.0, 0.0), None
+    c = config.controller
+    settings = ControllerSettings(
+        mode=c.mode, lam=np.array(config.per_state(c.lam)), eta=np.array(config.per_state(c.eta)),
+        boundary_layer=np.array(config.per_state(c.boundary_layer)), bound=c.bound,
+        gravity_compensation=c.gravity_compensation, uncontrolled=tuple(c.uncontrolled),
+        psi_kp=c.psi_kp, psi_kd=c.psi_kd, rho=c.rho,
+    )
+    g = float(np.hypot(*robot.gravity))
+    controller = CableController(robot, ship_bounds, settings, ship_axes=ship_axes, g=g)
+    name = backend or config.allocation.backend
+    if name == "interval" and c.mode != "reduced":
+        raise ValueError("back-end 'interval' needs redundancy r = 1: use controller.mode = \"reduced\"")
+    allocator = Allocator(backend=name, options=config.allocation.options.get(name),
+                          fallback=config.allocation.fallback, max_rate=config.allocation.max_rate)
+    trajectory = SinusoidTrajectory.from_arrays(config.trajectory.offset, config.trajectory.amplitude,
+                                                config.trajectory.omega, config.per_state(config.trajectory.phase))
+    s = config.simulation
+    metadata = {
+        "scenario": config.name, "source": config.source, "dof_names": robot.dof_names,
+        "cable_names": robot.cable_names, "controlled": controller.controlled.tolist(),
+        "mode": c.mode, "backend": name, "rho": float(c.rho) if c.mode == "reduced" else 0.0,
+        "t_min": config.allocation.t_min, "t_max": config.allocation.t_max,
+        "control_rate": s.control_rate, "substeps": s.substeps, "integrator": s.integrator,
+        "transient": s.transient,
+        "boundary_layer": settings.boundary_layer[controller.controlled].tolist(), "config": config.model_dump(mode="json", by_alias=True),
+    }
+    return Scenario(
+        robot=robot, ship=ship, trajectory=trajectory, controller=controller, allocator=allocator,
+        x0=np.array(config.initial.x, float), xdot0=np.array(config.per_state(config.initial.xdot), float),
+        t_min=config.allocation.t_min, t_max=config.allocation.t_max, duration=s.duration,
+        control_rate=s.control_rate, substeps=s.substeps, integrator=s.integrator,
+        workspace_min=np.array(s.workspace_min, float), workspace_max=np.array(s.workspace_max, float),
+        transient=s.transient, flush_every=s.log_flush_every, backend=name, metadata=metadata,
+    )
+
+
+@dataclass(frozen=True)
+class TickOutcome:
+    """Tensions of one tick and what produced them."""
+
+    request: AllocationRequest
+    tensions: FloatArray
+    status: str
+    solve_time: float
+    wrench_residual: float
+    m_interval: tuple[float, float]
+    m: float
+
+
+def _allocate(scenario: Scenario, request: AllocationRequest) -> TickOutcome:
+    nan_pair = (math.nan, math.nan)
+    try:
+        problem = request.problem(scenario.t_min, scenario.t_max)
+    except ValueError as error:
+        if "rank deficient" not in str(error):
+            raise
+        # No allocation problem exists at a singular pose: take the min-norm
+        # least-squares tensions within the bounds and flag the tick.
+        tensions = np.clip(np.linalg.lstsq(request.W, request.w, rcond=None)[0], scenario.t_min, scenario.t_max)
+        residual = float(np.max(np.abs(request.W @ tensions - request.w)))
+        return TickOutcome(request, tensions, SINGULAR, 0.0, residual, nan_pair, math.nan)
+    result: AllocationResult = scenario.allocator.solve(problem)
+    interval = result.info.get("m_interval")
+    m = result.info.get("m")
+    if problem.redundancy == 1 and interval is None:
+        space = null_space_interval(problem.W, problem.w, problem.t_min, problem.t_max)
+        interval = (space.m_lo, space.m_hi)
+        m = float(space.direction @ (result.tensions - space.t_particular))
+    return TickOutcome(request, np.asarray(result.tensions, float), str(Status(result.status).value),
+                       float(result.solve_time), float(result.wrench_residual),
+                       tuple(interval) if interval is not None else nan_pair,
+                       float(m) if m is not None else math.nan)
+
+
+def _check_state(scenario: Scenario, t: float, x: FloatArray, xdot: FloatArray) -> None:
+    names = scenario.robot.dof_names
+    if not (np.all(np.isfinite(x)) and np.all(np.isfinite(xdot))):
+        raise Divergence(f"diverged at t = {t:.4f} s: the state is not finite")
+    outside = np.flatnonzero((x < scenario.workspace_min) | (x > scenario.workspace_max))
+    if outside.size:
+        i = int(outside[0])
+        raise Divergence(f"diverged at t = {t:.4f} s: {names[i]} = {x[i]:.4g} left the workspace box "
+                         f"[{scenario.workspace_min[i]:.4g}, {scenario.workspace_max[i]:.4g}]")
+
+
+def _rk4_hold(scenario: Scenario, plant, t: float, state: FloatArray, tensions: FloatArray, dt: float) -> FloatArray:
+    from taut.sim.integrators import rk4_step
+
+    h = dt / scenario.substeps
+    for k in range(scenario.substeps):
+        state = rk4_step(lambda tau, y: plant.derivative(tau, y, tensions), t + k * h, state, h)
+    return state
+
+
+def _continuous(scenario: Scenario, plant, t: float, state: FloatArray, dt: float) -> FloatArray:
+    n = scenario.robot.n_dof
+
+    def rhs(tau: float, y: FloatArray) -> FloatArray:
+        reference = scenario.trajectory(tau)
+        request = scenario.controller.request(y[:n], y[n:], *reference)
+        return plant.derivative(tau, y, _allocate(scenario, request).tensions)
+
+    solution = solve_ivp(rhs, (t, t + dt), state, method="RK45", rtol=1e-9, atol=1e-11)
+    if not solution.success:
+        raise Divergence(f"solve_ivp failed at t = {t:.4f} s: {solution.message}")
+    return solution.y[:, -1]
+
+
+def run_closed_loop(config: ScenarioConfig | Scenario, out_dir: str | Path | None = None, *,
+                    backend: str | None = None, progress: Callable[[int], None] | None = None) -> RunResult:
+    """Run one scenario and return its log and summary.
+
+    Parameters
+    ----------
+    config : ScenarioConfig or Scenario
+    out_dir : path, optional
+        Folder for ``log.npz`` (written incrementally); None keeps it in memory.
+    backend : str, optional
+        Overrides the config's back-end.
+    progress : callable, optional
+        Called with the number of ticks done since the last call (a tqdm ``update``).
+
+    Returns
+    -------
+    RunResult
+        ``completed`` is False when the state diverged; the log then holds
+        every tick up to the divergence.
+    """
+    from taut.sim.plant import Plant
+
+    scenario = config if isinstance(config, Scenario) else build_scenario(config, backend)
+    plant = Plant(scenario.robot, scenario.ship)
+    n = scenario.robot.n_dof
+    dt = 1.0 / scenario.control_rate
+    n_ticks = int(round(scenario.duration * scenario.control_rate))
+    writer = LogWriter(out_dir, scenario.flush_every, scenario.metadata)
+    state = np.concatenate([scenario.x0, scenario.xdot0])
+    scenario.allocator.reset()
+    completed, message = False, ""
+    psi_index = scenario.robot.dof_names.index("psi_b") if "psi_b" in scenario.robot.dof_names else None
+    has_term = scenario.controller.uncontrolled is not None
+    wall_start = time.perf_counter()
+    try:
+        for k in range(n_ticks):
+            t = k * dt
+            x, xdot = state[:n], state[n:]
+            _check_state(scenario, t, x, xdot)
+            x_d, xdot_d, xddot_d = scenario.trajectory(t)
+            request = scenario.controller.request(x, xdot, x_d, xdot_d, xddot_d)
+            outcome = _allocate(scenario, request)
+            writer.append(
+                t=t, x=x.copy(), xdot=xdot.copy(), x_d=x_d, xdot_d=xdot_d, xddot_d=xddot_d,
+                wrench=request.w, sliding=request.sliding, gains=request.gains,
+                disturbance_bound=request.disturbance_bound, tensions=outcome.tensions,
+                status=outcome.status, solve_time=outcome.solve_time,
+                wrench_residual=outcome.wrench_residual, m_interval=np.array(outcome.m_interval),
+                m=outcome.m, psi_b=x[psi_index] if psi_index is not None else math.nan,
+                psi_target=request.psi_target, alloc_W=request.W, alloc_w=request.w,
+                alloc_term_a=request.term_a if has_term else np.zeros(scenario.robot.n_cables),
+                alloc_term_b=request.term_b,
+            )
+            if scenario.integrator == "continuous":
+                state = _continuous(scenario, plant, t, state, dt)
+            else:
+                state = _rk4_hold(scenario, plant, t, state, outcome.tensions, dt)
+            if progress is not None:
+                progress(1)
+        completed = True
+    except Divergence as error:
+        message = str(error)
+    except KeyboardInterrupt:
+        message = "interrupted"
+        raise
+    finally:
+        wall = time.perf_counter() - wall_start
+        writer.metadata.update(completed=completed, stop_reason=message, wall_time_s=wall)
+        log = writer.close()
+    summary = summarize(log, wall_time=wall)
+    return RunResult(log, summary, completed, message)
