@@ -1,0 +1,1 @@
+"""Analyses of robot models: wrench feasibility along trajectories and over grids."""

@@ -1,0 +1,146 @@
+"""Choosing the crane's top anchors a4-a6 with the feasibility analysis.
+
+The ``crane`` scenario moves a4-a6 of Table 1 to ``z = 0`` (the top of frame A)
+so cables 4-6 loop under their pulleys on C.  :func:`search_crane_anchors`
+scans their ``y`` positions on a grid and scores each choice along the paper's
+desired trajectory: the reduced system (``psi_b`` row dropped, eq. 30) must be
+wrench-feasible with a large margin above ``t_min`` while the full 6-DOF system
+should not be.  For speed the scan uses the exact closed forms for one
+redundancy (reduced, r = 1) and none (full, r = 0) with no upper bound; the
+chosen geometry is then checked with the LP of :mod:`taut.analysis.feasibility`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import itertools
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from taut.analysis.feasibility import required_wrench
+from taut.analysis.trajectory import PAPER_DURATION, paper_desired_trajectory
+from taut.robots.dual_stage import REDUCED_DROP, dual_stage
+from taut.robots.layout import FloatArray
+from taut.robots.robot import CableRobot
+from taut.robots.routing import CableRoute
+from taut.robots.ship import ShipMotion
+
+#: Null-vector components smaller than this count as zero in the r = 1 closed form.
+_NULL_TOL = 1e-9
+
+
+def square_margin(W: FloatArray, w: FloatArray, t_min: float) -> FloatArray:
+    """Margin ``min(W^-1 w) - t_min`` for square ``W`` (``(K, n, n)``); ``-inf`` where singular."""
+    singular = np.linalg.cond(W) > 1e12
+    safe = np.where(singular[:, None, None], np.eye(W.shape[-1]), W)
+    tensions = np.linalg.solve(safe, w[..., None])[..., 0]
+    return np.where(singular, -np.inf, tensions.min(axis=-1) - t_min)
+
+
+def one_redundancy_margin(W: FloatArray, w: FloatArray, t_min: float) -> FloatArray:
+    """``max_m min_i (Tbar + n m)_i - t_min`` for ``(K, n-1, n)`` full-rank ``W`` (no upper bound).
+
+    ``Tbar`` is the minimum-norm solution and ``n`` the null vector.  The
+    maximum of the concave piecewise-linear function of ``m`` sits at a
+    crossing of two of its lines unless all null components have one sign.
+    """
+    _, sigma, vt = np.linalg.svd(W)
+    null = vt[:, -1, :]
+    rank_deficient = sigma[:, -1] < 1e-12 * sigma[:, 0]
+    particular = np.einsum("kij,ki->kj", np.linalg.pinv(W).transpose(0, 2, 1), w)
+    n_cables = W.shape[-1]
+    best = np.full(W.shape[0], -np.inf)
+    for i, j in itertools.combinations(range(n_cables), 2):
+        slope = null[:, i] - null[:, j]
+        ok = np.abs(slope) > _NULL_TOL
+        m = np.where(ok, (particular[:, j] - particular[:, i]) / np.where(ok, slope, 1.0), 0.0)
+        value = (particular + null * m[:, None]).min(axis=-1)
+        best = np.where(ok, np.maximum(best, value), best)
+    one_sign = np.all(null >= -_NULL_TOL, axis=-1) | np.all(null <= _NULL_TOL, axis=-1)
+    flat = np.abs(null) <= _NULL_TOL
+    bounded_by_flat = np.where(flat, particular, np.inf).min(axis=-1)
+    best = np.where(one_sign, bounded_by_flat, best)
+    return np.where(rank_deficient, -np.inf, best - t_min)
+
+
+def with_top_anchors(robot: CableRobot, y_positions: ArrayLike, cables: tuple[str, ...] = ("4", "5", "6")) -> CableRobot:
+    """``robot`` with the anchors of ``cables`` moved to ``(y, 0)``, keeping their routes."""
+    y_positions = list(np.asarray(y_positions, dtype=float))
+    if len(y_positions) != len(cables):
+        raise ValueError(f"need one y position per cable {cables}, got {len(y_positions)}")
+    moved = dict(zip(cables, y_positions))
+    routes = tuple(
+        dataclasses.replace(c, anchor=(moved[c.name], 0.0)) if c.name in moved else c for c in robot.cables
+    )
+    return dataclasses.replace(robot, cables=routes, name="crane")
+
+
+@dataclass(frozen=True)
+class AnchorScore:
+    """Minimum margins (N) along the trajectory for one choice of anchors."""
+
+    anchors: tuple[float, float, float]
+    reduced_static: float
+    reduced_dynamic: float
+    full_static: float
+    full_fraction_feasible: float
+
+    @property
+    def reduced_worst(self) -> float:
+        return min(self.reduced_static, self.reduced_dynamic)
+
+
+def trajectory_wrenches(robot: CableRobot, times: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Poses of the paper's desired trajectory and two required wrenches (``(K, 6)`` each).
+
+    ``static``: gravity only; ``dynamic``: ``M xdd_d + D(x_d, xdot_d, X_A)``
+    with the paper's ship motion.
+    """
+    pose, velocity, acceleration = paper_desired_trajectory(times)
+    ship = ShipMotion.paper()
+    static = required_wrench(robot, pose)
+    dynamic = required_wrench(robot, pose, velocity, acceleration, [ship.state(t) for t in times])
+    return pose, static, dynamic
+
+
+def score_anchors(robot: CableRobot, times: FloatArray, t_min: float) -> AnchorScore:
+    """Closed-form margins of ``robot`` along the desired trajectory sampled at ``times``."""
+    pose, static, dynamic = trajectory_wrenches(robot, times)
+    W = robot.structure_matrix(pose)
+    keep = [i for i in range(robot.n_dof) if i != robot.layout.dof_index(REDUCED_DROP)]
+    reduced_static = one_redundancy_margin(W[:, keep], static[:, keep], t_min)
+    reduced_dynamic = one_redundancy_margin(W[:, keep], dynamic[:, keep], t_min)
+    full = square_margin(W, static, t_min)
+    anchors = tuple(c.anchor[0] for c in robot.cables[3:])
+    return AnchorScore(
+        anchors=anchors,  # type: ignore[arg-type]
+        reduced_static=float(reduced_static.min()),
+        reduced_dynamic=float(reduced_dynamic.min()),
+        full_static=float(full.min()),
+        full_fraction_feasible=float(np.mean(full >= 0)),
+    )
+
+
+def search_crane_anchors(
+    y_grid: ArrayLike = np.arange(-3.0, 3.01, 0.25),
+    t_min: float = 50.0,
+    n_samples: int = 201,
+) -> list[AnchorScore]:
+    """Score every ordered choice ``y4 > y5 > y6`` from ``y_grid`` (m); best reduced margin first.
+
+    Only choices whose full 6-DOF system is infeasible somewhere along the
+    trajectory are returned.
+    """
+    base = dual_stage("paper")
+    times = np.linspace(0.0, PAPER_DURATION, n_samples)
+    scores = []
+    for y4, y5, y6 in itertools.combinations(sorted(np.asarray(y_grid, dtype=float), reverse=True), 3):
+        try:
+            score = score_anchors(with_top_anchors(base, (y4, y5, y6)), times, t_min)
+        except ValueError:
+            continue  # a segment of zero length along the trajectory
+        if score.full_fraction_feasible < 1.0:
+            scores.append(score)
+    return sorted(scores, key=lambda s: -s.reduced_worst)

@@ -1,0 +1,184 @@
+"""Wrench feasibility: can ``t_min <= T <= t_max`` produce the wrench a pose needs?
+
+For each pose the linear programme (HiGHS through ``scipy.optimize.linprog``)
+
+    maximise s   subject to   W T = w,   T >= t_min + s,   T <= t_max
+
+gives the *margin* ``s*``: how far above ``t_min`` every tension can be kept.
+The pose is feasible iff ``s* >= 0``.  ``s* = -inf`` means ``W T = w`` (with
+``T <= t_max``) has no solution at all (e.g. at a singular pose); ``s* = +inf``
+means the margin is unbounded (a strictly positive null vector and no upper
+bound).  The *reduced* system of the paper (eq. 30) drops the ``psi_b`` row.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Sequence
+
+import numpy as np
+from numpy.typing import ArrayLike
+from scipy.optimize import linprog
+
+from taut.robots.layout import FloatArray
+from taut.robots.robot import CableRobot
+from taut.robots.ship import ShipState
+
+#: Margins above this (N) are reported as unbounded (+inf).
+MARGIN_CAP = 1e9
+
+
+@dataclass(frozen=True)
+class FeasibilityReport:
+    """Per-pose result of :func:`wrench_feasibility`.
+
+    Attributes
+    ----------
+    feasible
+        ``(K,)`` bool, ``margin >= 0``.
+    margin
+        ``(K,)`` largest ``s`` (N) with ``T >= t_min + s`` and ``T <= t_max``.
+    tensions
+        ``(K, n)`` tensions (N) achieving the margin; rows are NaN where
+        ``margin = -inf`` (no tension vector produces the wrench).
+    rows
+        Names of the wrench components (rows of ``W``) that were required.
+    t_min, t_max
+        The bounds used (N).
+    """
+
+    feasible: np.ndarray
+    margin: FloatArray
+    tensions: FloatArray
+    rows: tuple[str, ...]
+    t_min: float
+    t_max: float
+
+    @property
+    def fraction_feasible(self) -> float:
+        return float(np.mean(self.feasible))
+
+    @property
+    def min_margin(self) -> float:
+        return float(np.min(self.margin))
+
+
+def margin_lp(W: ArrayLike, w: ArrayLike, t_min: float, t_max: float = np.inf) -> tuple[float, FloatArray | None]:
+    """Largest ``s`` with ``W T = w``, ``t_min + s <= T <= t_max`` for one pose.
+
+    Parameters
+    ----------
+    W
+        ``(m, n)`` structure matrix rows that must be matched.
+    w
+        ``(m,)`` required wrench (N, N m).
+    t_min, t_max
+        Tension bounds, N.
+
+    Returns
+    -------
+    (margin, tensions)
+        ``margin`` in N (``-inf`` if infeasible for every ``s``, ``+inf`` if
+        unbounded); ``tensions`` ``(n,)`` or ``None`` when ``margin = -inf``.
+    """
+    W = np.asarray(W, dtype=float)
+    w = np.asarray(w, dtype=float)
+    m, n = W.shape
+    if w.shape != (m,):
+        raise ValueError(f"w must have shape ({m},), got {w.shape}")
+    if not (np.all(np.isfinite(W)) and np.all(np.isfinite(w))):
+        raise ValueError("W and w must be finite")
+    if t_min > t_max:
+        raise ValueError(f"t_min ({t_min}) must not exceed t_max ({t_max})")
+    cost = np.zeros(n + 1)
+    cost[-1] = -1.0
+    a_eq = np.hstack([W, np.zeros((m, 1))])
+    a_ub = np.hstack([-np.eye(n), np.ones((n, 1))])
+    b_ub = np.full(n, -float(t_min))
+    upper = None if np.isinf(t_max) else float(t_max)
+    bounds = [(None, upper)] * n + [(None, MARGIN_CAP)]
+    result = linprog(cost, A_ub=a_ub, b_ub=b_ub, A_eq=a_eq, b_eq=w, bounds=bounds, method="highs")
+    if result.status == 2:
+        return -np.inf, None
+    if result.status != 0:
+        raise RuntimeError(f"HiGHS failed on the margin LP: {result.message}")
+    margin = float(result.x[-1])
+    return (np.inf if margin >= MARGIN_CAP * (1 - 1e-9) else margin), result.x[:n]
+
+
+def required_wrench(
+    robot: CableRobot,
+    poses: ArrayLike,
+    velocities: ArrayLike | None = None,
+    accelerations: ArrayLike | None = None,
+    ship_states: Sequence[ShipState] | None = None,
+) -> FloatArray:
+    """Wrench ``W T`` must supply: ``M xdd + D(x, xdot, X_A)``, shape ``(K, n_dof)`` (N, N m).
+
+    With only ``poses`` this is the static wrench (gravity, frame A fixed).
+    """
+    poses = robot.layout.check_state("poses", np.atleast_2d(poses))
+    velocities = np.zeros_like(poses) if velocities is None else robot.layout.check_state("velocities", velocities)
+    accelerations = (
+        np.zeros_like(poses) if accelerations is None else robot.layout.check_state("accelerations", accelerations)
+    )
+    if velocities.shape != poses.shape or accelerations.shape != poses.shape:
+        raise ValueError("poses, velocities and accelerations must have the same shape")
+    inertial = accelerations @ robot.mass_matrix()
+    if ship_states is None:
+        return inertial + robot.bias(poses, velocities)
+    if len(ship_states) != len(poses):
+        raise ValueError(f"need one ship state per pose ({len(poses)}), got {len(ship_states)}")
+    return inertial + np.array([robot.bias(x, v, s) for x, v, s in zip(poses, velocities, ship_states)])
+
+
+def wrench_feasibility(
+    robot: CableRobot,
+    poses: ArrayLike,
+    wrenches: ArrayLike | None = None,
+    t_min: float = 0.0,
+    t_max: float = np.inf,
+    drop: Sequence[str] = (),
+) -> FeasibilityReport:
+    """Feasibility and margin of the required wrench at each pose.
+
+    Parameters
+    ----------
+    robot
+        The robot model.
+    poses
+        ``(K, n_dof)`` poses in frame A.
+    wrenches
+        ``(K, n_dof)`` required wrenches (see :func:`required_wrench`);
+        default: the static gravity wrench.
+    t_min, t_max
+        Tension bounds, N.
+    drop
+        Coordinates whose rows are not required, e.g. ``("psi_b",)`` for the
+        paper's reduced system (eq. 30).
+
+    Returns
+    -------
+    FeasibilityReport
+    """
+    poses = robot.layout.check_state("poses", np.atleast_2d(poses))
+    wrenches = required_wrench(robot, poses) if wrenches is None else np.atleast_2d(np.asarray(wrenches, dtype=float))
+    if wrenches.shape != poses.shape:
+        raise ValueError(f"wrenches must have shape {poses.shape}, got {wrenches.shape}")
+    dropped = set(robot.dof_index(drop))
+    keep = [i for i in range(robot.n_dof) if i not in dropped]
+    W = robot.structure_matrix(poses)[:, keep, :]
+    margin = np.empty(len(poses))
+    tensions = np.full((len(poses), robot.n_cables), np.nan)
+    for k in range(len(poses)):
+        margin[k], solution = margin_lp(W[k], wrenches[k, keep], t_min, t_max)
+        if solution is not None:
+            tensions[k] = solution
+    return FeasibilityReport(
+        feasible=margin >= 0.0,
+        margin=margin,
+        tensions=tensions,
+        rows=tuple(robot.dof_names[i] for i in keep),
+        t_min=float(t_min),
+        t_max=float(t_max),
+    )
