@@ -1,0 +1,170 @@
+"""Scoring one answer and aggregating many: the bench's metrics.
+
+Every answer a back-end gives through taut is checked again here, with the
+bench's own tolerances, against the problem and against the feasibility LP's
+verdict.  Outcomes:
+
+``optimal``
+    claimed optimal, within tolerance of ``W T = w`` and the bounds, objective
+    within ``gap_tol`` of the exact optimum (the success the tables count);
+``suboptimal``
+    claimed optimal and feasible but farther from the optimum (the paper's
+    ``interval`` rule is a selection rule, not an optimiser);
+``false-solved``
+    claimed optimal although the LP says infeasible, or claimed optimal with
+    tensions that fail the bench's residual or bound check;
+``infeasible``
+    LP-infeasible and reported infeasible (or relaxed by a fallback): agreement;
+``flagged``
+    the allocator marked the answer ``inaccurate`` (a solver's lie it caught);
+``missed``
+    LP-feasible but reported infeasible or failed;
+``failed``
+    LP-infeasible and reported failed.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Iterable
+
+import numpy as np
+
+from taut.allocation.problem import AllocationProblem
+
+#: Shift of the shifted geometric mean of times, in microseconds.  qpbenchmark
+#: (github.com/qpsolvers/qpbenchmark, README "Shifted geometric mean") uses
+#: ``sh = 10`` in its own time unit; the bench applies the same formula to
+#: times in us, so problems far below 10 us weigh less than a raw geometric
+#: mean would make them.
+TIME_SHIFT_US = 10.0
+
+OUTCOMES = ("optimal", "suboptimal", "false-solved", "infeasible", "flagged", "missed", "failed")
+
+
+@dataclass(frozen=True)
+class Tolerances:
+    """Bench acceptance thresholds (all relative, dimensionless).
+
+    ``residual``: ``||W T - w||_inf / max(1, ||w||_inf, ||W||_inf ||T||_inf)``
+    (``||W||_inf`` the largest absolute row sum);
+    ``bounds``: worst bound violation / ``max(1, ||T||_inf, largest finite |bound|)``.
+    These are the allocator's own scales (``taut.allocation.verify``) floored
+    at 1 N, so an answer taut accepts is not rejected here for a unit choice;
+    ``gap``: ``|J - J*| / max(1, |J*|)`` with J* the exact optimum.
+    """
+
+    residual: float = 1e-6
+    bounds: float = 1e-6
+    gap: float = 1e-6
+
+
+@dataclass(frozen=True)
+class Score:
+    """The bench's verdict on one answer."""
+
+    outcome: str
+    residual: float
+    bound_violation: float
+    objective: float
+    gap: float | None
+
+    @property
+    def agrees_with_lp(self) -> bool:
+        return self.outcome in ("optimal", "suboptimal", "infeasible")
+
+
+def primal_residuals(problem: AllocationProblem, tensions: np.ndarray) -> tuple[float, float]:
+    """(relative wrench residual, relative bound violation) of ``tensions``; see :class:`Tolerances`."""
+    tensions = np.asarray(tensions, dtype=float)
+    if tensions.shape != (problem.n,) or not np.all(np.isfinite(tensions)):
+        return np.inf, np.inf
+    size = float(np.max(np.abs(tensions)))
+    matrix_norm = float(np.max(np.sum(np.abs(problem.W), axis=1)))
+    wrench_scale = max(1.0, float(np.max(np.abs(problem.w))), matrix_norm * size)
+    residual = float(np.max(np.abs(problem.W @ tensions - problem.w))) / wrench_scale
+    violation = float(np.max(np.concatenate([problem.t_min - tensions, tensions - problem.t_max, [0.0]])))
+    bounds = np.abs(np.concatenate([problem.t_min, problem.t_max]))
+    bound_scale = float(np.max(bounds[np.isfinite(bounds)], initial=0.0))
+    return residual, violation / max(1.0, size, bound_scale)
+
+
+def relative_gap(objective: float, reference: float) -> float:
+    """``|J - J*| / max(1, |J*|)``."""
+    return abs(objective - reference) / max(1.0, abs(reference))
+
+
+def score(problem: AllocationProblem, lp_feasible: bool, status: str, tensions: np.ndarray,
+          reference_objective: float | None, tolerances: Tolerances = Tolerances()) -> Score:
+    """Score one answer (``status`` as the taut status string) against the LP and the optimum.
+
+    ``reference_objective`` is J* of the exact optimum (None for LP-infeasible
+    problems or when no reference could be computed; the answer then cannot be
+    ``optimal`` or ``suboptimal`` on gap grounds and is judged feasible-only).
+    """
+    residual, violation = primal_residuals(problem, tensions)
+    objective = problem.objective(tensions) if np.all(np.isfinite(tensions)) else np.inf
+    gap = None if reference_objective is None else relative_gap(objective, reference_objective)
+    status = str(status)
+    if status == "optimal":
+        verified = residual <= tolerances.residual and violation <= tolerances.bounds
+        if not lp_feasible or not verified:
+            outcome = "false-solved"
+        elif gap is not None and gap > tolerances.gap:
+            outcome = "suboptimal"
+        else:
+            outcome = "optimal"
+    elif status == "inaccurate":
+        outcome = "flagged"
+    elif lp_feasible:
+        outcome = "missed"
+    elif status in ("infeasible", "relaxed"):
+        outcome = "infeasible"
+    else:
+        outcome = "failed"
+    return Score(outcome=outcome, residual=residual, bound_violation=violation, objective=objective, gap=gap)
+
+
+def shifted_geometric_mean(values: Iterable[float], shift: float = TIME_SHIFT_US) -> float:
+    """``(prod (v_i + shift))^(1/N) - shift``, as in qpbenchmark.
+
+    Raises
+    ------
+    ValueError
+        On an empty input or a value below ``-shift``.
+    """
+    array = np.asarray(list(values), dtype=float)
+    if array.size == 0:
+        raise ValueError("shifted geometric mean of no values")
+    if np.any(array + shift <= 0.0):
+        raise ValueError("shifted geometric mean needs values > -shift")
+    return float(np.exp(np.mean(np.log(array + shift))) - shift)
+
+
+def time_summary(times_us: Iterable[float]) -> dict[str, float]:
+    """Median, p99, shifted geometric mean and max of per-call times (us)."""
+    array = np.asarray(list(times_us), dtype=float)
+    if array.size == 0:
+        return {"median": float("nan"), "p99": float("nan"), "sgm": float("nan"), "max": float("nan")}
+    return {
+        "median": float(np.median(array)),
+        "p99": float(np.percentile(array, 99)),
+        "sgm": shifted_geometric_mean(array),
+        "max": float(np.max(array)),
+    }
+
+
+def outcome_counts(outcomes: Iterable[str]) -> dict[str, int]:
+    """How many answers fell in each of :data:`OUTCOMES`."""
+    counts = dict.fromkeys(OUTCOMES, 0)
+    for outcome in outcomes:
+        counts[outcome] += 1
+    return counts
+
+
+def largest_step(tensions: np.ndarray) -> float:
+    """``max_k ||T_k - T_(k-1)||_inf`` over a (K, n) sequence of tensions (N); 0 for K < 2."""
+    tensions = np.asarray(tensions, dtype=float)
+    if tensions.shape[0] < 2:
+        return 0.0
+    return float(np.max(np.abs(np.diff(tensions, axis=0))))

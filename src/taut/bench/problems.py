@@ -1,0 +1,98 @@
+"""Benchmark problems: an allocation problem plus what the bench knows about it.
+
+Every problem carries the verdict of an independent feasibility LP (scipy's
+HiGHS) so that each back-end's status can be scored against it.  The LP lives
+here, not in the allocator, on purpose: the bench must not grade the
+allocator with the allocator's own feasibility check.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from scipy.optimize import linprog
+
+from taut.allocation.problem import AllocationProblem
+
+
+@dataclass(frozen=True)
+class BenchProblem:
+    """One allocation problem of a problem set.
+
+    Attributes
+    ----------
+    problem : AllocationProblem
+        What every back-end is asked to solve.
+    lp_feasible : bool
+        Verdict of the feasibility LP ``W T = w, t_min <= T <= t_max``.
+    group : str
+        Sub-family inside the set (e.g. ``"6x8-trajectory"``, ``"m3-n5-terms"``);
+        problems of one sequence share a group.
+    index : int
+        Position inside the set (tick number for sequences).
+    meta : dict
+        Generator parameters worth keeping (pose, seed, ...), JSON-serialisable.
+    """
+
+    problem: AllocationProblem
+    lp_feasible: bool
+    group: str
+    index: int
+    meta: dict[str, Any] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class ProblemSet:
+    """A named, seeded list of problems.
+
+    Groups named in ``sequence_groups`` are consecutive ticks of a motion:
+    the bench runs them in order, warm started (and also cold), and reports
+    the largest tension step between ticks.  A set whose source is not
+    available here (e.g. the robot model has not landed) is ``pending`` with the
+    reason in ``note`` and no problems.
+    """
+
+    name: str
+    description: str
+    problems: tuple[BenchProblem, ...]
+    seed: int
+    sequence_groups: tuple[str, ...] = ()
+    note: str = ""
+    pending: bool = False
+
+    @property
+    def groups(self) -> list[str]:
+        """Group names in order of first appearance."""
+        return list(dict.fromkeys(p.group for p in self.problems))
+
+    def group(self, name: str) -> list[BenchProblem]:
+        """The problems of group ``name`` in set order."""
+        return [p for p in self.problems if p.group == name]
+
+
+def lp_feasible(W: np.ndarray, w: np.ndarray, t_lo: np.ndarray, t_hi: np.ndarray) -> bool:
+    """Whether some T satisfies ``W T = w`` and ``t_lo <= T <= t_hi`` (HiGHS LP).
+
+    Raises
+    ------
+    RuntimeError
+        When HiGHS neither finds a point nor proves infeasibility (iteration
+        limit, numerical trouble): a problem without a clear verdict must not
+        enter a benchmark set.
+    """
+    n = W.shape[1]
+    bounds = [(lo, None if np.isinf(hi) else hi) for lo, hi in zip(t_lo, t_hi)]
+    result = linprog(np.zeros(n), A_eq=W, b_eq=w, bounds=bounds, method="highs")
+    if result.status == 0:
+        return True
+    if result.status == 2:
+        return False
+    raise RuntimeError(f"feasibility LP gave no verdict (HiGHS status {result.status}: {result.message})")
+
+
+def bench_problem(problem: AllocationProblem, group: str, index: int, **meta: Any) -> BenchProblem:
+    """Wrap ``problem`` with its LP verdict."""
+    verdict = lp_feasible(problem.W, problem.w, problem.t_min, problem.t_max)
+    return BenchProblem(problem=problem, lp_feasible=verdict, group=group, index=index, meta=dict(meta))

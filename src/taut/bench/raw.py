@@ -1,0 +1,269 @@
+"""Raw solver calls: each solver driven directly, without taut, on the same QP.
+
+These are the denominators of the overhead ratios.  Each adapter takes the
+:class:`~taut.allocation.problem.QPData` a back-end would see (built outside
+the timed region) and does, inside it, only what a hand-written controller
+calling that solver would have to do each tick: put ``H, f, W, w, t_lo, t_hi``
+into the solver's native layout and call it.  Persistent adapters (osqp,
+clarabel, cvxpy) set their workspace up on the first call of a shape and then
+update it in place, exactly like the persistent back-ends they are compared
+with; they warm start from their own previous solution.
+
+An adapter returns the tensions or None (no solution); it never verifies.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+from typing import Any, Callable, Protocol
+
+import numpy as np
+import scipy.sparse as sp
+
+from taut.allocation.problem import QPData
+
+#: Value the sparse solvers take for "no bound" (OSQP's own infinity).
+SOLVER_INF = 1e30
+
+
+class RawSolver(Protocol):
+    """A solver called directly; ``solve`` is what gets timed."""
+
+    name: str
+
+    def solve(self, qp: QPData) -> np.ndarray | None: ...
+
+    def reset(self) -> None: ...
+
+
+class DaqpRaw:
+    """``daqp.solve`` with the bounds as simple bounds and ``W T = w`` as equality rows."""
+
+    name = "daqp"
+
+    def __init__(self, options: dict[str, Any] | None = None) -> None:
+        import daqp
+
+        self._solve = daqp.solve
+        self._options = dict(options or {})
+        self._sense: dict[tuple[int, int], np.ndarray] = {}
+
+    def solve(self, qp: QPData) -> np.ndarray | None:
+        m, n = qp.W.shape
+        sense = self._sense.get((m, n))
+        if sense is None:
+            sense = self._sense[(m, n)] = np.concatenate([np.zeros(n), np.full(m, 5)]).astype(np.int32)
+        upper = np.concatenate([np.minimum(qp.t_hi, SOLVER_INF), qp.w])
+        lower = np.concatenate([np.maximum(qp.t_lo, -SOLVER_INF), qp.w])
+        x, _, exitflag, _ = self._solve(qp.H, qp.f, qp.W, upper, lower, sense, **self._options)
+        return np.asarray(x) if exitflag >= 1 else None
+
+    def reset(self) -> None:
+        pass
+
+
+class QuadprogRaw:
+    """``quadprog.solve_qp`` (Goldfarb-Idnani): ``C' T >= b`` with the first m rows equalities."""
+
+    name = "quadprog"
+
+    def __init__(self, options: dict[str, Any] | None = None) -> None:
+        import quadprog
+
+        self._solve = quadprog.solve_qp
+
+    def solve(self, qp: QPData) -> np.ndarray | None:
+        n = qp.n
+        finite = np.isfinite(qp.t_hi)
+        eye = np.eye(n)
+        C = np.hstack([qp.W.T, eye, -eye[:, finite]])
+        b = np.concatenate([qp.w, qp.t_lo, -qp.t_hi[finite]])
+        try:
+            return self._solve(qp.H, -qp.f, C, b, qp.m)[0]
+        except ValueError:  # quadprog's way of saying "constraints are inconsistent"
+            return None
+
+    def reset(self) -> None:
+        pass
+
+
+class QpsolversRaw:
+    """``qpsolvers.solve_qp(P, q, A=W, b=w, lb, ub, solver=...)``: one-shot, as qpsolvers users call it."""
+
+    def __init__(self, solver: str, options: dict[str, Any] | None = None) -> None:
+        import qpsolvers
+
+        self.name = f"qpsolvers.solve_qp:{solver}"
+        self._solver = solver
+        self._solve = qpsolvers.solve_qp
+        self._options = dict(options or {})
+
+    def solve(self, qp: QPData) -> np.ndarray | None:
+        return self._solve(qp.H, qp.f, A=qp.W, b=qp.w, lb=qp.t_lo, ub=qp.t_hi, solver=self._solver,
+                           **self._options)
+
+    def reset(self) -> None:
+        pass
+
+
+def _upper_triangle_csc(H: np.ndarray) -> tuple[sp.csc_matrix, tuple[np.ndarray, np.ndarray]]:
+    """Upper triangle of H as CSC with every entry stored, and the (row, col) of its data.
+
+    Storing structural zeros keeps the sparsity pattern fixed, so later
+    ``update(Px=H[index])`` calls stay valid whatever the values.
+    """
+    n = H.shape[0]
+    cols = np.repeat(np.arange(n), np.arange(1, n + 1))
+    rows = np.concatenate([np.arange(j + 1) for j in range(n)])
+    index = (rows, cols)
+    matrix = sp.csc_matrix((H[index] + 0.0, rows, np.concatenate([[0], np.cumsum(np.arange(1, n + 1))])),
+                           shape=(n, n))
+    return matrix, index
+
+
+def _stacked_csc(W: np.ndarray) -> sp.csc_matrix:
+    """``[W; I]`` as CSC with every entry of W stored (fixed pattern, column j: W[:, j] then 1)."""
+    m, n = W.shape
+    indices = np.concatenate([np.concatenate([np.arange(m), [m + j]]) for j in range(n)])
+    return sp.csc_matrix((_stacked_data(W), indices, np.arange(0, (m + 1) * (n + 1), m + 1)),
+                         shape=(m + n, n))
+
+
+def _stacked_data(W: np.ndarray) -> np.ndarray:
+    """CSC data of :func:`_stacked_csc` for new values of W."""
+    return np.vstack([W, np.ones(W.shape[1])]).T.ravel()
+
+
+class OsqpRaw:
+    """A persistent ``osqp.OSQP`` workspace: ``setup`` once per shape, then ``update`` + ``solve``.
+
+    ``A = [W; I]``, ``l = [w; t_lo]``, ``u = [w; t_hi]``; pass the settings the
+    taut ``osqp`` back-end uses so that both do the same work.
+    """
+
+    name = "osqp"
+
+    def __init__(self, settings: dict[str, Any] | None = None) -> None:
+        import osqp
+
+        self._osqp = osqp
+        self._settings = {"verbose": False, **(settings or {})}
+        self._workspace: Any = None
+        self._shape: tuple[int, int] | None = None
+        self._p_index: tuple[np.ndarray, np.ndarray] | None = None
+
+    def reset(self) -> None:
+        """Forget the warm start; keep the workspace and its factorisation (as the back-end does)."""
+        if self._workspace is not None:
+            m, n = self._shape
+            self._workspace.warm_start(x=np.zeros(n), y=np.zeros(m + n))
+
+    def solve(self, qp: QPData) -> np.ndarray | None:
+        lower = np.concatenate([qp.w, np.maximum(qp.t_lo, -SOLVER_INF)])
+        upper = np.concatenate([qp.w, np.minimum(qp.t_hi, SOLVER_INF)])
+        if self._workspace is None or self._shape != qp.W.shape:
+            P, self._p_index = _upper_triangle_csc(qp.H)
+            self._workspace = self._osqp.OSQP()
+            self._workspace.setup(P=P, q=qp.f, A=_stacked_csc(qp.W), l=lower, u=upper, **self._settings)
+            self._shape = qp.W.shape
+        else:
+            self._workspace.update(q=qp.f, l=lower, u=upper, Px=qp.H[self._p_index], Ax=_stacked_data(qp.W))
+        result = self._workspace.solve()
+        return result.x if result.info.status_val in (1, 2) else None
+
+
+class ClarabelRaw:
+    """A persistent ``clarabel.DefaultSolver``, data updated in place where clarabel allows it.
+
+    Cones: ``W T + s = w, s in {0}^m``; ``-T + s = -t_lo`` and ``T + s = t_hi``
+    (finite rows only) in the non-negative cone.  A new solver is built when
+    the shape or the set of finite upper bounds changes, or when clarabel
+    refuses the update (``is_data_update_allowed`` false, e.g. with presolve).
+    """
+
+    name = "clarabel"
+
+    def __init__(self, settings: dict[str, Any] | None = None) -> None:
+        import clarabel
+
+        self._clarabel = clarabel
+        self._settings = clarabel.DefaultSettings()
+        self._settings.verbose = False
+        for key, value in (settings or {}).items():
+            setattr(self._settings, key, value)
+        self._solver: Any = None
+        self._key: tuple | None = None
+
+    def reset(self) -> None:
+        """Nothing to forget: an interior-point method starts each solve afresh."""
+
+    def _matrices(self, qp: QPData, finite: np.ndarray) -> tuple[sp.csc_matrix, np.ndarray, sp.csc_matrix,
+                                                                   np.ndarray]:
+        eye = np.eye(qp.n)
+        A = np.vstack([qp.W, -eye, eye[finite]])
+        b = np.concatenate([qp.w, -qp.t_lo, qp.t_hi[finite]])
+        P, _ = _upper_triangle_csc(qp.H)
+        rows, cols = np.nonzero(np.ones_like(A))
+        order = np.lexsort((rows, cols))
+        A_csc = sp.csc_matrix((A[rows[order], cols[order]], (rows[order], cols[order])), shape=A.shape)
+        return P, qp.f, A_csc, b
+
+    def solve(self, qp: QPData) -> np.ndarray | None:
+        finite = np.isfinite(qp.t_hi)
+        key = (qp.W.shape, tuple(finite))
+        P, q, A, b = self._matrices(qp, finite)
+        if self._solver is not None and self._key == key and self._solver.is_data_update_allowed():
+            self._solver.update(P=P, q=q, A=A, b=b)
+        else:
+            cones = [self._clarabel.ZeroConeT(qp.m), self._clarabel.NonnegativeConeT(qp.n + int(finite.sum()))]
+            self._solver = self._clarabel.DefaultSolver(P, q, A, b, cones, self._settings)
+            self._key = key
+        solution = self._solver.solve()
+        return np.asarray(solution.x) if str(solution.status) in ("Solved", "AlmostSolved") else None
+
+
+class CvxpyRaw:
+    """cvxpy re-solving its own DPP-parameterised problem (compiled once per shape).
+
+    ``minimise 1/2 ||R T||^2 + f.T  s.t.  W T = w, T >= t_lo, T_F <= t_hi,F``
+    with ``R = chol(H)'`` and F the finite upper bounds; W, w, R, f and the
+    bounds are parameters, so a new problem only sets values and calls
+    ``problem.solve`` (cvxpy's own fast path for parameterised problems).
+    """
+
+    def __init__(self, solver: str | None = None) -> None:
+        import cvxpy
+
+        self._cp = cvxpy
+        self._solver = solver.upper() if solver else None
+        self.name = f"cvxpy-resolve:{self._solver or 'default'}"
+        self._problems: dict[tuple, tuple[Any, dict[str, Any], Any]] = {}
+
+    def reset(self) -> None:
+        """Nothing to forget beyond the solver's own warm start, which cvxpy keeps per problem."""
+
+    def _compiled(self, m: int, n: int, finite: tuple[bool, ...]) -> tuple[Any, dict[str, Any], Any]:
+        key = (m, n, finite)
+        if key not in self._problems:
+            cp = self._cp
+            tensions = cp.Variable(n)
+            params = {"R": cp.Parameter((n, n)), "f": cp.Parameter(n), "W": cp.Parameter((m, n)),
+                      "w": cp.Parameter(m), "lo": cp.Parameter(n), "hi": cp.Parameter(int(sum(finite)))}
+            constraints = [params["W"] @ tensions == params["w"], tensions >= params["lo"]]
+            if any(finite):
+                constraints.append(tensions[np.flatnonzero(finite)] <= params["hi"])
+            objective = cp.Minimize(0.5 * cp.sum_squares(params["R"] @ tensions) + params["f"] @ tensions)
+            self._problems[key] = (cp.Problem(objective, constraints), params, tensions)
+        return self._problems[key]
+
+    def solve(self, qp: QPData) -> np.ndarray | None:
+        finite = np.isfinite(qp.t_hi)
+        problem, params, tensions = self._compiled(qp.m, qp.n, tuple(finite))
+        params["R"].value = np.linalg.cholesky(qp.H).T
+        params["f"].value = qp.f
+        params["W"].value = qp.W
+        params["w"].value = qp.w
+        params["lo"].value = qp.t_lo
+        params["hi"].value = qp.t_hi[finite]
+        problem.solve(solver=self._solver, warm_start=True)
+        return tensions.value if problem.status in ("optimal", "optimal_inaccurate") else None

@@ -1,0 +1,1 @@
+"""The benchmark problem sets, each reproducible from a seed."""
