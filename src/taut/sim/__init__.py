@@ -1,0 +1,1 @@
+"""Simulation: the plant, its integrators, the closed loop and its logs."""
