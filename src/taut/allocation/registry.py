@@ -33,9 +33,10 @@ class BackendSpec:
 
 
 def _qpsolvers_variants() -> list[str]:
-    import qpsolvers
+    # qpsolvers' installed solvers minus those taut excludes (listed with reasons there).
+    from taut.allocation.backends.qpsolvers_backend import offered_solvers
 
-    return sorted(qpsolvers.available_solvers)
+    return offered_solvers()
 
 
 def _cvxpy_variants() -> list[str]:

@@ -1,0 +1,231 @@
+"""``osqp``: the OSQP 1.x API with a persistent workspace.
+
+OSQP solves ``min 1/2 x'Px + q'x, l <= A x <= u``.  taut's QP maps onto it with
+
+    P = upper triangle of H,   A = [W; I],   l = [w; t_lo],   u = [w; t_hi]
+
+(infinite bounds are clipped by osqp to its ``OSQP_INFTY``).  Both matrices are
+stored with a *dense* fixed pattern (every upper-triangle entry of P, every
+entry of W, the identity), so the workspace depends only on ``(m, n)``: it is
+set up once per shape and then only its values are updated
+(``update(Px=, Ax=, q=, l=, u=)``), which keeps OSQP's symbolic factorisation
+and needs no scipy.sparse construction per call.
+
+Warm start: OSQP's ``warm_starting`` (on by default) starts every solve from
+the workspace's previous ``x, y``.  When there is no valid previous solution
+(first solve of a workspace, after :meth:`OsqpBackend.reset` or after a failed
+solve), ``qp.t_warm`` is used as the primal guess if given.
+
+Multipliers: OSQP's KKT system is ``P x + q + A'y = 0`` with ``y_i > 0`` at an
+active upper bound and ``< 0`` at an active lower bound, so ``y[:m]`` are
+taut's ``W T = w`` multipliers and ``y[m:]`` the bound multipliers ``z`` in the
+convention ``H T + f + W'y + z = 0``.
+
+Raw call (for benchmarks)
+-------------------------
+``OsqpBackend.solve`` does exactly: pack ``qp`` into the workspace's value
+arrays (:meth:`OsqpBackend.raw_arguments`), :func:`update_and_solve`, map the
+result.  To time the bare solver beside taut on the same problem::
+
+    backend = make_backend(None, {})
+    backend.solve(qp)                              # sets up the workspace
+    args = backend.raw_arguments(qp)               # (Px, Ax, q, l, u) as osqp wants them
+    update_and_solve(backend.solver, *args)        # the raw osqp call
+    backend.solve(qp)                              # the same through taut
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+import scipy.sparse as sp
+
+from taut.allocation.backends.base import BackendOptionError
+from taut.allocation.problem import FloatArray, QPData
+from taut.allocation.result import BackendSolution, Status
+
+#: Defaults: ADMM tolerances tight enough that, with polishing, answers pass a
+#: ~1e-6 relative verification (osqp's own defaults, 1e-3, violate W T = w by
+#: newtons on 5x6 problems).  User options override key by key.
+DEFAULT_SETTINGS: dict[str, Any] = {
+    "eps_abs": 1e-9,
+    "eps_rel": 1e-9,
+    "polishing": True,
+    "max_iter": 100000,
+    "verbose": False,
+}
+
+
+def update_and_solve(solver: Any, Px: FloatArray, Ax: FloatArray, q: FloatArray,
+                     l: FloatArray, u: FloatArray) -> Any:
+    """The raw OSQP call taut makes per solve: update the values, solve.
+
+    Parameters
+    ----------
+    solver : osqp.OSQP
+        A set-up workspace (:attr:`OsqpBackend.solver`).
+    Px, Ax : arrays
+        New values of P's upper triangle and of A = [W; I] in the workspace's
+        fixed CSC order.
+    q, l, u : arrays
+        Linear cost and constraint bounds.
+
+    Returns
+    -------
+    The namespace ``osqp.OSQP.solve`` returns (``x``, ``y``, ``info``).
+    """
+    solver.update(Px=Px, Ax=Ax, q=q, l=l, u=u)
+    return solver.solve(raise_error=False)
+
+
+class _DensePattern:
+    """Fixed CSC patterns of P (upper triangle of n x n) and A = [W; I] ((m+n) x n)."""
+
+    def __init__(self, m: int, n: int) -> None:
+        self.m, self.n = m, n
+        cols, rows = np.nonzero(np.tril(np.ones((n, n), dtype=bool)))   # column-major upper triangle
+        self._p_flat = rows * n + cols          # positions of P's values in H.ravel()
+        self.Px = np.zeros(rows.size)
+        p_indptr = np.concatenate([[0], np.cumsum(np.arange(1, n + 1))])
+        self.P = sp.csc_matrix((np.ones(rows.size), rows, p_indptr), shape=(n, n))
+        # Column j of A holds W[:, j] in rows 0..m-1 and a 1 in row m + j.
+        a_indices = np.concatenate([np.append(np.arange(m), m + j) for j in range(n)])
+        a_indptr = np.arange(n + 1) * (m + 1)
+        self.Ax = np.zeros(n * (m + 1))
+        self._Ax_columns = self.Ax.reshape(n, m + 1)
+        self._Ax_columns[:, m] = 1.0
+        self.A = sp.csc_matrix((self.Ax.copy(), a_indices, a_indptr), shape=(m + n, n))
+        self.l = np.empty(m + n)
+        self.u = np.empty(m + n)
+
+    def fill(self, qp: QPData) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]:
+        """(Px, Ax, q, l, u) of ``qp`` in this pattern's order (reused buffers)."""
+        m = self.m
+        np.take(qp.H, self._p_flat, out=self.Px)
+        self._Ax_columns[:, :m] = qp.W.T
+        self.l[:m] = qp.w
+        self.l[m:] = qp.t_lo
+        self.u[:m] = qp.w
+        self.u[m:] = qp.t_hi
+        return self.Px, self.Ax, qp.f, self.l, self.u
+
+
+_STATUS = {
+    "OSQP_SOLVED": Status.OPTIMAL,
+    "OSQP_SOLVED_INACCURATE": Status.INACCURATE,
+    "OSQP_PRIMAL_INFEASIBLE": Status.INFEASIBLE,
+    "OSQP_PRIMAL_INFEASIBLE_INACCURATE": Status.INFEASIBLE,
+}
+
+
+class OsqpBackend:
+    """OSQP with one persistent workspace per problem shape ``(m, n)``.
+
+    Attributes
+    ----------
+    name : str
+        ``"osqp"``.
+    settings : dict
+        The OSQP settings used (defaults merged with the user's options).
+    setup_count : int
+        How many workspaces were set up (one per shape change), for tests and
+        benchmarks.
+    solver : osqp.OSQP or None
+        The current workspace.
+    """
+
+    name = "osqp"
+
+    def __init__(self, options: dict[str, Any]) -> None:
+        import osqp
+
+        self._osqp = osqp
+        self.settings = {**DEFAULT_SETTINGS, **options}
+        self.setup_count = 0
+        self.solver: Any = None
+        self._pattern: _DensePattern | None = None
+        self._has_solution = False
+        self._status = {int(getattr(osqp.SolverStatus, key)): value for key, value in _STATUS.items()}
+        self._check_settings()
+
+    def _check_settings(self) -> None:
+        """Set up a throw-away 1x1 workspace so bad option names or values fail here."""
+        probe = self._osqp.OSQP()
+        try:
+            probe.setup(sp.csc_matrix(np.ones((1, 1))), np.zeros(1), sp.csc_matrix(np.ones((1, 1))),
+                        np.zeros(1), np.ones(1), **self.settings)
+        except (ValueError, TypeError, AttributeError, AssertionError) as error:
+            raise BackendOptionError(f"osqp rejected options {self.settings}: {type(error).__name__}: {error}") \
+                from error
+
+    def _setup(self, qp: QPData) -> None:
+        pattern = _DensePattern(qp.m, qp.n)
+        Px, Ax, q, l, u = pattern.fill(qp)
+        P = pattern.P.copy()
+        P.data[:] = Px
+        A = pattern.A.copy()
+        A.data[:] = Ax
+        solver = self._osqp.OSQP()
+        solver.setup(P, q, A, l, u, **self.settings)
+        self.solver, self._pattern = solver, pattern
+        self.setup_count += 1
+        self._has_solution = False
+
+    def raw_arguments(self, qp: QPData) -> tuple[FloatArray, ...]:
+        """``(Px, Ax, q, l, u)`` of ``qp`` for :func:`update_and_solve` (sets up the workspace if needed)."""
+        if self._pattern is None or (self._pattern.m, self._pattern.n) != (qp.m, qp.n):
+            self._setup(qp)
+        return self._pattern.fill(qp)
+
+    def solve(self, qp: QPData) -> BackendSolution:
+        """Update the workspace with ``qp`` and solve; never raises."""
+        try:
+            args = self.raw_arguments(qp)
+            if not self._has_solution and qp.t_warm is not None:
+                self.solver.warm_start(x=qp.t_warm)
+            result = update_and_solve(self.solver, *args)
+        except Exception as error:  # noqa: BLE001 - the contract: exceptions become FAILED
+            self.reset()
+            return BackendSolution(None, Status.FAILED, f"osqp raised {type(error).__name__}: {error}")
+        info = result.info
+        status = self._status.get(int(info.status_val), Status.FAILED)
+        message = f"{info.status} (polish status {info.status_polish})"
+        iterations = int(info.iter)
+        if status is Status.OPTIMAL or status is Status.INACCURATE:
+            x = np.array(result.x, dtype=float)
+            y = np.array(result.y, dtype=float)
+            if math.isfinite(x @ x + y @ y):      # a NaN or inf anywhere propagates into the sum
+                self._has_solution = True
+                m = qp.m
+                return BackendSolution(x, status, message, eq_multipliers=y[:m], bound_multipliers=y[m:],
+                                       iterations=iterations)
+            status = Status.FAILED
+            message += "; non-finite solution"
+        # An infeasibility certificate or a diverged iterate is no start for the next problem.
+        self._forget_iterates(qp.n, qp.m)
+        return BackendSolution(None, status, message, iterations=iterations)
+
+    def _forget_iterates(self, n: int, m: int) -> None:
+        if self.solver is not None:
+            self.solver.warm_start(x=np.zeros(n), y=np.zeros(m + n))
+        self._has_solution = False
+
+    def reset(self) -> None:
+        """Forget the warm start (the workspace and its factorisation are kept)."""
+        if self._pattern is not None:
+            self._forget_iterates(self._pattern.n, self._pattern.m)
+
+
+def make_backend(variant: str | None, options: dict[str, Any]) -> OsqpBackend:
+    """Build the ``osqp`` back-end; ``options`` are OSQP settings (e.g. ``eps_abs``).
+
+    Raises
+    ------
+    BackendOptionError
+        An unknown OSQP setting or a bad value (osqp's own message).
+    """
+    if variant is not None:
+        raise ValueError(f"back-end 'osqp' takes no variant, got 'osqp:{variant}'")
+    return OsqpBackend(options)

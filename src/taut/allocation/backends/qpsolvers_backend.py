@@ -1,0 +1,295 @@
+"""``qpsolvers:<solver>``: any QP solver that qpsolvers finds installed.
+
+The QP of :class:`~taut.allocation.problem.QPData` maps one to one onto
+``qpsolvers.Problem(P=H, q=f, A=W, b=w, lb=t_lo, ub=t_hi)``.  qpsolvers'
+multipliers already follow taut's convention (checked numerically in
+``tests/test_solver_backends.py``): its dual residual is
+``P x + q + G'z + A'y + z_box`` with ``z_box < 0`` at an active lower bound,
+the same as ``H T + f + W'y + z = 0``.
+
+Per-solver choices
+------------------
+* Dense solvers get numpy arrays, solvers that only take sparse input get CSC
+  matrices (``qpsolvers.dense_solvers`` decides; solvers in both lists get
+  dense input, which is faster at taut's sizes of a few cables).
+* Default tolerances (:data:`DEFAULT_OPTIONS`) are tight enough that answers
+  pass the allocator's ~1e-6 relative verification; the user's options
+  override them key by key.
+* ECOS rejects infinite bounds; for it the box is passed as inequality rows
+  ``G T <= h`` holding only the finite bounds, and its multipliers of those
+  rows are mapped back onto ``z``.
+* Solvers in :data:`EXCLUDED_SOLVERS` are not offered (see the reasons there).
+
+qpsolvers does not tell an infeasible problem from a failed solve; the
+solver's own words (its status in ``Solution.extras`` and the warnings it
+raised) are kept in the message, and a status mentioning infeasibility is
+reported INFEASIBLE, anything else FAILED.  The allocator confirms
+infeasibility with its own LP.
+"""
+
+from __future__ import annotations
+
+import warnings
+from typing import Any, Callable
+
+import numpy as np
+import scipy.sparse as sp
+
+from taut.allocation.backends.base import BackendOptionError
+from taut.allocation.problem import FloatArray, QPData
+from taut.allocation.result import BackendSolution, Status
+
+#: Solvers qpsolvers may list that taut does not offer, with the reason.
+EXCLUDED_SOLVERS: dict[str, str] = {
+    "jaxopt_osqp": "JAX JIT compilation on every call: ~0.7-1.9 s per 5x6 solve, and in float32 its "
+                   "answers violate W T = w by ~2.5e-4 (relative 1e-5) at default settings",
+    "qpax": "needs JAX's process-wide float64 switch (jax_enable_x64) to converge at all "
+            "(in float32 it reports not found on well-posed 5x6 problems); with it ~0.6 s per 5x6 solve",
+}
+
+#: Default solver options, chosen so that answers pass a ~1e-6 relative
+#: verification of objective, wrench residual and bounds on problems with
+#: tensions of 1-1e4 N (measured on the test problems).  User options override.
+DEFAULT_OPTIONS: dict[str, dict[str, Any]] = {
+    "clarabel": {"tol_gap_abs": 1e-9, "tol_gap_rel": 1e-9, "tol_feas": 1e-9, "tol_ktratio": 1e-7},
+    "cvxopt": {"abstol": 1e-10, "reltol": 1e-10, "feastol": 1e-10},
+    # 1e-10 ends in ECOS's "inaccurate offset" exit on simple problems; 1e-9 converges.
+    "ecos": {"abstol": 1e-9, "reltol": 1e-9, "feastol": 1e-9},
+    # HiGHS's QP solver is an active-set method: exact at its defaults; tightening its
+    # feasibility tolerances to 1e-9 makes it report "not found" on badly scaled problems.
+    # raise_error=False keeps osqp 1.x from warning about its future default.
+    "osqp": {"eps_abs": 1e-9, "eps_rel": 1e-9, "polishing": True, "max_iter": 100000, "raise_error": False},
+    "piqp": {"eps_abs": 1e-9, "eps_rel": 1e-9},
+    "proxqp": {"eps_abs": 1e-9, "eps_rel": 0.0},
+    "qpalm": {"eps_abs": 1e-10, "eps_rel": 1e-10, "max_iter": 100000},
+    "qtqp": {"tol_feas": 1e-9, "tol_gap_abs": 1e-9, "tol_gap_rel": 1e-9},
+    "scs": {"eps_abs": 1e-9, "eps_rel": 1e-9, "max_iters": 100000},
+    "sip": {"eps_abs": 1e-9, "eps_rel": 1e-9},
+}
+
+#: Solvers that reject infinite bounds.
+FINITE_BOUNDS_ONLY = frozenset({"ecos"})
+
+
+def offered_solvers() -> list[str]:
+    """qpsolvers' installed solvers minus :data:`EXCLUDED_SOLVERS`, sorted."""
+    import qpsolvers
+
+    return sorted(s for s in qpsolvers.available_solvers if s not in EXCLUDED_SOLVERS)
+
+
+def _highs_has_option(key: str) -> bool:
+    import highspy
+
+    highs = highspy.Highs()
+    highs.setOptionValue("output_flag", False)
+    status, _ = highs.getOptionValue(key)
+    return status == highspy.HighsStatus.kOk
+
+
+def _settings_object(solver: str) -> Any:
+    if solver == "piqp":
+        import piqp
+
+        return piqp.DenseSolver().settings
+    if solver == "qpalm":
+        import qpalm
+
+        return qpalm.Settings()
+    if solver == "pyqpmad":
+        import pyqpmad
+
+        return pyqpmad.SolverParameters()
+    raise KeyError(solver)
+
+
+def _sip_has_option(key: str) -> bool:
+    import sip_qp_python as sip
+
+    settings = sip.Settings()
+    return hasattr(settings, key) or hasattr(settings.sip, key)
+
+
+# Solvers whose qpsolvers wrapper silently ignores unknown option names (unless
+# verbose); for them taut checks the names against the solver's settings.
+_OPTION_NAME_CHECKS: dict[str, Callable[[str], bool]] = {
+    "piqp": lambda key: hasattr(_settings_object("piqp"), key),
+    "qpalm": lambda key: hasattr(_settings_object("qpalm"), key),
+    "pyqpmad": lambda key: hasattr(_settings_object("pyqpmad"), key),
+    "sip": lambda key: key in {"eps_abs", "eps_rel", "time_limit"} or _sip_has_option(key),
+    "highs": _highs_has_option,
+    # cvxopt.solvers.qp options (cvxopt documentation, "Algorithm Parameters"),
+    # plus qpsolvers' own "solver" argument (e.g. "mosek").
+    "cvxopt": lambda key: key in {"maxiters", "abstol", "reltol", "feastol", "refinement", "solver"},
+}
+
+
+def _solver_words(extras: dict[str, Any], caught: list[warnings.WarningMessage]) -> str:
+    """The solver's own status words, from qpsolvers' extras and warnings."""
+    words = [str(w.message) for w in caught]
+    for key in ("status", "infostring", "exitFlag"):
+        if key in extras:
+            words.append(f"{key}={extras[key]}")
+    info = extras.get("info")
+    if info is not None and hasattr(info, "status"):
+        words.append(f"status={info.status}")
+    return "; ".join(dict.fromkeys(words))
+
+
+def _iterations(extras: dict[str, Any]) -> int | None:
+    for key in ("iter", "iterations"):
+        if isinstance(extras.get(key), (int, np.integer)):
+            return int(extras[key])
+    info = extras.get("info")
+    for attr in ("iter", "iter_ext"):
+        value = getattr(info, attr, None)
+        if isinstance(value, (int, np.integer)):
+            return int(value)
+    return None
+
+
+class QpsolversBackend:
+    """One qpsolvers solver behind taut's :class:`~taut.allocation.backends.base.Backend` interface.
+
+    Stateless apart from the options: qpsolvers builds the solver's data on
+    every call (it has no persistent workspace); ``qp.t_warm`` is passed as
+    ``initvals`` to the solvers that use it.
+    """
+
+    def __init__(self, solver: str, options: dict[str, Any]) -> None:
+        import qpsolvers
+
+        self.solver = solver
+        self.name = f"qpsolvers:{solver}"
+        self.options: dict[str, Any] = {**DEFAULT_OPTIONS.get(solver, {}), **options}
+        self._sparse = solver not in qpsolvers.dense_solvers
+        self._finite_bounds_only = solver in FINITE_BOUNDS_ONLY
+        self._check_options(options)
+
+    def _check_options(self, options: dict[str, Any]) -> None:
+        """Reject unknown option names before the first real solve.
+
+        Name checks for the solvers whose wrapper ignores unknown names, then a
+        probe solve of a 1x2 QP with the options for the solvers that raise on
+        them (the solver's own error becomes the message).
+        """
+        check = _OPTION_NAME_CHECKS.get(self.solver)
+        if check is not None:
+            unknown = sorted(key for key in options if key not in {"verbose"} and not check(key))
+            if unknown:
+                raise BackendOptionError(f"unknown option(s) {unknown} for back-end {self.name!r}")
+        probe = QPData(
+            H=np.eye(2), f=np.zeros(2), W=np.ones((1, 2)), w=np.ones(1),
+            t_lo=np.zeros(2), t_hi=np.full(2, 2.0),
+            term_rows=np.zeros((0, 2)), term_targets=np.zeros(0), term_weights=np.zeros(0),
+        )
+        try:
+            self._solve_raw(probe)
+        except (TypeError, ValueError, AttributeError, KeyError) as error:
+            raise BackendOptionError(
+                f"options {sorted(options)} rejected by {self.name}: {type(error).__name__}: {error}"
+            ) from error
+
+    def _problem(self, qp: QPData) -> tuple[Any, FloatArray | None]:
+        """qpsolvers Problem of ``qp`` and, for finite-bounds-only solvers, the bound rows' signs."""
+        from qpsolvers import Problem
+
+        # Exactly symmetric: H = diag(c) + A' diag(rho) A carries rounding
+        # asymmetry that some solvers (sip) reject.
+        H = 0.5 * (qp.H + qp.H.T)
+        H, W = (sp.csc_matrix(H), sp.csc_matrix(qp.W)) if self._sparse else (H, qp.W)
+        if not self._finite_bounds_only:
+            return Problem(P=H, q=qp.f, A=W, b=qp.w, lb=qp.t_lo, ub=qp.t_hi), None
+        lower = np.flatnonzero(np.isfinite(qp.t_lo))
+        upper = np.flatnonzero(np.isfinite(qp.t_hi))
+        rows = np.concatenate([lower, upper])
+        signs = np.concatenate([-np.ones(lower.size), np.ones(upper.size)])
+        G = np.zeros((rows.size, qp.n))
+        G[np.arange(rows.size), rows] = signs
+        h = np.concatenate([-qp.t_lo[lower], qp.t_hi[upper]])
+        if self._sparse:
+            G = sp.csc_matrix(G)
+        problem = Problem(P=H, q=qp.f, G=G if rows.size else None, h=h if rows.size else None, A=W, b=qp.w)
+        return problem, np.stack([rows.astype(float), signs]) if rows.size else np.zeros((2, 0))
+
+    def _solve_raw(self, qp: QPData) -> tuple[Any, list[warnings.WarningMessage], FloatArray | None]:
+        """``qpsolvers.solve_problem`` on ``qp`` exactly as :meth:`solve` calls it.
+
+        This is the raw call a benchmark times beside :meth:`solve`.
+        """
+        from qpsolvers import solve_problem
+
+        problem, box_rows = self._problem(qp)
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            solution = solve_problem(problem, solver=self.solver, initvals=qp.t_warm, **self.options)
+        return solution, caught, box_rows
+
+    def solve(self, qp: QPData) -> BackendSolution:
+        """Solve ``qp``; never raises (solver exceptions become FAILED)."""
+        try:
+            solution, caught, box_rows = self._solve_raw(qp)
+        except Exception as error:  # noqa: BLE001 - the contract: exceptions become FAILED
+            return BackendSolution(None, Status.FAILED, f"{self.name} raised {type(error).__name__}: {error}")
+        words = _solver_words(solution.extras, caught)
+        iterations = _iterations(solution.extras)
+        x = solution.x
+        has_x = x is not None and np.all(np.isfinite(x))
+        if not solution.found:
+            lowered = words.lower()
+            if "infeas" in lowered:
+                status = Status.INFEASIBLE
+            elif has_x and "inacc" in lowered:
+                # ECOS's "inaccurate" exits and the like: an answer, flagged.
+                return BackendSolution(np.array(x, dtype=float), Status.INACCURATE,
+                                       words or "not found", iterations=iterations)
+            else:
+                status = Status.FAILED
+            return BackendSolution(None, status, words or f"{self.name}: solution not found",
+                                   iterations=iterations)
+        if not has_x:
+            return BackendSolution(None, Status.FAILED, f"found but non-finite x; {words}", iterations=iterations)
+        z_box = self._bound_multipliers(solution, box_rows, qp.n)
+        return BackendSolution(
+            tensions=np.array(x, dtype=float),
+            status=Status.OPTIMAL,
+            message=words or "found",
+            eq_multipliers=None if solution.y is None else np.array(solution.y, dtype=float),
+            bound_multipliers=z_box,
+            iterations=iterations,
+        )
+
+    @staticmethod
+    def _bound_multipliers(solution: Any, box_rows: FloatArray | None, n: int) -> FloatArray | None:
+        if box_rows is None:
+            return None if solution.z_box is None else np.array(solution.z_box, dtype=float)
+        z_box = np.zeros(n)
+        if box_rows.shape[1] and solution.z is not None:
+            # Row -T_i <= -lo_i with multiplier z >= 0 contributes -z to z_i.
+            np.add.at(z_box, box_rows[0].astype(int), box_rows[1] * np.asarray(solution.z, dtype=float))
+        return z_box
+
+    def reset(self) -> None:
+        """Nothing to forget: qpsolvers keeps no state between calls."""
+
+
+def make_backend(variant: str | None, options: dict[str, Any]) -> QpsolversBackend:
+    """Build ``qpsolvers:<variant>``.
+
+    Raises
+    ------
+    ValueError
+        ``variant`` missing, not installed or excluded (the message says why).
+    BackendOptionError
+        An option the solver does not know.
+    """
+    import qpsolvers
+
+    if variant is None:
+        raise ValueError("the qpsolvers back-end needs a solver: 'qpsolvers:<solver>', e.g. 'qpsolvers:daqp'")
+    solver = variant.lower()
+    if solver in EXCLUDED_SOLVERS:
+        raise ValueError(f"qpsolvers solver {solver!r} is not offered by taut: {EXCLUDED_SOLVERS[solver]}")
+    if solver not in qpsolvers.available_solvers:
+        raise ValueError(f"qpsolvers solver {solver!r} is not installed; installed: {offered_solvers()}")
+    return QpsolversBackend(solver, options)
