@@ -1,0 +1,244 @@
+"""The Allocator's own guarantees: verification, LP-confirmed status, fallback, rate limit, config errors."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from conftest import ProblemSpec, random_infeasible_problem, random_problem
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from scipy.optimize import minimize
+
+from taut import AllocationProblem, Allocator, QuadraticTerm, Status, allocate
+from taut.allocation import AllocatorConfigError, BackendSolution, QPData
+from taut.allocation.backends.base import BackendUnavailable
+from taut.allocation.backends.closed_form import ClosedFormBackend
+from taut.allocation.fallback import least_squares_tensions
+
+
+class LyingBackend:
+    """Claims OPTIMAL for tensions that miss the wrench by ``error`` N."""
+
+    name = "liar"
+
+    def __init__(self, error: float) -> None:
+        self.error = error
+
+    def solve(self, qp: QPData) -> BackendSolution:
+        exact = ClosedFormBackend().solve(qp).tensions
+        return BackendSolution(exact + self.error, Status.OPTIMAL, "solved (trust me)")
+
+    def reset(self) -> None:
+        pass
+
+
+class RaisingBackend:
+    name = "raiser"
+
+    def solve(self, qp: QPData) -> BackendSolution:
+        raise RuntimeError("segfault imminent")
+
+    def reset(self) -> None:
+        pass
+
+
+class NaNBackend:
+    name = "nan"
+
+    def solve(self, qp: QPData) -> BackendSolution:
+        return BackendSolution(np.full(qp.n, np.nan), Status.OPTIMAL, "solved")
+
+    def reset(self) -> None:
+        pass
+
+
+class FalseInfeasibleBackend:
+    name = "pessimist"
+
+    def solve(self, qp: QPData) -> BackendSolution:
+        return BackendSolution(None, Status.INFEASIBLE, "primal infeasible")
+
+    def reset(self) -> None:
+        pass
+
+
+FEASIBLE = random_problem(3, ProblemSpec(m=5, r=1))
+INFEASIBLE = random_infeasible_problem(3, m=5, r=1)
+
+
+def test_verification_downgrades_a_lying_backend() -> None:
+    result = allocate(FEASIBLE, backend=LyingBackend(error=0.5))
+    assert result.status is Status.INACCURATE
+    assert "claimed optimal" in result.message and "trust me" in result.message
+    assert "wrench residual" in result.message
+    assert result.wrench_residual > 1e-3
+    assert np.all(np.isfinite(result.tensions))
+
+
+def test_tiny_rounding_is_not_downgraded() -> None:
+    # An error of 1e-10 relative is within the 1e-6 tolerances.
+    result = allocate(FEASIBLE, backend=LyingBackend(error=1e-10 * FEASIBLE.t_max.max()))
+    assert result.status is Status.OPTIMAL
+
+
+@pytest.mark.parametrize("backend, words", [(RaisingBackend(), "segfault imminent"), (NaNBackend(), "non-finite"),
+                                            (FalseInfeasibleBackend(), "primal infeasible")])
+def test_failing_backend_on_a_feasible_problem_is_failed_with_finite_feasible_tensions(backend, words) -> None:
+    result = allocate(FEASIBLE, backend=backend, fallback="least-squares")
+    assert result.status is Status.FAILED
+    assert words in result.message and "LP finds the problem feasible" in result.message
+    assert np.all(np.isfinite(result.tensions))
+    assert result.bound_violation == 0.0
+    assert result.wrench_residual <= 1e-6 * np.abs(FEASIBLE.w).max()
+
+
+@pytest.mark.parametrize("backend", [RaisingBackend(), NaNBackend(), FalseInfeasibleBackend(), ClosedFormBackend()])
+def test_infeasible_problem_is_infeasible_whatever_the_backend_says(backend) -> None:
+    result = allocate(INFEASIBLE, backend=backend, fallback="none")
+    assert result.status is Status.INFEASIBLE
+    assert "confirmed by LP" in result.message
+    assert np.all(np.isfinite(result.tensions))
+    assert result.bound_violation == 0.0  # the best effort stays within the bounds
+
+
+def _independent_least_squares(problem: AllocationProblem) -> float:
+    """min ||W T - w||^2 within the bounds by scipy's L-BFGS-B (independent of lsq_linear)."""
+    W, w = problem.W, problem.w
+    start = np.clip(np.linalg.lstsq(W, w, rcond=None)[0], problem.t_min, problem.t_max)
+    outcome = minimize(lambda t: float(np.sum((W @ t - w) ** 2)), start, jac=lambda t: 2.0 * W.T @ (W @ t - w),
+                       bounds=list(zip(problem.t_min, problem.t_max)), method="L-BFGS-B",
+                       options={"ftol": 1e-15, "gtol": 1e-12, "maxiter": 10000})
+    return float(np.sqrt(outcome.fun))
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_least_squares_fallback_is_relaxed_with_minimal_residual(seed: int) -> None:
+    problem = random_infeasible_problem(seed, m=4 + seed % 3, r=seed % 3, finite_max=seed % 2 == 0)
+    result = allocate(problem, backend="closed-form" if problem.redundancy <= 1 else LyingBackend(1.0),
+                      fallback="least-squares")
+    assert result.status is Status.RELAXED
+    assert np.all(np.isfinite(result.tensions))
+    assert np.all(result.tensions >= problem.t_min) and np.all(result.tensions <= problem.t_max)
+    error = float(np.linalg.norm(problem.W @ result.tensions - problem.w))
+    reference = _independent_least_squares(problem)
+    assert error <= reference * (1.0 + 1e-6) + 1e-9
+    assert error >= reference * (1.0 - 1e-3)  # the reference is a local method: only a sanity floor
+    assert result.wrench_residual == pytest.approx(np.abs(problem.W @ result.tensions - problem.w).max())
+
+
+def test_fallback_none_is_flagged_infeasible_with_the_same_best_effort() -> None:
+    none = allocate(INFEASIBLE, backend="closed-form", fallback="none")
+    relaxed = allocate(INFEASIBLE, backend="closed-form", fallback="least-squares")
+    assert none.status is Status.INFEASIBLE and not none.ok
+    assert relaxed.status is Status.RELAXED
+    assert np.allclose(none.tensions, relaxed.tensions)
+
+
+def test_least_squares_pins_cables_with_equal_bounds() -> None:
+    W = np.array([[1.0, 1.0, 1.0]])
+    best = least_squares_tensions(W, np.array([100.0]), np.array([5.0, 0.0, 0.0]), np.array([5.0, 10.0, 10.0]))
+    assert best.ok and np.allclose(best.tensions, [5.0, 10.0, 10.0])
+
+
+@settings(max_examples=25, deadline=None)
+@given(seed=st.integers(0, 2**31), max_rate=st.floats(1.0, 50.0), steps=st.integers(2, 12),
+       backend=st.sampled_from(["closed-form", "interval", "qpsolvers:daqp"]))
+def test_rate_limit_holds_on_every_tick(seed: int, max_rate: float, steps: int, backend: str) -> None:
+    rng = np.random.default_rng(seed)
+    problem = random_problem(seed, ProblemSpec(m=4, r=1, finite_max=True, n_terms=1))
+    allocator = Allocator(backend, max_rate=max_rate, fallback="least-squares")
+    previous = allocator.solve(problem).tensions
+    W0, t0 = problem.W, np.linalg.lstsq(problem.W, problem.w, rcond=None)[0]
+    for _ in range(steps):
+        # A drifting pose and a jumping wrench: feasible or not, no tension may move more than max_rate.
+        W0 = W0 + 0.05 * rng.normal(size=W0.shape)
+        wrench = W0 @ rng.uniform(20.0, 390.0, size=problem.n) * rng.uniform(0.5, 1.5)
+        tick = AllocationProblem(W=W0, w=wrench, t_min=problem.t_min, t_max=problem.t_max,
+                                 terms=[QuadraticTerm(problem.terms[0].a, problem.terms[0].b * 0.5, 1.0)])
+        result = allocator.solve(tick)
+        assert np.all(np.isfinite(result.tensions))
+        assert np.max(np.abs(result.tensions - previous)) <= max_rate * (1.0 + 1e-9)
+        assert np.all(result.tensions >= tick.t_min - 1e-9) and np.all(result.tensions <= tick.t_max + 1e-9)
+        if result.status is Status.OPTIMAL:
+            assert result.wrench_residual <= 1e-6 * max(np.abs(wrench).max(), 1.0) * 10
+        else:
+            assert result.status in (Status.RELAXED, Status.INACCURATE)
+        previous = result.tensions
+
+
+def test_rate_limit_is_the_only_reason_for_relaxation() -> None:
+    # The unconstrained optimum moves by far more than max_rate: the allocator must step towards it.
+    allocator = Allocator("closed-form", max_rate=5.0)
+    first = allocator.solve(FEASIBLE)
+    target = AllocationProblem(W=FEASIBLE.W, w=2.0 * FEASIBLE.w, t_min=FEASIBLE.t_min, t_max=4 * FEASIBLE.t_max)
+    result = allocator.solve(target)
+    assert np.max(np.abs(result.tensions - first.tensions)) <= 5.0 + 1e-9
+    assert result.status is Status.RELAXED
+    allocator.reset()
+    assert allocator.previous_tensions is None
+    assert allocator.solve(target).status is Status.OPTIMAL
+
+
+def test_warm_start_is_passed_and_reset_forgets_it() -> None:
+    seen: list = []
+
+    class Recorder(ClosedFormBackend):
+        name = "recorder"
+
+        def solve(self, qp: QPData) -> BackendSolution:
+            seen.append(None if qp.t_warm is None else qp.t_warm.copy())
+            return super().solve(qp)
+
+    allocator = Allocator(Recorder())
+    first = allocator.solve(FEASIBLE)
+    allocator.solve(FEASIBLE)
+    allocator.reset()
+    allocator.solve(FEASIBLE)
+    assert seen[0] is None and np.array_equal(seen[1], first.tensions) and seen[2] is None
+
+
+def test_r1_results_carry_the_m_interval_for_any_backend() -> None:
+    results = [allocate(FEASIBLE, backend=name) for name in ("closed-form", "qpsolvers:daqp")]
+    lo, hi = results[0].info["m_interval"]
+    for result in results:
+        assert result.status is Status.OPTIMAL
+        assert result.info["m_interval"] == pytest.approx((lo, hi), rel=1e-12)
+        assert lo <= result.info["m"] <= hi
+        assert result.info["m"] == pytest.approx(results[0].info["m"], rel=1e-7)
+
+
+def test_objective_is_the_problems_j() -> None:
+    result = allocate(random_problem(1, ProblemSpec(m=5, r=1, n_terms=2, weighted=True)), backend="closed-form")
+    problem = random_problem(1, ProblemSpec(m=5, r=1, n_terms=2, weighted=True))
+    assert result.objective == pytest.approx(problem.objective(result.tensions), rel=1e-10)
+
+
+def test_from_config_builds_and_names_bad_keys() -> None:
+    allocator = Allocator.from_config({"backend": "interval", "options": {"rule": "center"}, "fallback": "none",
+                                       "max_rate": 200.0})
+    assert allocator.backend_name == "interval" and allocator.backend.rule == "center"
+    assert allocator.max_rate == 200.0 and allocator.fallback == "none"
+    cases = [
+        ({"backend": "closed-form", "max_rat": 3.0}, "allocator.max_rat"),
+        ({"backend": "closed-form", "max_rate": -3.0}, "allocator.max_rate"),
+        ({"backend": "closed-form", "fallback": "retry"}, "allocator.fallback"),
+        ({"backend": "interval", "options": {"rul": "center"}}, "allocator.options"),
+        ({"backend": "interval", "options": {"rule": 3}}, "allocator.options"),
+        ({"backend": "gurobi"}, "allocator.backend"),
+        ({"backend": 3}, "allocator.backend"),
+    ]
+    for table, path in cases:
+        with pytest.raises(AllocatorConfigError, match=path.replace(".", r"\.")):
+            Allocator.from_config(table)
+    with pytest.raises(AllocatorConfigError, match=r"control\.allocator\.max_rat"):
+        Allocator.from_config({"max_rat": 1.0}, path="control.allocator")
+
+
+def test_from_config_missing_package(monkeypatch: pytest.MonkeyPatch) -> None:
+    import importlib.util
+
+    real_find_spec = importlib.util.find_spec
+    monkeypatch.setattr(importlib.util, "find_spec",
+                        lambda name, *a, **k: None if name == "clarabel" else real_find_spec(name, *a, **k))
+    with pytest.raises(BackendUnavailable, match="clarabel"):
+        Allocator.from_config({"backend": "clarabel"})
