@@ -356,3 +356,19 @@ def test_options_reach_the_solver(name, loose):
     sloppy = make_backend(name, loose).solve(qp)
     assert sloppy.tensions is not None
     assert _feasibility_errors(qp, sloppy.tensions)[0] > 100 * _feasibility_errors(qp, tight.tensions)[0]
+
+
+@pytest.mark.skipif("clarabel" not in VARIANTS, reason="clarabel back-end not available")
+def test_clarabel_builds_once_per_structure():
+    """Same shape and same finite bounds: one solver, values updated; another structure: one more."""
+    backend = make_backend("clarabel")
+    for problem in _sequence():
+        assert backend.solve(problem.qp()).status is Status.OPTIMAL
+    assert backend.build_count == 1
+    problem = _sequence()[0]
+    no_upper = problem.qp(t_hi=np.full(problem.n, np.inf))
+    solution = backend.solve(no_upper)
+    assert solution.status is Status.OPTIMAL
+    assert backend.build_count == 2
+    J_exact = no_upper.objective(exact_optimum(no_upper))
+    assert abs(no_upper.objective(solution.tensions) - J_exact) <= RTOL_OBJECTIVE * abs(J_exact)

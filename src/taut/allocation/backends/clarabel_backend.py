@@ -1,0 +1,245 @@
+"""``clarabel``: the Clarabel API with a persistent solver updated in place.
+
+Clarabel solves ``min 1/2 x'Px + q'x, A x + s = b, s in K``.  taut's QP maps onto it with
+
+    A = [W; -I_lo; I_hi],   b = [w; -t_lo[lo]; t_hi[hi]],   K = {0}^m x R+^(|lo| + |hi|)
+
+where ``lo``/``hi`` are the cables with a finite lower/upper bound (infinite
+bounds are dropped: Clarabel has no infinite right-hand sides without its
+presolve, and presolve forbids data updates).  The zero cone holds
+``W T = w``.
+
+Reuse: Clarabel 0.11 supports ``solver.update(P=, q=, A=, b=)`` with new
+nonzero values for a fixed sparsity pattern when presolve is off and
+structural zeros are kept (``presolve_enable = False``,
+``input_sparse_dropzeros = False``, taut's defaults).  The solver object is
+therefore built once per *structure* ``(m, n, which bounds are finite)``
+with dense fixed patterns for P's upper triangle and W, and every later call
+only overwrites values (no scipy.sparse construction per call).  Clarabel is
+an interior-point method without warm start, so ``qp.t_warm`` is not used;
+what is saved is the set-up (allocation, equilibration structure, symbolic
+factorisation).
+
+Multipliers: Clarabel's dual ``z`` satisfies ``P x + q + A'z = 0`` with
+``z >= 0`` on the nonnegative cone, so ``z[:m]`` is taut's ``y`` and a lower
+bound row (``-T_i + s = -t_lo,i``) contributes ``-z`` to ``z_i`` (negative at
+an active lower bound, taut's convention), an upper bound row ``+z``.
+
+Raw call (for benchmarks)
+-------------------------
+::
+
+    backend = make_backend(None, {})
+    backend.solve(qp)                               # builds the solver
+    args = backend.raw_arguments(qp)                # (Px, q, Ax, b) as clarabel wants them
+    update_and_solve(backend.solver, *args)         # the raw clarabel call
+    backend.solve(qp)                               # the same through taut
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+import scipy.sparse as sp
+
+from taut.allocation.backends.base import BackendOptionError
+from taut.allocation.problem import FloatArray, QPData
+from taut.allocation.result import BackendSolution, Status
+
+#: Defaults: tolerances 1e-9 (Clarabel's own are 1e-8) so answers pass a ~1e-6
+#: relative verification with margin; presolve off and structural zeros kept
+#: so the solver's data can be updated in place.  User options override.
+DEFAULT_SETTINGS: dict[str, Any] = {
+    "tol_gap_abs": 1e-9,
+    "tol_gap_rel": 1e-9,
+    "tol_feas": 1e-9,
+    "tol_ktratio": 1e-7,
+    "presolve_enable": False,
+    "input_sparse_dropzeros": False,
+    "verbose": False,
+}
+
+_STATUS = {
+    "Solved": Status.OPTIMAL,
+    "AlmostSolved": Status.INACCURATE,
+    "PrimalInfeasible": Status.INFEASIBLE,
+    "AlmostPrimalInfeasible": Status.INFEASIBLE,
+}
+
+
+def update_and_solve(solver: Any, Px: FloatArray, q: FloatArray, Ax: FloatArray, b: FloatArray) -> Any:
+    """The raw Clarabel call taut makes per solve: overwrite the values, solve.
+
+    Parameters
+    ----------
+    solver : clarabel.DefaultSolver
+        A built solver (:attr:`ClarabelBackend.solver`).
+    Px, Ax : arrays
+        Nonzero values of P's upper triangle and of A in the solver's fixed CSC order.
+    q, b : arrays
+        Linear cost and constraint right-hand side.
+
+    Returns
+    -------
+    clarabel.DefaultSolution
+    """
+    solver.update(P=Px, q=q, A=Ax, b=b)
+    return solver.solve()
+
+
+class _Structure:
+    """Fixed CSC patterns for one ``(m, n, finite lower, finite upper)`` structure."""
+
+    def __init__(self, qp: QPData) -> None:
+        m, n = qp.m, qp.n
+        self.key = self.key_of(qp)
+        self.lower = np.flatnonzero(np.isfinite(qp.t_lo))
+        self.upper = np.flatnonzero(np.isfinite(qp.t_hi))
+        self.m, self.n = m, n
+        cols, rows = np.nonzero(np.tril(np.ones((n, n), dtype=bool)))   # column-major upper triangle
+        self._p_flat = rows * n + cols
+        self.Px = np.zeros(rows.size)
+        self.P = sp.csc_matrix((self.Px.copy(), rows, np.concatenate([[0], np.cumsum(np.arange(1, n + 1))])),
+                               shape=(n, n))
+        # A as a dense array with every structural entry marked, then its CSC
+        # data order (column-major, rows sorted) gives where W's values go.
+        n_lo, n_hi = self.lower.size, self.upper.size
+        dense = np.zeros((m + n_lo + n_hi, n))
+        dense[:m] = np.nan                                      # marks W's entries
+        dense[m + np.arange(n_lo), self.lower] = -1.0
+        dense[m + n_lo + np.arange(n_hi), self.upper] = 1.0
+        structural = dense != 0.0
+        col_of, row_of = np.nonzero(structural.T)              # column-major order
+        self.Ax = dense[row_of, col_of]
+        self._w_positions = np.flatnonzero(row_of < m)         # data slots of W, column-major
+        self._w_flat = row_of[self._w_positions] * n + col_of[self._w_positions]
+        indptr = np.concatenate([[0], np.cumsum(structural.sum(axis=0))])
+        self.A = sp.csc_matrix((np.zeros(row_of.size), row_of, indptr), shape=dense.shape)
+        self.cones = [self._zero_cone(m), self._nonnegative_cone(n_lo + n_hi)]
+
+    @staticmethod
+    def _zero_cone(size: int) -> Any:
+        import clarabel
+
+        return clarabel.ZeroConeT(size)
+
+    @staticmethod
+    def _nonnegative_cone(size: int) -> Any:
+        import clarabel
+
+        return clarabel.NonnegativeConeT(size)
+
+    @staticmethod
+    def key_of(qp: QPData) -> tuple[int, int, bytes, bytes]:
+        return qp.m, qp.n, np.isfinite(qp.t_lo).tobytes(), np.isfinite(qp.t_hi).tobytes()
+
+    def fill(self, qp: QPData) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+        """(Px, q, Ax, b) of ``qp`` in this structure's order (reused buffers for P and A)."""
+        np.take(qp.H, self._p_flat, out=self.Px)
+        self.Ax[self._w_positions] = qp.W.ravel()[self._w_flat]
+        b = np.concatenate((qp.w, -qp.t_lo[self.lower], qp.t_hi[self.upper]))
+        return self.Px, qp.f, self.Ax, b
+
+    def bound_multipliers(self, z: FloatArray) -> FloatArray:
+        """Clarabel's cone duals of the bound rows as taut's ``z`` (length n)."""
+        bound = np.zeros(self.n)
+        n_lo = self.lower.size
+        bound[self.lower] -= z[self.m:self.m + n_lo]
+        bound[self.upper] += z[self.m + n_lo:]
+        return bound
+
+
+class ClarabelBackend:
+    """Clarabel with one solver per problem structure, data updated in place.
+
+    Attributes
+    ----------
+    name : str
+        ``"clarabel"``.
+    settings : dict
+        The Clarabel settings used (defaults merged with the user's options).
+    build_count : int
+        How many solver objects were built (one per structure change).
+    solver : clarabel.DefaultSolver or None
+        The current solver.
+    """
+
+    name = "clarabel"
+
+    def __init__(self, options: dict[str, Any]) -> None:
+        import clarabel
+
+        self._clarabel = clarabel
+        self.settings = {**DEFAULT_SETTINGS, **options}
+        self._settings_object = self._make_settings()
+        self.build_count = 0
+        self.solver: Any = None
+        self._structure: _Structure | None = None
+
+    def _make_settings(self) -> Any:
+        settings = self._clarabel.DefaultSettings()
+        for key, value in self.settings.items():
+            if not hasattr(settings, key):
+                raise BackendOptionError(f"unknown option {key!r} for back-end 'clarabel' "
+                                         f"(not a clarabel.DefaultSettings field)")
+            try:
+                setattr(settings, key, value)
+            except (TypeError, ValueError) as error:
+                raise BackendOptionError(f"clarabel option {key!r} = {value!r} rejected: {error}") from error
+        return settings
+
+    def _build(self, qp: QPData) -> None:
+        structure = _Structure(qp)
+        Px, q, Ax, b = structure.fill(qp)
+        P = structure.P.copy()
+        P.data[:] = Px
+        A = structure.A.copy()
+        A.data[:] = Ax
+        self.solver = self._clarabel.DefaultSolver(P, q, A, b, structure.cones, self._settings_object)
+        self._structure = structure
+        self.build_count += 1
+
+    def raw_arguments(self, qp: QPData) -> tuple[FloatArray, ...]:
+        """``(Px, q, Ax, b)`` of ``qp`` for :func:`update_and_solve` (builds the solver if needed)."""
+        if self._structure is None or self._structure.key != _Structure.key_of(qp):
+            self._build(qp)
+        return self._structure.fill(qp)
+
+    def solve(self, qp: QPData) -> BackendSolution:
+        """Update the solver's data with ``qp`` and solve; never raises."""
+        try:
+            args = self.raw_arguments(qp)
+            solution = update_and_solve(self.solver, *args)
+        except Exception as error:  # noqa: BLE001 - the contract: exceptions become FAILED
+            self.solver, self._structure = None, None       # rebuild on the next call
+            return BackendSolution(None, Status.FAILED, f"clarabel raised {type(error).__name__}: {error}")
+        status_name = str(solution.status)
+        status = _STATUS.get(status_name, Status.FAILED)
+        iterations = int(solution.iterations)
+        if status is Status.OPTIMAL or status is Status.INACCURATE:
+            x = np.array(solution.x, dtype=float)
+            z = np.array(solution.z, dtype=float)
+            if math.isfinite(x @ x + z @ z):      # a NaN or inf anywhere propagates into the sum
+                return BackendSolution(x, status, status_name, eq_multipliers=z[:qp.m],
+                                       bound_multipliers=self._structure.bound_multipliers(z),
+                                       iterations=iterations)
+            status, status_name = Status.FAILED, status_name + "; non-finite solution"
+        return BackendSolution(None, status, status_name, iterations=iterations)
+
+    def reset(self) -> None:
+        """Nothing to forget: Clarabel does not warm start; the built solver is kept."""
+
+
+def make_backend(variant: str | None, options: dict[str, Any]) -> ClarabelBackend:
+    """Build the ``clarabel`` back-end; ``options`` are ``clarabel.DefaultSettings`` fields.
+
+    Raises
+    ------
+    BackendOptionError
+        An unknown settings field or a value of the wrong type.
+    """
+    if variant is not None:
+        raise ValueError(f"back-end 'clarabel' takes no variant, got 'clarabel:{variant}'")
+    return ClarabelBackend(options)
