@@ -127,16 +127,22 @@ def search_crane_anchors(
     y_grid: ArrayLike = np.arange(-3.0, 3.01, 0.25),
     t_min: float = 50.0,
     n_samples: int = 201,
+    min_spacing: float = 0.2,
 ) -> list[AnchorScore]:
     """Score every ordered choice ``y4 > y5 > y6`` from ``y_grid`` (m); best reduced margin first.
 
-    Only choices whose full 6-DOF system is infeasible somewhere along the
-    trajectory are returned.
+    Choices with an anchor closer than ``min_spacing`` (m) to a1-a3 (which
+    stay at their Table 1 places on ``z = 0``) are skipped, and only choices
+    whose full 6-DOF system is infeasible somewhere along the trajectory are
+    returned.  The score is the worst of the static and dynamic reduced margins.
     """
     base = dual_stage("paper")
     times = np.linspace(0.0, PAPER_DURATION, n_samples)
+    top = np.array([c.anchor[0] for c in base.cables[:3]])
     scores = []
     for y4, y5, y6 in itertools.combinations(sorted(np.asarray(y_grid, dtype=float), reverse=True), 3):
+        if np.min(np.abs(top[:, None] - np.array([y4, y5, y6]))) < min_spacing:
+            continue
         try:
             score = score_anchors(with_top_anchors(base, (y4, y5, y6)), times, t_min)
         except ValueError:

@@ -1,0 +1,157 @@
+"""Figures of docs/model.md: geometry, margins along the trajectory, margin maps, singular values.
+
+``python -m taut.analysis.figures [out_dir]`` (default ``docs/figures``) redraws them
+all from the data files (matplotlib, Agg back-end).
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from taut.analysis.feasibility import required_wrench, wrench_feasibility  # noqa: E402
+from taut.analysis.report import T_MIN, trajectory_feasibility  # noqa: E402
+from taut.analysis.singularity import straight_through_crossings  # noqa: E402
+from taut.analysis.trajectory import PAPER_DURATION, paper_desired_trajectory  # noqa: E402
+from taut.robots.dual_stage import REDUCED_DROP, SCENARIOS, dual_stage  # noqa: E402
+from taut.robots.layout import rotate  # noqa: E402
+from taut.robots.robot import CableRobot  # noqa: E402
+
+COLOURS = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+
+
+def draw_robot(ax: plt.Axes, robot: CableRobot, x: np.ndarray, title: str) -> None:
+    """Anchors, bodies (their cable points joined), cables and C's desired path, z down."""
+    for j, (cable, points) in enumerate(zip(robot.cables, robot.route_points(x))):
+        ax.plot(points[:, 0], points[:, 1], "-", color=COLOURS[j % len(COLOURS)], lw=1.4, label=f"cable {cable.name}")
+        ax.plot(*points[0], "s", color=COLOURS[j % len(COLOURS)], ms=6)
+        ax.annotate(f"a{cable.name}", points[0], textcoords="offset points", xytext=(4, 4), fontsize=8)
+    centres, angles = robot.layout.positions(x), robot.layout.angles(x)
+    for k, body in enumerate(robot.bodies):
+        local = sorted({p.point for c in robot.cables for p in c.points if p.body == body.name})
+        outline = centres[k] + rotate(angles[k], np.array(local))
+        ax.plot(outline[:, 0], outline[:, 1], "k-", lw=4, solid_capstyle="round")
+        ax.plot(*centres[k], "ko", ms=4)
+        ax.annotate(body.name, centres[k], textcoords="offset points", xytext=(-12, -12), fontsize=10, weight="bold")
+    path = paper_desired_trajectory(np.linspace(0, PAPER_DURATION, 400))[0]
+    ax.plot(path[:, 3], path[:, 4], "k:", lw=1, label="C desired path")
+    ax.plot(path[:, 0], path[:, 1], "k--", lw=0.8, label="B desired path")
+    ax.set_title(title)
+    ax.set_xlabel("y in frame A (m)")
+    ax.set_ylabel("z in frame A (m), down")
+    ax.set_aspect("equal")
+    ax.invert_yaxis()
+    ax.grid(alpha=0.3)
+
+
+def geometry_figure(out: Path) -> Path:
+    fig, axes = plt.subplots(1, 2, figsize=(12, 5.5))
+    x0 = paper_desired_trajectory(np.array([0.0]))[0][0]
+    for ax, scenario in zip(axes, SCENARIOS):
+        draw_robot(ax, dual_stage(scenario), x0, f"{scenario}: pose x_d(0)")
+    axes[1].legend(loc="lower right", fontsize=7)
+    fig.tight_layout()
+    path = out / "geometry.png"
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
+def margin_figure(out: Path) -> Path:
+    fig, axes = plt.subplots(2, 1, figsize=(10, 7), sharex=True)
+    for ax, scenario in zip(axes, SCENARIOS):
+        result = trajectory_feasibility(scenario)
+        for (system, load), report in result.reports.items():
+            style = "-" if load == "static" else "--"
+            ax.plot(result.times, report.margin, style, label=f"{system}, {load}")
+        ax.axhline(0.0, color="k", lw=0.8)
+        ax.set_yscale("symlog", linthresh=100.0)
+        ax.set_ylabel(f"margin above {T_MIN:.0f} N (N)")
+        ax.set_title(f"{scenario}: largest s with T >= {T_MIN:.0f} N + s along x_d(t)")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8, ncol=2)
+        if scenario == "paper":
+            for crossing in straight_through_crossings(dual_stage(scenario), lambda t: paper_desired_trajectory(t)[0],
+                                                       0.0, PAPER_DURATION):
+                ax.axvline(crossing.time, color="r", lw=0.6, alpha=0.6)
+    axes[-1].set_xlabel("t (s)")
+    fig.tight_layout()
+    path = out / "margin_trajectory.png"
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
+def margin_map_figure(out: Path, n_grid: int = 31) -> Path:
+    """Static reduced and full margins over a grid of C positions, B at x_d(0), psi = 0."""
+    fig, axes = plt.subplots(2, 2, figsize=(11, 9))
+    y = np.linspace(-0.6, 0.6, n_grid)
+    z = np.linspace(1.2, 2.2, n_grid)
+    yy, zz = np.meshgrid(y, z)
+    b0 = paper_desired_trajectory(np.array([0.0]))[0][0, :3]
+    poses = np.column_stack([np.tile(b0, (yy.size, 1)), yy.ravel(), zz.ravel(), np.zeros(yy.size)])
+    path = paper_desired_trajectory(np.linspace(0, PAPER_DURATION, 400))[0]
+    for row, scenario in enumerate(SCENARIOS):
+        robot = dual_stage(scenario)
+        wrench = required_wrench(robot, poses)
+        for col, (system, drop) in enumerate((("reduced", (REDUCED_DROP,)), ("full", ()))):
+            margin = wrench_feasibility(robot, poses, wrench, T_MIN, np.inf, drop).margin.reshape(yy.shape)
+            shown = np.clip(margin, -2000.0, 2000.0)
+            ax = axes[row, col]
+            image = ax.contourf(yy, zz, shown, levels=np.linspace(-2000, 2000, 21), cmap="RdBu", extend="both")
+            ax.contour(yy, zz, margin, levels=[0.0], colors="k", linewidths=1.2)
+            ax.plot(path[:, 3], path[:, 4], "k:", lw=1)
+            fraction = 100 * np.mean(margin >= 0)
+            ax.set_title(f"{scenario}, {system}: feasible on {fraction:.0f} % of the grid")
+            ax.set_xlabel("y_c (m)")
+            ax.set_ylabel("z_c (m), down")
+            ax.invert_yaxis()
+            fig.colorbar(image, ax=ax, label=f"static margin above {T_MIN:.0f} N (N, clipped)")
+    fig.tight_layout()
+    out_path = out / "margin_map.png"
+    fig.savefig(out_path, dpi=110)
+    plt.close(fig)
+    return out_path
+
+
+def singular_value_figure(out: Path) -> Path:
+    times = np.linspace(0.0, PAPER_DURATION, 2001)
+    poses = paper_desired_trajectory(times)[0]
+    fig, ax = plt.subplots(figsize=(10, 4))
+    for scenario in SCENARIOS:
+        robot = dual_stage(scenario)
+        W = robot.structure_matrix(poses)
+        keep = [i for i in range(robot.n_dof) if robot.dof_names[i] != REDUCED_DROP]
+        ax.semilogy(times, np.linalg.svd(W, compute_uv=False)[:, -1], label=f"{scenario}, full 6x6")
+        ax.semilogy(times, np.linalg.svd(W[:, keep], compute_uv=False)[:, -1], "--", label=f"{scenario}, reduced 5x6")
+    for crossing in straight_through_crossings(dual_stage("paper"), lambda t: paper_desired_trajectory(t)[0],
+                                               0.0, PAPER_DURATION):
+        ax.axvline(crossing.time, color="r", lw=0.6, alpha=0.6)
+    ax.set_xlabel("t (s)")
+    ax.set_ylabel("smallest singular value of W")
+    ax.set_title("along x_d(t); red: cable 5 straight through its pulley (paper)")
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    path = out / "singular_values.png"
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
+def main(argv: list[str] | None = None) -> None:
+    args = sys.argv[1:] if argv is None else argv
+    out = Path(args[0]) if args else Path("docs/figures")
+    out.mkdir(parents=True, exist_ok=True)
+    for make in (geometry_figure, margin_figure, margin_map_figure, singular_value_figure):
+        print(make(out))
+
+
+if __name__ == "__main__":
+    main()
