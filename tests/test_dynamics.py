@@ -150,8 +150,9 @@ def test_constant_tensions_conserve_energy(name: str) -> None:
 def test_rk4_converges_at_fourth_order() -> None:
     robot = dual_stage("crane")
     plant = Plant(robot, ShipMotion.paper())
-    tensions = np.array([-740.8, 5233.2, 3246.2, 470.2, 823.2, 1784.5]) * 1.02  # near the static balance
     y0 = np.r_[0.35, 0.55, 0.0, 0.0, 1.6, 0.0, np.zeros(6)]
+    balance = np.linalg.solve(robot.structure_matrix(y0[:6]), robot.bias(y0[:6], np.zeros(6)))
+    tensions = 1.02 * balance
     _, reference = integrate_reference(lambda t, y: plant.derivative(t, y, tensions), (0.0, 2.0), y0, t_eval=[2.0])
     errors = []
     for dt in (0.02, 0.01):
