@@ -38,6 +38,14 @@ class TautContender:
         self.reset = self.allocator.reset
 
 
+def make_contender(backend: str) -> tuple[TautContender | None, str]:
+    """``(contender, "")``, or ``(None, why)`` when the back-end cannot be built here."""
+    try:
+        return TautContender(backend), ""
+    except (ImportError, ValueError) as error:
+        return None, f"{type(error).__name__}: {error}"
+
+
 def applicable(backend: str, redundancy: int) -> bool:
     """Whether ``backend`` is meant for problems of redundancy r (interval: r = 1, closed-form: r <= 1)."""
     if backend == "interval":
@@ -74,16 +82,17 @@ def raw_solvers_for(backend: str) -> list[raw.RawSolver]:
     if family == "clarabel":
         return [raw.ClarabelRaw(_clarabel_settings())]
     if family == "cvxpy":
-        return [raw.CvxpyRaw(variant or None)]
+        from taut.allocation.backends import cvxpy_backend
+
+        solver = (variant or cvxpy_backend.DEFAULT_SOLVER).upper()
+        return [raw.CvxpyRaw(solver, cvxpy_backend.DEFAULT_OPTIONS.get(solver, {}))]
     if family in ("closed-form", "interval"):
         return [raw.DaqpRaw()]
     return []
 
 
 def _clarabel_settings() -> dict:
-    """The taut clarabel back-end's default settings, if it publishes them."""
-    try:
-        from taut.allocation.backends import clarabel_backend
-    except ImportError:
-        return {}
-    return dict(getattr(clarabel_backend, "DEFAULT_SETTINGS", {}))
+    """The taut clarabel back-end's default settings (``verbose`` is the raw adapter's own)."""
+    from taut.allocation.backends import clarabel_backend
+
+    return {key: value for key, value in clarabel_backend.DEFAULT_SETTINGS.items() if key != "verbose"}

@@ -231,12 +231,13 @@ class CvxpyRaw:
     ``problem.solve`` (cvxpy's own fast path for parameterised problems).
     """
 
-    def __init__(self, solver: str | None = None) -> None:
+    def __init__(self, solver: str, options: dict[str, Any] | None = None) -> None:
         import cvxpy
 
         self._cp = cvxpy
-        self._solver = solver.upper() if solver else None
-        self.name = f"cvxpy-resolve:{self._solver or 'default'}"
+        self._solver = solver.upper()
+        self._options = dict(options or {})
+        self.name = f"cvxpy-resolve:{self._solver}"
         self._problems: dict[tuple, tuple[Any, dict[str, Any], Any]] = {}
 
     def reset(self) -> None:
@@ -265,5 +266,5 @@ class CvxpyRaw:
         params["w"].value = qp.w
         params["lo"].value = qp.t_lo
         params["hi"].value = qp.t_hi[finite]
-        problem.solve(solver=self._solver, warm_start=True)
+        problem.solve(solver=self._solver, warm_start=True, **self._options)
         return tensions.value if problem.status in ("optimal", "optimal_inaccurate") else None

@@ -1,1 +1,32 @@
-"""The benchmark problem sets, each reproducible from a seed."""
+"""The benchmark problem sets, each reproducible from a seed.
+
+``build_set(name, sizes, seed)`` builds one of :data:`taut.bench.suite.SET_NAMES`
+at the sizes of a suite file.
+"""
+
+from __future__ import annotations
+
+from taut.bench.problems import ProblemSet
+from taut.bench.suite import SET_NAMES, SetSizes
+
+
+def build_set(name: str, sizes: SetSizes, seed: int) -> ProblemSet:
+    """Build set ``name``; sets whose model or closed loop is missing come back ``pending``.
+
+    Raises
+    ------
+    ValueError
+        Unknown set name.
+    """
+    from taut.bench.sets import random_dense, redundancy_two, static_grid, trajectory
+
+    if name not in SET_NAMES:
+        raise ValueError(f"unknown problem set {name!r}; choose from {list(SET_NAMES)}")
+    size = sizes.of(name)
+    if name == "random-dense":
+        return random_dense.build(size.per_shape, seed)
+    if name == "n+2":
+        return redundancy_two.build(size.per_group, seed)
+    if name == "static-grid":
+        return static_grid.build(*size.grid, seed)
+    return trajectory.build(name, size.ticks, size.skip, seed)

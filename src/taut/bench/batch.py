@@ -1,0 +1,87 @@
+"""Batched allocation: ``allocate_batch`` on 5x6 static-grid problems vs per-call results.
+
+Target (issue 5): at most 0.5 us per 5x6 problem in batches of 10 000, agreeing
+with the per-call ``Allocator.solve`` answers to 1e-9 relative.  The batch is
+the crane's static grid (:func:`taut.bench.sets.static_grid.grid_arrays`) at
+``ceil(sqrt(size))^2`` poses cut to ``size``; the agreement check solves a
+sample of them one by one with the ``closed-form`` back-end.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from typing import Any
+
+import numpy as np
+
+TARGET_US_PER_PROBLEM = 0.5
+AGREEMENT_RTOL = 1e-9
+
+
+def _allocate_batch():
+    try:
+        from taut.allocation import allocate_batch
+    except ImportError:
+        return None
+    return allocate_batch
+
+
+def measure(size: int, repeats: int, seed: int, sample: int = 200) -> dict[str, Any]:
+    """Time ``allocate_batch`` on ``size`` problems and check it against per-call results."""
+    allocate_batch = _allocate_batch()
+    if allocate_batch is None:
+        return {"pending": "taut.allocation.allocate_batch is not available in this checkout"}
+    from taut.bench.sets.static_grid import grid_arrays, pending_reason
+
+    reason = pending_reason()
+    if reason is not None:
+        return {"pending": reason}
+    side = math.ceil(math.sqrt(size))
+    arrays = grid_arrays(side, side)
+    keep = slice(0, size)
+    W, w, a, b = arrays.W[keep], arrays.w[keep], arrays.a[keep], arrays.b[keep]
+    call = _batch_call(allocate_batch, W, w, a, b, arrays)
+    call()  # first call outside the timing (imports, caches)
+    times = []
+    for _ in range(repeats):
+        start = time.perf_counter_ns()
+        batch_result = call()
+        times.append((time.perf_counter_ns() - start) * 1e-3)
+    per_problem = float(np.median(times)) / size
+    agreement = _agreement(batch_result, arrays, size, sample, seed)
+    return {"size": size, "shape": list(W.shape[1:]), "repeats": repeats, "median_call_us": float(np.median(times)),
+            "us_per_problem": per_problem, "target_us_per_problem": TARGET_US_PER_PROBLEM,
+            "met": per_problem <= TARGET_US_PER_PROBLEM, **agreement}
+
+
+def _batch_call(allocate_batch, W, w, a, b, arrays):
+    """The batch call with the psi_b term, in the signature allocate_batch offers."""
+    return lambda: allocate_batch(W, w, arrays.t_min, arrays.t_max, term_rows=a[:, None, :],
+                                  term_targets=b[:, None], term_weights=np.array([arrays.rho]))
+
+
+def _agreement(batch_result: Any, arrays, size: int, sample: int, seed: int) -> dict[str, Any]:
+    from taut.allocation import allocate
+
+    rng = np.random.default_rng(seed)
+    picks = rng.choice(size, size=min(sample, size), replace=False)
+    tensions = np.asarray(batch_result.tensions)
+    status = np.asarray(batch_result.status).astype(str)
+    worst, status_mismatch, compared = 0.0, 0, 0
+    for k in picks:
+        try:
+            single = allocate(arrays.problem(int(k)), backend="closed-form", fallback="none")
+        except ValueError:
+            continue
+        if str(single.status) != status[k]:
+            status_mismatch += 1
+            continue
+        if str(single.status) == "optimal":
+            compared += 1
+            scale = max(1.0, float(np.max(np.abs(single.tensions))))
+            worst = max(worst, float(np.max(np.abs(tensions[k] - single.tensions))) / scale)
+    return {"agreement_sample": int(len(picks)), "agreement_compared": compared,
+            "agreement_max_relative": worst, "agreement_status_mismatches": status_mismatch,
+            "agreement_rtol": AGREEMENT_RTOL, "agreement_met": worst <= AGREEMENT_RTOL and status_mismatch == 0,
+            "optimal_fraction": float(np.mean(status == "optimal"))}

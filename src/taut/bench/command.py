@@ -1,0 +1,80 @@
+"""``taut bench``: run a benchmark suite and write results.json, report.md and PNG plots.
+
+Called by :mod:`taut.cli` through :func:`add_arguments` and :func:`main`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import shlex
+import sys
+from pathlib import Path
+
+from tqdm import tqdm
+
+from taut.bench.suite import SET_NAMES, SuiteError, load_suite
+
+#: JSON schema of results.json (kept with the suites in the repository).
+SCHEMA_PATH = Path(__file__).resolve().parents[3] / "benchmarks" / "schema.json"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Options of ``taut bench``."""
+    parser.add_argument("--quick", action="store_true",
+                        help="the small CI suite (benchmarks/suites/quick.toml) instead of the full one")
+    parser.add_argument("--suite", default=None,
+                        help="suite name in benchmarks/suites or a path to a suite TOML (overrides --quick)")
+    parser.add_argument("--backends", nargs="+", default=None, metavar="NAME",
+                        help="back-ends to run (default: the suite's list); see `taut backends`")
+    parser.add_argument("--sets", nargs="+", default=None, metavar="SET", choices=SET_NAMES,
+                        help=f"problem sets to run (default: all of {', '.join(SET_NAMES)})")
+    parser.add_argument("--out", default="bench-results", help="output folder (default: ./bench-results)")
+    parser.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+
+def validate(results: dict, schema_path: Path = SCHEMA_PATH) -> None:
+    """Validate ``results`` against ``benchmarks/schema.json`` (jsonschema); raises on mismatch."""
+    import jsonschema
+
+    schema = json.loads(schema_path.read_text())
+    jsonschema.validate(results, schema)
+
+
+def main(args: argparse.Namespace) -> int:
+    """Run the suite; 0 on success, 2 on a bad suite or argument."""
+    from taut.bench.engine import run_suite
+    from taut.bench.plots import write_plots
+    from taut.bench.report import write_report
+
+    try:
+        suite = load_suite(args.suite or ("quick" if args.quick else "full"))
+    except SuiteError as error:
+        print(f"taut bench: {error}", file=sys.stderr)
+        return 2
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    command = "taut bench " + " ".join(shlex.quote(arg) for arg in sys.argv[2:]) if len(sys.argv) > 1 else ""
+    bar = tqdm(total=0, unit="problem", disable=args.no_progress, desc=f"taut bench ({suite.name})")
+
+    def set_total(total: int) -> None:
+        bar.total = total
+        bar.refresh()
+
+    try:
+        results = run_suite(suite, backends=args.backends, sets=args.sets, quick=suite.name == "quick",
+                            command=command.strip(), progress=bar.update, set_total=set_total,
+                            log=bar.set_postfix_str)
+    except ValueError as error:
+        bar.close()
+        print(f"taut bench: {error}", file=sys.stderr)
+        return 2
+    bar.close()
+    validate(results)
+    (out / "results.json").write_text(json.dumps(results, indent=1, allow_nan=False) + "\n")
+    (out / "report.md").write_text(write_report(results))
+    if not args.no_plots:
+        write_plots(results, out)
+    print(f"taut bench: wrote {out / 'results.json'} and {out / 'report.md'} ({results['wall_time_s']:.0f} s)")
+    return 0

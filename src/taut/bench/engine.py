@@ -1,0 +1,134 @@
+"""One ``taut bench`` run: build the sets, run every back-end, the fast path, batch and closed loop.
+
+The result is one JSON-ready dict (see ``benchmarks/schema.json``); the report
+and the plots are made from it alone.
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+import time
+import warnings
+from typing import Any, Callable
+
+from taut.bench import batch, closedloop, fastpath
+from taut.bench.contenders import applicable, make_contender, raw_solvers_for
+from taut.bench.machine import machine_info, package_versions
+from taut.bench.metrics import TIME_SHIFT_US, Tolerances
+from taut.bench.problems import ProblemSet
+from taut.bench.reference import ReferenceSolver
+from taut.bench.runner import run_set
+from taut.bench.sets import build_set
+from taut.bench.suite import SET_NAMES, Suite
+from taut.bench.summary import rounded, run_to_json
+
+SCHEMA_VERSION = 1
+
+
+def resolve_backends(suite: Suite, requested: list[str] | None) -> tuple[list[str], dict[str, str]]:
+    """Back-ends to run (in order) and those left out with the reason."""
+    from taut import available_backends
+
+    available = available_backends()
+    skipped: dict[str, str] = {}
+    if requested:
+        names = list(requested)
+    elif suite.backends == "all":
+        names = [name for name in available if name not in suite.exclude]
+        skipped.update({name: reason for name, reason in suite.exclude.items() if name in available})
+    else:
+        names = list(suite.backends)
+    chosen = []
+    for name in names:
+        if name not in available:
+            skipped[name] = "not available on this machine"
+        else:
+            chosen.append(name)
+    return chosen, skipped
+
+
+def _set_json(problem_set: ProblemSet) -> dict[str, Any]:
+    return {"name": problem_set.name, "description": problem_set.description, "seed": problem_set.seed,
+            "problems": len(problem_set.problems), "lp_feasible": sum(p.lp_feasible for p in problem_set.problems),
+            "groups": problem_set.groups, "sequence_groups": list(problem_set.sequence_groups),
+            "pending": problem_set.pending, "note": problem_set.note,
+            "shapes": sorted({f"{p.problem.m}x{p.problem.n}" for p in problem_set.problems})}
+
+
+def _planned_calls(problem_set: ProblemSet, backend: str) -> int:
+    total = 0
+    for group in problem_set.groups:
+        items = problem_set.group(group)
+        if applicable(backend, items[0].problem.redundancy):
+            total += len(items) * (2 if group in problem_set.sequence_groups else 1)
+    return total
+
+
+def run_suite(suite: Suite, backends: list[str] | None = None, sets: list[str] | None = None,
+              quick: bool = False, command: str = "", progress: Callable[[int], None] | None = None,
+              set_total: Callable[[int], None] | None = None,
+              log: Callable[[str], None] = lambda _: None) -> dict[str, Any]:
+    """Run ``suite`` (restricted to ``backends``/``sets`` if given) and return the results dict."""
+    started = time.perf_counter()
+    tolerances = Tolerances()
+    chosen, skipped = resolve_backends(suite, backends)
+    set_names = list(sets) if sets else list(SET_NAMES)
+    unknown = [name for name in set_names if name not in SET_NAMES]
+    if unknown:
+        raise ValueError(f"unknown problem set(s) {unknown}; choose from {list(SET_NAMES)}")
+    results: dict[str, Any] = {
+        "schema_version": SCHEMA_VERSION,
+        "created": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
+        "command": command,
+        "machine": machine_info(),
+        "versions": package_versions(),
+        "settings": {"suite": suite.name, "quick": quick, "seed": suite.seed, "repeats": suite.repeats,
+                     "repeats_override": suite.repeats_override, "backends": chosen,
+                     "skipped_backends": skipped, "sets": set_names,
+                     "tolerances": vars(tolerances), "time_shift_us": TIME_SHIFT_US,
+                     "fast_path": suite.fast_path.model_dump(), "closed_loop": suite.closed_loop.model_dump()},
+        "sets": [], "runs": [], "unavailable": {},
+    }
+    log("building problem sets")
+    built = {name: build_set(name, suite.sets, suite.seed) for name in set_names}
+    results["sets"] = [_set_json(problem_set) for problem_set in built.values()]
+    reference = ReferenceSolver(tolerances)
+    references = {name: {item.index: reference(item.problem, item.lp_feasible) for item in problem_set.problems}
+                  for name, problem_set in built.items()}
+    results["reference_spread_max"] = {
+        name: max((ref.spread for ref in refs.values() if ref.objective is not None), default=None)
+        for name, refs in references.items()}
+    if set_total is not None:
+        set_total(sum(_planned_calls(s, b) for s in built.values() for b in chosen))
+    for backend in chosen:
+        contender, why = make_contender(backend)
+        if contender is None:
+            results["unavailable"][backend] = why
+            continue
+        repeats = suite.repeats_override.get(backend, suite.repeats)
+        for name, problem_set in built.items():
+            if problem_set.pending or not problem_set.problems:
+                continue
+            log(f"{backend} on {name}")
+            raws = raw_solvers_for(backend)
+            for mode in ("cold", "warm") if problem_set.sequence_groups else ("cold",):
+                with warnings.catch_warnings():
+                    warnings.simplefilter("ignore")
+                    run = run_set(problem_set, contender, raws, references[name], repeats, mode, tolerances,
+                                  progress)
+                if len(run):
+                    results["runs"].append(run_to_json(run))
+    trajectory = built.get("crane-trajectory")
+    if trajectory is None or trajectory.pending:
+        results["fast_path"] = {"pending": "the crane-trajectory set is not part of this run or not available"}
+    else:
+        log("fast path")
+        results["fast_path"] = rounded(fastpath.measure(trajectory, chosen, suite.fast_path.repeats, log))
+    log("batch")
+    results["batch"] = rounded(batch.measure(suite.fast_path.batch_size, suite.fast_path.batch_repeats,
+                                             suite.seed))
+    log("closed loop")
+    results["closed_loop"] = rounded(closedloop.measure(suite.closed_loop, chosen, log))
+    results["wall_time_s"] = time.perf_counter() - started
+    results["machine"]["load_average_end"] = machine_info()["load_average"]
+    return results

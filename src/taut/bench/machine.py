@@ -1,0 +1,50 @@
+"""Where a benchmark ran: CPU, cores, OS, Python, load, and every solver package's version."""
+
+from __future__ import annotations
+
+import os
+import platform
+from importlib import metadata
+from pathlib import Path
+
+#: Distributions whose versions go into every report (import name differs for some).
+PACKAGES = ("taut", "numpy", "scipy", "qpsolvers", "daqp", "quadprog", "proxsuite", "piqp", "highspy",
+            "scs", "ecos", "cvxopt", "qpalm", "clarabel", "osqp", "cvxpy", "qtqp", "sip-python", "qpmad",
+            "jaxopt", "qpax", "jax")
+
+
+def cpu_model() -> str:
+    """The CPU's marketing name from /proc/cpuinfo, else platform.processor()."""
+    cpuinfo = Path("/proc/cpuinfo")
+    if cpuinfo.exists():
+        for line in cpuinfo.read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    return platform.processor() or "unknown"
+
+
+def machine_info() -> dict:
+    """CPU model, logical cores, OS, Python and the 1/5/15-min load averages at call time."""
+    try:
+        load = list(os.getloadavg())
+    except OSError:
+        load = None
+    return {
+        "cpu": cpu_model(),
+        "cores": os.cpu_count(),
+        "os": platform.platform(),
+        "python": platform.python_version(),
+        "implementation": platform.python_implementation(),
+        "load_average": load,
+    }
+
+
+def package_versions() -> dict[str, str | None]:
+    """``importlib.metadata`` version of each of :data:`PACKAGES` (None if not installed)."""
+    versions: dict[str, str | None] = {}
+    for name in PACKAGES:
+        try:
+            versions[name] = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            versions[name] = None
+    return versions

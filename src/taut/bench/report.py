@@ -1,0 +1,174 @@
+"""``report.md`` from a results dict: machine and versions first, then tables, best first."""
+
+from __future__ import annotations
+
+from typing import Any
+
+
+def _num(value: Any, digits: int = 3) -> str:
+    if value is None:
+        return "–"
+    if isinstance(value, float):
+        return f"{value:.{digits}g}"
+    return str(value)
+
+
+def _pct(value: float | None) -> str:
+    return "–" if value is None else f"{100.0 * value:.1f} %"
+
+
+def _table(header: list[str], rows: list[list[str]]) -> list[str]:
+    lines = ["| " + " | ".join(header) + " |", "|" + "|".join("---" for _ in header) + "|"]
+    lines += ["| " + " | ".join(row) + " |" for row in rows]
+    return lines + [""]
+
+
+def _machine(results: dict[str, Any]) -> list[str]:
+    machine = results["machine"]
+    versions = ", ".join(f"{name} {version}" for name, version in results["versions"].items() if version)
+    return [
+        f"# taut benchmark report — suite `{results['settings']['suite']}`", "",
+        f"- created: {results['created']}; command: `{results['command']}`",
+        f"- machine: {machine['cpu']}, {machine['cores']} logical cores, {machine['os']}, "
+        f"Python {machine['python']}; load average at start {_num_list(machine.get('load_average'))}, "
+        f"at end {_num_list(machine.get('load_average_end'))}",
+        "- the machine may be shared with other jobs: absolute times are this machine's at this moment; "
+        "the taut/raw ratios are measured interleaved call by call and are the robust figures",
+        f"- versions: {versions}",
+        f"- run time of the whole suite: {results.get('wall_time_s', 0.0):.0f} s", "",
+    ]
+
+
+def _num_list(values: list[float] | None) -> str:
+    return "–" if not values else "/".join(f"{v:.2f}" for v in values)
+
+
+def _fast_path(results: dict[str, Any]) -> list[str]:
+    fast = results.get("fast_path", {})
+    lines = ["## Fast path (targets of issue 5)", ""]
+    if "pending" in fast:
+        return lines + [f"Pending: {fast['pending']}", ""]
+    lines.append(f"Warm sequences of the `{fast['set']}` set ({fast['problems']} ticks, {fast['repeats']} "
+                 "passes, taut and raw calls interleaved). Times are absolute µs on this machine; the "
+                 "ratio (median taut / median raw) is the figure the targets are about.")
+    lines.append("")
+    rows = []
+    for entry in sorted(fast.get("exact", []) + fast.get("persistent", []), key=lambda e: e["ratio"]):
+        rows.append([f"`{entry['backend']}`", entry["raw"], _num(entry["taut_median_us"]),
+                     _num(entry["raw_median_us"]), _num(entry["ratio"]), f"≤ {entry['target']}",
+                     "met" if entry["met"] else "**missed**", f"{entry['optimal']}/{entry['problems']}"])
+    lines += _table(["back-end (through taut)", "raw call", "taut median µs", "raw median µs", "ratio",
+                     "target", "", "optimal"], rows)
+    if "fastest_exact" in fast:
+        lines.append(f"Fastest exact back-end: `{fast['fastest_exact']}`, ratio to the raw daqp call "
+                     f"{_num(fast['fastest_exact_ratio'])} (target ≤ 1.5: "
+                     f"{'met' if fast['fastest_exact_met'] else 'missed'}).")
+        lines.append("")
+    for profile in fast.get("profiles", []):
+        lines.append(f"### Where the time of `Allocator.solve` goes (`{profile['backend']}`, median µs per call)")
+        lines.append("")
+        lines += _table(["part", "µs"], [[name, _num(value)] for name, value in profile["median_us"].items()])
+        lines += _table(["function (cProfile, own time)", "calls", "own µs/solve", "cumulative µs/solve"],
+                        [[f"`{row['function']}`", str(row["calls"]), _num(row["own_us_per_solve"]),
+                          _num(row["cumulative_us_per_solve"])] for row in profile["cprofile_top"][:10]])
+    if fast.get("unavailable"):
+        lines.append("Not measured: " + "; ".join(f"`{k}` ({v})" for k, v in fast["unavailable"].items()))
+        lines.append("")
+    return lines
+
+
+def _batch(results: dict[str, Any]) -> list[str]:
+    batch = results.get("batch", {})
+    lines = ["## Batched allocation", ""]
+    if "pending" in batch:
+        return lines + [f"Pending: {batch['pending']}", ""]
+    lines.append(f"`allocate_batch` on {batch['size']} crane static-grid problems ({batch['shape'][0]}×"
+                 f"{batch['shape'][1]} + ψ_b term): {_num(batch['us_per_problem'])} µs per problem "
+                 f"(target ≤ {batch['target_us_per_problem']}: {'met' if batch['met'] else '**missed**'}); "
+                 f"agreement with per-call `closed-form` on {batch['agreement_compared']} sampled optimal "
+                 f"problems: max relative difference {_num(batch['agreement_max_relative'])} "
+                 f"(≤ {batch['agreement_rtol']}: {'met' if batch['agreement_met'] else '**missed**'}), "
+                 f"status mismatches {batch['agreement_status_mismatches']}.")
+    return lines + [""]
+
+
+def _set_tables(results: dict[str, Any]) -> list[str]:
+    lines = ["## Per problem set", "",
+             "Success = verified optimal (bench check of residual, bounds and objective gap ≤ 1e-6 to the exact "
+             "optimum) over LP-feasible problems; agreement = status matches the HiGHS feasibility LP; "
+             "false solved = claimed optimal on an LP-infeasible problem or with tensions that fail the check. "
+             "Times per call through `Allocator.solve` (median, p99, shifted geometric mean with shift 10 µs "
+             "as in qpbenchmark); raw = the solver called directly in the same run, interleaved; ratio = median "
+             "taut / median raw. Rows sorted by success, then median time.", ""]
+    for problem_set in results["sets"]:
+        name = problem_set["name"]
+        lines.append(f"### `{name}`")
+        lines.append("")
+        lines.append(f"{problem_set['description']}. {problem_set['problems']} problems "
+                     f"({problem_set['lp_feasible']} LP-feasible), shapes {', '.join(problem_set['shapes'])}, "
+                     f"seed {problem_set['seed']}.")
+        if problem_set["pending"]:
+            lines += ["", f"**Pending:** {problem_set['note']}", ""]
+            continue
+        if problem_set["note"]:
+            lines.append(f"Note: {problem_set['note']}")
+        lines.append("")
+        for mode in ("cold", "warm"):
+            runs = [run for run in results["runs"] if run["set"] == name and run["mode"] == mode]
+            if not runs:
+                continue
+            runs.sort(key=lambda run: (-(run["summary"]["success_rate"] or 0.0),
+                                       run["summary"]["time_us"]["median"] or float("inf")))
+            rows = []
+            for run in runs:
+                summary = run["summary"]
+                raw_cells = "; ".join(f"{raw_name} {_num(raw['time_us']['median'])} µs (×{_num(raw['ratio'])})"
+                                      for raw_name, raw in summary["raw"].items())
+                steps = ", ".join(_num(v) for v in summary["max_step"].values())
+                rows.append([f"`{run['backend']}`", _pct(summary["success_rate"]), _pct(summary["agreement_rate"]),
+                             str(summary["false_solved"]), str(summary["outcomes"]["flagged"]),
+                             _num(summary["time_us"]["median"]), _num(summary["time_us"]["p99"]),
+                             _num(summary["time_us"]["sgm"]), raw_cells or "–", _num(summary["residual_max"]),
+                             _num(summary["gap_max"]), steps or "–"])
+            lines.append(f"{mode} start" + (" (sequence groups, no reset between ticks)" if mode == "warm" else
+                                            " (reset before every problem)"))
+            lines.append("")
+            lines += _table(["back-end", "success", "agreement", "false solved", "flagged", "median µs", "p99 µs",
+                             "sgm µs", "raw median (ratio)", "max residual", "max gap", "max step N"], rows)
+    return lines
+
+
+def _closed_loop(results: dict[str, Any]) -> list[str]:
+    loop = results.get("closed_loop", {})
+    lines = ["## Closed loop", ""]
+    if "pending" in loop:
+        return lines + [f"Pending: {loop['pending']}", ""]
+    lines.append(f"Scenario `{loop['scenario']}`, {loop['duration_s']} s simulated per back-end. Solver share = "
+                 "sum of back-end solve times (verification excluded) / wall time of the loop.")
+    lines.append("")
+    rows = []
+    for run in loop["runs"]:
+        if "error" in run:
+            rows.append([f"`{run['backend']}`", run["error"], "", "", "", "", ""])
+            continue
+        rms = run["tracking_rms"] or {}
+        rms_text = ", ".join(f"{k} {_num(v)}" for k, v in rms.items() if k != "psi_b")
+        psi = run["psi_b_range_deg"]
+        rows.append([f"`{run['backend']}`", rms_text, "–" if psi is None else f"{psi[0]:.1f} … {psi[1]:.1f}",
+                     _pct(run["fraction_feasible"]), _pct(run["solver_share"]),
+                     _num(run["allocation_median_us"]), _num(run["realtime_factor"])])
+    lines += _table(["back-end", "tracking RMS (m, rad)", "ψ_b range °", "ticks feasible", "solver share",
+                     "solve median µs", "real-time factor"], rows)
+    return lines
+
+
+def write_report(results: dict[str, Any]) -> str:
+    """The markdown report of ``results``."""
+    lines = _machine(results)
+    settings = results["settings"]
+    if settings["skipped_backends"] or results.get("unavailable"):
+        skipped = {**settings["skipped_backends"], **results.get("unavailable", {})}
+        lines += ["Back-ends left out: " + "; ".join(f"`{k}` ({v})" for k, v in skipped.items()), ""]
+    lines += _fast_path(results) + _batch(results) + _set_tables(results) + _closed_loop(results)
+    lines += ["Plots: `time_per_backend.png`, `time_vs_accuracy.png`, `success_rate.png` next to this file.", ""]
+    return "\n".join(lines)

@@ -1,0 +1,100 @@
+"""``static-grid``: static wrench-feasibility problems of the crane over a grid of C positions.
+
+B stays at the crane scenario's nominal pose (the trajectory offset, psi_b = 0)
+and C moves over a ``ny x nz`` grid of ``(y_c, z_c)`` around its nominal
+position (+-1 m in y, -0.6..+0.6 m in z; frame A, z down).  At each pose the
+problem is the reduced static allocation of the paper's controller: the five
+rows of ``W T = D(x, 0)`` (gravity only, frame A at rest) without psi_b, plus
+the psi_b moment balance as the soft term ``rho (W_psi . T - D_psi)^2``.
+Poses where no tensions exist are kept: they are infeasible problems.
+
+:func:`grid_arrays` gives the same problems as stacked arrays for batched
+allocation (``allocate_batch``), at any grid size.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from taut.allocation.problem import AllocationProblem, QuadraticTerm
+from taut.bench.problems import ProblemSet, bench_problem
+
+SCENARIO = "crane-reduced"
+Y_SPAN, Z_SPAN = (-1.0, 1.0), (-0.6, 0.6)   # m around the nominal C position
+
+
+@dataclass(frozen=True)
+class GridArrays:
+    """K stacked reduced static problems: ``W`` (K, 5, 6), ``w`` (K, 5), term rows ``a`` (K, 6), ``b`` (K,)."""
+
+    positions: np.ndarray
+    W: np.ndarray
+    w: np.ndarray
+    a: np.ndarray
+    b: np.ndarray
+    rho: float
+    t_min: float
+    t_max: float
+
+    def problem(self, k: int) -> AllocationProblem:
+        """Problem k as an :class:`AllocationProblem`."""
+        terms = (QuadraticTerm(self.a[k], float(self.b[k]), self.rho),) if self.rho > 0.0 else ()
+        return AllocationProblem(W=self.W[k], w=self.w[k], t_min=self.t_min, t_max=self.t_max, terms=terms)
+
+
+def grid_arrays(ny: int, nz: int) -> GridArrays:
+    """The ``ny * nz`` static problems, vectorised over the grid."""
+    from taut.analysis.feasibility import required_wrench
+    from taut.config import load_config
+    from taut.robots import REDUCED_DROP, dual_stage
+
+    config = load_config(SCENARIO)
+    robot = dual_stage(config.robot.scenario)
+    nominal = np.asarray(config.trajectory.offset, dtype=float)
+    names = robot.dof_names
+    i_yc, i_zc, i_psi = names.index("y_c"), names.index("z_c"), names.index(REDUCED_DROP)
+    keep = [i for i in range(robot.n_dof) if i != i_psi]
+    y_values = nominal[i_yc] + np.linspace(*Y_SPAN, ny)
+    z_values = nominal[i_zc] + np.linspace(*Z_SPAN, nz)
+    poses = np.tile(nominal, (ny * nz, 1))
+    poses[:, i_yc] = np.repeat(y_values, nz)
+    poses[:, i_zc] = np.tile(z_values, ny)
+    W = robot.structure_matrix(poses)
+    wrench = required_wrench(robot, poses)
+    return GridArrays(positions=poses[:, [i_yc, i_zc]], W=W[:, keep, :], w=wrench[:, keep],
+                      a=W[:, i_psi, :], b=wrench[:, i_psi], rho=float(config.controller.rho),
+                      t_min=float(config.allocation.t_min), t_max=float(config.allocation.t_max))
+
+
+def pending_reason() -> str | None:
+    """Why the crane model cannot be used here (None when it can)."""
+    try:
+        from taut.analysis.feasibility import required_wrench  # noqa: F401
+        from taut.config import packaged_scenarios
+        from taut.robots import dual_stage  # noqa: F401
+    except ImportError as error:
+        return f"the crane model is not available ({error})"
+    if SCENARIO not in {path.stem for path in packaged_scenarios()}:
+        return f"scenario {SCENARIO!r} is not packaged"
+    return None
+
+
+def build(ny: int, nz: int, seed: int) -> ProblemSet:
+    """The per-call static grid (``pending`` when the crane model is missing)."""
+    description = (f"crane, reduced static allocation (5x6 + psi_b term) at a {ny} x {nz} grid of C positions "
+                   f"(y_c +-1 m, z_c +-0.6 m around nominal), B at its nominal pose")
+    reason = pending_reason()
+    if reason is not None:
+        return ProblemSet("static-grid", description, (), seed, note=reason, pending=True)
+    arrays = grid_arrays(ny, nz)
+    items = []
+    for k in range(len(arrays.w)):
+        try:
+            problem = arrays.problem(k)
+        except ValueError:  # a singular pose of the grid has no allocation problem
+            continue
+        items.append(bench_problem(problem, "grid", len(items), y_c=float(arrays.positions[k, 0]),
+                                   z_c=float(arrays.positions[k, 1])))
+    return ProblemSet("static-grid", description, tuple(items), seed)

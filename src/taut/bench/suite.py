@@ -1,0 +1,112 @@
+"""Suite definitions: which sets, sizes, back-ends and repeats a ``taut bench`` run uses.
+
+Suites are TOML files in ``benchmarks/suites/`` of the repository
+(``quick.toml``, ``full.toml``), validated here with pydantic; unknown keys are
+errors that name their key path.
+"""
+
+from __future__ import annotations
+
+import tomllib
+from pathlib import Path
+from typing import Literal
+
+from pydantic import BaseModel, ConfigDict, Field, ValidationError
+
+#: Where the repository keeps its suite files (src/taut/bench -> repository root).
+SUITE_DIR = Path(__file__).resolve().parents[3] / "benchmarks" / "suites"
+
+SET_NAMES = ("crane-trajectory", "paper-trajectory", "static-grid", "n+2", "random-dense")
+
+
+class _Table(BaseModel):
+    model_config = ConfigDict(extra="forbid", populate_by_name=True)
+
+
+class RandomDenseSize(_Table):
+    per_shape: int = Field(ge=1, description="problems per (m, n) shape")
+
+
+class RedundancyTwoSize(_Table):
+    per_group: int = Field(ge=2, description="problems per group (trajectory ticks / random poses)")
+
+
+class TrajectorySize(_Table):
+    ticks: int = Field(ge=2, description="consecutive control ticks recorded")
+    skip: float = Field(0.0, ge=0.0, description="s of closed loop run before recording starts")
+
+
+class StaticGridSize(_Table):
+    grid: tuple[int, int] = Field(description="C positions along y_c and z_c (per-call set)")
+
+
+class SetSizes(_Table):
+    random_dense: RandomDenseSize = Field(alias="random-dense")
+    n_plus_2: RedundancyTwoSize = Field(alias="n+2")
+    crane_trajectory: TrajectorySize = Field(alias="crane-trajectory")
+    paper_trajectory: TrajectorySize = Field(alias="paper-trajectory")
+    static_grid: StaticGridSize = Field(alias="static-grid")
+
+    def of(self, name: str) -> BaseModel:
+        return getattr(self, name.replace("-", "_").replace("n+2", "n_plus_2"))
+
+
+class FastPath(_Table):
+    repeats: int = Field(ge=1, description="passes over the trajectory set for the fast-path ratios")
+    batch_size: int = Field(ge=1, description="problems per allocate_batch call")
+    batch_repeats: int = Field(ge=1, description="timed allocate_batch calls (median reported)")
+    profile: bool = True
+
+
+class ClosedLoop(_Table):
+    scenario: str = Field(description="packaged scenario name, e.g. crane-reduced")
+    duration: float = Field(gt=0.0, description="simulated s per back-end")
+    backends: list[str] = Field(default_factory=list, description="empty: the suite's exact back-ends")
+
+
+class Suite(_Table):
+    name: str
+    description: str
+    seed: int
+    repeats: int = Field(ge=1, description="passes per problem (median time kept)")
+    backends: list[str] | Literal["all"]
+    exclude: dict[str, str] = Field(default_factory=dict, description="back-end -> reason (with 'all')")
+    repeats_override: dict[str, int] = Field(default_factory=dict, description="fewer passes for slow back-ends")
+    sets: SetSizes
+    fast_path: FastPath
+    closed_loop: ClosedLoop
+
+
+class SuiteError(ValueError):
+    """A suite file that is missing or invalid (the message names the key path)."""
+
+
+def suite_path(name_or_path: str | Path) -> Path:
+    """``quick``/``full`` -> ``benchmarks/suites/<name>.toml``; anything else is a path."""
+    path = Path(name_or_path)
+    if path.suffix != ".toml":
+        path = SUITE_DIR / f"{name_or_path}.toml"
+    return path
+
+
+def load_suite(name_or_path: str | Path) -> Suite:
+    """Read and validate a suite file.
+
+    Raises
+    ------
+    SuiteError
+        Missing file, bad TOML, or an invalid key (named with its path).
+    """
+    path = suite_path(name_or_path)
+    try:
+        with path.open("rb") as handle:
+            data = tomllib.load(handle)
+    except OSError as error:
+        raise SuiteError(f"{path}: cannot read suite ({error.strerror})") from None
+    except tomllib.TOMLDecodeError as error:
+        raise SuiteError(f"{path}: invalid TOML: {error}") from None
+    try:
+        return Suite.model_validate(data)
+    except ValidationError as error:
+        issues = "; ".join(f"{'.'.join(map(str, issue['loc']))}: {issue['msg']}" for issue in error.errors())
+        raise SuiteError(f"{path}: {issues}") from None

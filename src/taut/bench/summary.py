@@ -1,0 +1,82 @@
+"""Per-run aggregates (the numbers in the report's tables) and the JSON form of a run."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict
+from typing import Any
+
+import numpy as np
+
+from taut.bench.metrics import outcome_counts, time_summary
+from taut.bench.runner import Run
+
+
+def _finite(values: list[float | None]) -> np.ndarray:
+    return np.array([v for v in values if v is not None and math.isfinite(v)], dtype=float)
+
+
+def summarize_run(run: Run) -> dict[str, Any]:
+    """Success, agreement, false-solved, times, raw ratios, accuracy and continuity of one run.
+
+    ``success_rate`` is optimal answers over LP-feasible problems;
+    ``agreement_rate`` the share of problems where the status matches the LP
+    verdict (optimal or suboptimal on feasible, infeasible on infeasible);
+    ``raw[name]["ratio"]`` the median taut time over the median raw time on the
+    problems both timed.
+    """
+    counts = outcome_counts(run.outcome)
+    feasible = sum(run.lp_feasible)
+    agree = counts["optimal"] + counts["suboptimal"] + counts["infeasible"]
+    claimed = [k for k, status in enumerate(run.status) if status == "optimal"]
+    residuals = _finite([run.residual[k] for k in claimed])
+    violations = _finite([run.bound_violation[k] for k in claimed])
+    gaps = _finite([run.gap[k] for k in claimed])
+    summary: dict[str, Any] = {
+        "problems": len(run),
+        "lp_feasible": feasible,
+        "outcomes": counts,
+        "success_rate": counts["optimal"] / feasible if feasible else None,
+        "agreement_rate": agree / len(run) if len(run) else None,
+        "false_solved": counts["false-solved"],
+        "time_us": time_summary(run.time_us),
+        "residual_max": float(residuals.max()) if residuals.size else None,
+        "bound_violation_max": float(violations.max()) if violations.size else None,
+        "gap_median": float(np.median(gaps)) if gaps.size else None,
+        "gap_max": float(gaps.max()) if gaps.size else None,
+        "max_step": dict(run.max_step),
+        "skipped_groups": list(run.skipped_groups),
+        "raw": {},
+    }
+    taut_times = np.array(run.time_us)
+    for name in run.raw_names:
+        raw_times = np.array([np.nan if v is None else v for v in run.raw_time_us[name]], dtype=float)
+        both = np.isfinite(raw_times)
+        differences = _finite(run.raw_difference[name])
+        summary["raw"][name] = {
+            "time_us": time_summary(raw_times[both]),
+            "ratio": (float(np.median(taut_times[both]) / np.median(raw_times[both])) if both.any() else None),
+            "max_difference": float(differences.max()) if differences.size else None,
+        }
+    return summary
+
+
+def rounded(value: Any) -> Any:
+    """Floats to 5 significant digits (keeps results.json small), recursively; non-finite -> None."""
+    if isinstance(value, float):
+        return float(f"{value:.5g}") if math.isfinite(value) else None
+    if isinstance(value, dict):
+        return {key: rounded(item) for key, item in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [rounded(item) for item in value]
+    return value
+
+
+def run_to_json(run: Run) -> dict[str, Any]:
+    """The run's summary and its per-problem columns, JSON-ready."""
+    columns = asdict(run)
+    header = {key: columns.pop(key) for key in ("set_name", "backend", "mode", "raw_names", "max_step",
+                                                  "skipped_groups")}
+    return rounded({"set": header["set_name"], "backend": header["backend"], "mode": header["mode"],
+                     "raw_names": header["raw_names"], "summary": summarize_run(run), "problems": columns})
+
