@@ -176,20 +176,26 @@ def _assert_matches_reference(name: str, case: Case, solution) -> None:
 #: Back-ends whose claimed optima are known to miss the exact reference; measured
 #: here, reported rather than hidden: a failed check of one of them is an xfail
 #: carrying the measured numbers (run pytest with -rx to see them).
-KNOWN_INACCURATE = {
-    "qpsolvers:ecos": "ECOS solves the QP through qpsolvers' SOCP reformulation: at abstol = reltol = "
-                      "feastol = 1e-9 its multipliers miss stationarity by 1e-5..1e-3 relative, some "
-                      "solves end 'inaccurate' (exit 10) and badly scaled ones in 'numerical problems' (-2)",
+KNOWN_INACCURATE: dict[str, tuple[str, frozenset[str] | None]] = {
+    "qpsolvers:ecos": (
+        "ECOS solves the QP through qpsolvers' SOCP reformulation: at abstol = reltol = feastol = 1e-9 "
+        "its multipliers miss stationarity by 1e-5..1e-3 relative, some solves end 'inaccurate' "
+        "(exit 10) and badly scaled ones in 'numerical problems' (exit -2)", None),
+    "cvxpy:PROXQP": (
+        "through cvxpy, PROXQP reports 'infeasible' on this feasible badly scaled problem at every "
+        "eps_abs from 1e-7 to 1e-9 (qpsolvers:proxqp solves it)",
+        frozenset({CASES[8].label})),
 }
 
 
-def _check(name: str, check, *args) -> None:
-    """Run ``check``; for a back-end in KNOWN_INACCURATE a failure is an xfail with the numbers."""
+def _check(name: str, check, *args, label: str | None = None) -> None:
+    """Run ``check``; a failure of a KNOWN_INACCURATE back-end (on its listed cases) is an xfail."""
     try:
         check(*args)
     except AssertionError as error:
-        if name in KNOWN_INACCURATE:
-            pytest.xfail(f"{KNOWN_INACCURATE[name]}; here: {error}")
+        reason, labels = KNOWN_INACCURATE.get(name, (None, frozenset()))
+        if reason is not None and (labels is None or label in labels):
+            pytest.xfail(f"{reason}; here: {error}")
         raise
 
 
@@ -227,7 +233,8 @@ def test_reference_is_exact_by_kkt():
 
 @pytest.mark.parametrize("case", CASES, ids=[case.label for case in CASES])
 def test_random_feasible_problem_matches_exact_optimum(backend, case):
-    _check(backend.name, _assert_matches_reference, backend.name, case, backend.solve(case.problem.qp()))
+    _check(backend.name, _assert_matches_reference, backend.name, case, backend.solve(case.problem.qp()),
+           label=case.label)
 
 
 def _two_cable_qp(upper: bool) -> QPData:
@@ -245,9 +252,10 @@ def test_multiplier_sign_convention(backend, upper):
 
     def check() -> None:
         assert solution.status is Status.OPTIMAL, solution.message
-        np.testing.assert_allclose(solution.tensions, T_exact, rtol=0, atol=1e-6)
-        np.testing.assert_allclose(solution.eq_multipliers, [y_exact], rtol=0, atol=1e-6)
-        np.testing.assert_allclose(solution.bound_multipliers, z_exact, rtol=0, atol=1e-6)
+        # Relative to the multipliers' size (7), as in the KKT checks.
+        np.testing.assert_allclose(solution.tensions, T_exact, rtol=0, atol=RTOL_FEASIBILITY * 10.0)
+        np.testing.assert_allclose(solution.eq_multipliers, [y_exact], rtol=0, atol=RTOL_KKT * 7.0)
+        np.testing.assert_allclose(solution.bound_multipliers, z_exact, rtol=0, atol=RTOL_KKT * 7.0)
 
     _check(backend.name, check)
 
@@ -278,7 +286,8 @@ def test_infeasible_problem_is_never_optimal(backend):
 def test_solve_after_infeasible_recovers(backend):
     """A persistent workspace that just saw an infeasible problem still solves the next one exactly."""
     backend.solve(_infeasible_problem().qp())
-    _check(backend.name, _assert_matches_reference, backend.name, CASES[0], backend.solve(CASES[0].problem.qp()))
+    _check(backend.name, _assert_matches_reference, backend.name, CASES[0], backend.solve(CASES[0].problem.qp()),
+           label=CASES[0].label)
 
 
 def _sequence(length: int = 8) -> list[AllocationProblem]:
@@ -372,3 +381,22 @@ def test_clarabel_builds_once_per_structure():
     assert backend.build_count == 2
     J_exact = no_upper.objective(exact_optimum(no_upper))
     assert abs(no_upper.objective(solution.tensions) - J_exact) <= RTOL_OBJECTIVE * abs(J_exact)
+
+
+@pytest.mark.parametrize("name", [n for n in VARIANTS if n.startswith("cvxpy")])
+def test_cvxpy_compiles_once_per_structure(name):
+    """Same structure: the same cvxpy Problem and the same cached compilation, new parameter values."""
+    backend = make_backend(name)
+    problems = _sequence(4)
+    backend.solve(problems[0].qp())
+    handles = backend.handles_for(problems[0].qp())
+    compiled = handles.problem._cache.param_prog
+    assert compiled is not None, "cvxpy did not cache a parametric compilation (problem not DPP?)"
+    for problem in problems[1:]:
+        solution = backend.solve(problem.qp())
+        assert solution.status is Status.OPTIMAL, solution.message
+        assert backend.handles_for(problem.qp()) is handles
+        assert handles.problem._cache.param_prog is compiled
+    assert backend.build_count == 1
+    backend.solve(problems[0].qp(t_hi=np.full(problems[0].n, np.inf)))     # other finite bounds
+    assert backend.build_count == 2

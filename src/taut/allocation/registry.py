@@ -40,9 +40,10 @@ def _qpsolvers_variants() -> list[str]:
 
 
 def _cvxpy_variants() -> list[str]:
-    import cvxpy
+    # Only solvers that take a QP (not the LP-only GLPK/GLPK_MI/SCIPY, nor ECOS_BB).
+    from taut.allocation.backends.cvxpy_backend import qp_capable_solvers
 
-    return sorted(cvxpy.installed_solvers())
+    return qp_capable_solvers()
 
 
 _SPECS: dict[str, BackendSpec] = {
