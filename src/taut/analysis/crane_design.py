@@ -24,7 +24,6 @@ from taut.analysis.trajectory import PAPER_DURATION, paper_desired_trajectory
 from taut.robots.dual_stage import REDUCED_DROP, dual_stage
 from taut.robots.layout import FloatArray
 from taut.robots.robot import CableRobot
-from taut.robots.routing import CableRoute
 from taut.robots.ship import ShipMotion
 
 #: Null-vector components smaller than this count as zero in the r = 1 closed form.
