@@ -1,0 +1,78 @@
+"""Smoke run of ``taut bench --quick`` (two back-ends): its JSON validates and its numbers make sense."""
+
+from __future__ import annotations
+
+import json
+
+import jsonschema
+import pytest
+
+from taut.bench.command import SCHEMA_PATH
+from taut.bench.suite import SuiteError, load_suite
+from taut.cli import main as taut_main
+
+BACKENDS = ["qpsolvers:daqp", "closed-form"]
+
+
+@pytest.fixture(scope="module")
+def quick_results(tmp_path_factory):
+    out = tmp_path_factory.mktemp("bench")
+    code = taut_main(["bench", "--quick", "--backends", *BACKENDS, "--out", str(out), "--no-progress"])
+    assert code == 0
+    return out, json.loads((out / "results.json").read_text())
+
+
+def test_quick_results_validate_against_the_documented_schema(quick_results):
+    out, results = quick_results
+    jsonschema.validate(results, json.loads(SCHEMA_PATH.read_text()))
+    assert (out / "report.md").read_text().startswith("# taut benchmark report")
+    for name in ("time_per_backend.png", "time_vs_accuracy.png", "success_rate.png"):
+        assert (out / name).stat().st_size > 1000
+
+
+def test_quick_results_have_every_set_and_exact_backends_agree_with_the_lp(quick_results):
+    _, results = quick_results
+    assert {s["name"] for s in results["sets"]} == {"crane-trajectory", "paper-trajectory", "static-grid",
+                                                     "n+2", "random-dense"}
+    assert results["settings"]["backends"] == BACKENDS
+    assert results["runs"], "no runs"
+    for run in results["runs"]:
+        summary = run["summary"]
+        assert summary["false_solved"] == 0, run["backend"]
+        assert summary["agreement_rate"] == 1.0, (run["set"], run["backend"], summary["outcomes"])
+        if summary["lp_feasible"]:
+            assert summary["success_rate"] == 1.0, (run["set"], run["backend"], summary["outcomes"])
+            assert summary["gap_max"] <= 1e-6
+        for raw in summary["raw"].values():
+            # the raw solver and taut solved the same problem
+            if raw["max_difference"] is not None:
+                assert raw["max_difference"] <= 1e-6, (run["set"], run["backend"])
+        columns = run["problems"]
+        assert len({len(columns[key]) for key in ("index", "status", "outcome", "time_us", "gap")}) == 1
+
+
+def test_closed_form_is_not_run_on_redundancy_two(quick_results):
+    _, results = quick_results
+    closed_form = [run for run in results["runs"] if run["backend"] == "closed-form"]
+    assert not any(run["set"] == "n+2" for run in closed_form if run["problems"]["index"])
+    random_dense = next(run for run in closed_form if run["set"] == "random-dense")
+    assert "2x4" in random_dense["summary"]["skipped_groups"]
+
+
+def test_fast_path_ratios_are_measured_side_by_side(quick_results):
+    _, results = quick_results
+    fast = results["fast_path"]
+    names = {entry["backend"] for entry in fast["exact"]}
+    assert names == set(BACKENDS)
+    for entry in fast["exact"]:
+        assert entry["ratio"] == pytest.approx(entry["taut_median_us"] / entry["raw_median_us"], rel=1e-3)
+        assert entry["optimal"] == entry["problems"]
+    assert fast["fastest_exact"] in BACKENDS
+
+
+def test_a_suite_with_an_unknown_key_is_refused_with_its_path(tmp_path):
+    bad = tmp_path / "bad.toml"
+    text = (SCHEMA_PATH.parent / "suites" / "quick.toml").read_text().replace("per_shape = 2", "per_shap = 2")
+    bad.write_text(text)
+    with pytest.raises(SuiteError, match=r"sets\.random-dense\.per_shap"):
+        load_suite(bad)
