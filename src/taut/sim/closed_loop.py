@@ -11,7 +11,7 @@ Each control period ``dt = 1 / control_rate``:
 4. the plant is advanced by ``substeps`` RK4 steps with the tensions held
    (zero-order hold), or, with ``integrator = "continuous"``, by solve_ivp
    with the controller and allocator evaluated at every right-hand-side call
-   (the reference the sampled loop approximates).
+   (the reference the sampled loop approximates; slow, for checks only).
 
 The log is written as the run goes (:class:`taut.sim.log.LogWriter`) and
 closed in a ``finally`` block, so a divergence, an exception or Ctrl-C keeps
@@ -28,7 +28,6 @@ from typing import Any, Callable
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.integrate import solve_ivp
 
 from taut.allocation import AllocationResult, Status
 from taut.allocation.nullspace import null_space_interval
@@ -40,7 +39,9 @@ from taut.control import (
     ShipMotionBounds,
     SinusoidTrajectory,
 )
+from taut.sim.integrators import advance_rk4, integrate_reference
 from taut.sim.log import LogWriter, SimulationLog
+from taut.sim.plant import Plant
 from taut.sim.summary import summarize
 
 FloatArray = NDArray[np.float64]
@@ -234,27 +235,19 @@ def _check_state(scenario: Scenario, t: float, x: FloatArray, xdot: FloatArray) 
                          f"[{scenario.workspace_min[i]:.4g}, {scenario.workspace_max[i]:.4g}]")
 
 
-def _rk4_hold(scenario: Scenario, plant, t: float, state: FloatArray, tensions: FloatArray, dt: float) -> FloatArray:
-    from taut.sim.integrators import rk4_step
-
-    h = dt / scenario.substeps
-    for k in range(scenario.substeps):
-        state = rk4_step(lambda tau, y: plant.derivative(tau, y, tensions), t + k * h, state, h)
-    return state
-
-
-def _continuous(scenario: Scenario, plant, t: float, state: FloatArray, dt: float) -> FloatArray:
+def _advance_continuous(scenario: Scenario, plant: Plant, t: float, state: FloatArray, dt: float) -> FloatArray:
+    """One control period with the controller and allocator inside the ODE's right-hand side."""
     n = scenario.robot.n_dof
 
     def rhs(tau: float, y: FloatArray) -> FloatArray:
-        reference = scenario.trajectory(tau)
-        request = scenario.controller.request(y[:n], y[n:], *reference)
+        request = scenario.controller.request(y[:n], y[n:], *scenario.trajectory(tau))
         return plant.derivative(tau, y, _allocate(scenario, request).tensions)
 
-    solution = solve_ivp(rhs, (t, t + dt), state, method="RK45", rtol=1e-9, atol=1e-11)
-    if not solution.success:
-        raise Divergence(f"solve_ivp failed at t = {t:.4f} s: {solution.message}")
-    return solution.y[:, -1]
+    try:
+        _, states = integrate_reference(rhs, (t, t + dt), state, t_eval=[t + dt], rtol=1e-9, atol=1e-11)
+    except RuntimeError as error:
+        raise Divergence(f"at t = {t:.4f} s: {error}") from None
+    return states[-1]
 
 
 def run_closed_loop(config: ScenarioConfig | Scenario, out_dir: str | Path | None = None, *,
@@ -277,8 +270,6 @@ def run_closed_loop(config: ScenarioConfig | Scenario, out_dir: str | Path | Non
         ``completed`` is False when the state diverged; the log then holds
         every tick up to the divergence.
     """
-    from taut.sim.plant import Plant
-
     scenario = config if isinstance(config, Scenario) else build_scenario(config, backend)
     plant = Plant(scenario.robot, scenario.ship)
     n = scenario.robot.n_dof
@@ -311,9 +302,12 @@ def run_closed_loop(config: ScenarioConfig | Scenario, out_dir: str | Path | Non
                 alloc_term_b=request.term_b,
             )
             if scenario.integrator == "continuous":
-                state = _continuous(scenario, plant, t, state, dt)
+                state = _advance_continuous(scenario, plant, t, state, dt)
             else:
-                state = _rk4_hold(scenario, plant, t, state, outcome.tensions, dt)
+                try:
+                    state = advance_rk4(plant.derivative, t, state, outcome.tensions, dt, scenario.substeps)
+                except FloatingPointError as error:
+                    raise Divergence(f"diverged: {error}") from None
             if progress is not None:
                 progress(1)
         completed = True
