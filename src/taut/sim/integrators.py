@@ -83,6 +83,8 @@ def integrate_rk4(
         ``inputs`` ``(n_periods, m)`` (the input held over each period).
     """
     period = _check_step("period", period)
+    if not isinstance(n_periods, (int, np.integer)) or n_periods < 0:
+        raise ValueError(f"n_periods must be an integer >= 0, got {n_periods!r}")
     state = np.asarray(y0, dtype=float)
     times = t0 + period * np.arange(n_periods + 1)
     states = [state]
