@@ -7,6 +7,7 @@ from taut.allocation import (
     QuadraticTerm,
     Status,
     allocate,
+    allocate_batch,
     available_backends,
     null_space_interval,
 )
@@ -18,6 +19,7 @@ __all__ = [
     "QuadraticTerm",
     "Status",
     "allocate",
+    "allocate_batch",
     "available_backends",
     "null_space_interval",
 ]

@@ -1,6 +1,7 @@
 """The tension-allocation layer: problem, result, back-ends, allocator."""
 
 from taut.allocation.allocator import Allocator, AllocatorConfig, AllocatorConfigError, allocate
+from taut.allocation.batch import BatchAllocation, allocate_batch
 from taut.allocation.feasibility import feasible_tensions, tension_margin
 from taut.allocation.nullspace import NullSpaceInterval, null_space_interval
 from taut.allocation.problem import AllocationProblem, QPData, QuadraticTerm
@@ -14,11 +15,13 @@ __all__ = [
     "AllocatorConfig",
     "AllocatorConfigError",
     "BackendSolution",
+    "BatchAllocation",
     "NullSpaceInterval",
     "QPData",
     "QuadraticTerm",
     "Status",
     "allocate",
+    "allocate_batch",
     "available_backends",
     "feasible_tensions",
     "make_backend",

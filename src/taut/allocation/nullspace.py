@@ -101,7 +101,8 @@ class TransposeQR:
     def particular_and_basis(self, w: FloatArray) -> tuple[FloatArray, FloatArray]:
         """Minimum-norm solution ``W^+ w`` (eq. 32) and an orthonormal basis (n, r) of ``ker W`` (eq. 31).
 
-        For r = 1 the basis column's largest-magnitude component is positive.
+        For r = 1 the basis column's largest-magnitude component is positive
+        (on a tie between a positive and a negative one, the positive one).
         """
         m, n = self.m, self.n
         # W = R'Q1', so W T = w with T = Q1 y needs R'y = w; T_bar = Q [y; 0].
@@ -110,10 +111,9 @@ class TransposeQR:
         rhs[m:, 1:] = np.eye(n - m)
         product = self._apply_q(rhs, transpose=False)
         basis = product[:, 1:]
-        if n - m == 1:
-            column = basis[:, 0]
-            if column[np.argmax(np.abs(column))] < 0.0:
-                basis = -basis
+        if n - m == 1 and basis.max() + basis.min() < 0.0:
+            # Largest-magnitude component positive; a tie (max = -min) counts as positive.
+            basis = -basis
         return product[:, 0], basis
 
     def least_squares_transpose(self, v: FloatArray) -> FloatArray:
