@@ -202,29 +202,46 @@ class ScenarioConfig(_Table):
         return Path(self.source).parent / path
 
 
+#: Location parts pydantic adds for the members of a union type (not keys of the file).
+_UNION_TAGS = {"float", "int", "str", "bool", "list[float]", "list[str]", "dict[str,any]"}
+
+
 def _format_location(location: tuple[Any, ...]) -> str:
     parts: list[str] = []
     for item in location:
         if isinstance(item, int):
             parts.append(f"[{item}]")
+        elif str(item).startswith("function-") or str(item).lower().replace(" ", "") in _UNION_TAGS:
+            continue
         else:
             parts.append(("." if parts else "") + str(item))
     return "".join(parts)
 
 
 def format_validation_error(error: ValidationError, source: str) -> str:
-    """One line per problem: ``source: key.path: what was expected (got ...)``."""
-    lines = []
+    """One line: ``source: key.path: what was expected (got ...)``, problems joined by ``; ``.
+
+    The alternatives of a union (a number or a list of numbers) are merged
+    into one message per key.
+    """
+    by_location: dict[str, list[str]] = {}
+    received: dict[str, Any] = {}
     for item in error.errors():
-        location = _format_location(tuple(p for p in item["loc"] if not str(p).startswith("function-")))
+        location = _format_location(tuple(item["loc"]))
         message = item["msg"].removeprefix("Value error, ")
         if item["type"] == "extra_forbidden":
             message = "unknown key"
         elif item["type"] == "missing":
             message = "required key is missing"
         elif "input" in item and not isinstance(item["input"], dict):
-            message += f" (got {item['input']!r})"
-        lines.append(f"{source}: {location + ': ' if location else ''}{message}")
+            received[location] = item["input"]
+        by_location.setdefault(location, []).append(message)
+    lines = []
+    for location, messages in by_location.items():
+        text = messages[0] if len(messages) == 1 else "expected one of: " + " | ".join(messages)
+        if location in received and "got " not in text:
+            text += f" (got {received[location]!r})"
+        lines.append(f"{source}: {location + ': ' if location else ''}{text}")
     return "; ".join(lines)
 
 

@@ -1,0 +1,88 @@
+"""The ``taut`` command line: simulate (outputs, exit codes), backends, bench delegation."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+import numpy as np
+import pytest
+
+from taut.cli import main
+from taut.config import scenario_path
+from taut.sim.log import load_log
+
+SUMMARY_KEYS = {"tension_min", "tension_max", "fraction_optimal", "fraction_relaxed", "fraction_infeasible",
+                "psi_b_range_deg", "tracking_rms", "tracking_max", "transient_s", "allocation_time_median_s",
+                "allocation_time_p99_s", "realtime_factor", "backend", "completed"}
+
+
+def test_simulate_writes_log_summary_and_figures_consistent_with_each_other(tmp_path, capsys):
+    out = tmp_path / "run"
+    code = main(["simulate", "crane-reduced", "--duration", "0.3", "--out", str(out), "--quiet"])
+    assert code == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert SUMMARY_KEYS <= set(summary)
+    assert summary["completed"] is True and summary["backend"] == "qpsolvers:daqp"
+    log = load_log(out)
+    assert len(log) == 300
+    after = log["t"] >= summary["transient_s"]
+    if not np.any(after):
+        after = np.ones(len(log), bool)
+    assert np.allclose(summary["tension_min"], log["tensions"][after].min(axis=0))
+    assert np.allclose(summary["tension_max"], log["tensions"][after].max(axis=0))
+    fractions = [summary[f"fraction_{s}"] for s in ("optimal", "relaxed", "infeasible", "inaccurate", "failed",
+                                                      "singular")]
+    assert sum(fractions) == pytest.approx(1.0)
+    assert summary["fraction_optimal"] == pytest.approx(np.mean(log["status"] == "optimal"))
+    assert np.allclose(summary["psi_b_range_deg"], np.degrees([log["psi_b"].min(), log["psi_b"].max()]))
+    for name in ("states.png", "tensions.png", "null_space.png", "psi_b.png"):
+        assert (out / name).stat().st_size > 10_000, name
+    assert "real-time factor" in capsys.readouterr().out
+
+
+def test_simulate_backend_flag_picks_the_interval_rule(tmp_path):
+    out = tmp_path / "interval"
+    assert main(["simulate", "crane-reduced", "--backend", "interval", "--duration", "0.05", "--out", str(out),
+                 "--quiet", "--no-plots"]) == 0
+    assert json.loads((out / "summary.json").read_text())["backend"] == "interval"
+
+
+def test_invalid_config_exits_2_with_a_one_line_message(tmp_path, capsys):
+    bad = tmp_path / "bad.toml"
+    text = scenario_path("crane-reduced").read_text()
+    bad.write_text(text.replace("boundary_layer = 0.2", "boundary_layer = 0.2\nboundry = 1.0"))
+    assert main(["simulate", str(bad), "--quiet"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "controller.boundry: unknown key" in err[0] and "Traceback" not in err[0]
+
+
+def test_unknown_backend_and_interval_without_redundancy_exit_2(capsys):
+    assert main(["simulate", "crane-reduced", "--backend", "nope", "--quiet"]) == 2
+    assert "unknown back-end 'nope'" in capsys.readouterr().err
+    assert main(["simulate", "crane-full", "--backend", "interval", "--quiet"]) == 2
+    assert "needs redundancy r = 1" in capsys.readouterr().err
+
+
+def test_diverging_run_exits_nonzero_and_keeps_the_log(tmp_path, capsys):
+    """The console script itself (a subprocess): a tiny workspace box stops the run, exit code 1."""
+    config = tmp_path / "tiny.toml"
+    text = scenario_path("crane-reduced").read_text()
+    lines = [line for line in text.splitlines() if not line.startswith(("workspace_min", "workspace_max"))]
+    lines.append("workspace_min = [0.29, 0.69, -0.01, -0.01, 1.49, -0.01]")
+    lines.append("workspace_max = [0.31, 0.71, 0.01, 0.01, 1.51, 0.01]")
+    config.write_text("\n".join(lines) + "\n")
+    out = tmp_path / "run"
+    done = subprocess.run([sys.executable, "-m", "taut.cli", "simulate", str(config), "--out", str(out),
+                           "--quiet", "--no-plots"], capture_output=True, text=True, timeout=120)
+    assert done.returncode == 1, done.stderr
+    assert "left the workspace box" in done.stderr and "Traceback" not in done.stderr
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["completed"] is False
+    assert len(load_log(out)) == summary["n_ticks"] > 0
+
+
+def test_backends_lists_the_names_and_packages(capsys):
+    assert main(["backends"]) == 0
+    text = capsys.readouterr().out
+    assert "interval" in text and "qpsolvers:daqp" in text and "osqp, scipy" in text
