@@ -117,6 +117,11 @@ class _Structure:
         self._w_flat = row_of[self._w_positions] * n + col_of[self._w_positions]
         indptr = np.concatenate([[0], np.cumsum(structural.sum(axis=0))])
         self.A = sp.csc_matrix((np.zeros(row_of.size), row_of, indptr), shape=dense.shape)
+        self.b = np.empty(m + n_lo + n_hi)
+        # z_i = -(dual of its lower row) + (dual of its upper row), as one product.
+        self._bound_signs = np.zeros((n, n_lo + n_hi))
+        self._bound_signs[self.lower, np.arange(n_lo)] = -1.0
+        self._bound_signs[self.upper, n_lo + np.arange(n_hi)] = 1.0
         self.cones = [self._zero_cone(m), self._nonnegative_cone(n_lo + n_hi)]
 
     @staticmethod
@@ -136,19 +141,19 @@ class _Structure:
         return qp.m, qp.n, np.isfinite(qp.t_lo).tobytes(), np.isfinite(qp.t_hi).tobytes()
 
     def fill(self, qp: QPData) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
-        """(Px, q, Ax, b) of ``qp`` in this structure's order (reused buffers for P and A)."""
+        """(Px, q, Ax, b) of ``qp`` in this structure's order (reused buffers)."""
+        m, n_lo = self.m, self.lower.size
         np.take(qp.H, self._p_flat, out=self.Px)
-        self.Ax[self._w_positions] = qp.W.ravel()[self._w_flat]
-        b = np.concatenate((qp.w, -qp.t_lo[self.lower], qp.t_hi[self.upper]))
+        self.Ax.put(self._w_positions, qp.W.take(self._w_flat))
+        b = self.b
+        b[:m] = qp.w
+        np.negative(qp.t_lo.take(self.lower), out=b[m:m + n_lo])
+        qp.t_hi.take(self.upper, out=b[m + n_lo:])
         return self.Px, qp.f, self.Ax, b
 
     def bound_multipliers(self, z: FloatArray) -> FloatArray:
         """Clarabel's cone duals of the bound rows as taut's ``z`` (length n)."""
-        bound = np.zeros(self.n)
-        n_lo = self.lower.size
-        bound[self.lower] -= z[self.m:self.m + n_lo]
-        bound[self.upper] += z[self.m + n_lo:]
-        return bound
+        return self._bound_signs @ z[self.m:]
 
 
 class ClarabelBackend:

@@ -29,6 +29,7 @@ infeasibility with its own LP.
 
 from __future__ import annotations
 
+import math
 import warnings
 from typing import Any, Callable
 
@@ -69,6 +70,10 @@ DEFAULT_OPTIONS: dict[str, dict[str, Any]] = {
 
 #: Solvers that reject infinite bounds.
 FINITE_BOUNDS_ONLY = frozenset({"ecos"})
+
+#: Solvers that reject a P with rounding-level asymmetry (``H = diag(c) + A' diag(rho) A``
+#: carries some); they get ``(H + H')/2``, the others H as it is (saves ~2 us per call).
+EXACT_SYMMETRY_ONLY = frozenset({"sip"})
 
 
 def offered_solvers() -> list[str]:
@@ -164,6 +169,7 @@ class QpsolversBackend:
         self.options: dict[str, Any] = {**DEFAULT_OPTIONS.get(solver, {}), **options}
         self._sparse = solver not in qpsolvers.dense_solvers
         self._finite_bounds_only = solver in FINITE_BOUNDS_ONLY
+        self._exact_symmetry = solver in EXACT_SYMMETRY_ONLY
         self._check_options(options)
 
     def _check_options(self, options: dict[str, Any]) -> None:
@@ -194,9 +200,7 @@ class QpsolversBackend:
         """qpsolvers Problem of ``qp`` and, for finite-bounds-only solvers, the bound rows' signs."""
         from qpsolvers import Problem
 
-        # Exactly symmetric: H = diag(c) + A' diag(rho) A carries rounding
-        # asymmetry that some solvers (sip) reject.
-        H = 0.5 * (qp.H + qp.H.T)
+        H = 0.5 * (qp.H + qp.H.T) if self._exact_symmetry else qp.H
         H, W = (sp.csc_matrix(H), sp.csc_matrix(qp.W)) if self._sparse else (H, qp.W)
         if not self._finite_bounds_only:
             return Problem(P=H, q=qp.f, A=W, b=qp.w, lb=qp.t_lo, ub=qp.t_hi), None
@@ -234,7 +238,7 @@ class QpsolversBackend:
         words = _solver_words(solution.extras, caught)
         iterations = _iterations(solution.extras)
         x = solution.x
-        has_x = x is not None and np.all(np.isfinite(x))
+        has_x = x is not None and math.isfinite(x @ x)      # a NaN or inf propagates into the sum
         if not solution.found:
             lowered = words.lower()
             if "infeas" in lowered:
