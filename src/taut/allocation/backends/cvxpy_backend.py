@@ -69,7 +69,8 @@ DEFAULT_OPTIONS: dict[str, dict[str, Any]] = {
     "OSQP": {"eps_abs": 1e-9, "eps_rel": 1e-9, "polishing": True, "max_iter": 100000},
     "PIQP": {"eps_abs": 1e-9, "eps_rel": 1e-9},
     "PROXQP": {"eps_abs": 1e-9, "eps_rel": 0.0},
-    "QPALM": {"eps_abs": 1e-10, "eps_rel": 1e-10, "max_iter": 100000},
+    # 1e-10 (enough through qpsolvers) hits max_iter on badly scaled problems through cvxpy.
+    "QPALM": {"eps_abs": 1e-9, "eps_rel": 1e-9, "max_iter": 100000},
     "SCS": {"eps_abs": 1e-9, "eps_rel": 1e-9, "max_iters": 100000},
 }
 
