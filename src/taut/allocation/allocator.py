@@ -36,7 +36,7 @@ from taut.allocation.nullspace import TransposeQR, interval_of_m
 from taut.allocation.problem import AllocationProblem, FloatArray, QPData
 from taut.allocation.registry import make_backend
 from taut.allocation.result import AllocationResult, BackendSolution, Status
-from taut.allocation.verify import RTOL_BOUND, RTOL_RESIDUAL, Check, ProblemScale, check_tensions
+from taut.allocation.verify import RTOL_BOUND, RTOL_RESIDUAL, Check, all_finite, check_tensions
 
 #: The project's default back-end (``taut simulate``, configs).
 DEFAULT_BACKEND = "qpsolvers:daqp"
@@ -212,7 +212,7 @@ class Allocator:
         check = None
         if tensions is not None:
             tensions = np.asarray(tensions, dtype=float)
-            if tensions.shape != (problem.n,) or not np.all(np.isfinite(tensions)):
+            if tensions.shape != (problem.n,) or not all_finite(tensions):
                 solution.message += f" [tensions of shape {tensions.shape} or non-finite rejected]"
                 tensions = None
             else:
@@ -263,7 +263,7 @@ class Allocator:
     def _result(self, problem: AllocationProblem, qp: QPData, tensions: FloatArray, status: Status,
                 check: Check, solve_time: float, backend: str, message: str,
                 solution: BackendSolution) -> AllocationResult:
-        info = dict(solution.info)
+        info = solution.info  # the back-end's fresh dict for this call, extended in place
         if tensions is not solution.tensions:
             info.pop("m", None)  # the back-end's m belongs to tensions that were replaced
         if self.null_space_info and qp.n - qp.m == 1:

@@ -15,6 +15,7 @@ third of ``numpy.linalg.qr``, and it is backward stable (no normal equations).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -93,7 +94,8 @@ class TransposeQR:
         return product
 
     def _solve_r(self, rhs: FloatArray, transpose: bool) -> FloatArray:
-        solution, info = dtrtrs(self.reflectors[:self.m, :self.m], rhs, lower=0, trans=int(transpose))
+        # dtrtrs reads the m x m upper triangle of the n x m array (lda = n): no slicing copy.
+        solution, info = dtrtrs(self.reflectors, rhs, lower=0, trans=int(transpose))
         if info != 0:
             raise np.linalg.LinAlgError(f"W is rank deficient (LAPACK dtrtrs info={info})")
         return solution
@@ -108,12 +110,15 @@ class TransposeQR:
         # W = R'Q1', so W T = w with T = Q1 y needs R'y = w; T_bar = Q [y; 0].
         rhs = np.zeros((n, 1 + n - m))
         rhs[:m, 0] = self._solve_r(w, transpose=True)
-        rhs[m:, 1:] = np.eye(n - m)
+        for i in range(n - m):
+            rhs[m + i, 1 + i] = 1.0
         product = self._apply_q(rhs, transpose=False)
         basis = product[:, 1:]
-        if n - m == 1 and basis.max() + basis.min() < 0.0:
-            # Largest-magnitude component positive; a tie (max = -min) counts as positive.
-            basis = -basis
+        if n - m == 1:
+            column = product[:, 1].tolist()
+            if max(column) + min(column) < 0.0:
+                # Largest-magnitude component positive; a tie (max = -min) counts as positive.
+                basis = -basis
         return product[:, 0], basis
 
     def least_squares_transpose(self, v: FloatArray) -> FloatArray:
@@ -147,34 +152,40 @@ def interval_of_m(t_particular: FloatArray, direction: FloatArray, t_lo: FloatAr
                   t_hi: FloatArray) -> tuple[float, float]:
     """Interval of m with ``t_lo <= t_particular + direction * m <= t_hi`` (eq. 34).
 
-    Cables with ``|direction_i| <= NULL_COMPONENT_TOL`` are not divided by:
-    they constrain nothing when ``t_particular_i`` is within its bounds (to a
-    slack of ``FIXED_CABLE_RTOL`` times the tension scale) and make the
-    interval empty, returned as ``(inf, -inf)``, otherwise.
+    Cable i bounds m between ``(t_lo,i - T_bar,i) / n_i`` and ``(t_hi,i - T_bar,i) / n_i``
+    (in either order, by the sign of ``n_i``).  Cables with
+    ``|n_i| <= NULL_COMPONENT_TOL`` are not divided by: they constrain nothing
+    when ``T_bar_i`` is within its bounds (to a slack of ``FIXED_CABLE_RTOL``
+    times the tension scale ``max(|T_bar|_inf, largest finite |bound|)``) and
+    make the interval empty, returned as ``(inf, -inf)``, otherwise.
 
     Returns
     -------
     (m_lo, m_hi) : floats in N, ``m_lo > m_hi`` when empty.
     """
-    fixed = np.abs(direction) <= NULL_COMPONENT_TOL
-    if fixed.any():
-        scale = max(float(np.max(np.abs(t_particular))),
-                    float(np.max(np.abs(np.where(np.isfinite(t_lo), t_lo, 0.0)))),
-                    float(np.max(np.abs(np.where(np.isfinite(t_hi), t_hi, 0.0)))))
+    # A loop over Python floats: for the few cables of a robot it is several times
+    # faster than the equivalent numpy expressions (this runs on every control tick).
+    m_lo, m_hi = -math.inf, math.inf
+    fixed = []
+    for tp, n_i, lo, hi in zip(t_particular.tolist(), direction.tolist(), t_lo.tolist(), t_hi.tolist()):
+        if abs(n_i) <= NULL_COMPONENT_TOL:
+            fixed.append((tp, lo, hi))
+            continue
+        from_lo = (lo - tp) / n_i
+        from_hi = (hi - tp) / n_i
+        if from_lo > from_hi:
+            from_lo, from_hi = from_hi, from_lo
+        if from_lo > m_lo:
+            m_lo = from_lo
+        if from_hi < m_hi:
+            m_hi = from_hi
+    if fixed:
+        bounds = [abs(b) for b in (*t_lo.tolist(), *t_hi.tolist()) if math.isfinite(b)]
+        scale = max(max(map(abs, t_particular.tolist())), max(bounds, default=0.0))
         slack = FIXED_CABLE_RTOL * scale
-        tp = t_particular[fixed]
-        if np.any(tp < t_lo[fixed] - slack) or np.any(tp > t_hi[fixed] + slack):
-            return np.inf, -np.inf
-        keep = ~fixed
-        t_particular, direction, t_lo, t_hi = t_particular[keep], direction[keep], t_lo[keep], t_hi[keep]
-        if direction.size == 0:
-            return -np.inf, np.inf
-    positive = direction > 0.0
-    from_lo = (t_lo - t_particular) / direction
-    from_hi = (t_hi - t_particular) / direction
-    m_lo = np.max(np.where(positive, from_lo, from_hi))
-    m_hi = np.min(np.where(positive, from_hi, from_lo))
-    return float(m_lo), float(m_hi)
+        if any(tp < lo - slack or tp > hi + slack for tp, lo, hi in fixed):
+            return math.inf, -math.inf
+    return m_lo, m_hi
 
 
 def null_space_interval(W: ArrayLike, w: ArrayLike, t_lo: ArrayLike, t_hi: ArrayLike) -> NullSpaceInterval:

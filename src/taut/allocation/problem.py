@@ -119,7 +119,9 @@ class QPData:
 
     def objective(self, tensions: FloatArray) -> float:
         """Value of ``1/2 T'HT + f'T`` (the constant of J is dropped)."""
-        return float(0.5 * tensions @ self.H @ tensions + self.f @ tensions)
+        # One matrix product and a Python dot: cheaper than three numpy products at these sizes.
+        return sum(t * (0.5 * h + f) for t, h, f in zip(tensions.tolist(), (self.H @ tensions).tolist(),
+                                                         self.f.tolist()))
 
 
 @dataclass(frozen=True)

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 from dataclasses import dataclass, field
 from enum import Enum
 from typing import Any
@@ -120,5 +122,6 @@ class AllocationResult:
         return self.status is Status.OPTIMAL
 
     def __post_init__(self) -> None:
-        if not np.all(np.isfinite(self.tensions)):
+        # NaN and inf propagate through the sum; cheaper than np.isfinite on a few entries.
+        if not math.isfinite(sum(np.asarray(self.tensions, dtype=float).tolist())):
             raise ValueError("AllocationResult.tensions must be finite")

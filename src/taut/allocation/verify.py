@@ -17,7 +17,10 @@ scales are floored at the smallest normal double so that a zero problem
 
 from __future__ import annotations
 
+import math
+
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -28,7 +31,7 @@ RTOL_RESIDUAL = 1e-6
 #: Default relative tolerance of the bound violation.
 RTOL_BOUND = 1e-6
 
-_TINY = np.finfo(float).tiny
+_TINY = float(np.finfo(float).tiny)  # a Python float: numpy scalars are slow in Python arithmetic
 
 
 @dataclass(frozen=True)
@@ -58,9 +61,11 @@ class ProblemScale:
                    bounds=float(np.max(np.abs(finite))) if finite.size else 0.0)
 
 
-@dataclass(frozen=True)
-class Check:
-    """Outcome of :func:`check_tensions` (all in the problem's units)."""
+class Check(NamedTuple):
+    """Outcome of :func:`check_tensions` (all in the problem's units).
+
+    A NamedTuple rather than a dataclass: it is built on every control tick.
+    """
 
     residual: float
     bound_violation: float
@@ -100,12 +105,17 @@ def check_tensions(W: FloatArray, w: FloatArray, t_lo: FloatArray, t_hi: FloatAr
         ``margin`` is ``min_i min(T_i - t_lo,i, t_hi,i - T_i)`` (N; inf when
         no bound is finite, negative when one is violated).
     """
-    # The hot path: plain floats after two vector operations (numpy reductions on
-    # 5-element arrays cost more than the Python max over their lists).
-    residual = max(map(abs, (W @ tensions - w).tolist()))
-    worst = max(np.maximum(t_lo - tensions, tensions - t_hi).tolist())
-    t_abs = max(map(abs, tensions.tolist()))
+    # The hot path: one matrix product, then plain Python floats -- for a few cables
+    # that is several times faster than numpy's element-wise operations and reductions.
+    t = tensions.tolist()
+    residual = max(abs(a - b) for a, b in zip((W @ tensions).tolist(), w.tolist()))
+    worst = max(max(lo - x, x - hi) for x, lo, hi in zip(t, t_lo.tolist(), t_hi.tolist()))
+    t_abs = max(map(abs, t))
     residual_tol = rtol_residual * max(scale.wrench, scale.matrix * t_abs, _TINY)
     bound_tol = rtol_bound * max(t_abs, scale.bounds, _TINY)
-    return Check(residual=residual, bound_violation=max(worst, 0.0), margin=-worst,
-                 residual_tol=residual_tol, bound_tol=bound_tol)
+    return Check(residual, max(worst, 0.0), -worst, residual_tol, bound_tol)
+
+
+def all_finite(values: FloatArray) -> bool:
+    """True when every entry is finite (NaN and inf propagate through the sum)."""
+    return math.isfinite(sum(values.tolist()))

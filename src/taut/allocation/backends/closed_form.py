@@ -75,14 +75,14 @@ class ClosedFormBackend:
         t_particular, basis = factor.particular_and_basis(qp.w)
         direction = basis[:, 0]
         m_lo, m_hi = interval_of_m(t_particular, direction, qp.t_lo, qp.t_hi)
-        Hn = qp.H @ direction
-        m_free = -float(direction @ (qp.H @ t_particular + qp.f)) / float(direction @ Hn)
-        info: dict[str, Any] = {"m_interval": (m_lo, m_hi), "m_unconstrained": m_free}
         if m_lo > m_hi:
             return BackendSolution(None, Status.INFEASIBLE, f"empty interval of m: [{m_lo:.6g}, {m_hi:.6g}]",
-                                   info=info)
+                                   info={"m_interval": (m_lo, m_hi)})
+        # dJ/dm = n'H n m + n'(H T_bar + f); H is symmetric, so n'H T_bar = (H n) . T_bar.
+        Hn = qp.H @ direction
+        slope_at_zero = float(Hn @ t_particular + direction @ qp.f)
+        m_free = -slope_at_zero / float(Hn @ direction)
         m = min(max(m_free, m_lo), m_hi)
-        info["m"] = m
         tensions = t_particular + direction * m
         gradient = qp.H @ tensions + qp.f
         z = np.zeros(qp.n)
@@ -91,9 +91,11 @@ class ClosedFormBackend:
             # projecting H T + f + W'y + z = 0 on n gives n'g + n_i z_i = 0.
             active = self._active_cable(t_particular, direction, qp.t_lo, qp.t_hi, m)
             z[active] = -float(direction @ gradient) / direction[active]
-        y = factor.least_squares_transpose(-(gradient + z))
+            gradient += z
+        y = factor.least_squares_transpose(-gradient)
         return BackendSolution(tensions, Status.OPTIMAL, "r = 1: 1-D quadratic in m clipped to its interval",
-                               eq_multipliers=y, bound_multipliers=z, info=info)
+                               eq_multipliers=y, bound_multipliers=z,
+                               info={"m_interval": (m_lo, m_hi), "m": m, "m_unconstrained": m_free})
 
     @staticmethod
     def _active_cable(t_particular: FloatArray, direction: FloatArray, t_lo: FloatArray, t_hi: FloatArray,
