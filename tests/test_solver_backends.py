@@ -400,3 +400,18 @@ def test_cvxpy_compiles_once_per_structure(name):
     assert backend.build_count == 1
     backend.solve(problems[0].qp(t_hi=np.full(problems[0].n, np.inf)))     # other finite bounds
     assert backend.build_count == 2
+
+
+@pytest.mark.parametrize("name, stop_early", [
+    ("osqp", {"max_iter": 3, "polishing": False}),
+    ("clarabel", {"max_iter": 2}),
+    ("qpsolvers:osqp", {"max_iter": 3, "polishing": False}),
+    ("cvxpy:OSQP", {"max_iter": 3, "polishing": False}),
+])
+def test_solver_stopped_early_is_never_optimal(name, stop_early):
+    """An iteration limit gives a flagged iterate or nothing, never an OPTIMAL claim."""
+    if name not in VARIANTS:
+        pytest.skip(f"{name} not available")
+    solution = make_backend(name, stop_early).solve(CASES[0].problem.qp())
+    assert solution.status in (Status.INACCURATE, Status.FAILED), (solution.status, solution.message)
+    assert solution.message

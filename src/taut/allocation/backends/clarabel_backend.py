@@ -66,6 +66,10 @@ _STATUS = {
     "AlmostSolved": Status.INACCURATE,
     "PrimalInfeasible": Status.INFEASIBLE,
     "AlmostPrimalInfeasible": Status.INFEASIBLE,
+    # Stopped early: the iterate is returned flagged, for the allocator to verify.
+    "MaxIterations": Status.INACCURATE,
+    "MaxTime": Status.INACCURATE,
+    "InsufficientProgress": Status.INACCURATE,
 }
 
 

@@ -100,6 +100,8 @@ _STATUS = {
     "optimal_inaccurate": Status.INACCURATE,
     "infeasible": Status.INFEASIBLE,
     "infeasible_inaccurate": Status.INFEASIBLE,
+    # Iteration or time limit: the iterate (if any) is returned flagged.
+    "user_limit": Status.INACCURATE,
 }
 
 
@@ -233,7 +235,9 @@ class CvxpyBackend:
                        term_targets=np.zeros(0), term_weights=np.zeros(0))
         handles = build_problem(1, 2, np.arange(2), np.arange(2))
         try:
-            assign_and_solve(handles, self.parameter_values(probe), self.solver, self.options)
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")     # only errors matter here, not accuracy
+                assign_and_solve(handles, self.parameter_values(probe), self.solver, self.options)
         except (TypeError, ValueError, AttributeError, KeyError, cvxpy.error.SolverError) as error:
             raise BackendOptionError(
                 f"options {sorted(self.options)} rejected by {self.name}: {type(error).__name__}: {error}"

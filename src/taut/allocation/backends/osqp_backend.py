@@ -117,6 +117,9 @@ _STATUS = {
     "OSQP_SOLVED_INACCURATE": Status.INACCURATE,
     "OSQP_PRIMAL_INFEASIBLE": Status.INFEASIBLE,
     "OSQP_PRIMAL_INFEASIBLE_INACCURATE": Status.INFEASIBLE,
+    # Stopped early: the iterate is returned flagged, for the allocator to verify.
+    "OSQP_MAX_ITER_REACHED": Status.INACCURATE,
+    "OSQP_TIME_LIMIT_REACHED": Status.INACCURATE,
 }
 
 
