@@ -415,3 +415,10 @@ def test_solver_stopped_early_is_never_optimal(name, stop_early):
     solution = make_backend(name, stop_early).solve(CASES[0].problem.qp())
     assert solution.status in (Status.INACCURATE, Status.FAILED), (solution.status, solution.message)
     assert solution.message
+
+
+@pytest.mark.parametrize("name", ["qpsolvers:qpax", "qpsolvers:jaxopt_osqp", "cvxpy:GLPK", "cvxpy:SCIPY",
+                                  "cvxpy:ECOS_BB", "qpsolvers:no_such_solver"])
+def test_excluded_or_unknown_solvers_are_refused(name):
+    with pytest.raises(ValueError, match="not usable here|not offered"):
+        make_backend(name)

@@ -116,7 +116,8 @@ def make_backend(name: str, options: dict[str, Any] | None = None) -> Backend:
     if variant is not None:
         known = spec.variants()
         if variant not in known and variant.upper() not in known:
-            raise ValueError(f"{spec.family} solver {variant!r} is not installed here; installed: {known}")
+            raise ValueError(f"{spec.family} solver {variant!r} is not usable here (not installed, or excluded by "
+                             f"taut: see EXCLUDED_SOLVERS in {spec.module}); usable: {known}")
     module = importlib.import_module(spec.module)
     return module.make_backend(variant, dict(options or {}))
 
