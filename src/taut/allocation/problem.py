@@ -18,12 +18,14 @@ minimiser).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from functools import cached_property
 from typing import TYPE_CHECKING, Sequence
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+from scipy.linalg.lapack import dgesdd
 
 if TYPE_CHECKING:
     from taut.allocation.verify import ProblemScale
@@ -34,6 +36,16 @@ FloatArray = NDArray[np.float64]
 RANK_TOL = 1e-10
 
 
+def _all_finite(array: FloatArray) -> bool:
+    """True when every entry is finite.
+
+    NaN and inf propagate through a sum, so a finite sum proves it cheaply; only
+    a non-finite sum (NaN/inf present, or finite entries that overflow) is
+    looked at entry by entry.  Problems are built on every control tick.
+    """
+    return math.isfinite(sum(array.ravel().tolist())) or bool(np.isfinite(array).all())
+
+
 def _as_finite_array(name: str, value: ArrayLike, ndim: int) -> FloatArray:
     try:
         array = np.asarray(value, dtype=float)
@@ -41,18 +53,23 @@ def _as_finite_array(name: str, value: ArrayLike, ndim: int) -> FloatArray:
         raise TypeError(f"{name} must be a numeric array, got {type(value).__name__}") from error
     if array.ndim != ndim:
         raise ValueError(f"{name} must be {ndim}-D, got shape {array.shape}")
-    if not np.all(np.isfinite(array)):
+    if not _all_finite(array):
         raise ValueError(f"{name} contains NaN or inf")
     return array
 
 
 def _as_bound(name: str, value: ArrayLike, n: int) -> FloatArray:
+    if isinstance(value, (float, int)):
+        number = float(value)
+        if number != number:
+            raise ValueError(f"{name} contains NaN")
+        return np.full(n, number)
     array = np.asarray(value, dtype=float)
     if array.ndim == 0:
         array = np.full(n, float(array))
     if array.shape != (n,):
         raise ValueError(f"{name} must be a scalar or have shape ({n},), got shape {array.shape}")
-    if np.any(np.isnan(array)):
+    if np.isnan(array).any():
         raise ValueError(f"{name} contains NaN")
     return array
 
@@ -172,19 +189,19 @@ class AllocationProblem:
             raise ValueError(f"w must have shape ({m},) to match W {W.shape}, got {w.shape}")
         t_min = _as_bound("t_min", self.t_min, n)
         t_max = _as_bound("t_max", self.t_max, n)
-        if np.any(t_min == np.inf):
+        lower, upper = t_min.tolist(), t_max.tolist()
+        if math.inf in lower:
             raise ValueError("t_min must be < inf")
-        if np.any(t_max == -np.inf):
+        if -math.inf in upper:
             raise ValueError("t_max must be > -inf")
-        bad = np.flatnonzero(t_min > t_max)
-        if bad.size:
-            i = int(bad[0])
-            raise ValueError(f"t_min > t_max for cable {i}: {t_min[i]} > {t_max[i]}")
+        for i, (lo, hi) in enumerate(zip(lower, upper)):
+            if lo > hi:
+                raise ValueError(f"t_min > t_max for cable {i}: {lo} > {hi}")
         weights = _as_bound("weights", 1.0 if self.weights is None else self.weights, n)
-        if not np.all(np.isfinite(weights)) or np.any(weights <= 0.0):
+        if not (_all_finite(weights) and min(weights.tolist()) > 0.0):
             raise ValueError("weights must be finite and > 0")
         t_ref = _as_bound("t_ref", 0.0 if self.t_ref is None else self.t_ref, n)
-        if not np.all(np.isfinite(t_ref)):
+        if not _all_finite(t_ref):
             raise ValueError("t_ref must be finite")
         terms = tuple(self.terms)
         for k, term in enumerate(terms):
@@ -192,11 +209,15 @@ class AllocationProblem:
                 raise TypeError(f"terms[{k}] must be a QuadraticTerm, got {type(term).__name__}")
             if term.a.shape != (n,):
                 raise ValueError(f"terms[{k}].a must have shape ({n},), got {term.a.shape}")
-        singular_values = np.linalg.svd(W, compute_uv=False)
+        # LAPACK's dgesdd directly: the same singular values as numpy.linalg.svd at half the call overhead.
+        _, singular_values, _, info = dgesdd(W, compute_uv=0)
+        if info != 0:
+            raise np.linalg.LinAlgError(f"SVD of W did not converge (LAPACK dgesdd info={info})")
         if singular_values[-1] <= RANK_TOL * singular_values[0]:
+            ratio = singular_values[-1] / singular_values[0] if singular_values[0] > 0.0 else 0.0
             raise ValueError(
-                f"W is rank deficient (smallest/largest singular value "
-                f"{singular_values[-1] / singular_values[0]:.2e}): the wrench cannot be allocated"
+                f"W is rank deficient (smallest/largest singular value {ratio:.2e}): "
+                f"the wrench cannot be allocated"
             )
         for name, value in (("W", W), ("w", w), ("t_min", t_min), ("t_max", t_max),
                             ("weights", weights), ("t_ref", t_ref), ("terms", terms)):
