@@ -76,3 +76,12 @@ def test_a_suite_with_an_unknown_key_is_refused_with_its_path(tmp_path):
     bad.write_text(text)
     with pytest.raises(SuiteError, match=r"sets\.random-dense\.per_shap"):
         load_suite(bad)
+
+
+def test_batch_agrees_with_per_call_allocation(quick_results):
+    _, results = quick_results
+    batch = results["batch"]
+    assert batch["size"] == 10000 and batch["shape"] == [5, 6]
+    assert batch["agreement_compared"] > 0
+    assert batch["agreement_status_mismatches"] == 0
+    assert batch["agreement_max_relative"] <= 1e-9

@@ -15,6 +15,8 @@ from typing import Any
 
 import numpy as np
 
+from taut.bench.profiling import top_functions
+
 TARGET_US_PER_PROBLEM = 0.5
 AGREEMENT_RTOL = 1e-9
 
@@ -50,15 +52,18 @@ def measure(size: int, repeats: int, seed: int, sample: int = 200) -> dict[str, 
         times.append((time.perf_counter_ns() - start) * 1e-3)
     per_problem = float(np.median(times)) / size
     agreement = _agreement(batch_result, arrays, size, sample, seed)
+    profile = [{"function": row["function"], "calls": row["calls"],
+                "own_us_per_problem": row["own_us_per_solve"] / size,
+                "cumulative_us_per_problem": row["cumulative_us_per_solve"] / size}
+               for row in top_functions(call, calls=1, top=12)]
     return {"size": size, "shape": list(W.shape[1:]), "repeats": repeats, "median_call_us": float(np.median(times)),
             "us_per_problem": per_problem, "target_us_per_problem": TARGET_US_PER_PROBLEM,
-            "met": per_problem <= TARGET_US_PER_PROBLEM, **agreement}
+            "met": per_problem <= TARGET_US_PER_PROBLEM, **agreement, "cprofile_top": profile}
 
 
 def _batch_call(allocate_batch, W, w, a, b, arrays):
-    """The batch call with the psi_b term, in the signature allocate_batch offers."""
-    return lambda: allocate_batch(W, w, arrays.t_min, arrays.t_max, term_rows=a[:, None, :],
-                                  term_targets=b[:, None], term_weights=np.array([arrays.rho]))
+    """The batch call with the psi_b term."""
+    return lambda: allocate_batch(W, w, arrays.t_min, arrays.t_max, term_a=a, term_b=b, rho=arrays.rho)
 
 
 def _agreement(batch_result: Any, arrays, size: int, sample: int, seed: int) -> dict[str, Any]:
@@ -66,8 +71,10 @@ def _agreement(batch_result: Any, arrays, size: int, sample: int, seed: int) -> 
 
     rng = np.random.default_rng(seed)
     picks = rng.choice(size, size=min(sample, size), replace=False)
+    from taut.allocation.batch import STATUS_CODES
+
     tensions = np.asarray(batch_result.tensions)
-    status = np.asarray(batch_result.status).astype(str)
+    status = np.array([str(STATUS_CODES[code]) for code in batch_result.status])
     worst, status_mismatch, compared = 0.0, 0, 0
     for k in picks:
         try:

@@ -72,7 +72,8 @@ def main(args: argparse.Namespace) -> int:
         return 2
     bar.close()
     validate(results)
-    (out / "results.json").write_text(json.dumps(results, indent=1, allow_nan=False) + "\n")
+    # compact separators: the per-problem columns would double the file with indentation
+    (out / "results.json").write_text(json.dumps(results, separators=(",", ":"), allow_nan=False) + "\n")
     (out / "report.md").write_text(write_report(results))
     if not args.no_plots:
         write_plots(results, out)

@@ -123,7 +123,8 @@ def run_suite(suite: Suite, backends: list[str] | None = None, sets: list[str] |
         results["fast_path"] = {"pending": "the crane-trajectory set is not part of this run or not available"}
     else:
         log("fast path")
-        results["fast_path"] = rounded(fastpath.measure(trajectory, chosen, suite.fast_path.repeats, log))
+        results["fast_path"] = rounded(fastpath.measure(trajectory, chosen, suite.fast_path.repeats,
+                                                        suite.fast_path.profile, log))
     log("batch")
     results["batch"] = rounded(batch.measure(suite.fast_path.batch_size, suite.fast_path.batch_repeats,
                                              suite.seed))

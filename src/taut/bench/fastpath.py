@@ -14,9 +14,6 @@ what transfers to other machines.
 
 from __future__ import annotations
 
-import cProfile
-import io
-import pstats
 import time
 from typing import Any, Callable
 
@@ -25,6 +22,7 @@ import numpy as np
 from taut.bench import raw
 from taut.bench.contenders import make_contender, raw_solvers_for
 from taut.bench.problems import ProblemSet
+from taut.bench.profiling import top_functions
 from taut.bench.runner import run_group
 
 #: Exact back-ends that compete for "the fastest exact back-end" on 5x6 (r = 1).
@@ -52,9 +50,13 @@ def _ratio_entry(backend: str, raw_name: str, taut_us: np.ndarray, raw_us: np.nd
     }
 
 
-def measure(problem_set: ProblemSet, available: list[str], repeats: int,
+def measure(problem_set: ProblemSet, available: list[str], repeats: int, with_profile: bool = True,
             log: Callable[[str], None] = lambda _: None) -> dict[str, Any]:
-    """All fast-path ratios on ``problem_set`` (a 5x6 sequence), for the back-ends in ``available``."""
+    """All fast-path ratios on ``problem_set`` (a 5x6 sequence), for the back-ends in ``available``.
+
+    With ``with_profile``, :func:`profile` the fastest exact back-end, the
+    default ``qpsolvers:daqp`` and every persistent back-end that misses its target.
+    """
     items = list(problem_set.problems)
     out: dict[str, Any] = {"set": problem_set.name, "problems": len(items), "repeats": repeats,
                            "exact": [], "persistent": []}
@@ -73,9 +75,10 @@ def measure(problem_set: ProblemSet, available: list[str], repeats: int,
         out["fastest_exact"] = fastest["backend"]
         out["fastest_exact_ratio"] = fastest["ratio"]
         out["fastest_exact_met"] = fastest["met"]
-        out["profiles"] = [profile(items, name, repeats)
-                           for name in dict.fromkeys([fastest["backend"], "qpsolvers:daqp"])
-                           if any(entry["backend"] == name for entry in out["exact"])]
+        if with_profile:
+            out["profiles"] = [profile(items, name, repeats)
+                               for name in dict.fromkeys([fastest["backend"], "qpsolvers:daqp"])
+                               if any(entry["backend"] == name for entry in out["exact"])]
     for backend, target in PERSISTENT_TARGETS.items():
         if backend not in available:
             continue
@@ -86,7 +89,10 @@ def measure(problem_set: ProblemSet, available: list[str], repeats: int,
         log(f"fast path: {backend} vs its raw call")
         solver = raw_solvers_for(backend)[0]
         results, taut_us, raw_us, _ = run_group(items, contender, [solver], True, repeats)
-        out["persistent"].append(_ratio_entry(backend, solver.name, taut_us, raw_us[:, 0, :], target, results))
+        entry = _ratio_entry(backend, solver.name, taut_us, raw_us[:, 0, :], target, results)
+        out["persistent"].append(entry)
+        if with_profile and not entry["met"]:
+            out.setdefault("profiles", []).append(profile(items, backend, repeats))
     return out
 
 
@@ -145,22 +151,7 @@ def profile(items: list, backend: str, repeats: int) -> dict[str, Any]:
     medians["rest (result, warm start, bookkeeping)"] = medians["Allocator.solve"] - sum(inside)
     medians["backend adapter (backend.solve - raw daqp)"] = (
         medians["backend.solve(qp)"] - medians["raw daqp call"] if backend == "qpsolvers:daqp" else None)
-    return {"backend": backend, "median_us": medians, "cprofile_top": _cprofile(items, allocator)}
-
-
-def _cprofile(items: list, allocator: Any, top: int = 15) -> list[dict[str, Any]]:
-    profiler = cProfile.Profile()
-    problems = [item.problem for item in items]
+    problems = iter([item.problem for item in items])
     allocator.reset()
-    profiler.enable()
-    for problem in problems:
-        allocator.solve(problem)
-    profiler.disable()
-    stats = pstats.Stats(profiler, stream=io.StringIO())
-    rows = []
-    for (filename, line, function), (_, calls, own, cumulative, _) in stats.stats.items():  # type: ignore[attr-defined]
-        rows.append({"function": f"{filename.split('site-packages/')[-1].split('src/')[-1]}:{line}({function})",
-                     "calls": calls, "own_us_per_solve": own / len(problems) * 1e6,
-                     "cumulative_us_per_solve": cumulative / len(problems) * 1e6})
-    rows.sort(key=lambda row: row["own_us_per_solve"], reverse=True)
-    return rows[:top]
+    return {"backend": backend, "median_us": medians,
+            "cprofile_top": top_functions(lambda: allocator.solve(next(problems)), calls=len(items))}

@@ -1,4 +1,4 @@
-"""PNG plots of a results dict: time per back-end per set, time vs accuracy, success rate."""
+"""PNG plots of a results dict: time per back-end per set, time vs accuracy, success rate, scaling."""
 
 from __future__ import annotations
 
@@ -50,14 +50,20 @@ def time_vs_accuracy(results: dict[str, Any], path: Path) -> None:
     plt = _pyplot()
     fig, ax = plt.subplots(figsize=(8.0, 6.0))
     markers = "osD^v<>ph*"
-    sets = list(dict.fromkeys(run["set"] for run in _cold_runs(results)))
-    for run in _cold_runs(results):
+    runs = _cold_runs(results)
+    sets = list(dict.fromkeys(run["set"] for run in runs))
+    backends = sorted({run["backend"] for run in runs})
+    colours = plt.get_cmap("tab20")
+    for run in runs:
         gap = run["summary"]["gap_max"]
         if gap is None:
             continue
         marker = markers[sets.index(run["set"]) % len(markers)]
-        ax.scatter(run["summary"]["time_us"]["median"], max(gap, 1e-17), marker=marker, s=25)
-        ax.annotate(run["backend"], (run["summary"]["time_us"]["median"], max(gap, 1e-17)), fontsize=6)
+        colour = colours(backends.index(run["backend"]) % 20)
+        # a gap of exactly 0 is drawn at 1e-17 so that it shows on the log axis
+        point = (run["summary"]["time_us"]["median"], max(gap, 1e-17))
+        ax.scatter(*point, marker=marker, s=25, color=colour)
+        ax.annotate(run["backend"], point, fontsize=6, color=colour)
     for k, name in enumerate(sets):
         ax.scatter([], [], marker=markers[k % len(markers)], color="grey", label=name)
     ax.set_xscale("log")
@@ -99,11 +105,35 @@ def success_rate(results: dict[str, Any], path: Path) -> None:
     plt.close(fig)
 
 
+def time_vs_cables(results: dict[str, Any], path: Path) -> None:
+    """Median time per call against the number of cables n on random-dense, one line per back-end."""
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(8.0, 5.5))
+    runs = [run for run in _cold_runs(results) if run["set"] == "random-dense"]
+    colours = plt.get_cmap("tab20")
+    for k, run in enumerate(sorted(runs, key=lambda run: run["backend"])):
+        sizes = np.array([int(run["groups"][group].split("x")[1]) for group in run["problems"]["group"]])
+        times = np.array(run["problems"]["time_us"], dtype=float)
+        cables = np.unique(sizes)
+        ax.plot(cables, [np.median(times[sizes == n]) for n in cables], marker="o", markersize=3,
+                label=run["backend"], color=colours(k % 20))
+    ax.set_yscale("log")
+    ax.set_xlabel("number of cables n (random-dense, m = 2…6)")
+    ax.set_ylabel("median time per call through taut (µs)")
+    ax.set_title("Scaling with the problem size (cold start)")
+    if runs:
+        ax.legend(fontsize=7, ncol=2)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
 def write_plots(results: dict[str, Any], folder: Path) -> list[Path]:
-    """All three plots into ``folder``; returns their paths (none when there are no runs)."""
+    """All plots into ``folder``; returns their paths (none when there are no runs)."""
     if not results["runs"]:
         return []
-    paths = [folder / "time_per_backend.png", folder / "time_vs_accuracy.png", folder / "success_rate.png"]
-    for plot, path in zip((time_per_backend, time_vs_accuracy, success_rate), paths):
+    paths = [folder / "time_per_backend.png", folder / "time_vs_accuracy.png", folder / "success_rate.png",
+             folder / "time_vs_cables.png"]
+    for plot, path in zip((time_per_backend, time_vs_accuracy, success_rate, time_vs_cables), paths):
         plot(results, path)
     return paths

@@ -193,30 +193,30 @@ class ClarabelRaw:
             setattr(self._settings, key, value)
         self._solver: Any = None
         self._key: tuple | None = None
+        self._p_index: tuple[np.ndarray, np.ndarray] | None = None
 
     def reset(self) -> None:
         """Nothing to forget: an interior-point method starts each solve afresh."""
 
-    def _matrices(self, qp: QPData, finite: np.ndarray) -> tuple[sp.csc_matrix, np.ndarray, sp.csc_matrix,
-                                                                   np.ndarray]:
+    @staticmethod
+    def _constraints(qp: QPData, finite: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         eye = np.eye(qp.n)
-        A = np.vstack([qp.W, -eye, eye[finite]])
-        b = np.concatenate([qp.w, -qp.t_lo, qp.t_hi[finite]])
-        P, _ = _upper_triangle_csc(qp.H)
-        rows, cols = np.nonzero(np.ones_like(A))
-        order = np.lexsort((rows, cols))
-        A_csc = sp.csc_matrix((A[rows[order], cols[order]], (rows[order], cols[order])), shape=A.shape)
-        return P, qp.f, A_csc, b
+        return np.vstack([qp.W, -eye, eye[finite]]), np.concatenate([qp.w, -qp.t_lo, qp.t_hi[finite]])
 
     def solve(self, qp: QPData) -> np.ndarray | None:
         finite = np.isfinite(qp.t_hi)
         key = (qp.W.shape, tuple(finite))
-        P, q, A, b = self._matrices(qp, finite)
+        A, b = self._constraints(qp, finite)
         if self._solver is not None and self._key == key and self._solver.is_data_update_allowed():
-            self._solver.update(P=P, q=q, A=A, b=b)
+            # new values in the fixed (dense) patterns: P's upper triangle and A column by column
+            self._solver.update(P=qp.H[self._p_index], q=qp.f, A=A.ravel(order="F"), b=b)
         else:
+            P, self._p_index = _upper_triangle_csc(qp.H)
+            rows, cols = np.nonzero(np.ones_like(A))
+            order = np.lexsort((rows, cols))
+            A_csc = sp.csc_matrix((A[rows[order], cols[order]], (rows[order], cols[order])), shape=A.shape)
             cones = [self._clarabel.ZeroConeT(qp.m), self._clarabel.NonnegativeConeT(qp.n + int(finite.sum()))]
-            self._solver = self._clarabel.DefaultSolver(P, q, A, b, cones, self._settings)
+            self._solver = self._clarabel.DefaultSolver(P, qp.f, A_csc, b, cones, self._settings)
             self._key = key
         solution = self._solver.solve()
         return np.asarray(solution.x) if str(solution.status) in ("Solved", "AlmostSolved") else None

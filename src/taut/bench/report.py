@@ -89,7 +89,12 @@ def _batch(results: dict[str, Any]) -> list[str]:
                  f"problems: max relative difference {_num(batch['agreement_max_relative'])} "
                  f"(≤ {batch['agreement_rtol']}: {'met' if batch['agreement_met'] else '**missed**'}), "
                  f"status mismatches {batch['agreement_status_mismatches']}.")
-    return lines + [""]
+    lines.append("")
+    lines += _table(["function (cProfile of one batch call, own time)", "calls", "own µs/problem",
+                     "cumulative µs/problem"],
+                    [[f"`{row['function']}`", str(row["calls"]), _num(row["own_us_per_problem"]),
+                      _num(row["cumulative_us_per_problem"])] for row in batch.get("cprofile_top", [])[:10]])
+    return lines
 
 
 def _set_tables(results: dict[str, Any]) -> list[str]:
@@ -124,7 +129,8 @@ def _set_tables(results: dict[str, Any]) -> list[str]:
                 summary = run["summary"]
                 raw_cells = "; ".join(f"{raw_name} {_num(raw['time_us']['median'])} µs (×{_num(raw['ratio'])})"
                                       for raw_name, raw in summary["raw"].items())
-                steps = ", ".join(_num(v) for v in summary["max_step"].values())
+                steps = ", ".join(_num(v) if len(summary["max_step"]) == 1 else f"{group} {_num(v)}"
+                                  for group, v in summary["max_step"].items())
                 rows.append([f"`{run['backend']}`", _pct(summary["success_rate"]), _pct(summary["agreement_rate"]),
                              str(summary["false_solved"]), str(summary["outcomes"]["flagged"]),
                              _num(summary["time_us"]["median"]), _num(summary["time_us"]["p99"]),
@@ -136,6 +142,57 @@ def _set_tables(results: dict[str, Any]) -> list[str]:
             lines += _table(["back-end", "success", "agreement", "false solved", "flagged", "median µs", "p99 µs",
                              "sgm µs", "raw median (ratio)", "max residual", "max gap", "max step N"], rows)
     return lines
+
+
+def _cold_vs_warm(results: dict[str, Any]) -> list[str]:
+    """Median time and largest tension step, cold against warm, on the sequence sets."""
+    rows = []
+    for warm in (run for run in results["runs"] if run["mode"] == "warm"):
+        cold = next((run for run in results["runs"] if run["mode"] == "cold" and run["set"] == warm["set"]
+                     and run["backend"] == warm["backend"]), None)
+        if cold is None:
+            continue
+        groups = {warm["groups"][g] for g in warm["problems"]["group"]}
+        cold_times = [t for t, g in zip(cold["problems"]["time_us"], cold["problems"]["group"])
+                      if cold["groups"][g] in groups]
+        cold_median = float(sorted(cold_times)[len(cold_times) // 2]) if cold_times else None
+        warm_median = warm["summary"]["time_us"]["median"]
+        rows.append((warm["set"], warm["backend"], cold_median, warm_median,
+                     max(warm["summary"]["max_step"].values(), default=None),
+                     max(cold["summary"]["max_step"].values(), default=None)))
+    if not rows:
+        return []
+    rows.sort(key=lambda row: (row[0], row[3] or float("inf")))
+    lines = ["## Cold against warm start (sequences)", "",
+             "Same ticks, same back-end: reset before every tick (cold) or carried over (warm). The largest "
+             "tension step max_k ‖T_k − T_(k−1)‖∞ (N) is a property of the sequence of optima when every "
+             "answer is optimal; it differs between back-ends only where some ticks are not.", ""]
+    lines += _table(["set", "back-end", "cold median µs", "warm median µs", "warm/cold", "max step warm N",
+                     "max step cold N"],
+                    [[name, f"`{backend}`", _num(cold), _num(warm),
+                      _num(warm / cold) if cold and warm else "–", _num(step_warm), _num(step_cold)]
+                     for name, backend, cold, warm, step_warm, step_cold in rows])
+    return lines
+
+
+def _scaling(results: dict[str, Any]) -> list[str]:
+    """Median time per call by number of cables on random-dense (how each back-end scales)."""
+    buckets = ((2, 4), (5, 8), (9, 12), (13, 24))
+    rows = []
+    for run in results["runs"]:
+        if run["set"] != "random-dense" or run["mode"] != "cold":
+            continue
+        sizes = [int(run["groups"][group].split("x")[1]) for group in run["problems"]["group"]]
+        cells = []
+        for low, high in buckets:
+            times = sorted(t for t, n in zip(run["problems"]["time_us"], sizes) if low <= n <= high)
+            cells.append(_num(float(times[len(times) // 2])) if times else "–")
+        rows.append([f"`{run['backend']}`", *cells])
+    if not rows:
+        return []
+    rows.sort(key=lambda row: float(row[-1]) if row[-1] != "–" else float("inf"))
+    lines = ["## Scaling with the number of cables (`random-dense`, cold, median µs, feasible and infeasible)", ""]
+    return lines + _table(["back-end", *[f"n = {low}…{high}" for low, high in buckets]], rows)
 
 
 def _closed_loop(results: dict[str, Any]) -> list[str]:
@@ -169,6 +226,8 @@ def write_report(results: dict[str, Any]) -> str:
     if settings["skipped_backends"] or results.get("unavailable"):
         skipped = {**settings["skipped_backends"], **results.get("unavailable", {})}
         lines += ["Back-ends left out: " + "; ".join(f"`{k}` ({v})" for k, v in skipped.items()), ""]
-    lines += _fast_path(results) + _batch(results) + _set_tables(results) + _closed_loop(results)
-    lines += ["Plots: `time_per_backend.png`, `time_vs_accuracy.png`, `success_rate.png` next to this file.", ""]
+    lines += (_fast_path(results) + _batch(results) + _set_tables(results) + _cold_vs_warm(results)
+              + _scaling(results) + _closed_loop(results))
+    lines += ["Plots next to this file: `time_per_backend.png`, `time_vs_accuracy.png`, `success_rate.png`, "
+              "`time_vs_cables.png`.", ""]
     return "\n".join(lines)

@@ -73,10 +73,15 @@ def rounded(value: Any) -> Any:
 
 
 def run_to_json(run: Run) -> dict[str, Any]:
-    """The run's summary and its per-problem columns, JSON-ready."""
+    """The run's summary and its per-problem columns (``group`` as an index into ``groups``), JSON-ready."""
     columns = asdict(run)
     header = {key: columns.pop(key) for key in ("set_name", "backend", "mode", "raw_names", "max_step",
                                                   "skipped_groups")}
+    # per-problem raw-vs-taut differences are summarised (max); groups are stored once, referenced by index
+    columns.pop("raw_difference")
+    groups = list(dict.fromkeys(run.group))
+    columns["group"] = [groups.index(group) for group in run.group]
     return rounded({"set": header["set_name"], "backend": header["backend"], "mode": header["mode"],
-                     "raw_names": header["raw_names"], "summary": summarize_run(run), "problems": columns})
+                    "raw_names": header["raw_names"], "groups": groups, "summary": summarize_run(run),
+                    "problems": columns})
 
