@@ -75,6 +75,15 @@ def test_verification_downgrades_a_lying_backend() -> None:
     assert np.all(np.isfinite(result.tensions))
 
 
+def test_inaccurate_tensions_are_clipped_to_the_bounds() -> None:
+    # The liar's tensions exceed t_max somewhere; the returned ones must not (the plant gets them).
+    result = allocate(FEASIBLE, backend=LyingBackend(error=FEASIBLE.t_max.max()))
+    assert result.status is Status.INACCURATE and "clipped" in result.message
+    assert result.bound_violation == 0.0
+    assert np.all(result.tensions <= FEASIBLE.t_max) and np.all(result.tensions >= FEASIBLE.t_min)
+    assert result.wrench_residual == pytest.approx(np.abs(FEASIBLE.W @ result.tensions - FEASIBLE.w).max())
+
+
 def test_tiny_rounding_is_not_downgraded() -> None:
     # An error of 1e-10 relative is within the 1e-6 tolerances.
     result = allocate(FEASIBLE, backend=LyingBackend(error=1e-10 * FEASIBLE.t_max.max()))

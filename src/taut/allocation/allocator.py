@@ -13,12 +13,12 @@
    feasible T exists, so every back-end reports the same status: infeasible
    problems become INFEASIBLE (fallback ``none``) or RELAXED (fallback
    ``least-squares``) with the bounded least-squares tensions; feasible ones
-   become INACCURATE (the back-end's finite tensions kept) or FAILED (the LP's
-   feasible point returned);
+   become INACCURATE (the back-end's finite tensions, clipped to the bounds)
+   or FAILED (the LP's feasible point returned);
 5. for r = 1 fills ``info["m_interval"]`` and ``info["m"]`` (eq. 34).
 
 The tensions of the result are always finite and within the (rate-limited)
-bounds except for an INACCURATE answer, whose violation is in ``message``.
+bounds; an INACCURATE answer's wrench residual and the reason are in ``message``.
 """
 
 from __future__ import annotations
@@ -240,6 +240,12 @@ class Allocator:
         verdict = feasible_tensions(qp.W, qp.w, qp.t_lo, qp.t_hi)
         if verdict.feasible:
             if check is not None:
+                if check.bound_violation > 0.0:
+                    # Bounds (slack, rating, rate limit) matter more to the plant than the last
+                    # digits of the wrench: clip, and report the residual of the clipped tensions.
+                    tensions = np.clip(tensions, qp.t_lo, qp.t_hi)
+                    reason += "; tensions clipped to the bounds"
+                    check = self._check(problem, qp, tensions)
                 return self._result(problem, qp, tensions, Status.INACCURATE, check, solve_time,
                                     self.backend_name, f"{reason}; the LP finds the problem feasible", solution)
             lp_tensions = np.clip(verdict.tensions, qp.t_lo, qp.t_hi)
