@@ -71,6 +71,10 @@ DEFAULT_OPTIONS: dict[str, dict[str, Any]] = {
 #: Solvers that reject infinite bounds.
 FINITE_BOUNDS_ONLY = frozenset({"ecos"})
 
+#: Solvers whose qpsolvers wrapper (4.13) warns only when verbose: their warnings are not
+#: captured into the message, which saves ~2 us per call on the project's default daqp.
+SILENT_SOLVERS = frozenset({"daqp", "proxqp"})
+
 #: Solvers that reject a P with rounding-level asymmetry (``H = diag(c) + A' diag(rho) A``
 #: carries some); they get ``(H + H')/2``, the others H as it is (saves ~2 us per call).
 EXACT_SYMMETRY_ONLY = frozenset({"sip"})
@@ -170,6 +174,7 @@ class QpsolversBackend:
         self._sparse = solver not in qpsolvers.dense_solvers
         self._finite_bounds_only = solver in FINITE_BOUNDS_ONLY
         self._exact_symmetry = solver in EXACT_SYMMETRY_ONLY
+        self._silent = solver in SILENT_SOLVERS and not options.get("verbose", False)
         self._check_options(options)
 
     def _check_options(self, options: dict[str, Any]) -> None:
@@ -224,6 +229,8 @@ class QpsolversBackend:
         from qpsolvers import solve_problem
 
         problem, box_rows = self._problem(qp)
+        if self._silent:
+            return solve_problem(problem, solver=self.solver, initvals=qp.t_warm, **self.options), [], box_rows
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
             solution = solve_problem(problem, solver=self.solver, initvals=qp.t_warm, **self.options)
