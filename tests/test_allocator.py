@@ -251,3 +251,26 @@ def test_from_config_missing_package(monkeypatch: pytest.MonkeyPatch) -> None:
                         lambda name, *a, **k: None if name == "clarabel" else real_find_spec(name, *a, **k))
     with pytest.raises(BackendUnavailable, match="clarabel"):
         Allocator.from_config({"backend": "clarabel"})
+
+
+def test_margin_lp_known_answers() -> None:
+    from taut.allocation.feasibility import feasible_tensions, tension_margin
+
+    W = np.array([[1.0, 1.0]])
+    # T1 + T2 = 10 within [0, 10]: the middle (5, 5) keeps 5 N from every bound.
+    both = tension_margin(W, [10.0], 0.0, 10.0)
+    assert both.margin == pytest.approx(5.0) and np.allclose(both.tensions, [5.0, 5.0])
+    # Lower bounds only (issue 3's T >= t_min + s): the same 5 N.
+    assert tension_margin(W, [10.0], 0.0, use_upper=False).margin == pytest.approx(5.0)
+    # A negative wrench cannot be pulled: the margin is the relaxation needed, -5 N.
+    assert tension_margin(W, [-10.0], 0.0).margin == pytest.approx(-5.0)
+    assert not feasible_tensions(W, [-10.0], 0.0, np.inf).feasible
+    # Antagonistic cables (T1 - T2 = 0) can be tightened without end.
+    assert tension_margin(np.array([[1.0, -1.0]]), [0.0], 0.0).margin == np.inf
+    # Agreement with the closed form: for r = 1 the margin LP's s is the best min-distance along the interval.
+    problem = random_problem(5, ProblemSpec(m=3, r=1))
+    margin = tension_margin(problem.W, problem.w, problem.t_min, problem.t_max)
+    assert margin.margin > 0.0
+    assert np.allclose(problem.W @ margin.tensions, problem.w, atol=1e-7 * np.abs(problem.w).max())
+    assert np.min(np.minimum(margin.tensions - problem.t_min, problem.t_max - margin.tensions)) == pytest.approx(
+        margin.margin, rel=1e-7)
