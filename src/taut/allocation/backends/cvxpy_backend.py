@@ -163,7 +163,8 @@ def build_problem(m: int, n: int, lower_index: np.ndarray, upper_index: np.ndarr
         upper_constraint = T[upper_index] <= upper
         constraints.append(upper_constraint)
     problem = cp.Problem(cp.Minimize(0.5 * cp.sum_squares(R @ T) + f @ T), constraints)
-    assert problem.is_dpp(), "the allocation problem must be DPP to be compiled once"
+    if not problem.is_dpp():
+        raise RuntimeError("the allocation problem is not DPP: cvxpy would recompile it on every call")
     return ProblemHandles(problem, T, R, f, W, w, lower, upper, lower_index, upper_index,
                           equality, lower_constraint, upper_constraint)
 

@@ -56,8 +56,9 @@ DEFAULT_OPTIONS: dict[str, dict[str, Any]] = {
     "cvxopt": {"abstol": 1e-10, "reltol": 1e-10, "feastol": 1e-10},
     # 1e-10 ends in ECOS's "inaccurate offset" exit on simple problems; 1e-9 converges.
     "ecos": {"abstol": 1e-9, "reltol": 1e-9, "feastol": 1e-9},
-    # HiGHS's QP solver is an active-set method: exact at its defaults; tightening its
+    # highs: none. Its QP solver is an active-set method, exact at its defaults; tightening its
     # feasibility tolerances to 1e-9 makes it report "not found" on badly scaled problems.
+    # daqp, quadprog, pyqpmad: none (exact active-set methods).
     # raise_error=False keeps osqp 1.x from warning about its future default.
     "osqp": {"eps_abs": 1e-9, "eps_rel": 1e-9, "polishing": True, "max_iter": 100000, "raise_error": False},
     "piqp": {"eps_abs": 1e-9, "eps_rel": 1e-9},
