@@ -134,7 +134,7 @@ def test_feasible_problem_is_solved_exactly(name: str, case: int) -> None:
     scale = problem.scale
     t_abs = np.abs(result.tensions).max()
     assert result.wrench_residual <= 1e-6 * max(scale.wrench, scale.matrix * t_abs)
-    assert result.bound_violation <= 1e-6 * max(t_abs, scale.bounds)
+    assert result.bound_violation == 0.0  # round-off outside a bound is clipped by the allocator
     # Independent recomputation of what the allocator reports.
     assert result.wrench_residual == pytest.approx(np.abs(problem.W @ result.tensions - problem.w).max(), abs=1e-12)
     if spec_of(name).family == "interval":

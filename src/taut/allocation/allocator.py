@@ -18,7 +18,9 @@
 5. for r = 1 fills ``info["m_interval"]`` and ``info["m"]`` (eq. 34).
 
 The tensions of the result are always finite and within the (rate-limited)
-bounds; an INACCURATE answer's wrench residual and the reason are in ``message``.
+bounds exactly (a back-end's round-off outside a bound is clipped, and the
+clipped tensions are what is checked and reported); an INACCURATE answer's
+wrench residual and the reason are in ``message``.
 """
 
 from __future__ import annotations
@@ -218,6 +220,13 @@ class Allocator:
             else:
                 check = check_tensions(qp.W, qp.w, t_lo, t_hi, tensions, scale, self.rtol_residual,
                                        self.rtol_bound)
+                if check.passed and check.bound_violation > 0.0:
+                    # Within tolerance but outside a bound (solver round-off): clip so that the
+                    # bounds and the rate limit hold exactly, and check the clipped tensions.
+                    tensions = np.clip(tensions, t_lo, t_hi)
+                    solution.tensions = tensions
+                    check = check_tensions(qp.W, qp.w, t_lo, t_hi, tensions, scale, self.rtol_residual,
+                                           self.rtol_bound)
                 if solution.status is Status.OPTIMAL and check.passed:
                     result = self._result(problem, qp, tensions, Status.OPTIMAL, check, solve_time,
                                           self.backend_name, solution.message, solution)
