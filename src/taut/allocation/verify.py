@@ -18,6 +18,7 @@ scales are floored at the smallest normal double so that a zero problem
 from __future__ import annotations
 
 import math
+from operator import sub
 
 from dataclasses import dataclass
 from typing import NamedTuple
@@ -108,8 +109,8 @@ def check_tensions(W: FloatArray, w: FloatArray, t_lo: FloatArray, t_hi: FloatAr
     # The hot path: one matrix product, then plain Python floats -- for a few cables
     # that is several times faster than numpy's element-wise operations and reductions.
     t = tensions.tolist()
-    residual = max(abs(a - b) for a, b in zip((W @ tensions).tolist(), w.tolist()))
-    worst = max(max(lo - x, x - hi) for x, lo, hi in zip(t, t_lo.tolist(), t_hi.tolist()))
+    residual = max(map(abs, map(sub, (W @ tensions).tolist(), w.tolist())))
+    worst = max(max(map(sub, t_lo.tolist(), t)), max(map(sub, t, t_hi.tolist())))
     t_abs = max(map(abs, t))
     residual_tol = rtol_residual * max(scale.wrench, scale.matrix * t_abs, _TINY)
     bound_tol = rtol_bound * max(t_abs, scale.bounds, _TINY)
