@@ -274,3 +274,23 @@ def test_margin_lp_known_answers() -> None:
     assert np.allclose(problem.W @ margin.tensions, problem.w, atol=1e-7 * np.abs(problem.w).max())
     assert np.min(np.minimum(margin.tensions - problem.t_min, problem.t_max - margin.tensions)) == pytest.approx(
         margin.margin, rel=1e-7)
+
+
+def test_lp_without_verdict_does_not_escape(monkeypatch: pytest.MonkeyPatch) -> None:
+    from taut.allocation import feasibility
+
+    def broken(*args, **kwargs):
+        raise RuntimeError("feasibility LP ended with status 4: numerical difficulties")
+
+    monkeypatch.setattr(feasibility, "feasible_tensions", broken)
+    result = allocate(FEASIBLE, backend=RaisingBackend(), fallback="least-squares")
+    assert result.status is Status.FAILED
+    assert "segfault imminent" in result.message and "numerical difficulties" in result.message
+    assert np.all(np.isfinite(result.tensions)) and result.bound_violation == 0.0
+
+
+def test_unbounded_problem_fallback_is_finite() -> None:
+    # t_min = -inf, t_max = inf: least squares without bounds still returns finite tensions.
+    W = np.array([[1.0, 2.0, 0.0], [0.0, 1.0, 1.0]])
+    best = least_squares_tensions(W, np.array([3.0, 4.0]), np.full(3, -np.inf), np.full(3, np.inf))
+    assert best.ok and np.allclose(W @ best.tensions, [3.0, 4.0], atol=1e-6)

@@ -33,7 +33,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from taut.allocation.backends.base import Backend, BackendOptionError
 from taut.allocation.fallback import FALLBACKS, least_squares_tensions
-from taut.allocation.feasibility import feasible_tensions
+from taut.allocation import feasibility
 from taut.allocation.nullspace import TransposeQR, interval_of_m
 from taut.allocation.problem import AllocationProblem, FloatArray, QPData
 from taut.allocation.registry import make_backend
@@ -246,7 +246,14 @@ class Allocator:
             reason = f"back-end reported {solution.status.value} ({claim}); its tensions pass the checks"
         else:
             reason = f"back-end reported {solution.status.value} without usable tensions ({claim})"
-        verdict = feasible_tensions(qp.W, qp.w, qp.t_lo, qp.t_hi)
+        try:
+            verdict = feasibility.feasible_tensions(qp.W, qp.w, qp.t_lo, qp.t_hi)
+        except Exception as error:  # noqa: BLE001 -- no verdict must not become an exception in the loop
+            best = least_squares_tensions(qp.W, qp.w, qp.t_lo, qp.t_hi)
+            return self._result(problem, qp, best.tensions, Status.FAILED, self._check(problem, qp, best.tensions),
+                                solve_time, f"{self.backend_name}+least-squares",
+                                f"{reason}; the feasibility LP gave no verdict ({type(error).__name__}: {error}); "
+                                f"tensions from {best.message}", solution)
         if verdict.feasible:
             if check is not None:
                 if check.bound_violation > 0.0:
