@@ -20,6 +20,21 @@ def _unit(name: str) -> str:
     return _UNITS.get(name.partition("_")[0], "")
 
 
+def _symlog_if_spiky(ax, values: np.ndarray) -> str:
+    """Symmetric-log y axis when a few spikes (near-singular poses) dwarf the typical values.
+
+    Returns the note to add to the axis label ("" when the axis stays linear).
+    """
+    magnitude = np.abs(values[np.isfinite(values)])
+    if magnitude.size == 0:
+        return ""
+    typical = float(np.percentile(magnitude, 90))
+    if typical > 0 and magnitude.max() > 50.0 * typical:
+        ax.set_yscale("symlog", linthresh=typical)
+        return f" (symlog, linear below {typical:.3g})"
+    return ""
+
+
 def plot_states(log: SimulationLog, path: str | Path) -> Path:
     """States (solid) against the desired trajectory (dashed), one panel per state (Figs. 4 and 6)."""
     names = log.metadata["dof_names"]
@@ -56,11 +71,12 @@ def plot_tensions(log: SimulationLog, path: str | Path) -> Path:
     if math.isfinite(t_min):
         ax.axhline(t_min, color="k", ls="--", lw=1.0, label=f"T_min = {t_min:g} N")
     ax.axhline(0.0, color="grey", lw=0.6)
+    note = _symlog_if_spiky(ax, log["tensions"])
     ax.set_xlabel("t [s]")
-    ax.set_ylabel("tension [N]")
+    ax.set_ylabel("tension [N]" + note)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8, ncol=4)
-    ax.set_title(f"cable tensions ({log.metadata.get('mode')}, {log.metadata.get('backend')})")
+    ax.set_title(f"cable tensions ({log.metadata.get('mode')}, {log.metadata.get('backend')})", loc="left")
     return _save(fig, path)
 
 
@@ -81,13 +97,14 @@ def plot_null_space(log: SimulationLog, path: str | Path) -> Path | None:
     ax.plot(t, finite_lo, color="tab:green", lw=0.8)
     ax.plot(t, finite_hi, color="tab:green", lw=0.8)
     ax.plot(t, log["m"], color="tab:blue", lw=1.0, label="chosen m")
+    note = _symlog_if_spiky(ax, np.concatenate([finite_lo[feasible], finite_hi[feasible], log["m"][feasible]]))
     if np.any(~feasible):
         ax.plot(t[~feasible], log["m"][~feasible], "rx", ms=3, label="empty interval")
     ax.set_xlabel("t [s]")
-    ax.set_ylabel("m [N]")
+    ax.set_ylabel("m [N]" + note)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
-    ax.set_title("null-space variable m: feasible interval and choice (r = 1)")
+    ax.set_title("null-space variable m: feasible interval and choice (r = 1)", loc="left")
     return _save(fig, path)
 
 
