@@ -36,6 +36,10 @@ OPTIMAL, INFEASIBLE, INACCURATE, FAILED = range(4)
 
 _TINY = np.finfo(float).tiny
 
+#: Problems per chunk: the working arrays of a chunk stay in cache (measured on 5 x 6
+#: problems: ~0.55 us/problem with 2048-problem chunks against ~0.75 us in one 10 000 block).
+CHUNK = 2048
+
 
 @dataclass(frozen=True)
 class BatchAllocation:
@@ -211,6 +215,33 @@ def allocate_batch(W: ArrayLike, w: ArrayLike, t_min: ArrayLike = 0.0, t_max: Ar
         raise ValueError("t_ref must be finite")
     a, b, rho_q = _terms(term_a, term_b, rho, n, K)
 
+    tensions = np.empty((K, n))
+    status = np.empty(K, dtype=np.int8)
+    residual = np.empty(K)
+    violation = np.empty(K)
+    m_lo = m_hi = m_opt = None
+    if n > m:
+        m_lo, m_hi, m_opt = np.empty(K), np.empty(K), np.empty(K)
+    for start in range(0, K, CHUNK):
+        part = slice(start, min(start + CHUNK, K))
+
+        def cut(array: FloatArray) -> FloatArray:
+            return array if array.shape[-1] == 1 else array[..., part]
+
+        out = _solve_chunk(W[part], w[part], cut(t_lo), cut(t_hi), cut(c), cut(reference), a[..., part],
+                           b[..., part], rho_q, rtol_residual, rtol_bound)
+        tensions[part], status[part], residual[part], violation[part] = out[:4]
+        if n > m:
+            m_lo[part], m_hi[part], m_opt[part] = out[4:]
+    return BatchAllocation(tensions=tensions, status=status, wrench_residual=residual,
+                           bound_violation=violation, m_lo=m_lo, m_hi=m_hi, m=m_opt)
+
+
+def _solve_chunk(W: FloatArray, w: FloatArray, t_lo: FloatArray, t_hi: FloatArray, c: FloatArray,
+                 reference: FloatArray, a: FloatArray, b: FloatArray, rho_q: FloatArray, rtol_residual: float,
+                 rtol_bound: float) -> tuple:
+    """The closed forms on one chunk of validated problems (K-last layout for the per-cable arrays)."""
+    K, m, n = W.shape
     W_rows = np.ascontiguousarray(W.transpose(1, 2, 0))  # (m, n, K): W_rows[j, i, k] = W[k, j, i]
     w_t = np.ascontiguousarray(w.T)                      # (m, K)
     row_sums = np.zeros(K)  # ||W_k||_inf for the residual tolerance, before W_rows is factorised in place
@@ -268,8 +299,7 @@ def allocate_batch(W: ArrayLike, w: ArrayLike, t_min: ArrayLike = 0.0, t_max: Ar
     residual_tol = rtol_residual * np.maximum(np.maximum(np.max(np.abs(w_t), axis=0), row_sums * t_abs), _TINY)
     violation = np.maximum(np.max(np.maximum(t_lo - tensions, tensions - t_hi), axis=0), 0.0)
     status[(status == OPTIMAL) & (residual > residual_tol)] = INACCURATE
-    return BatchAllocation(tensions=tensions_out, status=status, wrench_residual=residual,
-                           bound_violation=violation, m_lo=m_lo, m_hi=m_hi, m=m_opt)
+    return tensions_out, status, residual, violation, m_lo, m_hi, m_opt
 
 
 def _bound_scale(t_lo: FloatArray, t_hi: FloatArray, tensions: FloatArray) -> FloatArray:
