@@ -114,4 +114,5 @@ def test_chunks_do_not_change_the_answer(monkeypatch: pytest.MonkeyPatch) -> Non
     chunked = allocate_batch(W, w, 10.0, t_max, term_a=a, term_b=b, rho=rho, weights=weights, t_ref=t_ref)
     assert np.array_equal(whole.status, chunked.status)
     assert np.allclose(whole.tensions, chunked.tensions, rtol=1e-12, atol=0.0)
-    assert np.array_equal(whole.m_lo, chunked.m_lo) and np.array_equal(whole.m_hi, chunked.m_hi)
+    # (not bitwise: einsum's vector paths depend on the array length)
+    assert np.allclose(whole.m_lo, chunked.m_lo, rtol=1e-12) and np.allclose(whole.m_hi, chunked.m_hi, rtol=1e-12)
