@@ -138,14 +138,15 @@ def _householder(rows: FloatArray) -> tuple[list[FloatArray], list[FloatArray], 
     scratch = np.empty((n, K))
     for j in range(m):
         v = rows[j, j:, :]
-        norm = np.sqrt(np.einsum("ik,ik->k", v, v))
+        squared = np.einsum("ik,ik->k", v, v)
         head = v[0].copy()
-        sign = np.copysign(1.0, head)  # (np.where is ~10x slower than arithmetic on these arrays)
-        diag[j] = -sign * norm
-        v[0] += sign * norm
-        vv = 2.0 * norm * (norm + np.abs(head))
-        singular |= vv == 0.0
-        scale = 2.0 / np.maximum(vv, _TINY)  # v = 0 when vv = 0: the update stays 0, never NaN
+        # v = x + sign(x_0) ||x|| e_0 (no cancellation); R_jj = -sign(x_0) ||x||;
+        # 2 / v'v = 1 / (||x||^2 + |x_0| ||x||).  (Arithmetic, not np.where: ~10x faster here.)
+        shift = np.copysign(np.sqrt(squared), head)
+        np.negative(shift, out=diag[j])
+        v[0] += shift
+        singular |= squared == 0.0
+        scale = 1.0 / np.maximum(squared + head * shift, _TINY)  # v = 0 when x = 0: the update stays 0
         buffer = scratch[: n - j]
         for later in range(j + 1, m):
             target = rows[later, j:, :]
@@ -247,7 +248,7 @@ def _solve_chunk(W: FloatArray, w: FloatArray, t_lo: FloatArray, t_hi: FloatArra
     row_sums = np.zeros(K)  # ||W_k||_inf for the residual tolerance, before W_rows is factorised in place
     for j in range(m):
         np.maximum(row_sums, np.einsum("ik->k", np.abs(W_rows[j])), out=row_sums)
-    factor = W_rows  # holds the reflectors and R after the factorisation
+    factor = W_rows.copy()  # holds the reflectors and R after the factorisation
     reflectors, scales, diag, singular = _householder(factor)
     # R'y = w by forward substitution; R[i, j] (i < j) sits at factor[j, i].
     safe_diag = diag + singular  # diag is 0 exactly where singular
@@ -280,11 +281,14 @@ def _solve_chunk(W: FloatArray, w: FloatArray, t_lo: FloatArray, t_hi: FloatArra
         direction *= np.copysign(1.0, np.max(direction, axis=0) + np.min(direction, axis=0))
         m_lo, m_hi = _interval(t_particular, direction, t_lo, t_hi)
         # J(m) = 1/2 (n'Hn) m^2 + n'(H T_bar + f) m + const with H = diag(c) + sum rho a a', f = -c T_ref - sum rho b a.
-        slopes = np.einsum("qik,ik->qk", a, direction)
-        misses = np.einsum("qik,ik->qk", a, t_particular) - b
-        curvature = np.einsum("ik,ik->k", c * direction, direction) + np.sum(rho_q * slopes**2, axis=0)
-        gradient = (np.einsum("ik,ik->k", c * direction, t_particular - reference)
-                    + np.sum(rho_q * slopes * misses, axis=0))
+        weighted = c * direction
+        curvature = np.einsum("ik,ik->k", weighted, direction)
+        gradient = np.einsum("ik,ik->k", weighted, t_particular - reference)
+        for a_q, b_q, rho in zip(a, b, rho_q[:, 0].tolist()):  # terms one by one: usually one
+            slope = np.einsum("ik,ik->k", a_q, direction)
+            weighted_slope = rho * slope
+            curvature += weighted_slope * slope
+            gradient += weighted_slope * (np.einsum("ik,ik->k", a_q, t_particular) - b_q)
         m_free = -gradient / curvature
         empty = m_lo > m_hi
         m_opt = np.minimum(np.maximum(m_free, m_lo), m_hi)
@@ -293,13 +297,14 @@ def _solve_chunk(W: FloatArray, w: FloatArray, t_lo: FloatArray, t_hi: FloatArra
         status[(status == OPTIMAL) & empty] = INFEASIBLE
     if singular.any():
         tensions[:, singular] = 0.0
-    tensions_out = np.ascontiguousarray(tensions.T)
-    residual = np.max(np.abs(np.einsum("kji,ki->kj", W, tensions_out) - w), axis=1)
+    residual = np.zeros(K)
+    for j in range(m):  # row by row in the K-last layout: 2-D operations over contiguous problems
+        np.maximum(residual, np.abs(np.einsum("ik,ik->k", W_rows[j], tensions) - w_t[j]), out=residual)
     t_abs = np.max(np.abs(tensions), axis=0)
     residual_tol = rtol_residual * np.maximum(np.maximum(np.max(np.abs(w_t), axis=0), row_sums * t_abs), _TINY)
     violation = np.maximum(np.max(np.maximum(t_lo - tensions, tensions - t_hi), axis=0), 0.0)
     status[(status == OPTIMAL) & (residual > residual_tol)] = INACCURATE
-    return tensions_out, status, residual, violation, m_lo, m_hi, m_opt
+    return tensions.T, status, residual, violation, m_lo, m_hi, m_opt
 
 
 def _bound_scale(t_lo: FloatArray, t_hi: FloatArray, tensions: FloatArray) -> FloatArray:
