@@ -131,3 +131,23 @@ def test_interrupted_run_keeps_its_log(tmp_path):
     stored = load_log(tmp_path)
     assert len(stored) == 300
     assert np.all(np.diff(stored["t"]) > 0)
+
+
+def test_sampled_loop_converges_to_the_continuous_reference_at_first_order():
+    """Zero-order hold of the tensions is a first-order approximation of the continuous loop
+    (controller and allocator inside solve_ivp): halving the control period halves the state error."""
+    start = (X_D0 + np.array([0.01, -0.01, 0.0, 0.005, 0.01, 0.0])).tolist()
+    common = {"simulation.duration": 0.06, "initial.x": start}
+    reference = run_closed_loop(load_config("crane-full", {**common, "simulation.integrator": "continuous"}))
+    assert reference.completed
+    at = 0.05
+
+    def error(rate: float) -> float:
+        run = run_closed_loop(load_config("crane-full", {**common, "simulation.control_rate": rate}))
+        k_run = int(np.argmin(np.abs(run.log["t"] - at)))
+        k_ref = int(np.argmin(np.abs(reference.log["t"] - at)))
+        return float(np.max(np.abs(run.log["x"][k_run] - reference.log["x"][k_ref])))
+
+    coarse, fine = error(1000.0), error(2000.0)
+    assert coarse < 1e-4
+    assert 0.4 < fine / coarse < 0.6
