@@ -80,6 +80,7 @@ def test_inaccurate_tensions_are_clipped_to_the_bounds() -> None:
     result = allocate(FEASIBLE, backend=LyingBackend(error=FEASIBLE.t_max.max()))
     assert result.status is Status.INACCURATE and "clipped" in result.message
     assert result.bound_violation == 0.0
+    assert result.eq_multipliers is None  # the liar's multipliers (none here) never describe clipped tensions
     assert np.all(result.tensions <= FEASIBLE.t_max) and np.all(result.tensions >= FEASIBLE.t_min)
     assert result.wrench_residual == pytest.approx(np.abs(FEASIBLE.W @ result.tensions - FEASIBLE.w).max())
 
@@ -136,6 +137,10 @@ def test_least_squares_fallback_is_relaxed_with_minimal_residual(seed: int) -> N
 
 
 def test_fallback_none_is_flagged_infeasible_with_the_same_best_effort() -> None:
+    r0 = random_infeasible_problem(9, m=4, r=0)
+    replaced = allocate(r0, backend="closed-form")  # closed-form returns W^-1 w (and multipliers) when infeasible
+    assert replaced.status is Status.INFEASIBLE
+    assert replaced.eq_multipliers is None and replaced.bound_multipliers is None
     none = allocate(INFEASIBLE, backend="closed-form", fallback="none")
     relaxed = allocate(INFEASIBLE, backend="closed-form", fallback="least-squares")
     assert none.status is Status.INFEASIBLE and not none.ok

@@ -286,8 +286,9 @@ class Allocator:
                 check: Check, solve_time: float, backend: str, message: str,
                 solution: BackendSolution) -> AllocationResult:
         info = solution.info  # the back-end's fresh dict for this call, extended in place
-        if tensions is not solution.tensions:
-            info.pop("m", None)  # the back-end's m belongs to tensions that were replaced
+        own = tensions is solution.tensions
+        if not own:
+            info.pop("m", None)  # the back-end's m and multipliers belong to tensions that were replaced
         if self.null_space_info and qp.n - qp.m == 1:
             self._fill_null_space_info(qp, tensions, info)
         return AllocationResult(
@@ -295,7 +296,8 @@ class Allocator:
             bound_violation=check.bound_violation, margin=check.margin,
             objective=qp.objective(tensions) + problem.objective_constant, solve_time=solve_time,
             backend=backend, message=message, iterations=solution.iterations,
-            eq_multipliers=solution.eq_multipliers, bound_multipliers=solution.bound_multipliers, info=info,
+            eq_multipliers=solution.eq_multipliers if own else None,
+            bound_multipliers=solution.bound_multipliers if own else None, info=info,
         )
 
     @staticmethod
