@@ -43,8 +43,7 @@ def switching_gains(mass_matrix: FloatArray, disturbance_bound: FloatArray, eta:
     -------
     (n,) array in m/s^2 and rad/s^2.
     """
-    inverse = np.linalg.inv(mass_matrix)
-    return np.abs(inverse) @ disturbance_bound + eta
+    return np.abs(np.linalg.inv(mass_matrix)) @ disturbance_bound + eta
 
 
 @dataclass(frozen=True)
@@ -107,6 +106,8 @@ class SlidingModeLaw:
         self.boundary_layer = arrays["boundary_layer"]
         idx = self.controlled
         self._mass_s = self.mass_matrix[np.ix_(idx, idx)]
+        # |M^-1| of eq. 19, rows of the controlled states (M is constant).
+        self._abs_inverse_s = np.abs(np.linalg.inv(self.mass_matrix))[idx]
 
     def sliding_variable(self, x: FloatArray, xdot: FloatArray, x_d: FloatArray, xdot_d: FloatArray) -> FloatArray:
         """s = (xdot - xdot_d) + Lambda (x - x_d) on the controlled states (eq. 15)."""
@@ -127,7 +128,7 @@ class SlidingModeLaw:
             Dbar at this state (N, N m).
         """
         idx = self.controlled
-        gains = switching_gains(self.mass_matrix, disturbance_bound, self.eta)[idx]
+        gains = self._abs_inverse_s @ disturbance_bound + self.eta[idx]
         sliding = self.sliding_variable(x, xdot, x_d, xdot_d)
         acceleration = (xddot_d[idx] - self.lam[idx] * (xdot[idx] - xdot_d[idx])
                         - gains * saturation(sliding / self.boundary_layer[idx]))
