@@ -136,6 +136,7 @@ def test_full_request_meets_the_law_and_the_dynamics(crane):
     expected = reference[2] - 10.0 * edot - request.gains * np.clip(sliding / 0.1, -1, 1)
     assert np.allclose(np.linalg.solve(M, request.W @ tensions), expected, rtol=1e-10, atol=1e-10)
     assert np.allclose(request.sliding, sliding)
+    assert np.allclose(request.gains, switching_gains(M, request.disturbance_bound, np.full(6, 1.0)))  # eq. 19
 
 
 def test_reduced_request_drops_psi_b_and_targets_the_pd_moment(crane):
