@@ -67,7 +67,12 @@ def _simulate(args: argparse.Namespace) -> int:
         result = run_closed_loop(scenario, out, progress=bar.update)
     except KeyboardInterrupt:
         bar.close()
-        print(f"taut simulate: interrupted; the log so far is in {out / 'log.npz'}", file=sys.stderr)
+        from taut.sim.log import load_log
+        from taut.sim.summary import summarize
+
+        (out / "summary.json").write_text(json.dumps(summarize(load_log(out)), indent=2) + "\n")
+        print(f"taut simulate: interrupted; the log so far is in {out / 'log.npz'}, its summary in "
+              f"{out / 'summary.json'}", file=sys.stderr)
         return EXIT_INTERRUPTED
     finally:
         bar.close()
