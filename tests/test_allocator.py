@@ -235,6 +235,9 @@ def test_from_config_builds_and_names_bad_keys() -> None:
     cases = [
         ({"backend": "closed-form", "max_rat": 3.0}, "allocator.max_rat"),
         ({"backend": "closed-form", "max_rate": -3.0}, "allocator.max_rate"),
+        ({"backend": "closed-form", "max_rate": float("inf")}, "allocator.max_rate"),
+        ({"backend": "closed-form", "rtol_bound": "tight"}, "allocator.rtol_bound"),
+        ({"backend": "closed-form", "options": 3}, "allocator.options"),
         ({"backend": "closed-form", "fallback": "retry"}, "allocator.fallback"),
         ({"backend": "interval", "options": {"rul": "center"}}, "allocator.options"),
         ({"backend": "interval", "options": {"rule": 3}}, "allocator.options"),

@@ -56,9 +56,12 @@ class AllocatorConfig(BaseModel):
     backend: str = Field(DEFAULT_BACKEND, description="back-end name, see taut.available_backends()")
     options: dict[str, Any] = Field(default_factory=dict, description="the back-end's own options")
     fallback: Literal["none", "least-squares"] = "least-squares"
-    max_rate: float | None = Field(None, gt=0.0, description="largest tension change per tick, N")
-    rtol_residual: float = Field(RTOL_RESIDUAL, gt=0.0, description="relative wrench residual tolerance")
-    rtol_bound: float = Field(RTOL_BOUND, gt=0.0, description="relative bound violation tolerance")
+    max_rate: float | None = Field(None, gt=0.0, allow_inf_nan=False,
+                                   description="largest tension change per tick, N")
+    rtol_residual: float = Field(RTOL_RESIDUAL, gt=0.0, allow_inf_nan=False,
+                                 description="relative wrench residual tolerance")
+    rtol_bound: float = Field(RTOL_BOUND, gt=0.0, allow_inf_nan=False,
+                              description="relative bound violation tolerance")
     null_space_info: bool = Field(True, description="fill info['m_interval'] and info['m'] for r = 1")
 
 
