@@ -86,3 +86,16 @@ def test_backends_lists_the_names_and_packages(capsys):
     assert main(["backends"]) == 0
     text = capsys.readouterr().out
     assert "interval" in text and "qpsolvers:daqp" in text and "osqp, scipy" in text
+
+
+def test_set_overrides_a_setting_and_is_validated(tmp_path, capsys):
+    out = tmp_path / "comp"
+    assert main(["simulate", "crane-reduced", "--duration", "0.02", "--out", str(out), "--quiet", "--no-plots",
+                 "--set", "controller.gravity_compensation=true", "--set", "controller.eta=[20, 20, 20, 20, 20, 5]"]) == 0
+    log = load_log(out)
+    assert log.metadata["config"]["controller"]["gravity_compensation"] is True
+    assert log.metadata["config"]["controller"]["eta"][5] == 5
+    assert main(["simulate", "crane-reduced", "--quiet", "--set", "controller.eta=fast"]) == 2
+    assert "controller.eta" in capsys.readouterr().err
+    assert main(["simulate", "crane-reduced", "--quiet", "--set", "nonsense"]) == 2
+    assert "KEY=VALUE" in capsys.readouterr().err

@@ -33,6 +33,9 @@ def _add_simulate(sub: argparse._SubParsersAction) -> None:
     parser.add_argument("--backend", help="allocation back-end, e.g. interval, closed-form, osqp, qpsolvers:daqp")
     parser.add_argument("--duration", type=float, help="simulated time, s")
     parser.add_argument("--out", type=Path, default=None, help="output folder (default: runs/<scenario>)")
+    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", dest="settings",
+                        help="override one setting, value in TOML syntax, e.g. --set controller.gravity_compensation=true "
+                             "(repeatable)")
     parser.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     parser.set_defaults(handler=_simulate)
@@ -44,7 +47,10 @@ def _simulate(args: argparse.Namespace) -> int:
     from taut.config import ConfigError, load_config
     from taut.sim.closed_loop import build_scenario, run_closed_loop
 
-    overrides = {}
+    try:
+        overrides = _parse_settings(args.settings)
+    except ValueError as error:
+        return _error(str(error))
     if args.duration is not None:
         overrides["simulation.duration"] = args.duration
     if args.backend is not None:
@@ -89,6 +95,23 @@ def _simulate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _parse_settings(settings: list[str]) -> dict[str, object]:
+    """``["a.b=1", "c.d=\"x\""]`` -> ``{"a.b": 1, "c.d": "x"}``; a value that is not TOML is a string."""
+    import tomllib
+
+    out: dict[str, object] = {}
+    for item in settings:
+        key, sep, text = item.partition("=")
+        if not sep or not key.strip():
+            raise ValueError(f"--set expects KEY=VALUE, got {item!r}")
+        try:
+            value = tomllib.loads(f"value = {text}")["value"]
+        except tomllib.TOMLDecodeError:
+            value = text
+        out[key.strip()] = value
+    return out
+
+
 def _print_summary(summary: dict, out: Path) -> None:
     def fmt(values: list[float]) -> str:
         return "[" + ", ".join(f"{v:.1f}" for v in values) + "]"
@@ -106,6 +129,9 @@ def _print_summary(summary: dict, out: Path) -> None:
             f"psi_b range [deg]: {psi[0]:.2f} .. {psi[1]:.2f}" if psi else "psi_b: -",
             "tracking rms: " + ", ".join(f"{k} {v:.2e}" for k, v in summary["tracking_rms"].items()),
         ]
+        if any(summary["negative_tension_fraction"]):
+            lines.append("share of ticks with negative tension per cable: "
+                         + ", ".join(f"{v:.3f}" for v in summary["negative_tension_fraction"]))
         if summary.get("allocation_time_median_s") is not None:
             lines.append(f"allocation time median {summary['allocation_time_median_s'] * 1e6:.0f} us, "
                          f"p99 {summary['allocation_time_p99_s'] * 1e6:.0f} us")
