@@ -96,15 +96,15 @@ class ControllerConfig(_Table):
     """Sliding-mode law (eqs. 15-21) and the reduced system's psi_b term (eq. 35)."""
 
     mode: Literal["full", "reduced"] = "reduced"
-    lam: PerState = Field(10.0, alias="lambda", description="diagonal of Lambda, 1/s")
-    eta: PerState = Field(1.0, description="reaching margin eta of eq. 19, m/s^2 or rad/s^2")
-    boundary_layer: PerState = Field(0.1, description="Phi of eq. 20, m/s or rad/s")
+    lam: PerState = Field(20.0, alias="lambda", description="diagonal of Lambda, 1/s")
+    eta: PerState = Field(20.0, description="reaching margin eta of eq. 19, m/s^2 or rad/s^2")
+    boundary_layer: PerState = Field(0.2, description="Phi of eq. 20, m/s or rad/s")
     bound: Literal["computed", "printed", "eq29"] = "computed"
     gravity_compensation: bool = False
     uncontrolled: list[str] = Field(default_factory=lambda: ["psi_b"])
     psi_kp: float = Field(25.0, ge=0.0, description="k_p of psi_dd* = -k_p psi - k_d psi_d, 1/s^2")
     psi_kd: float = Field(10.0, ge=0.0, description="k_d, 1/s")
-    rho: float = Field(1.0, ge=0.0, description="weight of the psi_b term, 1/m^2 (tension cost weight 1)")
+    rho: float = Field(100.0, ge=0.0, description="weight of the psi_b term, 1/m^2 (tension cost weight 1)")
 
     @field_validator("lam", "eta", "boundary_layer")
     @classmethod

@@ -72,15 +72,15 @@ class ControllerSettings:
     """
 
     mode: Mode = "reduced"
-    lam: FloatArray = field(default_factory=lambda: np.full(6, 10.0))
-    eta: FloatArray = field(default_factory=lambda: np.full(6, 1.0))
-    boundary_layer: FloatArray = field(default_factory=lambda: np.full(6, 0.1))
+    lam: FloatArray = field(default_factory=lambda: np.full(6, 20.0))
+    eta: FloatArray = field(default_factory=lambda: np.full(6, 20.0))
+    boundary_layer: FloatArray = field(default_factory=lambda: np.full(6, 0.2))
     bound: BoundKind = "computed"
     gravity_compensation: bool = False
     uncontrolled: tuple[str, ...] = ("psi_b",)
     psi_kp: float = 25.0
     psi_kd: float = 10.0
-    rho: float = 1.0
+    rho: float = 100.0
 
 
 @dataclass(frozen=True)
