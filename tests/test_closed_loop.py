@@ -151,3 +151,16 @@ def test_sampled_loop_converges_to_the_continuous_reference_at_first_order():
     coarse, fine = error(1000.0), error(2000.0)
     assert coarse < 1e-4
     assert 0.4 < fine / coarse < 0.6
+
+
+def test_log_chunks_survive_a_hard_kill(tmp_path):
+    """Without close() (the process killed), the chunks already flushed are still readable."""
+    from taut.sim.log import LogWriter
+
+    writer = LogWriter(tmp_path, flush_every=10, metadata={"run": "killed"})
+    for k in range(25):
+        writer.append(t=k * 1e-3, x=np.full(3, float(k)))
+    stored = load_log(tmp_path)            # 2 chunks of 10 on disk, 5 ticks still in memory
+    assert len(stored) == 20 and stored.metadata["run"] == "killed"
+    assert np.array_equal(stored["x"][:, 0], np.arange(20.0))
+    assert len(writer.close()) == 25 and len(load_log(tmp_path)) == 25
