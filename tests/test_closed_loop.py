@@ -99,6 +99,9 @@ def _null_directions(log) -> np.ndarray:
       "simulation.workspace_max": [0.31, 0.71, 0.01, 0.01, 1.51, 0.01]}, "left the workspace box"),
     ({"controller.lambda": 5000.0, "controller.mode": "full", "allocation.backend": "closed-form",
       "allocation.t_min": float("-inf")}, "diverged"),
+    ({"controller.lambda": 1e7, "controller.eta": 1e9, "controller.mode": "full", "allocation.backend": "closed-form",
+      "allocation.t_min": float("-inf"), "simulation.workspace_min": [-1e300] * 6,
+      "simulation.workspace_max": [1e300] * 6}, "not finite"),
 ])
 def test_divergence_stops_cleanly_and_keeps_the_log(tmp_path, overrides, reason):
     """A state leaving the box (or an absurd gain) stops the run with a message; log.npz holds every tick."""

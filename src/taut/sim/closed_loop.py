@@ -289,6 +289,9 @@ def run_closed_loop(config: ScenarioConfig | Scenario, out_dir: str | Path | Non
             _check_state(scenario, t, x, xdot)
             x_d, xdot_d, xddot_d = scenario.trajectory(t)
             request = scenario.controller.request(x, xdot, x_d, xdot_d, xddot_d)
+            if not (np.all(np.isfinite(request.w)) and np.all(np.isfinite(request.W))):
+                raise Divergence(f"diverged at t = {t:.4f} s: the requested wrench is not finite "
+                                 f"(|x| up to {np.max(np.abs(x)):.3g})")
             outcome = _allocate(scenario, request)
             writer.append(
                 t=t, x=x.copy(), xdot=xdot.copy(), x_d=x_d, xdot_d=xdot_d, xddot_d=xddot_d,
@@ -304,10 +307,12 @@ def run_closed_loop(config: ScenarioConfig | Scenario, out_dir: str | Path | Non
             if scenario.integrator == "continuous":
                 state = _advance_continuous(scenario, plant, t, state, dt)
             else:
+                # The state and the tensions going in are finite and well-formed (checked above), so a
+                # ValueError from the plant here can only be a non-finite intermediate RK4 stage.
                 try:
                     state = advance_rk4(plant.derivative, t, state, outcome.tensions, dt, scenario.substeps)
-                except FloatingPointError as error:
-                    raise Divergence(f"diverged: {error}") from None
+                except (FloatingPointError, ValueError) as error:
+                    raise Divergence(f"diverged between t = {t:.4f} s and {t + dt:.4f} s: {error}") from None
             if progress is not None:
                 progress(1)
         completed = True
