@@ -14,6 +14,17 @@ def _finite_or_none(value: float) -> float | None:
     return float(value) if math.isfinite(value) else None
 
 
+def _strict_json(value: Any) -> Any:
+    """Non-finite floats become None, so summary.json is standard JSON even for a run that blew up."""
+    if isinstance(value, float):
+        return _finite_or_none(value)
+    if isinstance(value, dict):
+        return {key: _strict_json(item) for key, item in value.items()}
+    if isinstance(value, list):
+        return [_strict_json(item) for item in value]
+    return value
+
+
 def summarize(log: SimulationLog, wall_time: float | None = None) -> dict[str, Any]:
     """Summary of a run.
 
@@ -36,7 +47,14 @@ def summarize(log: SimulationLog, wall_time: float | None = None) -> dict[str, A
     ``realtime_factor``
         Simulated time / wall time (> 1: faster than real time).
     ``backend``, ``completed``, ``stop_reason``, ``duration_s``, ``wall_time_s``, ``n_ticks``
+
+    Non-finite values (a run that blew up) are reported as None.
     """
+    with np.errstate(over="ignore", invalid="ignore"):
+        return _strict_json(_summarize(log, wall_time))
+
+
+def _summarize(log: SimulationLog, wall_time: float | None) -> dict[str, Any]:
     meta = log.metadata
     names = list(meta.get("dof_names", []))
     n_ticks = len(log)
