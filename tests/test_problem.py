@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from taut import AllocationProblem, Allocator, QuadraticTerm, allocate
+from taut.allocation import RankDeficientError
 from taut.allocation.backends.base import BackendOptionError, BackendUnavailable
 from taut.allocation.registry import make_backend
 
@@ -35,7 +36,7 @@ w = np.array([1.0, 2.0])
     ({"weights": [1.0, -1.0, 1.0]}, ValueError, "weights must be finite and > 0"),
     ({"weights": 0.0}, ValueError, "weights must be finite and > 0"),
     ({"t_ref": [0.0, np.inf, 0.0]}, ValueError, "t_ref must be finite"),
-    ({"W": np.array([[1.0, 2.0, 3.0], [2.0, 4.0, 6.0]])}, ValueError, "rank deficient"),
+    ({"W": np.array([[1.0, 2.0, 3.0], [2.0, 4.0, 6.0]])}, RankDeficientError, "rank deficient"),
     ({"terms": [QuadraticTerm(np.ones(2), 1.0, 1.0)]}, ValueError, r"terms\[0\].a must have shape \(3,\)"),
     ({"terms": [(np.ones(3), 1.0, 1.0)]}, TypeError, r"terms\[0\] must be a QuadraticTerm"),
 ])

@@ -4,7 +4,7 @@ from taut.allocation.allocator import Allocator, AllocatorConfig, AllocatorConfi
 from taut.allocation.batch import BatchAllocation, allocate_batch
 from taut.allocation.feasibility import feasible_tensions, tension_margin
 from taut.allocation.nullspace import NullSpaceInterval, null_space_interval
-from taut.allocation.problem import AllocationProblem, QPData, QuadraticTerm
+from taut.allocation.problem import AllocationProblem, QPData, QuadraticTerm, RankDeficientError
 from taut.allocation.registry import available_backends, make_backend
 from taut.allocation.result import AllocationResult, BackendSolution, Status
 
@@ -19,6 +19,7 @@ __all__ = [
     "NullSpaceInterval",
     "QPData",
     "QuadraticTerm",
+    "RankDeficientError",
     "Status",
     "allocate",
     "allocate_batch",

@@ -36,6 +36,10 @@ FloatArray = NDArray[np.float64]
 RANK_TOL = 1e-10
 
 
+class RankDeficientError(ValueError):
+    """W has rank < m: no tensions can produce an arbitrary wrench (a singular pose)."""
+
+
 def _all_finite(array: FloatArray) -> bool:
     """True when every entry is finite.
 
@@ -215,7 +219,7 @@ class AllocationProblem:
             raise np.linalg.LinAlgError(f"SVD of W did not converge (LAPACK dgesdd info={info})")
         if singular_values[-1] <= RANK_TOL * singular_values[0]:
             ratio = singular_values[-1] / singular_values[0] if singular_values[0] > 0.0 else 0.0
-            raise ValueError(
+            raise RankDeficientError(
                 f"W is rank deficient (smallest/largest singular value {ratio:.2e}): "
                 f"the wrench cannot be allocated"
             )

@@ -31,6 +31,7 @@ from numpy.typing import NDArray
 
 from taut.allocation import AllocationResult, Status
 from taut.allocation.nullspace import null_space_interval
+from taut.allocation.problem import RankDeficientError
 from taut.config import ScenarioConfig
 from taut.control import (
     AllocationRequest,
@@ -203,9 +204,7 @@ def _allocate(scenario: Scenario, request: AllocationRequest) -> TickOutcome:
     nan_pair = (math.nan, math.nan)
     try:
         problem = request.problem(scenario.t_min, scenario.t_max)
-    except ValueError as error:
-        if "rank deficient" not in str(error):
-            raise
+    except RankDeficientError:
         # No allocation problem exists at a singular pose: take the min-norm
         # least-squares tensions within the bounds and flag the tick.
         tensions = np.clip(np.linalg.lstsq(request.W, request.w, rcond=None)[0], scenario.t_min, scenario.t_max)
