@@ -56,10 +56,12 @@ class ProblemScale:
     @classmethod
     def of(cls, W: FloatArray, w: FloatArray, t_min: FloatArray, t_max: FloatArray) -> "ProblemScale":
         """Scales of one problem (done once per problem, not per check)."""
-        finite = np.concatenate((t_min[np.isfinite(t_min)], t_max[np.isfinite(t_max)]))
-        return cls(wrench=float(np.max(np.abs(w))),
-                   matrix=float(np.max(np.sum(np.abs(W), axis=1))),
-                   bounds=float(np.max(np.abs(finite))) if finite.size else 0.0)
+        # Python floats: for a few cables several times cheaper than numpy reductions, and a
+        # fresh problem (every control tick) pays for this once.
+        bounds = [abs(b) for b in (*t_min.tolist(), *t_max.tolist()) if math.isfinite(b)]
+        return cls(wrench=max(map(abs, w.tolist())),
+                   matrix=max(sum(map(abs, row)) for row in W.tolist()),
+                   bounds=max(bounds, default=0.0))
 
 
 class Check(NamedTuple):
