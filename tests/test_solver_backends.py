@@ -22,7 +22,7 @@ from taut.allocation.problem import AllocationProblem, QPData, QuadraticTerm
 from taut.allocation.registry import available_backends, make_backend, spec_of
 from taut.allocation.result import Status
 
-FAMILIES = ("qpsolvers", "osqp", "clarabel", "cvxpy")
+FAMILIES = ("qpsolvers", "daqp", "osqp", "clarabel", "cvxpy")
 
 
 def _module_exists(name: str) -> bool:

@@ -1,6 +1,6 @@
 """Registry of back-end names.
 
-A name picks a back-end: ``interval``, ``closed-form``, ``osqp``,
+A name picks a back-end: ``interval``, ``closed-form``, ``daqp``, ``osqp``,
 ``clarabel``, ``cvxpy`` / ``cvxpy:<SOLVER>`` and ``qpsolvers:<solver>``.
 Back-end modules are imported lazily so that a missing optional package only
 matters for the back-end that needs it.
@@ -53,6 +53,8 @@ _SPECS: dict[str, BackendSpec] = {
                     "the paper's interval rule on the null-space variable m (r = 1, eqs. 31-35)"),
         BackendSpec("closed-form", "taut.allocation.backends.closed_form", ("numpy",),
                     "exact optimum for r = 0 and r = 1"),
+        BackendSpec("daqp", "taut.allocation.backends.daqp_backend", ("daqp",),
+                    "direct DAQP API (daqp.solve), exact active-set method"),
         BackendSpec("osqp", "taut.allocation.backends.osqp_backend", ("osqp", "scipy"),
                     "direct OSQP API, persistent workspace, warm start, polish"),
         BackendSpec("clarabel", "taut.allocation.backends.clarabel_backend", ("clarabel", "scipy"),
@@ -65,7 +67,7 @@ _SPECS: dict[str, BackendSpec] = {
 }
 
 #: Import name -> pip package name, for error messages.
-PIP_NAMES = {"osqp": "osqp", "clarabel": "clarabel", "cvxpy": "cvxpy", "qpsolvers": "qpsolvers",
+PIP_NAMES = {"daqp": "daqp", "osqp": "osqp", "clarabel": "clarabel", "cvxpy": "cvxpy", "qpsolvers": "qpsolvers",
              "scipy": "scipy", "numpy": "numpy"}
 
 

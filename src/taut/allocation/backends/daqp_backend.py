@@ -1,0 +1,121 @@
+"""``daqp``: the DAQP active-set solver called through its own Python API.
+
+``daqp.solve(H, f, A, bupper, blower, sense)`` takes the bounds as "simple
+bounds" (the first n entries of ``bupper``/``blower``, no rows of ``A``) and
+``W T = w`` as the m rows of ``A = W`` marked equality (``sense = 5``).  This
+is the same call ``qpsolvers:daqp`` ends in, without qpsolvers' ``Problem``
+and ``Solution`` objects and their checks (about 40 us per 5x6 solve on the
+project's machine under load; see ``docs/allocation.md``).
+
+DAQP's multipliers ``lam`` follow taut's convention ``H T + f + W'y + z = 0``
+(``lam[:n]`` is ``z``, negative at an active lower bound; ``lam[n:]`` is ``y``);
+``tests/test_solver_backends.py`` checks the signs on a problem with known
+multipliers.  ``qp.t_warm`` is passed as ``primal_start`` (DAQP starts from
+the constraints nearly active there), as qpsolvers does.
+
+Exit flags (DAQP ``constants.h``): 1 optimal, 2 optimal with soft constraints
+relaxed (not used by taut), -1 infeasible, -2 cycling, -3 unbounded, -4
+iteration limit, -5 non-convex, -6 over-determined initial working set.
+"""
+
+from __future__ import annotations
+
+import inspect
+from typing import Any
+
+import numpy as np
+
+from taut.allocation.backends.base import BackendOptionError
+from taut.allocation.problem import QPData
+from taut.allocation.result import BackendSolution, Status
+
+#: DAQP's exit flags, for messages.
+EXIT_FLAGS = {1: "optimal", 2: "soft optimal", -1: "infeasible", -2: "cycling", -3: "unbounded",
+              -4: "iteration limit", -5: "non-convex", -6: "over-determined initial working set"}
+
+#: Arguments of ``daqp.solve`` that the back-end fills itself (not options).
+_OWN_ARGUMENTS = frozenset({"H", "f", "A", "bupper", "blower", "sense", "break_points", "is_avi",
+                            "primal_start", "dual_start"})
+
+#: ``sense`` codes: 0 inequality (a simple bound), 5 equality.
+_BOUND, _EQUALITY = 0, 5
+
+
+def _settings_names() -> frozenset[str]:
+    """The keyword settings ``daqp.solve`` accepts (``primal_tol``, ``iter_limit``, ...)."""
+    import daqp
+
+    return frozenset(inspect.signature(daqp.solve).parameters) - _OWN_ARGUMENTS
+
+
+class DaqpBackend:
+    """DAQP on :class:`QPData`, stateless apart from the options and a cache of ``sense`` arrays.
+
+    Parameters
+    ----------
+    options : dict
+        DAQP settings passed to ``daqp.solve`` as keywords (defaults: DAQP's,
+        an exact active-set method).
+
+    Raises
+    ------
+    BackendOptionError
+        An option that is not a DAQP setting.
+    """
+
+    name = "daqp"
+
+    def __init__(self, options: dict[str, Any]) -> None:
+        import daqp
+
+        unknown = sorted(set(options) - _settings_names())
+        if unknown:
+            raise BackendOptionError(f"unknown option(s) {unknown} for back-end 'daqp'; "
+                                     f"allowed: {sorted(_settings_names())}")
+        self._solve = daqp.solve
+        self.options = dict(options)
+        self._sense: dict[tuple[int, int], np.ndarray] = {}
+        self._check_values()
+
+    def _check_values(self) -> None:
+        """Probe solve of ``min 1/2 |T|^2, T1 + T2 = 1, 0 <= T <= 2`` so that a mistyped value fails here."""
+        probe = QPData(H=np.eye(2), f=np.zeros(2), W=np.ones((1, 2)), w=np.ones(1), t_lo=np.zeros(2),
+                       t_hi=np.full(2, 2.0), term_rows=np.zeros((0, 2)), term_targets=np.zeros(0),
+                       term_weights=np.zeros(0))
+        try:
+            self._solve(probe.H, probe.f, probe.W, np.array([2.0, 2.0, 1.0]), np.array([0.0, 0.0, 1.0]),
+                        np.array([_BOUND, _BOUND, _EQUALITY], dtype=np.intc), **self.options)
+        except (TypeError, ValueError, OverflowError) as error:
+            raise BackendOptionError(f"options {sorted(self.options)} rejected by daqp: "
+                                     f"{type(error).__name__}: {error}") from error
+
+    def reset(self) -> None:
+        """Nothing to forget: DAQP keeps no workspace between calls here."""
+
+    def solve(self, qp: QPData) -> BackendSolution:
+        """Solve ``qp``; never raises (solver exceptions become FAILED)."""
+        m, n = qp.W.shape
+        sense = self._sense.get((m, n))
+        if sense is None:
+            sense = np.full(n + m, _BOUND, dtype=np.intc)
+            sense[n:] = _EQUALITY
+            self._sense[(m, n)] = sense
+        try:
+            x, _, exitflag, info = self._solve(qp.H, qp.f, qp.W, np.concatenate((qp.t_hi, qp.w)),
+                                               np.concatenate((qp.t_lo, qp.w)), sense,
+                                               primal_start=qp.t_warm, **self.options)
+        except Exception as error:  # noqa: BLE001 - the contract: exceptions become FAILED
+            return BackendSolution(None, Status.FAILED, f"daqp raised {type(error).__name__}: {error}")
+        iterations = int(info["iterations"])
+        words = f"daqp exitflag {exitflag} ({EXIT_FLAGS.get(exitflag, 'unknown')})"
+        if exitflag < 1:
+            status = Status.INFEASIBLE if exitflag == -1 else Status.FAILED
+            return BackendSolution(None, status, words, iterations=iterations)
+        multipliers = info["lam"]
+        return BackendSolution(x, Status.OPTIMAL, words, eq_multipliers=multipliers[n:],
+                               bound_multipliers=multipliers[:n], iterations=iterations)
+
+
+def make_backend(variant: str | None, options: dict[str, Any]) -> DaqpBackend:
+    """Registry hook: ``daqp`` takes no variant; options are DAQP settings."""
+    return DaqpBackend(options)
