@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
@@ -127,12 +129,20 @@ def test_gravity_along_z_of_n_rotated_into_a(sign: int) -> None:
 
 
 # ---------------------------------------------------------------- energy
-@pytest.mark.parametrize("name", ["point_mass_4cable", "platform_3cable", "paper"])
+PULLEY_CHAIN = Path(__file__).parent / "data" / "pulley_chain.toml"
+
+
+@pytest.mark.parametrize("name", ["point_mass_4cable", "platform_3cable", "paper", "pulley_chain"])
 def test_constant_tensions_conserve_energy(name: str) -> None:
     """No gravity, frame A fixed: kinetic energy gained = -sum T_i (l_i(t) - l_i(0))."""
-    robot = dual_stage("paper", g=0.0) if name == "paper" else load_robot(name)
+    if name == "paper":
+        robot, x0 = dual_stage("paper", g=0.0), X0
+    elif name == "pulley_chain":   # several pulleys per cable, one on a point mass
+        robot, x0 = load_robot(PULLEY_CHAIN), np.array([0.0, 0.5, 0.1, 0.8, 1.0, 0.05, 1.5, -0.1])
+    else:
+        robot = load_robot(name)
+        x0 = np.r_[0.1, 1.0, 0.2][: robot.n_dof]
     robot = CableRobot(robot.bodies, robot.cables, gravity=(0.0, 0.0))
-    x0 = X0 if name == "paper" else np.r_[0.1, 1.0, 0.2][: robot.n_dof]
     tensions = np.linspace(20.0, 60.0, robot.n_cables) * (10 if name == "paper" else 1)
     plant = Plant(robot)
     M = robot.mass_matrix()

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -60,6 +62,57 @@ def test_batched_evaluation_matches_pose_by_pose() -> None:
     poses = np.array([random_dual_stage_pose(rng) for _ in range(5)])
     np.testing.assert_allclose(robot.structure_matrix(poses), [robot.structure_matrix(x) for x in poses])
     np.testing.assert_allclose(robot.lengths(poses), [robot.lengths(x) for x in poses])
+
+
+PULLEY_CHAIN = Path(__file__).parent / "data" / "pulley_chain.toml"
+PULLEY_CHAIN_POSE = np.array([0.0, 0.5, 0.0, 0.8, 1.0, 0.0, 1.5, 0.0])
+
+
+def test_structure_matrix_is_minus_length_gradient_pulley_chain() -> None:
+    """Cables over several pulleys: on different bodies, on a point mass, two on one body."""
+    robot = load_robot(PULLEY_CHAIN)
+    rng = np.random.default_rng(11)
+    spread = np.array([0.1, 0.1, 0.4, 0.1, 0.1, 0.1, 0.1, 0.4])
+    for _ in range(20):
+        x = PULLEY_CHAIN_POSE + spread * rng.uniform(-1, 1, robot.n_dof)
+        W = robot.structure_matrix(x)
+        np.testing.assert_allclose(W, -central_difference_jacobian(robot, x).T, atol=1e-8)
+        chain, double = robot.cable_names.index("chain"), robot.cable_names.index("double")
+        # every body on the chain cable feels it; the double pulley turns E
+        assert np.all(np.abs(W[robot.dof_index(["y_a", "z_a", "psi_a", "y_q", "z_q", "y_e", "z_e"]), chain]) > 1e-3)
+        assert abs(W[robot.dof_index(["psi_e"])[0], double]) > 1e-3
+
+
+def test_two_pulleys_on_one_body_by_hand() -> None:
+    """Cable "double" at the nominal pose: A -> E1 -> E2 -> Q, E feels both pulleys."""
+    robot = load_robot(PULLEY_CHAIN)
+    x = PULLEY_CHAIN_POSE
+    anchor, e1, e2, q = np.array([1.5, 0.0]), np.array([-0.3, 1.6]), np.array([0.3, 1.62]), np.array([0.8, 1.0])
+    unit = lambda a, b: (b - a) / np.linalg.norm(b - a)
+    j = robot.cable_names.index("double")
+    assert robot.lengths(x)[j] == pytest.approx(
+        np.linalg.norm(e1 - anchor) + np.linalg.norm(e2 - e1) + np.linalg.norm(q - e2))
+    on_e1 = unit(e1, anchor) + unit(e1, e2)
+    on_e2 = unit(e2, e1) + unit(e2, q)
+    W = robot.structure_matrix(x)
+    np.testing.assert_allclose(W[robot.dof_index(["y_e", "z_e"]), j], on_e1 + on_e2)
+    arm1, arm2 = e1 - [0.0, 1.5], e2 - [0.0, 1.5]
+    moment = arm1[0] * on_e1[1] - arm1[1] * on_e1[0] + arm2[0] * on_e2[1] - arm2[1] * on_e2[0]
+    assert W[robot.dof_index(["psi_e"])[0], j] == pytest.approx(moment)
+    np.testing.assert_allclose(W[robot.dof_index(["y_q", "z_q"]), j], unit(q, e2))
+    np.testing.assert_array_equal(W[robot.dof_index(["y_a", "z_a", "psi_a"]), j], 0.0)
+
+
+def test_batched_and_empty_batches_pulley_chain() -> None:
+    robot = load_robot(PULLEY_CHAIN)
+    rng = np.random.default_rng(13)
+    poses = PULLEY_CHAIN_POSE + 0.1 * rng.uniform(-1, 1, (2, 3, robot.n_dof))
+    np.testing.assert_allclose(robot.structure_matrix(poses),
+                               [[robot.structure_matrix(x) for x in row] for row in poses], rtol=0, atol=1e-15)
+    np.testing.assert_allclose(robot.lengths(poses), [[robot.lengths(x) for x in row] for row in poses],
+                               rtol=0, atol=1e-15)
+    assert robot.structure_matrix(np.zeros((0, robot.n_dof))).shape == (0, robot.n_dof, robot.n_cables)
+    assert robot.lengths(np.zeros((0, robot.n_dof))).shape == (0, robot.n_cables)
 
 
 def test_pulley_cable_length_and_forces_by_hand() -> None:

@@ -132,7 +132,7 @@ class PlanarStateLayout:
                 f"{name} must have length {self.n_dof} ({', '.join(self.dof_names)}) "
                 f"along its last axis, got shape {array.shape}"
             )
-        if not np.all(np.isfinite(array)):
+        if not np.isfinite(array).all():
             raise ValueError(f"{name} contains NaN or inf: {array}")
         return array
 

@@ -19,6 +19,7 @@ bound of eq. 24 drops the factor 2 of the Coriolis term.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Sequence
 
@@ -26,7 +27,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from taut.robots.bodies import RigidBody
-from taut.robots.layout import FloatArray, PlanarStateLayout, perp, rotate
+from taut.robots.layout import FloatArray, PlanarStateLayout, rotate
 from taut.robots.routing import CableRoute, CompiledRouting
 from taut.robots.ship import ShipState
 
@@ -52,8 +53,18 @@ class CableRobot:
     cables: tuple[CableRoute, ...]
     gravity: tuple[float, float] = (0.0, 9.81)
     name: str = "robot"
-    layout: PlanarStateLayout = field(init=False, repr=False)
-    routing: CompiledRouting = field(init=False, repr=False)
+    layout: PlanarStateLayout = field(init=False, repr=False, compare=False)
+    routing: CompiledRouting = field(init=False, repr=False, compare=False)
+    #: ``diag(M)``: each body's mass on its ``y, z`` rows, its inertia on its ``psi`` row (kg, kg m^2).
+    mass_diagonal: FloatArray = field(init=False, repr=False, compare=False)
+    # Constant pieces of D, per coordinate (see bias): the mass on position rows (0 on psi rows),
+    # the inertia on psi rows (0 on position rows), indicators of the y and z rows, and the matrix
+    # with x @ _perp = S p on every body's position rows.
+    _translation_mass: FloatArray = field(init=False, repr=False, compare=False)
+    _rotation_inertia: FloatArray = field(init=False, repr=False, compare=False)
+    _y_rows: FloatArray = field(init=False, repr=False, compare=False)
+    _z_rows: FloatArray = field(init=False, repr=False, compare=False)
+    _perp: FloatArray = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "bodies", tuple(self.bodies))
@@ -65,6 +76,25 @@ class CableRobot:
         layout = PlanarStateLayout(tuple(b.name for b in self.bodies), tuple(b.rotates for b in self.bodies))
         object.__setattr__(self, "layout", layout)
         object.__setattr__(self, "routing", CompiledRouting.build(layout, self.cables))
+        n = layout.n_dof
+        translation_mass, rotation_inertia = np.zeros(n), np.zeros(n)
+        y_rows, z_rows, perp_matrix = np.zeros(n), np.zeros(n), np.zeros((n, n))
+        for body, (y, z), psi in zip(self.bodies, layout.position_index, layout.angle_index):
+            translation_mass[[y, z]] = body.mass
+            y_rows[y], z_rows[z] = 1.0, 1.0
+            perp_matrix[z, y], perp_matrix[y, z] = -1.0, 1.0   # S (p_y, p_z) = (-p_z, p_y)
+            if psi is not None:
+                rotation_inertia[psi] = body.inertia
+        for name, value in (
+            ("mass_diagonal", translation_mass + rotation_inertia),
+            ("_translation_mass", translation_mass),
+            ("_rotation_inertia", rotation_inertia),
+            ("_y_rows", y_rows),
+            ("_z_rows", z_rows),
+            ("_perp", perp_matrix),
+        ):
+            value.setflags(write=False)
+            object.__setattr__(self, name, value)
 
     # ----------------------------------------------------------------- sizes
     @property
@@ -101,10 +131,7 @@ class CableRobot:
     # -------------------------------------------------------------- dynamics
     def mass_matrix(self) -> FloatArray:
         """Constant diagonal mass matrix ``M`` (kg, kg m^2), ``(n_dof, n_dof)``."""
-        diagonal = []
-        for body in self.bodies:
-            diagonal += [body.mass, body.mass] + ([body.inertia] if body.rotates else [])
-        return np.diag(np.array(diagonal, dtype=float))
+        return np.diag(self.mass_diagonal)
 
     def gravity_in_base(self, ship_state: ShipState | None = None) -> FloatArray:
         """Gravity expressed in frame A, ``R_A^T g_N`` (m/s^2)."""
@@ -128,31 +155,26 @@ class CableRobot:
             - psi_A'^2 p + 2 psi_A' S p' - R_A^T g_N)``, rotation rows
             ``I psi_A''`` (see the module docstring for the derivation).
         """
-        x = self.layout.check_state("x", x)
-        xdot = self.layout.check_state("xdot", xdot)
+        return self._bias(self.layout.check_state("x", x), self.layout.check_state("xdot", xdot), ship_state)
+
+    def _bias(self, x: FloatArray, xdot: FloatArray, ship_state: ShipState | None) -> FloatArray:
+        """:meth:`bias` of validated ``x``, ``xdot``."""
         state = ShipState.still() if ship_state is None else ship_state
         angle = float(state.angle)
         rate = float(state.angular_velocity)
         angular_acceleration = float(state.angular_acceleration)
-        base_acceleration = rotate(-angle, np.asarray(state.acceleration, dtype=float))
-        gravity = self.gravity_in_base(state)
-        p = self.layout.positions(x)
-        pdot = self.layout.positions(xdot)
+        # R_A^T (p_A'' - g_N): base acceleration minus gravity, in frame A, on every body's (y, z) rows
+        dy, dz = (np.asarray(state.acceleration, dtype=float) - self.gravity).tolist()
+        c, s = math.cos(angle), math.sin(angle)
+        translation = (c * dy + s * dz) * self._y_rows + (c * dz - s * dy) * self._z_rows
         specific = (
-            base_acceleration
-            + angular_acceleration * perp(p)
-            - rate**2 * p
-            + 2.0 * rate * perp(pdot)
-            - gravity
+            translation
+            + angular_acceleration * (x @ self._perp)
+            - rate**2 * x
+            + 2.0 * rate * (xdot @ self._perp)
         )
-        out = np.zeros(np.broadcast_shapes(x.shape, xdot.shape))
-        index = self.layout.position_index
-        for k, body in enumerate(self.bodies):
-            out[..., index[k]] = body.mass * specific[..., k, :]
-            angle_index = self.layout.angle_index[k]
-            if angle_index is not None:
-                out[..., angle_index] = body.inertia * angular_acceleration
-        return out
+        # specific is not an acceleration on psi rows; _translation_mass is zero there
+        return self._translation_mass * specific + self._rotation_inertia * angular_acceleration
 
     def accelerations(
         self, x: ArrayLike, xdot: ArrayLike, tensions: ArrayLike, ship_state: ShipState | None = None
@@ -164,13 +186,14 @@ class CableRobot:
         tensions = np.asarray(tensions, dtype=float)
         if tensions.shape != (self.n_cables,):
             raise ValueError(f"tensions must have shape ({self.n_cables},), got {tensions.shape}")
-        if not np.all(np.isfinite(tensions)):
+        if not np.isfinite(tensions).all():
             raise ValueError(f"tensions contain NaN or inf: {tensions}")
         x = self.layout.check_state("x", x)
         if x.ndim != 1:
             raise ValueError(f"x must be a single pose of shape ({self.n_dof},), got {x.shape}")
-        wrench = self.structure_matrix(x) @ tensions - self.bias(x, xdot, ship_state)
-        return wrench / np.diag(self.mass_matrix())
+        xdot = self.layout.check_state("xdot", xdot)
+        wrench = self.routing.structure_matrix(x) @ tensions - self._bias(x, xdot, ship_state)
+        return wrench / self.mass_diagonal
 
     # ------------------------------------------------------------- geometry
     def anchor_points(self) -> FloatArray:

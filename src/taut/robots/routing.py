@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from taut.robots.layout import FloatArray, PlanarStateLayout, cross2, rotate
+from taut.robots.layout import FloatArray, PlanarStateLayout, cross2, perp
 
 #: Segments shorter than this (m) have no defined direction; evaluation refuses them.
 MIN_SEGMENT_LENGTH = 1e-9
@@ -79,11 +79,33 @@ class CableRoute:
 
 @dataclass(frozen=True)
 class CompiledRouting:
-    """Routes flattened into segment arrays for vectorised evaluation.
+    """Routes flattened into segment arrays, evaluated for all segments at once.
 
     Segment ``k`` of the flattened list runs from node ``(tail_body[k],
     tail_point[k])`` to node ``(head_body[k], head_point[k])`` and belongs to
     cable ``cable[k]``; a body index of :data:`BASE` means frame A.
+
+    The ``2 k`` segment ends (all tails, then all heads) are evaluated together:
+    an end at ``rho`` on body ``b`` sits at ``p_b + R(psi_b) rho`` in frame A, an
+    end on frame A at its anchor.  Everything that depends only on the routes
+    is precomputed here as constant arrays, so one evaluation is a handful of
+    numpy operations whatever the number of cables and pulleys:
+
+    ``end_centre`` ``(n_dof, 2 k * 2)``
+        picks the body centre ``p_b`` of each end out of ``x`` (zero for frame A),
+        ``x @ end_centre`` flattened over ``(end, axis)``;
+    ``end_anchor`` ``(2 k, 2)``
+        the anchor of each end on frame A (zero for ends on bodies);
+    ``end_point``, ``end_point_perp``, ``end_angle``
+        ``rho`` of each end, ``S rho`` and the index in ``x`` of its body's
+        ``psi`` (any index where ``rho = 0``: frame A and point masses, whose
+        offset is zero);
+    ``force_map`` ``(2 k * 2, n_dof * n_cables)`` and ``moment_map`` ``(2 k, n_dof * n_cables)``
+        where the force (frame A) and the moment about its body's centre at
+        each end land in ``W`` (flattened): the incidence of ends, bodies'
+        coordinates and cables (0 or 1);
+    ``segment_cable`` ``(k, n_cables)``
+        which cable each segment belongs to (0 or 1), for the length sums.
     """
 
     layout: PlanarStateLayout
@@ -93,6 +115,50 @@ class CompiledRouting:
     tail_point: FloatArray
     head_body: NDArray[np.int64]
     head_point: FloatArray
+    end_centre: FloatArray = field(init=False, repr=False, compare=False)
+    end_anchor: FloatArray = field(init=False, repr=False, compare=False)
+    end_point: FloatArray = field(init=False, repr=False, compare=False)
+    end_point_perp: FloatArray = field(init=False, repr=False, compare=False)
+    end_angle: NDArray[np.int64] = field(init=False, repr=False, compare=False)
+    force_map: FloatArray = field(init=False, repr=False, compare=False)
+    moment_map: FloatArray = field(init=False, repr=False, compare=False)
+    segment_cable: FloatArray = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        layout = self.layout
+        n_segments, n_dof, n_cables = len(self.cable), layout.n_dof, len(self.cable_names)
+        body = np.concatenate([self.tail_body, self.head_body])
+        point = np.concatenate([self.tail_point, self.head_point])
+        n_ends = 2 * n_segments
+        on_body = body != BASE
+        end_point = np.where(on_body[:, None], point, 0.0)
+        end_centre = np.zeros((n_dof, n_ends, 2))
+        end_angle = np.zeros(n_ends, dtype=np.int64)
+        force_map = np.zeros((n_ends, 2, n_dof, n_cables))
+        moment_map = np.zeros((n_ends, n_dof, n_cables))
+        ends_cable = np.concatenate([self.cable, self.cable])
+        for e in np.flatnonzero(on_body):
+            b, c = body[e], ends_cable[e]
+            for axis, dof in enumerate(layout.position_index[b]):
+                end_centre[dof, e, axis] = 1.0
+                force_map[e, axis, dof, c] = 1.0
+            if layout.angle_index[b] is not None:
+                end_angle[e] = layout.angle_index[b]
+                moment_map[e, layout.angle_index[b], c] = 1.0
+        segment_cable = np.zeros((n_segments, n_cables))
+        segment_cable[np.arange(n_segments), self.cable] = 1.0
+        for name, value in (
+            ("end_centre", end_centre.reshape(n_dof, n_ends * 2)),
+            ("end_anchor", np.where(on_body[:, None], 0.0, point)),
+            ("end_point", end_point),
+            ("end_point_perp", perp(end_point)),
+            ("end_angle", end_angle),
+            ("force_map", force_map.reshape(n_ends * 2, n_dof * n_cables)),
+            ("moment_map", moment_map.reshape(n_ends, n_dof * n_cables)),
+            ("segment_cable", segment_cable),
+        ):
+            value.setflags(write=False)
+            object.__setattr__(self, name, value)
 
     @classmethod
     def build(cls, layout: PlanarStateLayout, routes: tuple[CableRoute, ...]) -> "CompiledRouting":
@@ -135,26 +201,18 @@ class CompiledRouting:
     def n_cables(self) -> int:
         return len(self.cable_names)
 
-    def node_positions(self, x: FloatArray, body: NDArray[np.int64], point: FloatArray) -> tuple[FloatArray, FloatArray]:
-        """Positions in frame A of segment nodes and their offsets from the body centres.
+    @property
+    def n_segments(self) -> int:
+        return len(self.cable)
 
-        Returns ``(position, offset)``, each ``(..., n_segments, 2)`` in m; the
-        offset ``R(psi) rho`` is zero for nodes on frame A.
-        """
-        centres = self.layout.positions(x)
-        angles = self.layout.angles(x)
-        on_body = body != BASE
-        index = np.where(on_body, body, 0)
-        offset = rotate(angles[..., index], point) * on_body[:, None]
-        position = np.where(on_body[:, None], centres[..., index, :] + offset, point)
-        return position, offset
+    def segment_geometry(self, x: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """Segment lengths and directions, and where the segment ends sit on their bodies.
 
-    def segments(self, x: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
-        """Segment geometry at poses ``x`` (``(..., n_dof)``, already validated).
-
-        Returns ``(length, unit, tail_offset, head_offset)``: lengths ``(..., k)``
-        in m, unit vectors tail -> head ``(..., k, 2)`` and the node offsets from
-        their body centres ``(..., k, 2)``, all in frame A.
+        ``x`` is ``(..., n_dof)``, already validated.  Returns ``(length, unit,
+        end_offset)``: lengths ``(..., k)`` in m, unit vectors tail -> head
+        ``(..., k, 2)`` and the offsets ``R(psi) rho`` of the ``2 k`` ends (tails,
+        then heads) from their body centres ``(..., 2 k, 2)`` in m, zero for ends
+        on frame A; all in frame A.
 
         Raises
         ------
@@ -162,25 +220,34 @@ class CompiledRouting:
             If a segment is shorter than :data:`MIN_SEGMENT_LENGTH` at some pose
             (its direction, hence ``W``, is undefined there).
         """
-        tail, tail_offset = self.node_positions(x, self.tail_body, self.tail_point)
-        head, head_offset = self.node_positions(x, self.head_body, self.head_point)
-        delta = head - tail
+        # R(psi) rho = cos(psi) rho + sin(psi) S rho
+        angle = x[..., self.end_angle, None]
+        end_offset = np.cos(angle) * self.end_point + np.sin(angle) * self.end_point_perp
+        centre = (x @ self.end_centre).reshape(end_offset.shape)
+        position = centre + self.end_anchor + end_offset
+        k = self.n_segments
+        delta = position[..., k:, :] - position[..., :k, :]
         length = np.hypot(delta[..., 0], delta[..., 1])
-        if np.any(length < MIN_SEGMENT_LENGTH):
-            k = int(np.argwhere(length < MIN_SEGMENT_LENGTH)[0][-1])
+        if (length < MIN_SEGMENT_LENGTH).any():
+            first = int(np.argwhere(length < MIN_SEGMENT_LENGTH)[0][-1])
             raise ValueError(
-                f"cable {self.cable_names[self.cable[k]]!r}: a segment has zero length "
+                f"cable {self.cable_names[self.cable[first]]!r}: a segment has zero length "
                 f"(< {MIN_SEGMENT_LENGTH} m) at this pose, its direction is undefined"
             )
-        return length, delta / length[..., None], tail_offset, head_offset
+        return length, delta / length[..., None], end_offset
+
+    def segments(self, x: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+        """:meth:`segment_geometry` with the end offsets split: ``(length, unit, tail_offset, head_offset)``.
+
+        ``tail_offset`` and ``head_offset`` are ``(..., k, 2)`` in m, frame A.
+        """
+        length, unit, end_offset = self.segment_geometry(x)
+        k = self.n_segments
+        return length, unit, end_offset[..., :k, :], end_offset[..., k:, :]
 
     def lengths(self, x: FloatArray) -> FloatArray:
         """Cable lengths ``(..., n_cables)`` in m (eqs. 6-7 for the paper's robot)."""
-        length = self.segments(x)[0]
-        out = np.zeros(x.shape[:-1] + (self.n_cables,))
-        for k, c in enumerate(self.cable):
-            out[..., c] += length[..., k]
-        return out
+        return self.segment_geometry(x)[0] @ self.segment_cable
 
     def structure_matrix(self, x: FloatArray) -> FloatArray:
         """``W(x)``, shape ``(..., n_dof, n_cables)``: generalised force per unit tension.
@@ -189,21 +256,9 @@ class CompiledRouting:
         N/N) and the moment about the body's centre (N m/N) of a unit tension
         in cable ``j``.  Equals ``-(dl/dx)^T``.
         """
-        _, unit, tail_offset, head_offset = self.segments(x)
-        out = np.zeros(x.shape[:-1] + (self.layout.n_dof, self.n_cables))
-        positions = self.layout.position_index
-        angles = self.layout.angle_index
-        for k, c in enumerate(self.cable):
-            # The tail is pulled along +u (towards the head), the head along -u.
-            for body, force_sign, offset in (
-                (self.tail_body[k], 1.0, tail_offset[..., k, :]),
-                (self.head_body[k], -1.0, head_offset[..., k, :]),
-            ):
-                if body == BASE:
-                    continue
-                force = force_sign * unit[..., k, :]
-                out[..., positions[body, 0], c] += force[..., 0]
-                out[..., positions[body, 1], c] += force[..., 1]
-                if angles[body] is not None:
-                    out[..., angles[body], c] += cross2(offset, force)
-        return out
+        _, unit, end_offset = self.segment_geometry(x)
+        # The tail is pulled along +u (towards the head), the head along -u.
+        force = np.concatenate([unit, -unit], axis=-2)
+        moment = cross2(end_offset, force)
+        flat = force.reshape(x.shape[:-1] + (4 * self.n_segments,)) @ self.force_map + moment @ self.moment_map
+        return flat.reshape(x.shape[:-1] + (self.layout.n_dof, self.n_cables))
