@@ -163,11 +163,30 @@ def interval_of_m(t_particular: FloatArray, direction: FloatArray, t_lo: FloatAr
     -------
     (m_lo, m_hi) : floats in N, ``m_lo > m_hi`` when empty.
     """
+    m_lo, m_hi, _, _ = interval_limits(t_particular, direction, t_lo, t_hi)
+    return m_lo, m_hi
+
+
+def interval_limits(t_particular: FloatArray, direction: FloatArray, t_lo: FloatArray,
+                    t_hi: FloatArray) -> tuple[float, float, int, int]:
+    """:func:`interval_of_m` and the cables whose bounds set its ends.
+
+    Returns
+    -------
+    (m_lo, m_hi, cable_lo, cable_hi)
+        The interval (N) and the index of the first cable that sets ``m_lo``
+        (resp. ``m_hi``); -1 for an infinite end, and both -1 when a cable
+        that does not depend on m empties the interval.  At ``m = m_lo`` cable
+        ``cable_lo`` is at its lower bound if ``n_i > 0``, at its upper bound if
+        ``n_i < 0`` (and the other way round for ``m_hi``).
+    """
     # A loop over Python floats: for the few cables of a robot it is several times
     # faster than the equivalent numpy expressions (this runs on every control tick).
     m_lo, m_hi = -math.inf, math.inf
+    cable_lo = cable_hi = -1
     fixed = []
-    for tp, n_i, lo, hi in zip(t_particular.tolist(), direction.tolist(), t_lo.tolist(), t_hi.tolist()):
+    for i, (tp, n_i, lo, hi) in enumerate(zip(t_particular.tolist(), direction.tolist(), t_lo.tolist(),
+                                              t_hi.tolist())):
         if abs(n_i) <= NULL_COMPONENT_TOL:
             fixed.append((tp, lo, hi))
             continue
@@ -176,16 +195,16 @@ def interval_of_m(t_particular: FloatArray, direction: FloatArray, t_lo: FloatAr
         if from_lo > from_hi:
             from_lo, from_hi = from_hi, from_lo
         if from_lo > m_lo:
-            m_lo = from_lo
+            m_lo, cable_lo = from_lo, i
         if from_hi < m_hi:
-            m_hi = from_hi
+            m_hi, cable_hi = from_hi, i
     if fixed:
         bounds = [abs(b) for b in (*t_lo.tolist(), *t_hi.tolist()) if math.isfinite(b)]
         scale = max(max(map(abs, t_particular.tolist())), max(bounds, default=0.0))
         slack = FIXED_CABLE_RTOL * scale
         if any(tp < lo - slack or tp > hi + slack for tp, lo, hi in fixed):
-            return math.inf, -math.inf
-    return m_lo, m_hi
+            return math.inf, -math.inf, -1, -1
+    return m_lo, m_hi, cable_lo, cable_hi
 
 
 def null_space_interval(W: ArrayLike, w: ArrayLike, t_lo: ArrayLike, t_hi: ArrayLike) -> NullSpaceInterval:

@@ -19,8 +19,8 @@ import numpy as np
 from scipy.linalg.lapack import dgesv
 
 from taut.allocation.backends.base import check_options
-from taut.allocation.nullspace import NULL_COMPONENT_TOL, TransposeQR, interval_of_m
-from taut.allocation.problem import FloatArray, QPData
+from taut.allocation.nullspace import TransposeQR, interval_limits
+from taut.allocation.problem import QPData
 from taut.allocation.result import BackendSolution, Status
 from taut.allocation.verify import RTOL_BOUND
 
@@ -74,38 +74,29 @@ class ClosedFormBackend:
         factor = TransposeQR(qp.W)
         t_particular, basis = factor.particular_and_basis(qp.w)
         direction = basis[:, 0]
-        m_lo, m_hi = interval_of_m(t_particular, direction, qp.t_lo, qp.t_hi)
+        m_lo, m_hi, cable_lo, cable_hi = interval_limits(t_particular, direction, qp.t_lo, qp.t_hi)
         if m_lo > m_hi:
             return BackendSolution(None, Status.INFEASIBLE, f"empty interval of m: [{m_lo:.6g}, {m_hi:.6g}]",
                                    info={"m_interval": (m_lo, m_hi)})
-        # dJ/dm = n'H n m + n'(H T_bar + f); H is symmetric, so n'H T_bar = (H n) . T_bar.
+        # J(m) = 1/2 (n'Hn) m^2 + n'g0 m + const with g0 = H T_bar + f, the gradient at m = 0;
+        # H is symmetric, so the gradient at m is g0 + (Hn) m.
         Hn = qp.H @ direction
-        slope_at_zero = float(Hn @ t_particular + direction @ qp.f)
-        m_free = -slope_at_zero / float(Hn @ direction)
+        gradient = qp.H @ t_particular + qp.f
+        m_free = -float(direction @ gradient) / float(Hn @ direction)
         m = min(max(m_free, m_lo), m_hi)
         tensions = t_particular + direction * m
-        gradient = qp.H @ tensions + qp.f
+        gradient += Hn * m
         z = np.zeros(qp.n)
         if m != m_free:
             # The cable whose bound set the clipped end carries the whole multiplier:
             # projecting H T + f + W'y + z = 0 on n gives n'g + n_i z_i = 0.
-            active = self._active_cable(t_particular, direction, qp.t_lo, qp.t_hi, m)
+            active = cable_lo if m_free < m_lo else cable_hi
             z[active] = -float(direction @ gradient) / direction[active]
             gradient += z
         y = factor.least_squares_transpose(-gradient)
         return BackendSolution(tensions, Status.OPTIMAL, "r = 1: 1-D quadratic in m clipped to its interval",
                                eq_multipliers=y, bound_multipliers=z,
                                info={"m_interval": (m_lo, m_hi), "m": m, "m_unconstrained": m_free})
-
-    @staticmethod
-    def _active_cable(t_particular: FloatArray, direction: FloatArray, t_lo: FloatArray, t_hi: FloatArray,
-                      m: float) -> int:
-        """Index of the cable closest to a bound at T = T_bar + n m, among those that depend on m."""
-        tensions = t_particular + direction * m
-        gap = np.minimum(np.abs(tensions - t_lo), np.abs(t_hi - tensions))
-        depends = np.abs(direction) > NULL_COMPONENT_TOL
-        gap = np.where(depends, gap / np.where(depends, np.abs(direction), 1.0), np.inf)
-        return int(np.argmin(gap))
 
 
 def make_backend(variant: str | None, options: dict[str, Any]) -> ClosedFormBackend:
