@@ -83,6 +83,11 @@ def execute(path: Path) -> tuple[nbformat.NotebookNode, float, str]:
     return notebook, elapsed, prefix
 
 
+def test_there_are_the_four_notebooks():
+    assert [p.name for p in PATHS] == ["01_reproduce_oh2004.ipynb", "02_swap_backends.ipynb",
+                                       "03_benchmarks.ipynb", "04_your_robot.ipynb"]
+
+
 @pytest.mark.parametrize("path", PATHS, ids=[p.stem for p in PATHS])
 def test_committed_notebook_is_stripped_build_of_its_source(path):
     builder = _load_builder()
@@ -100,6 +105,12 @@ def test_notebook_runs_top_to_bottom(path, record_property):
     record_property("seconds", round(elapsed, 1))
     print(f"\n{path.name}: {elapsed:.1f} s")
     assert prefix == sys.prefix, f"kernel ran in {prefix!r}, not in this interpreter's {sys.prefix!r}"
-    figures = sum(1 for cell in notebook.cells if cell.cell_type == "code"
-                  for out in cell.outputs if "image/png" in out.get("data", {}))
-    assert figures >= 1, f"{path.name} showed no inline figure"
+    for index, cell in enumerate(notebook.cells):
+        if cell.cell_type != "code":
+            continue
+        shown = cell.source.count("plt.show()")
+        images = sum(1 for out in cell.outputs if "image/png" in out.get("data", {}))
+        # A module that switches matplotlib to a non-interactive back-end would make figures vanish silently.
+        assert images >= shown, f"{path.name}, cell {index}: {shown} figure(s) shown, {images} displayed inline"
+    assert any("image/png" in out.get("data", {}) for cell in notebook.cells if cell.cell_type == "code"
+               for out in cell.outputs), f"{path.name} showed no inline figure"

@@ -1,0 +1,309 @@
+# %% [markdown]
+# # Reading a `taut bench` result
+#
+# `taut bench` runs every back-end on five problem sets and writes `results.json` (machine, solver
+# versions, settings and per-problem raw figures; its schema is `benchmarks/schema.json`), `report.md`
+# and PNG plots. This notebook loads a result and plots it:
+#
+# * the full report committed under `benchmarks/results/` when the repository has one;
+# * otherwise a fresh `taut bench --quick` run (about a minute) into a temporary folder.
+#
+# Problem sets: `crane-trajectory` and `paper-trajectory` (the 5×6 problems, with the ψ_b term, recorded
+# tick by tick from closed-loop runs: sequences, so warm starts and continuity matter), `static-grid`
+# (static wrench feasibility over a grid of C positions of the crane), `n+2` (redundancy 2: a planar
+# 4-cable point mass, 2×4, and a spatial 8-cable robot, 6×8, along trajectories and at random poses) and
+# `random-dense` (random feasible and infeasible problems from 2×2 to 6×24). Times are in µs.
+
+# %%
+# %matplotlib inline
+import json
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+import matplotlib.pyplot as plt
+import numpy as np
+from IPython.display import Markdown, display
+
+from taut.bench.command import validate
+
+
+def show_table(headers, rows):
+    lines = ["| " + " | ".join(headers) + " |", "|" + "---|" * len(headers)]
+    lines += ["| " + " | ".join(str(cell) for cell in row) + " |" for row in rows]
+    display(Markdown("\n".join(lines)))
+
+
+def repository_root(start=Path.cwd()):
+    """The checkout this notebook runs in (the folder holding benchmarks/schema.json), or None."""
+    for folder in (start, *start.parents):
+        if (folder / "benchmarks" / "schema.json").is_file():
+            return folder
+    return None
+
+
+def committed_full_report(root):
+    """The newest committed results.json of a full (not --quick) run, or None."""
+    candidates = []
+    for path in sorted((root / "benchmarks" / "results").glob("**/results.json")) if root else []:
+        results = json.loads(path.read_text())
+        if not results["settings"]["quick"]:
+            candidates.append((results["created"], path))
+    return max(candidates)[1] if candidates else None
+
+# %%
+source = committed_full_report(repository_root())
+if source is None:
+    out = Path(tempfile.mkdtemp(prefix="taut-bench-"))
+    command = [sys.executable, "-m", "taut.cli", "bench", "--quick", "--no-plots", "--no-progress", "--out", str(out)]
+    print("no committed full report: running", " ".join(command[2:]))
+    completed = subprocess.run(command, capture_output=True, text=True)
+    print(completed.stdout[-500:], completed.stderr[-2000:])
+    completed.check_returncode()
+    source = out / "results.json"
+results = json.loads(source.read_text())
+validate(results)          # raises if the file does not match benchmarks/schema.json
+machine = results["machine"]
+print(f"loaded {source}\nsuite {results['settings']['suite']!r}, created {results['created']}, "
+      f"{results['wall_time_s']:.0f} s of benchmarking\nmachine: {machine['cpu']}, {machine['cores']} cores, "
+      f"Python {machine['python']}, load average at start {machine['load_average']}")
+print("versions:", ", ".join(f"{k} {v}" for k, v in results["versions"].items() if v))
+if results["unavailable"]:
+    print("unavailable back-ends:", results["unavailable"])
+
+# %% [markdown]
+# ## How to read the metrics
+#
+# For every (problem set, back-end, start mode) the result holds one *run*: per-problem columns and a
+# summary. The bench has its own exact reference for every problem (closed forms for redundancy ≤ 1,
+# enumeration of active sets or a tight solve otherwise) and its own verdict of feasibility (an LP, HiGHS).
+#
+# * **outcome** of one problem: `optimal` (verified: residual, bounds and objective gap to the exact
+#   optimum all ≤ 1e-6 relative), `suboptimal` (feasible but the gap is larger), `false-solved` (claimed
+#   optimal but the checks fail — the dangerous one; taut's allocator would have downgraded it),
+#   `infeasible` (correctly reported on an LP-infeasible problem), `flagged` (feasible, but taut marked the
+#   answer inaccurate or failed: safe, not useful), `missed` (said infeasible on a feasible problem),
+#   `failed`.
+# * **success rate** = optimal / LP-feasible problems; **agreement** = share of problems whose status
+#   matches the LP's verdict.
+# * **time** per call through taut (`Allocator.solve`, verification included): median, p99 and the
+#   shifted geometric mean **sgm** = exp(mean log(t + s)) − s with the shift s of `settings.time_shift_us`
+#   (as in qpbenchmark: robust to a few slow outliers without hiding them like the median does).
+# * **raw** time: the same solver called directly on the same problem, interleaved call by call with the
+#   taut call; the **ratio** taut/raw is taut's overhead and is robust to the machine's load, while the
+#   absolute times are this machine's at that moment (the load average is recorded).
+# * **max step**: on sequences, the largest |T_k − T_{k−1}| (N) — continuity of the tensions.
+# * **cold** runs reset the allocator before every problem; **warm** runs feed a sequence in order.
+
+# %%
+runs = results["runs"]
+sets = [s["name"] for s in results["sets"]]
+backends = results["settings"]["backends"]
+
+
+def run_of(set_name, backend, mode=None):
+    """The warm run of a sequence set when there is one, else the cold run (or the mode asked for)."""
+    matches = [r for r in runs if r["set"] == set_name and r["backend"] == backend]
+    if mode is not None:
+        matches = [r for r in matches if r["mode"] == mode]
+    matches.sort(key=lambda r: r["mode"] != "warm")
+    return matches[0] if matches else None
+
+
+for s in results["sets"]:
+    rows = []
+    for backend in backends:
+        run = run_of(s["name"], backend)
+        if run is None:
+            continue
+        summary = run["summary"]
+        time = summary["time_us"]
+        rate = "–" if summary["success_rate"] is None else f"{summary['success_rate']:.1%}"
+        rows.append((time["sgm"] or np.inf, backend, run["mode"], rate, f"{summary['agreement_rate']:.1%}",
+                     summary["false_solved"], summary["outcomes"]["flagged"], f"{time['median']:.3g}",
+                     f"{time['p99']:.3g}", f"{time['sgm']:.3g}", f"{summary['residual_max'] or 0:.1e}",
+                     f"{summary['gap_max'] or 0:.1e}"))
+    display(Markdown(f"### `{s['name']}`: {s['description']}"))
+    show_table(["back-end", "mode", "success", "agreement", "false solved", "flagged", "median µs", "p99 µs",
+                "sgm µs", "max residual", "max gap"], [row[1:] for row in sorted(rows)])
+
+# %% [markdown]
+# ## Time per back-end and set
+#
+# Bars: median time per call; whiskers up to the p99. Log scale: the back-ends span three orders of
+# magnitude. A missing bar means the back-end does not apply to that set (`interval` and `closed-form`
+# need redundancy ≤ 1).
+
+# %%
+fig, ax = plt.subplots(figsize=(12, 4.5))
+width = 0.8 / len(sets)
+for j, set_name in enumerate(sets):
+    medians, p99s, positions = [], [], []
+    for i, backend in enumerate(backends):
+        run = run_of(set_name, backend)
+        if run is None or run["summary"]["time_us"]["median"] is None:
+            continue
+        medians.append(run["summary"]["time_us"]["median"])
+        p99s.append(run["summary"]["time_us"]["p99"])
+        positions.append(i + (j - len(sets) / 2 + 0.5) * width)
+    ax.bar(positions, medians, width, label=set_name)
+    ax.errorbar(positions, medians, yerr=[np.zeros(len(medians)), np.subtract(p99s, medians)], fmt="none",
+                ecolor="k", elinewidth=0.6, capsize=1.5)
+ax.set_xticks(range(len(backends)), backends, rotation=30, ha="right")
+ax.set(yscale="log", ylabel="time per call through taut (µs)", title="median (bar) and p99 (whisker)")
+ax.legend(fontsize=8, ncol=len(sets))
+ax.grid(axis="y", alpha=0.3)
+plt.tight_layout()
+plt.show()
+
+# %% [markdown]
+# ## Success, and time against accuracy
+#
+# Left: success rate per set and back-end (blank: not applicable, or no LP-feasible problem in the set —
+# `paper-trajectory` has none, see notebook 01). Right: each run as a point, median time against its
+# largest objective gap to the exact optimum; fast and exact is the bottom-left corner.
+
+# %%
+fig, (left, right) = plt.subplots(1, 2, figsize=(14, 4.5), gridspec_kw={"width_ratios": [1, 1.2]})
+grid = np.full((len(sets), len(backends)), np.nan)
+for j, set_name in enumerate(sets):
+    for i, backend in enumerate(backends):
+        run = run_of(set_name, backend)
+        if run is not None and run["summary"]["success_rate"] is not None:
+            grid[j, i] = run["summary"]["success_rate"]
+image = left.imshow(grid, vmin=0, vmax=1, cmap="RdYlGn", aspect="auto")
+for (j, i), value in np.ndenumerate(grid):
+    if np.isfinite(value):
+        left.text(i, j, f"{value:.0%}", ha="center", va="center", fontsize=7)
+left.set_xticks(range(len(backends)), backends, rotation=40, ha="right", fontsize=8)
+left.set_yticks(range(len(sets)), sets)
+left.set_title("success rate (verified optimal / LP-feasible)")
+fig.colorbar(image, ax=left)
+
+for k, backend in enumerate(backends):
+    points = [(r["summary"]["time_us"]["median"], max(r["summary"]["gap_max"], 1e-17))
+              for r in runs if r["backend"] == backend and r["summary"]["gap_max"] is not None]
+    if points:
+        right.scatter(*zip(*points), label=backend, s=25, color=f"C{k % 10}")
+right.axhline(results["settings"]["tolerances"]["gap"], color="r", ls="--", lw=0.8, label="gap tolerance")
+right.set(xscale="log", yscale="log", xlabel="median time per call (µs)", ylabel="max relative objective gap",
+          title="time against accuracy (one point per set and mode)")
+right.legend(fontsize=7, ncol=2)
+right.grid(alpha=0.3)
+plt.tight_layout()
+plt.show()
+
+# %% [markdown]
+# A point above the red line is a run with at least one answer farther than 1e-6 from the optimum. For
+# `interval` that is by design: the paper's rule chooses m by its own criterion (ψ̈_b towards a target),
+# not by minimising the QP's objective, so its "gap" measures how different its choice is.
+#
+# ## Sequences: per-tick time and continuity
+#
+# On `crane-trajectory` the problems are consecutive ticks of one closed loop. Per tick: the time of each
+# back-end (warm started) and the tension step |T_k − T_{k−1}|.
+
+# %%
+fig, (top, bottom) = plt.subplots(2, 1, figsize=(12, 6), sharex=True)
+for k, backend in enumerate(backends):
+    run = run_of("crane-trajectory", backend, "warm")
+    if run is None:
+        continue
+    problems = run["problems"]
+    top.semilogy(problems["index"], problems["time_us"], lw=0.8, label=backend, color=f"C{k % 10}")
+    steps = np.array([np.nan if s is None else s for s in problems["step"]], dtype=float)
+    bottom.semilogy(problems["index"], steps, lw=0.8, color=f"C{k % 10}")
+top.set(ylabel="time per call (µs)", title="crane-trajectory, warm start")
+top.legend(fontsize=7, ncol=4)
+bottom.set(xlabel="tick", ylabel="max_i |T_k - T_(k-1)| (N)")
+for ax in (top, bottom):
+    ax.grid(alpha=0.3)
+plt.tight_layout()
+plt.show()
+
+# %% [markdown]
+# Spikes in time are usually ticks where a solver needed many iterations or failed and taut had to
+# confirm with its LP; spikes in the step are ticks where a back-end's answer jumped (the `interval` rule
+# switching ends of its interval, or a flagged tick replaced by a feasible point).
+#
+# ## The fast path: taut's overhead over the raw solver, and batched allocation
+#
+# Issue 5's targets: the fastest exact back-end through `Allocator.solve` within 1.5× a raw daqp call,
+# the persistent `osqp`/`clarabel` back-ends within 1.2× of their raw update-and-solve, `cvxpy` within
+# 1.2× of cvxpy's own re-solve, and `allocate_batch` at ≤ 0.5 µs per 5×6 problem in batches of 10 000.
+
+# %%
+fast = results["fast_path"]
+entries = fast["exact"] + fast["persistent"]
+fig, ax = plt.subplots(figsize=(9, 3.5))
+labels = [f"{e['backend']}\nvs {e['raw']}" for e in entries]
+ax.bar(range(len(entries)), [e["ratio"] for e in entries],
+       color=["C2" if e["met"] else "C3" for e in entries])
+ax.scatter(range(len(entries)), [e["target"] for e in entries], marker="_", s=600, color="k", label="target")
+ax.axhline(1.0, color="0.5", lw=0.8)
+ax.set_xticks(range(len(entries)), labels, fontsize=8)
+ax.set(ylabel="median taut / median raw", title=f"overhead on {fast['set']} ({fast['problems']} problems); "
+       "green: target met")
+ax.legend()
+plt.tight_layout()
+plt.show()
+
+batch = results["batch"]
+print(f"allocate_batch: {batch['us_per_problem']:.3g} µs per {batch['shape'][0]}x{batch['shape'][1]} problem in "
+      f"batches of {batch['size']} (target {batch['target_us_per_problem']} µs: "
+      f"{'met' if batch['met'] else 'missed'}); agreement with the per-call closed form on "
+      f"{batch['agreement_compared']} problems: max relative difference {batch['agreement_max_relative']:.2g}")
+
+# %% [markdown]
+# Where the per-call time goes, for the profiled back-ends (median µs of each part of one
+# `Allocator.solve`):
+
+# %%
+profiles = fast.get("profiles", [])
+if profiles:
+    parts = list(profiles[0]["median_us"])
+    show_table(["part"] + [p["backend"] for p in profiles],
+               [[part] + ["–" if p["median_us"].get(part) is None else f"{p['median_us'][part]:.3g}"
+                          for p in profiles] for part in parts])
+
+# %% [markdown]
+# ## Scaling with the number of cables (`random-dense`)
+
+# %%
+dense = next(s for s in results["sets"] if s["name"] == "random-dense")
+fig, ax = plt.subplots(figsize=(10, 4))
+for k, backend in enumerate(backends):
+    run = run_of("random-dense", backend, "cold")
+    if run is None:
+        continue
+    problems = run["problems"]
+    cables = np.array([int(dense["groups"][g].split("x")[1]) for g in problems["group"]])
+    times = np.array(problems["time_us"], dtype=float)
+    feasible = np.array(problems["lp_feasible"])
+    n_values = [n for n in np.unique(cables) if np.any((cables == n) & feasible)]
+    medians = [np.median(times[(cables == n) & feasible]) for n in n_values]
+    ax.plot(n_values, medians, "o-", ms=3, label=backend, color=f"C{k % 10}")
+ax.set(yscale="log", xlabel="number of cables n", ylabel="median time, feasible problems (µs)",
+       title="random-dense: all wrench dimensions m pooled per n")
+ax.legend(fontsize=7, ncol=3)
+ax.grid(alpha=0.3)
+plt.tight_layout()
+plt.show()
+
+# %% [markdown]
+# ## Closed loop per back-end
+#
+# The crane's reduced closed loop run once per back-end: tracking, ψ_b, the share of ticks with a
+# feasible allocation (the initial transient has none), the allocation's share of the loop's time and
+# the real-time factor (simulated seconds per wall-clock second; > 1 is faster than real time).
+
+# %%
+loop = results["closed_loop"]
+show_table(["back-end", "completed", "ticks", "z_c rms (m)", "ψ_b range (deg)", "feasible ticks",
+            "allocation share", "median alloc µs", "real-time factor"],
+           [(r["backend"], r["completed"], r["ticks"], f"{r['tracking_rms']['z_c']:.2e}",
+             f"[{r['psi_b_range_deg'][0]:.1f}, {r['psi_b_range_deg'][1]:.1f}]", f"{r['fraction_feasible']:.1%}",
+             f"{r['solver_share']:.1%}", f"{r['allocation_median_us']:.3g}", f"{r['realtime_factor']:.2f}")
+            for r in loop["runs"]])
+print(f"scenario {loop['scenario']}, {loop['duration_s']} s simulated per back-end")
