@@ -184,6 +184,22 @@ def test_substeps_equal_finer_periods_with_held_input() -> None:
     np.testing.assert_allclose(fine, exact, atol=1e-9)
 
 
+def test_plant_uses_the_ship_state_of_each_time_asked() -> None:
+    """Plant remembers the last ship state: repeated, new and earlier times, and a replaced ship."""
+    robot = dual_stage("crane")
+    plant = Plant(robot, ShipMotion.paper())
+    xdot = np.array([0.05, -0.02, 0.1, 0.03, 0.01, -0.05])
+    tensions = np.linspace(300.0, 900.0, 6)
+    for t in (0.3, 0.3, 0.7, 0.3, 0.7):
+        expected = np.r_[xdot, robot.accelerations(X0, xdot, tensions, plant.ship.state(t))]
+        np.testing.assert_array_equal(plant.derivative(t, np.r_[X0, xdot], tensions), expected)
+    moving = plant.derivative(0.7, np.r_[X0, xdot], tensions)
+    plant.ship = ShipMotion.still()
+    still = plant.derivative(0.7, np.r_[X0, xdot], tensions)
+    np.testing.assert_array_equal(still[6:], robot.accelerations(X0, xdot, tensions, ShipState.still()))
+    assert np.max(np.abs(still - moving)) > 1e-3
+
+
 def test_plant_and_integrator_bad_input() -> None:
     plant = Plant(dual_stage("paper"))
     with pytest.raises(ValueError, match="shape \\(12,\\)"):

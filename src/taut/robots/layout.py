@@ -13,6 +13,7 @@ with ``z`` pointing down, angles ``psi`` in rad about the out-of-plane axis
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 from typing import Sequence
 
 import numpy as np
@@ -85,7 +86,7 @@ class PlanarStateLayout:
     def n_bodies(self) -> int:
         return len(self.body_names)
 
-    @property
+    @cached_property   # read on every state check
     def n_dof(self) -> int:
         return sum(3 if r else 2 for r in self.rotates)
 

@@ -100,10 +100,12 @@ class CompiledRouting:
         ``rho`` of each end, ``S rho`` and the index in ``x`` of its body's
         ``psi`` (any index where ``rho = 0``: frame A and point masses, whose
         offset is zero);
-    ``force_map`` ``(2 k * 2, n_dof * n_cables)`` and ``moment_map`` ``(2 k, n_dof * n_cables)``
-        where the force (frame A) and the moment about its body's centre at
-        each end land in ``W`` (flattened): the incidence of ends, bodies'
-        coordinates and cables (0 or 1);
+    ``force_map`` ``(k * 2, n_dof * n_cables)`` and ``moment_map`` ``(2 k, n_dof * n_cables)``
+        where a unit pull along a segment's direction ``u`` lands in ``W``
+        (flattened): the force ``u`` on its tail's body and ``-u`` on its head's
+        (+1 and -1 on their ``y, z`` rows), and the moment ``rho_e x u`` of each
+        end ``e`` about its body's centre (+1 for tails, -1 for heads, on the
+        ``psi`` row);
     ``segment_cable`` ``(k, n_cables)``
         which cable each segment belongs to (0 or 1), for the length sums.
     """
@@ -134,17 +136,18 @@ class CompiledRouting:
         end_point = np.where(on_body[:, None], point, 0.0)
         end_centre = np.zeros((n_dof, n_ends, 2))
         end_angle = np.zeros(n_ends, dtype=np.int64)
-        force_map = np.zeros((n_ends, 2, n_dof, n_cables))
+        force_map = np.zeros((n_segments, 2, n_dof, n_cables))
         moment_map = np.zeros((n_ends, n_dof, n_cables))
-        ends_cable = np.concatenate([self.cable, self.cable])
         for e in np.flatnonzero(on_body):
-            b, c = body[e], ends_cable[e]
+            # The tail is pulled along +u (towards the head), the head along -u.
+            b, k, sign = body[e], e % n_segments, 1.0 if e < n_segments else -1.0
+            c = self.cable[k]
             for axis, dof in enumerate(layout.position_index[b]):
                 end_centre[dof, e, axis] = 1.0
-                force_map[e, axis, dof, c] = 1.0
+                force_map[k, axis, dof, c] += sign
             if layout.angle_index[b] is not None:
                 end_angle[e] = layout.angle_index[b]
-                moment_map[e, layout.angle_index[b], c] = 1.0
+                moment_map[e, layout.angle_index[b], c] = sign
         segment_cable = np.zeros((n_segments, n_cables))
         segment_cable[np.arange(n_segments), self.cable] = 1.0
         for name, value in (
@@ -153,7 +156,7 @@ class CompiledRouting:
             ("end_point", end_point),
             ("end_point_perp", perp(end_point)),
             ("end_angle", end_angle),
-            ("force_map", force_map.reshape(n_ends * 2, n_dof * n_cables)),
+            ("force_map", force_map.reshape(n_segments * 2, n_dof * n_cables)),
             ("moment_map", moment_map.reshape(n_ends, n_dof * n_cables)),
             ("segment_cable", segment_cable),
         ):
@@ -257,8 +260,8 @@ class CompiledRouting:
         in cable ``j``.  Equals ``-(dl/dx)^T``.
         """
         _, unit, end_offset = self.segment_geometry(x)
-        # The tail is pulled along +u (towards the head), the head along -u.
-        force = np.concatenate([unit, -unit], axis=-2)
-        moment = cross2(end_offset, force)
-        flat = force.reshape(x.shape[:-1] + (4 * self.n_segments,)) @ self.force_map + moment @ self.moment_map
-        return flat.reshape(x.shape[:-1] + (self.layout.n_dof, self.n_cables))
+        k, poses = self.n_segments, x.shape[:-1]
+        # rho_e x u of every end (tails, then heads): arms (..., 2, k, 2) against u (..., 1, k, 2)
+        moment = cross2(end_offset.reshape(poses + (2, k, 2)), unit[..., None, :, :]).reshape(poses + (2 * k,))
+        flat = unit.reshape(poses + (2 * k,)) @ self.force_map + moment @ self.moment_map
+        return flat.reshape(poses + (self.layout.n_dof, self.n_cables))

@@ -224,12 +224,12 @@ def _allocate(scenario: Scenario, request: AllocationRequest) -> TickOutcome:
 
 
 def _check_state(scenario: Scenario, t: float, x: FloatArray, xdot: FloatArray) -> None:
-    names = scenario.robot.dof_names
-    if not (np.all(np.isfinite(x)) and np.all(np.isfinite(xdot))):
+    if not (np.isfinite(x).all() and np.isfinite(xdot).all()):
         raise Divergence(f"diverged at t = {t:.4f} s: the state is not finite")
-    outside = np.flatnonzero((x < scenario.workspace_min) | (x > scenario.workspace_max))
-    if outside.size:
-        i = int(outside[0])
+    outside = (x < scenario.workspace_min) | (x > scenario.workspace_max)
+    if outside.any():
+        i = int(np.flatnonzero(outside)[0])
+        names = scenario.robot.dof_names
         raise Divergence(f"diverged at t = {t:.4f} s: {names[i]} = {x[i]:.4g} left the workspace box "
                          f"[{scenario.workspace_min[i]:.4g}, {scenario.workspace_max[i]:.4g}]")
 
@@ -288,7 +288,7 @@ def run_closed_loop(config: ScenarioConfig | Scenario, out_dir: str | Path | Non
             _check_state(scenario, t, x, xdot)
             x_d, xdot_d, xddot_d = scenario.trajectory(t)
             request = scenario.controller.request(x, xdot, x_d, xdot_d, xddot_d)
-            if not (np.all(np.isfinite(request.w)) and np.all(np.isfinite(request.W))):
+            if not (np.isfinite(request.w).all() and np.isfinite(request.W).all()):
                 raise Divergence(f"diverged at t = {t:.4f} s: the requested wrench is not finite "
                                  f"(|x| up to {np.max(np.abs(x)):.3g})")
             outcome = _allocate(scenario, request)

@@ -7,7 +7,7 @@ from numpy.typing import ArrayLike
 
 from taut.robots.layout import FloatArray
 from taut.robots.robot import CableRobot
-from taut.robots.ship import ShipMotion
+from taut.robots.ship import ShipMotion, ShipState
 
 
 class Plant:
@@ -24,6 +24,8 @@ class Plant:
     def __init__(self, robot: CableRobot, ship: ShipMotion | None = None) -> None:
         self.robot = robot
         self.ship = ShipMotion.still() if ship is None else ship
+        # The last (ship, t, ship.state(t)): RK4 asks for the midpoint twice and a step's end is the next start.
+        self._last_ship_state: tuple[ShipMotion, float, ShipState] | None = None
 
     @property
     def state_size(self) -> int:
@@ -36,5 +38,13 @@ class Plant:
         if state.shape != (2 * n,):
             raise ValueError(f"state must be [x, xdot] of shape ({2 * n},), got {state.shape}")
         x, xdot = state[:n], state[n:]
-        xddot = self.robot.accelerations(x, xdot, tensions, self.ship.state(t))
+        xddot = self.robot.accelerations(x, xdot, tensions, self.ship_state(t))
         return np.concatenate([xdot, xddot])
+
+    def ship_state(self, t: float) -> ShipState:
+        """``self.ship.state(t)``, remembered for the last ``t`` asked."""
+        last = self._last_ship_state
+        if last is None or last[0] is not self.ship or last[1] != t:
+            last = (self.ship, t, self.ship.state(t))
+            self._last_ship_state = last
+        return last[2]
