@@ -130,7 +130,8 @@ print(f"eq. 29 rotation row: {eq29_rotation:.4f} rad/s^2 (printed: 0.025); "
       f"sampled |D_psi|/I: {sampled[2]:.4f}")
 
 # %% [markdown]
-# What to look at: the computed bound is above the sampled truth in every row (asserted) and close to it.
+# What to look at: the computed bound is above the sampled truth in every row (asserted), by at most a
+# factor of about two (in the small y rows).
 # The printed rotation bound, 0.025 rad/s², is below the true $|\ddot\psi_A|$ = $A\omega^2$ ≈ 0.123 rad/s²,
 # so it does not bound the disturbance; the printed constant 10.02 does not follow from eq. 29 with the
 # paper's numbers either. Eq. 29 puts the full $g$ into the y rows, ~20× what the roll can put there.

@@ -6,7 +6,8 @@
 # and PNG plots. This notebook loads a result and plots it:
 #
 # * the full report committed under `benchmarks/results/` when the repository has one;
-# * otherwise a fresh `taut bench --quick` run (about a minute) into a temporary folder.
+# * otherwise a fresh `taut bench --quick` run into a temporary folder (about half a minute; without the
+#   `paper-trajectory` set, whose all-infeasible problems would double that).
 #
 # Problem sets: `crane-trajectory` and `paper-trajectory` (the 5×6 problems, with the ψ_b term, recorded
 # tick by tick from closed-loop runs: sequences, so warm starts and continuity matter), `static-grid`
@@ -56,7 +57,10 @@ def committed_full_report(root):
 source = committed_full_report(repository_root())
 if source is None:
     out = Path(tempfile.mkdtemp(prefix="taut-bench-"))
-    command = [sys.executable, "-m", "taut.cli", "bench", "--quick", "--no-plots", "--no-progress", "--out", str(out)]
+    # paper-trajectory is left out: every one of its problems is infeasible (notebook 01), so each call
+    # ends in taut's LP and least-squares fallback, and it would take half of the quick suite's time.
+    command = [sys.executable, "-m", "taut.cli", "bench", "--quick", "--no-plots", "--no-progress",
+               "--sets", "crane-trajectory", "static-grid", "n+2", "random-dense", "--out", str(out)]
     print("no committed full report: running", " ".join(command[2:]))
     completed = subprocess.run(command, capture_output=True, text=True)
     print(completed.stdout[-500:], completed.stderr[-2000:])
@@ -161,7 +165,7 @@ plt.show()
 # ## Success, and time against accuracy
 #
 # Left: success rate per set and back-end (blank: not applicable, or no LP-feasible problem in the set —
-# `paper-trajectory` has none, see notebook 01). Right: each run as a point, median time against its
+# `paper-trajectory`, when present, has none, see notebook 01). Right: each run as a point, median time against its
 # largest objective gap to the exact optimum; fast and exact is the bottom-left corner.
 
 # %%

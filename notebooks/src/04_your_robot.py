@@ -223,8 +223,9 @@ print("relaxed ticks at t =", t[relaxed], "s")
 # inactive and both runs coincide (every tick `optimal`, residual at rounding level). At the 40 N step the
 # unlimited allocator jumps by the whole difference in one tick; the limited one ramps at exactly
 # `max_rate`, and the ticks it needs to get there are `relaxed` with a wrench error that shrinks to
-# zero as the tensions catch up. Redundancy cannot help with a step: $W T = w$ pins the change of $T$ to
-# within the null space, and a 40 N step in $w$ needs more than 5 N per cable.
+# zero as the tensions catch up. Redundancy cannot help with a step: $W\,\Delta T = \Delta w$ fixes the change
+# $\Delta T$ up to its null-space component, and no choice of that component keeps every $|\Delta T_i|$
+# within 5 N for a 40 N step (the allocator's LP confirms it on those ticks).
 #
 # ## 4. Wrench-feasibility maps
 #
@@ -263,7 +264,9 @@ plt.show()
 # are nearly horizontal, so holding the weight needs large tensions: the point mass fails there only in
 # the middle of the top edge (both upper cables flat, $T > T_{\max}$), the platform along the whole top
 # band, because its crossed upper cables reach the far corners and are flatter still. Tilting the platform
-# moves the boundary: the moment it must now resist takes tension capacity away from holding it up.
+# changes the cables' directions and moment arms; gravity still acts at the centre (no moment to resist),
+# but the tensions that hold the weight with zero net moment are now distributed differently, and the
+# feasible region shifts and shrinks.
 #
 # The LP is the reference; for the path of section 3 the same analysis with the trajectory's
 # accelerations (`wrench_feasibility(platform, pose, wrench, ...)`) tells in advance whether the
