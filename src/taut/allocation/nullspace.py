@@ -107,19 +107,25 @@ class TransposeQR:
         (on a tie between a positive and a negative one, the positive one).
         """
         m, n = self.m, self.n
-        # W = R'Q1', so W T = w with T = Q1 y needs R'y = w; T_bar = Q [y; 0].
-        rhs = np.zeros((n, 1 + n - m))
-        rhs[:m, 0] = self._solve_r(w, transpose=True)
+        # W = R'Q1', so W T = w with T = Q1 y needs R'y = w; T_bar = Q [y; 0], the kernel Q [0; I].
+        # LAPACK called inline, not through _solve_r/_apply_q: on every control tick the Python
+        # calls around the three LAPACK calls cost as much as the factorisation itself.
+        y, info = dtrtrs(self.reflectors, w, lower=0, trans=1)
+        if info != 0:
+            raise np.linalg.LinAlgError(f"W is rank deficient (LAPACK dtrtrs info={info})")
+        rhs = np.zeros((n, 1 + n - m), order="F")
+        rhs[:m, 0] = y
         for i in range(n - m):
             rhs[m + i, 1 + i] = 1.0
-        product = self._apply_q(rhs, transpose=False)
-        basis = product[:, 1:]
+        product, _, info = dormqr("L", "N", self.reflectors, self.tau, rhs, lwork=self._lwork, overwrite_c=1)
+        if info != 0:
+            raise np.linalg.LinAlgError(f"applying Q failed (LAPACK dormqr info={info})")
         if n - m == 1:
             column = product[:, 1].tolist()
             if max(column) + min(column) < 0.0:
                 # Largest-magnitude component positive; a tie (max = -min) counts as positive.
-                basis = -basis
-        return product[:, 0], basis
+                product[:, 1] *= -1.0
+        return product[:, 0], product[:, 1:]
 
     def least_squares_transpose(self, v: FloatArray) -> FloatArray:
         """``y`` minimising ``||W'y - v||`` (exact when v is in the range of W'), e.g. multipliers."""
