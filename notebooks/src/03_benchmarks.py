@@ -103,7 +103,9 @@ if results["unavailable"]:
 # %%
 runs = results["runs"]
 sets = [s["name"] for s in results["sets"]]
-backends = results["settings"]["backends"]
+backends = [b for b in results["settings"]["backends"] if any(r["backend"] == b for r in runs)]
+palette = plt.cm.tab20(np.linspace(0.0, 1.0, 20)) if len(backends) > 10 else [f"C{k}" for k in range(10)]
+colour = {backend: palette[k % len(palette)] for k, backend in enumerate(backends)}
 
 
 def run_of(set_name, backend, mode=None):
@@ -140,7 +142,7 @@ for s in results["sets"]:
 # need redundancy ≤ 1).
 
 # %%
-fig, ax = plt.subplots(figsize=(12, 4.5))
+fig, ax = plt.subplots(figsize=(max(12, 0.7 * len(backends)), 4.5))
 width = 0.8 / len(sets)
 for j, set_name in enumerate(sets):
     medians, p99s, positions = [], [], []
@@ -185,11 +187,11 @@ left.set_yticks(range(len(sets)), sets)
 left.set_title("success rate (verified optimal / LP-feasible)")
 fig.colorbar(image, ax=left)
 
-for k, backend in enumerate(backends):
+for backend in backends:
     points = [(r["summary"]["time_us"]["median"], max(r["summary"]["gap_max"], 1e-17))
               for r in runs if r["backend"] == backend and r["summary"]["gap_max"] is not None]
     if points:
-        right.scatter(*zip(*points), label=backend, s=25, color=f"C{k % 10}")
+        right.scatter(*zip(*points), label=backend, s=25, color=colour[backend])
 right.axhline(results["settings"]["tolerances"]["gap"], color="r", ls="--", lw=0.8, label="gap tolerance")
 right.set(xscale="log", yscale="log", xlabel="median time per call (µs)", ylabel="max relative objective gap",
           title="time against accuracy (one point per set and mode)")
@@ -205,19 +207,22 @@ plt.show()
 #
 # ## Sequences: per-tick time and continuity
 #
-# On `crane-trajectory` the problems are consecutive ticks of one closed loop. Per tick: the time of each
-# back-end (warm started) and the tension step |T_k − T_{k−1}|.
+# On `crane-trajectory` the problems are consecutive ticks of one closed loop. Per tick: the time
+# (warm started) and the tension step |T_k − T_{k−1}| of the `SHOWN` back-ends with the smallest sgm on
+# that set, and the paper's `interval` rule.
 
 # %%
+SHOWN = 7
+warm_runs = {b: run_of("crane-trajectory", b, "warm") for b in backends}
+warm_runs = {b: r for b, r in warm_runs.items() if r is not None}
+ranked = sorted(warm_runs, key=lambda b: warm_runs[b]["summary"]["time_us"]["sgm"] or np.inf)
+shown = ranked[:SHOWN] + [b for b in ("interval",) if b in warm_runs and b not in ranked[:SHOWN]]
 fig, (top, bottom) = plt.subplots(2, 1, figsize=(12, 6), sharex=True)
-for k, backend in enumerate(backends):
-    run = run_of("crane-trajectory", backend, "warm")
-    if run is None:
-        continue
-    problems = run["problems"]
-    top.semilogy(problems["index"], problems["time_us"], lw=0.8, label=backend, color=f"C{k % 10}")
+for backend in shown:
+    problems = warm_runs[backend]["problems"]
+    top.semilogy(problems["index"], problems["time_us"], lw=0.8, label=backend, color=colour[backend])
     steps = np.array([np.nan if s is None else s for s in problems["step"]], dtype=float)
-    bottom.semilogy(problems["index"], steps, lw=0.8, color=f"C{k % 10}")
+    bottom.semilogy(problems["index"], steps, lw=0.8, color=colour[backend])
 top.set(ylabel="time per call (µs)", title="crane-trajectory, warm start")
 top.legend(fontsize=7, ncol=4)
 bottom.set(xlabel="tick", ylabel="max_i |T_k - T_(k-1)| (N)")
@@ -277,7 +282,7 @@ if profiles:
 # %%
 dense = next(s for s in results["sets"] if s["name"] == "random-dense")
 fig, ax = plt.subplots(figsize=(10, 4))
-for k, backend in enumerate(backends):
+for backend in backends:
     run = run_of("random-dense", backend, "cold")
     if run is None:
         continue
@@ -287,7 +292,7 @@ for k, backend in enumerate(backends):
     feasible = np.array(problems["lp_feasible"])
     n_values = [n for n in np.unique(cables) if np.any((cables == n) & feasible)]
     medians = [np.median(times[(cables == n) & feasible]) for n in n_values]
-    ax.plot(n_values, medians, "o-", ms=3, label=backend, color=f"C{k % 10}")
+    ax.plot(n_values, medians, "o-", ms=3, label=backend, color=colour[backend])
 ax.set(yscale="log", xlabel="number of cables n", ylabel="median time, feasible problems (µs)",
        title="random-dense: all wrench dimensions m pooled per n")
 ax.legend(fontsize=7, ncol=3)
