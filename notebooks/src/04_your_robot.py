@@ -12,7 +12,8 @@
 # 2. computes $W(x)$ and checks it against finite differences of the lengths,
 # 3. allocates tensions along a trajectory with a **continuity limit** `max_rate` and shows
 #    $|T_k - T_{k-1}| \le$ `max_rate` on every tick,
-# 4. draws the **wrench-feasibility map** of both robots over a grid of positions.
+# 4. draws the **wrench-feasibility map** of both robots over a grid of positions (LP margins, and the
+#    vectorised closed form `allocate_batch` as a fast check).
 #
 # Conventions: frame A has $y$ to the right and $z$ **down**; gravity is $(0, 9.81)$ m/s² in that frame.
 # Lengths in m, angles in rad, tensions in N, moments in N·m.
@@ -20,6 +21,7 @@
 # %%
 # %matplotlib inline
 import tempfile
+import time
 from collections import Counter
 from pathlib import Path
 
@@ -27,6 +29,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from taut import AllocationProblem, Allocator
+from taut.allocation import allocate_batch
 from taut.analysis.feasibility import required_wrench, wrench_feasibility
 from taut.robots import load_robot, robot_from_dict
 
@@ -241,11 +244,14 @@ z_grid = np.linspace(0.15, 1.85, 18)                    # m, down
 yy, zz = np.meshgrid(y_grid, z_grid)
 MAP_T_MIN, MAP_T_MAX = 10.0, 300.0                      # N
 
-maps = {"point mass": wrench_feasibility(point_mass, np.column_stack([yy.ravel(), zz.ravel()]),
-                                         t_min=MAP_T_MIN, t_max=MAP_T_MAX)}
+grids = {"point mass": (point_mass, np.column_stack([yy.ravel(), zz.ravel()]))}
 for psi in (0.0, 0.4):
-    poses = np.column_stack([yy.ravel(), zz.ravel(), np.full(yy.size, psi)])
-    maps[f"platform, ψ = {psi} rad"] = wrench_feasibility(platform, poses, t_min=MAP_T_MIN, t_max=MAP_T_MAX)
+    grids[f"platform, ψ = {psi} rad"] = (platform, np.column_stack([yy.ravel(), zz.ravel(), np.full(yy.size, psi)]))
+maps, map_times = {}, {}
+for label, (robot, poses) in grids.items():
+    start = time.perf_counter()
+    maps[label] = wrench_feasibility(robot, poses, t_min=MAP_T_MIN, t_max=MAP_T_MAX)   # one LP per pose
+    map_times[label] = time.perf_counter() - start
 
 fig, axes = plt.subplots(1, 3, figsize=(15, 4), sharey=True)
 levels = np.linspace(-150, 150, 13)
@@ -268,6 +274,26 @@ plt.show()
 # but the tensions that hold the weight with zero net moment are now distributed differently, and the
 # feasible region shifts and shrinks.
 #
+# For redundancy ≤ 1 (the platform) the same verdicts come much faster from `allocate_batch`: the exact
+# closed-form solution of the bounded minimum-norm allocation, vectorised over all grid points at once.
+# It reports `infeasible` exactly when no $T$ within the bounds produces the wrench (the interval of the
+# null-space variable is empty), so its verdict must match the LP's. (The point mass has redundancy 2:
+# there the LP it is.)
+
+# %%
+for psi in (0.0, 0.4):
+    poses = np.column_stack([yy.ravel(), zz.ravel(), np.full(yy.size, psi)])
+    lp, lp_time = maps[f"platform, ψ = {psi} rad"], map_times[f"platform, ψ = {psi} rad"]
+    start = time.perf_counter()
+    batch = allocate_batch(platform.structure_matrix(poses), required_wrench(platform, poses),
+                           t_min=MAP_T_MIN, t_max=MAP_T_MAX)
+    batch_time = time.perf_counter() - start
+    differ = batch.feasible != lp.feasible
+    print(f"ψ = {psi}: {len(poses)} poses, LP {1e3 * lp_time:.0f} ms, allocate_batch {1e3 * batch_time:.2f} ms, "
+          f"verdicts differ on {differ.sum()} poses")
+    assert np.all(np.abs(lp.margin[differ]) < 1e-6), "a disagreement away from the boundary"
+
+# %% [markdown]
 # The LP is the reference; for the path of section 3 the same analysis with the trajectory's
 # accelerations (`wrench_feasibility(platform, pose, wrench, ...)`) tells in advance whether the
 # allocator will ever need its fallback.
