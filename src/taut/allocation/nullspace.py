@@ -79,6 +79,8 @@ class TransposeQR:
         If LAPACK reports a failure.
     """
 
+    __slots__ = ("m", "n", "reflectors", "tau", "_lwork")  # built on every r = 1 control tick
+
     def __init__(self, W: FloatArray) -> None:
         self.m, self.n = W.shape
         self.reflectors, self.tau, _, info = dgeqrf(W.T)
