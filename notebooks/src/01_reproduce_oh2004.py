@@ -30,6 +30,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 from IPython.display import Markdown, display
 
+from taut.analysis.singularity import straight_through_crossings
 from taut.analysis.trajectory import paper_desired_trajectory
 from taut.config import load_config
 from taut.control import (ShipMotionBounds, body_coordinates, computed_bound, eq29_bound, gravity_bound,
@@ -174,6 +175,13 @@ for label, (scenario, backend) in RUNS.items():
           f"wall time {wall:.1f} s")
 
 # %%
+# Where W of the printed geometry is singular along x_d: a pulley cable running straight through its pulley.
+crossings = straight_through_crossings(robots["paper"], lambda t: paper_desired_trajectory(t)[0], 0.0, DURATION)
+for crossing in crossings:
+    print(f"printed geometry: cable {crossing.cable} straight through its pulley at t = {crossing.time:.3f} s "
+          f"(smallest singular value of W: {crossing.sigma_min_full:.1e})")
+
+
 def after_transient(log):
     return log["t"] >= TRANSIENT
 
@@ -187,6 +195,9 @@ def plot_tensions(ax, label, symlog=False):
     if np.isfinite(t_min):
         ax.axhline(t_min, color="r", ls="--", lw=0.8, label="T_min")
     ax.axvspan(0, TRANSIENT, color="0.9")
+    if label.startswith("paper"):
+        for crossing in crossings:
+            ax.axvline(crossing.time, color="r", lw=0.8, alpha=0.6)
     if symlog:
         ax.set_yscale("symlog", linthresh=100.0)
     ax.set(title=label, xlabel="t (s)", ylabel="T (N)")
@@ -223,8 +234,8 @@ for label in ("crane-full", "paper-full"):
 # %% [markdown]
 # The crane tracks well, and cable 1 goes negative — the paper's Fig. 5 story, with correct pulley
 # physics. In the printed geometry the tensions are tens of kN and several cables are negative: holding
-# C from anchors below it is expensive, and W loses rank where cable 5 runs straight through its pulley
-# (a singular crossing, first near t ≈ 2.86 s on this trajectory).
+# C from anchors below it is expensive, and W loses rank where a cable runs straight through its pulley
+# (red lines, computed above), where the tensions spike by orders of magnitude.
 #
 # ### Reduced system: positive tensions with the redundancy (Figs. 6–7)
 
@@ -237,6 +248,8 @@ for label in ("crane-reduced", "crane-reduced, interval", "paper-reduced"):
     log = results[label].log
     axes[2].plot(log["t"], np.degrees(log["psi_b"]), label=label)
 axes[2].axhspan(-20, 20, color="g", alpha=0.08, label="paper: ±20°")
+for crossing in crossings:
+    axes[2].axvline(crossing.time, color="r", lw=0.8, alpha=0.6)
 axes[2].set(title="uncontrolled ψ_b", xlabel="t (s)", ylabel="ψ_b (deg)", ylim=(-90, 90))
 axes[2].legend(fontsize=8)
 plt.tight_layout()
@@ -260,8 +273,9 @@ for label in ("crane-reduced", "crane-reduced, interval", "paper-reduced"):
 # ψ_b stays well inside ±20°. The interval rule keeps the same bounds but has no tension cost: its m
 # jumps between the ends of its interval, and so do the tensions. In the printed geometry no $T \ge$ 50 N
 # produces the wrench on almost any tick (all `relaxed`): the reduced matrix's null vector does not
-# involve cables 4–6, so the redundancy cannot lift them. ψ_b oscillates, then runs away near the first
-# straight-through pulley crossing; the run stops there cleanly, with its log kept up to that tick.
+# involve cables 4–6, so the redundancy cannot lift them. ψ_b oscillates, then runs away as the pose nears
+# the first straight-through pulley crossing (red line), where W becomes singular; the run stops cleanly, with its log kept up to that
+# tick.
 #
 # ## 4. Fig. 8: the feasible interval of m
 #
