@@ -5,13 +5,10 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
-import matplotlib
+from matplotlib.figure import Figure
+import numpy as np
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-
-from taut.sim.log import SimulationLog  # noqa: E402
+from taut.sim.log import SimulationLog
 
 _UNITS = {"y": "m", "z": "m", "psi": "rad"}
 
@@ -42,7 +39,8 @@ def plot_states(log: SimulationLog, path: str | Path) -> Path:
     t = log["t"]
     columns = 3
     rows = math.ceil(len(names) / columns)
-    fig, axes = plt.subplots(rows, columns, figsize=(4.0 * columns, 2.6 * rows), sharex=True, squeeze=False)
+    fig = Figure(figsize=(4.0 * columns, 2.6 * rows))
+    axes = fig.subplots(rows, columns, sharex=True, squeeze=False)
     for i, name in enumerate(names):
         ax = axes.flat[i]
         ax.plot(t, log["x"][:, i], label="actual", lw=1.2)
@@ -64,7 +62,8 @@ def plot_states(log: SimulationLog, path: str | Path) -> Path:
 def plot_tensions(log: SimulationLog, path: str | Path) -> Path:
     """Cable tensions with the T_min line (Figs. 5 and 7)."""
     t = log["t"]
-    fig, ax = plt.subplots(figsize=(8, 4))
+    fig = Figure(figsize=(8, 4))
+    ax = fig.subplots()
     for j, name in enumerate(log.metadata["cable_names"]):
         ax.plot(t, log["tensions"][:, j], lw=1.0, label=f"T{name}" if str(name).isdigit() else str(name))
     t_min = log.metadata.get("t_min", -math.inf)
@@ -90,7 +89,8 @@ def plot_null_space(log: SimulationLog, path: str | Path) -> Path | None:
         return None
     t = log["t"]
     lo, hi = interval[:, 0], interval[:, 1]
-    fig, ax = plt.subplots(figsize=(8, 4))
+    fig = Figure(figsize=(8, 4))
+    ax = fig.subplots()
     finite_lo, finite_hi = np.where(np.isfinite(lo), lo, np.nan), np.where(np.isfinite(hi), hi, np.nan)
     feasible = lo <= hi
     ax.fill_between(t, finite_lo, finite_hi, where=feasible, color="tab:green", alpha=0.25, label="feasible m")
@@ -113,7 +113,8 @@ def plot_psi_b(log: SimulationLog, path: str | Path) -> Path | None:
     psi = log["psi_b"]
     if not np.any(np.isfinite(psi)):
         return None
-    fig, ax = plt.subplots(figsize=(8, 3))
+    fig = Figure(figsize=(8, 3))
+    ax = fig.subplots()
     ax.plot(log["t"], np.degrees(psi), lw=1.0)
     for level in (-20.0, 20.0):
         ax.axhline(level, color="k", ls="--", lw=0.8)
@@ -139,5 +140,4 @@ def _save(fig, path: str | Path) -> Path:
     path = Path(path)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
-    plt.close(fig)
     return path

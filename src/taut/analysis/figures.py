@@ -10,23 +10,22 @@ import sys
 from pathlib import Path
 
 import matplotlib
+from matplotlib.axes import Axes
+from matplotlib.figure import Figure
+import numpy as np
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+from taut.analysis.feasibility import required_wrench, wrench_feasibility
+from taut.analysis.report import T_MIN, trajectory_feasibility
+from taut.analysis.singularity import straight_through_crossings
+from taut.analysis.trajectory import PAPER_DURATION, paper_desired_trajectory
+from taut.robots.dual_stage import REDUCED_DROP, SCENARIOS, dual_stage
+from taut.robots.layout import rotate
+from taut.robots.robot import CableRobot
 
-from taut.analysis.feasibility import required_wrench, wrench_feasibility  # noqa: E402
-from taut.analysis.report import T_MIN, trajectory_feasibility  # noqa: E402
-from taut.analysis.singularity import straight_through_crossings  # noqa: E402
-from taut.analysis.trajectory import PAPER_DURATION, paper_desired_trajectory  # noqa: E402
-from taut.robots.dual_stage import REDUCED_DROP, SCENARIOS, dual_stage  # noqa: E402
-from taut.robots.layout import rotate  # noqa: E402
-from taut.robots.robot import CableRobot  # noqa: E402
-
-COLOURS = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+COLOURS = matplotlib.rcParams["axes.prop_cycle"].by_key()["color"]
 
 
-def draw_robot(ax: plt.Axes, robot: CableRobot, x: np.ndarray, title: str) -> None:
+def draw_robot(ax: Axes, robot: CableRobot, x: np.ndarray, title: str) -> None:
     """Anchors, bodies (their cable points joined), cables and C's desired path, z down."""
     for j, (cable, points) in enumerate(zip(robot.cables, robot.route_points(x))):
         ax.plot(points[:, 0], points[:, 1], "-", color=COLOURS[j % len(COLOURS)], lw=1.4, label=f"cable {cable.name}")
@@ -51,7 +50,8 @@ def draw_robot(ax: plt.Axes, robot: CableRobot, x: np.ndarray, title: str) -> No
 
 
 def geometry_figure(out: Path) -> Path:
-    fig, axes = plt.subplots(1, 2, figsize=(12, 5.5))
+    fig = Figure(figsize=(12, 5.5))
+    axes = fig.subplots(1, 2)
     x0 = paper_desired_trajectory(np.array([0.0]))[0][0]
     for ax, scenario in zip(axes, SCENARIOS):
         draw_robot(ax, dual_stage(scenario), x0, f"{scenario}: pose x_d(0)")
@@ -59,12 +59,12 @@ def geometry_figure(out: Path) -> Path:
     fig.tight_layout()
     path = out / "geometry.png"
     fig.savefig(path, dpi=120)
-    plt.close(fig)
     return path
 
 
 def margin_figure(out: Path) -> Path:
-    fig, axes = plt.subplots(2, 1, figsize=(10, 7), sharex=True)
+    fig = Figure(figsize=(10, 7))
+    axes = fig.subplots(2, 1, sharex=True)
     for ax, scenario in zip(axes, SCENARIOS):
         result = trajectory_feasibility(scenario)
         for (system, load), report in result.reports.items():
@@ -84,13 +84,13 @@ def margin_figure(out: Path) -> Path:
     fig.tight_layout()
     path = out / "margin_trajectory.png"
     fig.savefig(path, dpi=120)
-    plt.close(fig)
     return path
 
 
 def margin_map_figure(out: Path, n_grid: int = 31) -> Path:
     """Static reduced and full margins over a grid of C positions, B at x_d(0), psi = 0."""
-    fig, axes = plt.subplots(2, 2, figsize=(11, 9))
+    fig = Figure(figsize=(11, 9))
+    axes = fig.subplots(2, 2)
     y = np.linspace(-0.6, 0.6, n_grid)
     z = np.linspace(1.2, 2.2, n_grid)
     yy, zz = np.meshgrid(y, z)
@@ -116,14 +116,14 @@ def margin_map_figure(out: Path, n_grid: int = 31) -> Path:
     fig.tight_layout()
     out_path = out / "margin_map.png"
     fig.savefig(out_path, dpi=110)
-    plt.close(fig)
     return out_path
 
 
 def singular_value_figure(out: Path) -> Path:
     times = np.linspace(0.0, PAPER_DURATION, 2001)
     poses = paper_desired_trajectory(times)[0]
-    fig, ax = plt.subplots(figsize=(10, 4))
+    fig = Figure(figsize=(10, 4))
+    ax = fig.subplots()
     for scenario in SCENARIOS:
         robot = dual_stage(scenario)
         W = robot.structure_matrix(poses)
@@ -141,7 +141,6 @@ def singular_value_figure(out: Path) -> Path:
     fig.tight_layout()
     path = out / "singular_values.png"
     fig.savefig(path, dpi=120)
-    plt.close(fig)
     return path
 
 
