@@ -9,6 +9,7 @@ faces with at most r active bounds (each solved from its KKT system).
 
 from __future__ import annotations
 
+import functools
 import importlib.util
 import itertools
 from dataclasses import dataclass
@@ -288,6 +289,47 @@ def test_solve_after_infeasible_recovers(backend):
     backend.solve(_infeasible_problem().qp())
     _check(backend.name, _assert_matches_reference, backend.name, CASES[0], backend.solve(CASES[0].problem.qp()),
            label=CASES[0].label)
+
+
+@functools.lru_cache(maxsize=None)
+def _marginally_infeasible_problem(seed: int, excess: float) -> AllocationProblem:
+    """A 5x6 problem whose wrench lies just outside the feasible set (relative ``excess`` past its edge).
+
+    The edge is found by bisection with the LP along ``w = W T0 + s d``; such
+    problems are where some iterative solvers' infeasibility tests do not fire.
+    """
+    rng = np.random.default_rng(seed)
+    W = rng.normal(size=(5, 6))
+    w0, direction = W @ rng.uniform(40.0, 300.0, 6), rng.normal(size=5)
+    t_max = 400.0 if seed % 2 == 0 else np.inf
+
+    def feasible(s: float) -> bool:
+        bounds = [(10.0, None if np.isinf(t_max) else t_max)] * 6
+        return linprog(np.zeros(6), A_eq=W, b_eq=w0 + s * direction, bounds=bounds, method="highs").status == 0
+
+    lo, hi = 0.0, 1.0
+    while feasible(hi):
+        hi *= 2.0
+    for _ in range(60):
+        lo, hi = ((lo + hi) / 2, hi) if feasible((lo + hi) / 2) else (lo, (lo + hi) / 2)
+    s = hi * (1.0 + excess)
+    assert not feasible(s)
+    return AllocationProblem(W=W, w=w0 + s * direction, t_min=10.0, t_max=t_max)
+
+
+#: Iterations a solver may spend on a 5x6 problem it cannot solve before giving up: ~10x the most
+#: a feasible test or crane problem takes (475, SCS). Counted, not timed: tests never assert speed.
+INFEASIBLE_ITERATION_BUDGET = 5_000
+
+
+@pytest.mark.parametrize("seed, excess", [(0, 1e-3), (2, 1e-6)])
+@pytest.mark.parametrize("name", [n for n in VARIANTS if n.startswith("qpsolvers:")])
+def test_marginally_infeasible_problem_ends_within_an_iteration_budget(name, seed, excess):
+    """proxqp's own limit (1e4 outer x 1.5e3 inner iterations) ran ~16 s on such a problem, scs's 1e5."""
+    problem = _marginally_infeasible_problem(seed, excess)
+    solution = make_backend(name).solve(problem.qp())
+    if solution.iterations is not None:
+        assert solution.iterations <= INFEASIBLE_ITERATION_BUDGET, (solution.iterations, solution.message)
 
 
 def _sequence(length: int = 8) -> list[AllocationProblem]:

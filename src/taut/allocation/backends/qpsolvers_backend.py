@@ -62,10 +62,15 @@ DEFAULT_OPTIONS: dict[str, dict[str, Any]] = {
     # raise_error=False keeps osqp 1.x from warning about its future default.
     "osqp": {"eps_abs": 1e-9, "eps_rel": 1e-9, "polishing": True, "max_iter": 100000, "raise_error": False},
     "piqp": {"eps_abs": 1e-9, "eps_rel": 1e-9},
-    "proxqp": {"eps_abs": 1e-9, "eps_rel": 0.0},
+    # proxqp's own max_iter (10 000 outer iterations of up to 1 500 inner ones) lets a marginally
+    # infeasible 5x6 problem run ~10-18 s before PROXQP_MAX_ITER_REACHED; its infeasibility test
+    # (eps_primal_inf 1e-4) does not fire on those. Feasible problems take <= 11 iterations.
+    "proxqp": {"eps_abs": 1e-9, "eps_rel": 0.0, "max_iter": 100},
     "qpalm": {"eps_abs": 1e-10, "eps_rel": 1e-10, "max_iter": 100000},
     "qtqp": {"tol_feas": 1e-9, "tol_gap_abs": 1e-9, "tol_gap_rel": 1e-9},
-    "scs": {"eps_abs": 1e-9, "eps_rel": 1e-9, "max_iters": 100000},
+    # max_iters 5000, not 1e5: feasible test and crane problems take <= 475 iterations, while a
+    # marginally infeasible 5x6 problem ran all 1e5 (~120 ms) undetected.
+    "scs": {"eps_abs": 1e-9, "eps_rel": 1e-9, "max_iters": 5000},
     "sip": {"eps_abs": 1e-9, "eps_rel": 1e-9},
 }
 
