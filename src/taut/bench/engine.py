@@ -13,6 +13,7 @@ from typing import Any, Callable
 
 from taut.bench import batch, closedloop, fastpath
 from taut.bench.contenders import applicable, make_contender, raw_solvers_for
+from taut.bench.isolation import run_isolated
 from taut.bench.machine import machine_info, package_versions
 from taut.bench.metrics import TIME_SHIFT_US, Tolerances
 from taut.bench.problems import ProblemSet
@@ -64,6 +65,35 @@ def _planned_calls(problem_set: ProblemSet, backend: str) -> int:
     return total
 
 
+def _run_backend(backend: str, built: dict[str, ProblemSet], references: dict, suite: Suite,
+                 tolerances: Tolerances, send: Callable[[tuple], None]) -> None:
+    """Every set for one back-end (runs in the worker of :func:`run_isolated`); results go through ``send``."""
+    contender, why = make_contender(backend)
+    if contender is None:
+        send(("unavailable", backend, why))
+        return
+    repeats = suite.repeats_override.get(backend, suite.repeats)
+    raws = raw_solvers_for(backend)
+    for name, problem_set in built.items():
+        if problem_set.pending or not problem_set.problems:
+            continue
+        for mode in ("cold", "warm") if problem_set.sequence_groups else ("cold",):
+            send(("where", f"{backend} on {name} ({mode})"))
+            started = time.perf_counter()
+            try:
+                with warnings.catch_warnings():
+                    warnings.simplefilter("ignore")
+                    run = run_set(problem_set, contender, raws, references[name], repeats, mode, tolerances,
+                                  lambda count: send(("progress", count)))
+            except Exception as error:  # noqa: BLE001 -- Allocator.solve must not raise; if it does, say so
+                send(("unavailable", f"{backend} on {name} ({mode})", f"raised {type(error).__name__}: {error}"))
+                continue
+            if len(run):
+                entry = run_to_json(run)
+                entry["wall_s"] = round(time.perf_counter() - started, 2)
+                send(("run", entry))
+
+
 def run_suite(suite: Suite, backends: list[str] | None = None, sets: list[str] | None = None,
               quick: bool = False, command: str = "", progress: Callable[[int], None] | None = None,
               set_total: Callable[[int], None] | None = None,
@@ -101,23 +131,23 @@ def run_suite(suite: Suite, backends: list[str] | None = None, sets: list[str] |
     if set_total is not None:
         set_total(sum(_planned_calls(s, b) for s in built.values() for b in chosen))
     for backend in chosen:
-        contender, why = make_contender(backend)
-        if contender is None:
-            results["unavailable"][backend] = why
-            continue
-        repeats = suite.repeats_override.get(backend, suite.repeats)
-        for name, problem_set in built.items():
-            if problem_set.pending or not problem_set.problems:
-                continue
-            log(f"{backend} on {name}")
-            raws = raw_solvers_for(backend)
-            for mode in ("cold", "warm") if problem_set.sequence_groups else ("cold",):
-                with warnings.catch_warnings():
-                    warnings.simplefilter("ignore")
-                    run = run_set(problem_set, contender, raws, references[name], repeats, mode, tolerances,
-                                  progress)
-                if len(run):
-                    results["runs"].append(run_to_json(run))
+        def work(send: Callable[[tuple], None], backend: str = backend) -> None:
+            _run_backend(backend, built, references, suite, tolerances, send)
+
+        def relay(message: tuple) -> None:
+            kind = message[0]
+            if kind == "run":
+                results["runs"].append(message[1])
+            elif kind == "progress" and progress is not None:
+                progress(message[1])
+            elif kind == "unavailable":
+                results["unavailable"][message[1]] = message[2]
+            elif kind == "where":
+                log(message[1])
+
+        stopped = run_isolated(work, suite.backend_timeout_s, relay)
+        if stopped is not None:
+            results["unavailable"][backend] = stopped
     trajectory = built.get("crane-trajectory")
     if trajectory is None or trajectory.pending:
         results["fast_path"] = {"pending": "the crane-trajectory set is not part of this run or not available"}

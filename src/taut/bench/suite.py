@@ -72,6 +72,7 @@ class Suite(_Table):
     backends: list[str] | Literal["all"]
     exclude: dict[str, str] = Field(default_factory=dict, description="back-end -> reason (with 'all')")
     repeats_override: dict[str, int] = Field(default_factory=dict, description="fewer passes for slow back-ends")
+    backend_timeout_s: float = Field(gt=0.0, description="wall-time budget of one back-end over all sets, s")
     sets: SetSizes
     fast_path: FastPath
     closed_loop: ClosedLoop
