@@ -18,6 +18,7 @@ import numpy as np
 import pytest
 from scipy.optimize import linprog
 
+from taut.allocation.allocator import Allocator
 from taut.allocation.backends.base import BackendOptionError
 from taut.allocation.problem import AllocationProblem, QPData, QuadraticTerm
 from taut.allocation.registry import available_backends, make_backend, spec_of
@@ -332,8 +333,8 @@ def test_marginally_infeasible_problem_ends_within_an_iteration_budget(name, see
         assert solution.iterations <= INFEASIBLE_ITERATION_BUDGET, (solution.iterations, solution.message)
 
 
-def _sequence(length: int = 8) -> list[AllocationProblem]:
-    """Same-shape problems along a smooth path, like a control loop's ticks."""
+def _sequence(length: int = 8, t_max: float | None = None) -> list[AllocationProblem]:
+    """Same-shape problems along a smooth path, like a control loop's ticks (``t_max``: override)."""
     case = CASES[0].problem
     rng = np.random.default_rng(11)
     T0 = rng.uniform(40.0, 120.0, case.n)
@@ -341,7 +342,8 @@ def _sequence(length: int = 8) -> list[AllocationProblem]:
     problems = []
     for k in range(length):
         W = case.W + 0.02 * k * drift
-        problems.append(AllocationProblem(W=W, w=W @ (T0 + 2.0 * k), t_min=case.t_min, t_max=case.t_max,
+        problems.append(AllocationProblem(W=W, w=W @ (T0 + 2.0 * k), t_min=case.t_min,
+                                          t_max=case.t_max if t_max is None else t_max,
                                           t_ref=case.t_ref, terms=case.terms))
     return problems
 
@@ -359,6 +361,33 @@ def test_persistent_sequence_matches_cold_solves(name):
         J_exact = problem.objective(exact_optimum(problem.qp()))
         assert abs(J_warm - J_exact) <= RTOL_OBJECTIVE * J_exact
         previous = warm.tensions
+
+
+@pytest.mark.parametrize("t_max", [None, np.inf])
+@pytest.mark.parametrize("max_rate", [None, 30.0])
+@pytest.mark.parametrize("name", [n for n in VARIANTS if n.startswith("qpsolvers:")])
+def test_warm_started_allocator_matches_cold_solves(name, max_rate, t_max):
+    """Ticks warm started from the previous tensions give the cold solve's status and answer.
+
+    The previous tensions sit on the active t_min bound (no rate limit) or inside
+    the rate-limited box.  cvxopt given them as ``initvals`` (with t_max = inf, as
+    on the crane) hit its iteration limit on 299 of 300 recorded crane ticks.
+    """
+    warm = Allocator(name, fallback="none", max_rate=max_rate)
+    cold_backend = make_backend(name)
+    for problem in _sequence(t_max=t_max):
+        previous = warm.previous_tensions
+        t_lo, t_hi = problem.t_min, problem.t_max
+        if previous is not None and max_rate is not None:
+            t_lo, t_hi = np.maximum(t_lo, previous - max_rate), np.minimum(t_hi, previous + max_rate)
+        bounded = AllocationProblem(W=problem.W, w=problem.w, t_min=t_lo, t_max=t_hi, t_ref=problem.t_ref,
+                                    terms=problem.terms)
+        result = warm.solve(problem)
+        reference = Allocator(cold_backend, fallback="none").solve(bounded)
+        assert result.status is reference.status, (result.message, reference.message)
+        np.testing.assert_allclose(result.tensions, reference.tensions, rtol=0,
+                                   atol=RTOL_FEASIBILITY * float(np.max(np.abs(reference.tensions))))
+        assert abs(result.objective - reference.objective) <= RTOL_OBJECTIVE * abs(reference.objective)
 
 
 @pytest.mark.skipif("osqp" not in VARIANTS, reason="osqp not installed")

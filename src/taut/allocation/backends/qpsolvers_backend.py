@@ -18,6 +18,8 @@ Per-solver choices
 * ECOS rejects infinite bounds; for it the box is passed as inequality rows
   ``G T <= h`` holding only the finite bounds, and its multipliers of those
   rows are mapped back onto ``z``.
+* Warm start (``qp.t_warm`` as ``initvals``) only for the solvers in
+  :data:`WARM_START_SOLVERS`; cvxopt is solved cold (:data:`COLD_START_ONLY`).
 * Solvers in :data:`EXCLUDED_SOLVERS` are not offered (see the reasons there).
 
 qpsolvers does not tell an infeasible problem from a failed solve; the
@@ -72,6 +74,19 @@ DEFAULT_OPTIONS: dict[str, dict[str, Any]] = {
     # marginally infeasible 5x6 problem ran all 1e5 (~120 ms) undetected.
     "scs": {"eps_abs": 1e-9, "eps_rel": 1e-9, "max_iters": 5000},
     "sip": {"eps_abs": 1e-9, "eps_rel": 1e-9},
+}
+
+#: Solvers whose qpsolvers 4.13 wrapper uses ``initvals`` as a primal warm start; ``qp.t_warm`` is
+#: passed to them only.  The wrappers of clarabel, daqp, ecos, highs, piqp, qtqp and quadprog ignore
+#: it (most with a warning per call); cvxopt would use it but is worse for it (:data:`COLD_START_ONLY`).
+WARM_START_SOLVERS = frozenset({"osqp", "proxqp", "qpalm", "scs", "pyqpmad", "sip"})
+
+#: Solvers that would take ``initvals`` but are solved cold, with the measured reason.
+COLD_START_ONLY: dict[str, str] = {
+    "cvxopt": "qpsolvers passes only x; cvxopt's coneqp then starts the slacks s and multipliers z at 1 "
+              "instead of its own centred point, and an infinite t_max gives rows with h = inf: on 300 "
+              "recorded crane ticks (t_max = inf) warm started from the previous tensions 299 ended at "
+              "maxiters (status 'unknown'), 2 still with only the finite bounds passed; cold, 300 optimal",
 }
 
 #: Solvers that reject infinite bounds.
@@ -168,7 +183,7 @@ class QpsolversBackend:
 
     Stateless apart from the options: qpsolvers builds the solver's data on
     every call (it has no persistent workspace); ``qp.t_warm`` is passed as
-    ``initvals`` to the solvers that use it.
+    ``initvals`` to the solvers in :data:`WARM_START_SOLVERS` only.
     """
 
     def __init__(self, solver: str, options: dict[str, Any]) -> None:
@@ -181,6 +196,7 @@ class QpsolversBackend:
         self._finite_bounds_only = solver in FINITE_BOUNDS_ONLY
         self._exact_symmetry = solver in EXACT_SYMMETRY_ONLY
         self._silent = solver in SILENT_SOLVERS and not options.get("verbose", False)
+        self._warm_start = solver in WARM_START_SOLVERS
         self._check_options(options)
 
     def _check_options(self, options: dict[str, Any]) -> None:
@@ -235,11 +251,12 @@ class QpsolversBackend:
         from qpsolvers import solve_problem
 
         problem, box_rows = self._problem(qp)
+        initvals = qp.t_warm if self._warm_start else None
         if self._silent:
-            return solve_problem(problem, solver=self.solver, initvals=qp.t_warm, **self.options), [], box_rows
+            return solve_problem(problem, solver=self.solver, initvals=initvals, **self.options), [], box_rows
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
-            solution = solve_problem(problem, solver=self.solver, initvals=qp.t_warm, **self.options)
+            solution = solve_problem(problem, solver=self.solver, initvals=initvals, **self.options)
         return solution, caught, box_rows
 
     def solve(self, qp: QPData) -> BackendSolution:
