@@ -20,10 +20,15 @@ an interior-point method without warm start, so ``qp.t_warm`` is not used;
 what is saved is the set-up (allocation, equilibration structure, symbolic
 factorisation).
 
+Cost normalisation: Clarabel gets ``P = H / c``, ``q = f / c`` with
+``c = max(|H|, |f|)`` (:func:`cost_scale`); the minimiser is the same, and
+without it Clarabel cycled to its iteration limit on ~11 % of the recorded
+crane ticks (objectives ~1e7, see :func:`cost_scale`).
+
 Multipliers: Clarabel's dual ``z`` satisfies ``P x + q + A'z = 0`` with
-``z >= 0`` on the nonnegative cone, so ``z[:m]`` is taut's ``y`` and a lower
-bound row (``-T_i + s = -t_lo,i``) contributes ``-z`` to ``z_i`` (negative at
-an active lower bound, taut's convention), an upper bound row ``+z``.
+``z >= 0`` on the nonnegative cone, so ``c z[:m]`` is taut's ``y`` and a lower
+bound row (``-T_i + s = -t_lo,i``) contributes ``-c z`` to ``z_i`` (negative at
+an active lower bound, taut's convention), an upper bound row ``+c z``.
 
 Raw call (for benchmarks)
 -------------------------
@@ -31,7 +36,7 @@ Raw call (for benchmarks)
 
     backend = make_backend(None, {})
     backend.solve(qp)                               # builds the solver
-    args = backend.raw_arguments(qp)                # (Px, q, Ax, b) as clarabel wants them
+    args = backend.raw_arguments(qp)                # (Px, q, Ax, b) as clarabel gets them (cost / c)
     update_and_solve(backend.solver, *args)         # the raw clarabel call
     backend.solve(qp)                               # the same through taut
 """
@@ -71,6 +76,18 @@ _STATUS = {
     "MaxTime": Status.INACCURATE,
     "InsufficientProgress": Status.INACCURATE,
 }
+
+
+def cost_scale(qp: QPData) -> float:
+    """Largest cost coefficient, ``max(|H|, |f|)``: what the objective is divided by for Clarabel.
+
+    Clarabel's own equilibration does not normalise objectives of ~1e7 (kN
+    tensions, a weighted quadratic term: ``|f|`` ~ 1.4e4 on the crane): on 17 of
+    150 recorded crane ticks its homogeneous embedding then cycled (gap ~2,
+    kappa/tau ~300) until MaxIterations, 3 kN from the optimum.  Normalised, all
+    150 solve in <= 8 iterations.
+    """
+    return max(float(np.max(np.abs(qp.H))), float(np.max(np.abs(qp.f))), np.finfo(float).tiny)
 
 
 def update_and_solve(solver: Any, Px: FloatArray, q: FloatArray, Ax: FloatArray, b: FloatArray) -> Any:
@@ -122,6 +139,8 @@ class _Structure:
         indptr = np.concatenate([[0], np.cumsum(structural.sum(axis=0))])
         self.A = sp.csc_matrix((np.zeros(row_of.size), row_of, indptr), shape=dense.shape)
         self.b = np.empty(m + n_lo + n_hi)
+        self.q = np.empty(n)
+        self.cost_scale = 1.0
         # z_i = -(dual of its lower row) + (dual of its upper row), as one product.
         self._bound_signs = np.zeros((n, n_lo + n_hi))
         self._bound_signs[self.lower, np.arange(n_lo)] = -1.0
@@ -145,19 +164,30 @@ class _Structure:
         return qp.m, qp.n, np.isfinite(qp.t_lo).tobytes(), np.isfinite(qp.t_hi).tobytes()
 
     def fill(self, qp: QPData) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
-        """(Px, q, Ax, b) of ``qp`` in this structure's order (reused buffers)."""
+        """(Px, q, Ax, b) of ``qp`` in this structure's order (reused buffers), cost normalised.
+
+        The objective is divided by :func:`cost_scale` (kept in :attr:`cost_scale`
+        to map the multipliers back); the minimiser is unchanged.
+        """
         m, n_lo = self.m, self.lower.size
+        self.cost_scale = scale = cost_scale(qp)
         np.take(qp.H, self._p_flat, out=self.Px)
+        self.Px /= scale
+        np.divide(qp.f, scale, out=self.q)
         self.Ax.put(self._w_positions, qp.W.take(self._w_flat))
         b = self.b
         b[:m] = qp.w
         np.negative(qp.t_lo.take(self.lower), out=b[m:m + n_lo])
         qp.t_hi.take(self.upper, out=b[m + n_lo:])
-        return self.Px, qp.f, self.Ax, b
+        return self.Px, self.q, self.Ax, b
+
+    def eq_multipliers(self, z: FloatArray) -> FloatArray:
+        """Clarabel's zero-cone duals as taut's ``y`` (length m), in the unscaled objective's units."""
+        return z[:self.m] * self.cost_scale
 
     def bound_multipliers(self, z: FloatArray) -> FloatArray:
-        """Clarabel's cone duals of the bound rows as taut's ``z`` (length n)."""
-        return self._bound_signs @ z[self.m:]
+        """Clarabel's cone duals of the bound rows as taut's ``z`` (length n), unscaled."""
+        return self._bound_signs @ z[self.m:] * self.cost_scale
 
 
 class ClarabelBackend:
@@ -231,7 +261,7 @@ class ClarabelBackend:
             x = np.array(solution.x, dtype=float)
             z = np.array(solution.z, dtype=float)
             if math.isfinite(x @ x + z @ z):      # a NaN or inf anywhere propagates into the sum
-                return BackendSolution(x, status, status_name, eq_multipliers=z[:qp.m],
+                return BackendSolution(x, status, status_name, eq_multipliers=self._structure.eq_multipliers(z),
                                        bound_multipliers=self._structure.bound_multipliers(z),
                                        iterations=iterations)
             status, status_name = Status.FAILED, status_name + "; non-finite solution"
