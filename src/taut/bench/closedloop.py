@@ -17,7 +17,8 @@ import numpy as np
 from taut.bench.suite import ClosedLoop
 
 #: Back-ends for the closed loop when the suite names none: exact ones for r = 1 and the persistent ones.
-DEFAULT_BACKENDS = ("qpsolvers:daqp", "closed-form", "interval", "qpsolvers:quadprog", "osqp", "clarabel", "cvxpy")
+DEFAULT_BACKENDS = ("qpsolvers:daqp", "daqp", "closed-form", "interval", "qpsolvers:quadprog", "osqp", "clarabel",
+                    "cvxpy")
 
 
 def measure(settings: ClosedLoop, chosen: list[str], log: Callable[[str], None] = lambda _: None) -> dict[str, Any]:

@@ -61,8 +61,10 @@ def raw_solvers_for(backend: str) -> list[raw.RawSolver]:
     ``qpsolvers:<s>``: ``qpsolvers.solve_qp`` with the back-end's default
     options, plus the solver's own API for daqp and quadprog; ``osqp`` and
     ``clarabel``: a persistent workspace updated in place; ``cvxpy[:S]``:
-    cvxpy re-solving its own parameterised problem; ``closed-form`` and
-    ``interval``: the raw daqp call (the fastest exact solver available).
+    cvxpy re-solving its own parameterised problem; ``daqp``: ``daqp.solve``
+    (without the warm start the back-end passes as ``primal_start``);
+    ``closed-form`` and ``interval``: the raw daqp call (the fastest exact
+    solver available).
     """
     family, _, variant = backend.partition(":")
     if family == "qpsolvers":
@@ -86,7 +88,7 @@ def raw_solvers_for(backend: str) -> list[raw.RawSolver]:
 
         solver = (variant or cvxpy_backend.DEFAULT_SOLVER).upper()
         return [raw.CvxpyRaw(solver, cvxpy_backend.DEFAULT_OPTIONS.get(solver, {}))]
-    if family in ("closed-form", "interval"):
+    if family in ("daqp", "closed-form", "interval"):
         return [raw.DaqpRaw()]
     return []
 

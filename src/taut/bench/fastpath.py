@@ -26,7 +26,7 @@ from taut.bench.profiling import top_functions
 from taut.bench.runner import run_group
 
 #: Exact back-ends that compete for "the fastest exact back-end" on 5x6 (r = 1).
-EXACT_CANDIDATES = ("closed-form", "qpsolvers:daqp", "qpsolvers:quadprog", "qpsolvers:pyqpmad",
+EXACT_CANDIDATES = ("daqp", "closed-form", "qpsolvers:daqp", "qpsolvers:quadprog", "qpsolvers:pyqpmad",
                     "qpsolvers:piqp")
 
 #: Persistent back-ends and their target ratio to their own raw call (see contenders.raw_solvers_for).
@@ -54,8 +54,8 @@ def measure(problem_set: ProblemSet, available: list[str], repeats: int, with_pr
             log: Callable[[str], None] = lambda _: None) -> dict[str, Any]:
     """All fast-path ratios on ``problem_set`` (a 5x6 sequence), for the back-ends in ``available``.
 
-    With ``with_profile``, :func:`profile` the fastest exact back-end, the
-    default ``qpsolvers:daqp`` and every persistent back-end that misses its target.
+    With ``with_profile``, :func:`profile` the fastest exact back-end, ``daqp``,
+    the default ``qpsolvers:daqp`` and every persistent back-end that misses its target.
     """
     items = list(problem_set.problems)
     out: dict[str, Any] = {"set": problem_set.name, "problems": len(items), "repeats": repeats,
@@ -77,7 +77,7 @@ def measure(problem_set: ProblemSet, available: list[str], repeats: int, with_pr
         out["fastest_exact_met"] = fastest["met"]
         if with_profile:
             out["profiles"] = [profile(items, name, repeats)
-                               for name in dict.fromkeys([fastest["backend"], "qpsolvers:daqp"])
+                               for name in dict.fromkeys([fastest["backend"], "daqp", "qpsolvers:daqp"])
                                if any(entry["backend"] == name for entry in out["exact"])]
     for backend, target in PERSISTENT_TARGETS.items():
         if backend not in available:
@@ -124,7 +124,8 @@ def profile(items: list, backend: str, repeats: int) -> dict[str, Any]:
     allocator = Allocator(backend, fallback="none")
     daqp_raw = raw.DaqpRaw()
     parts: dict[str, list[float]] = {name: [] for name in (
-        "AllocationProblem(...)", "problem.qp()", "backend.solve(qp)", "raw daqp call", "check_tensions",
+        "AllocationProblem(...)", "problem.qp()", "backend.solve(qp)", "raw daqp call (reference)",
+        "check_tensions",
         "null-space info (r = 1)", "Allocator.solve")}
     count = max(3, repeats)
     for item in items:
@@ -137,7 +138,7 @@ def profile(items: list, backend: str, repeats: int) -> dict[str, Any]:
                                       terms=problem.terms), count))
         parts["problem.qp()"].append(_median_us(lambda: problem.qp(), count))
         parts["backend.solve(qp)"].append(_median_us(lambda: allocator.backend.solve(qp), count))
-        parts["raw daqp call"].append(_median_us(lambda: daqp_raw.solve(qp), count))
+        parts["raw daqp call (reference)"].append(_median_us(lambda: daqp_raw.solve(qp), count))
         parts["check_tensions"].append(_median_us(
             lambda: check_tensions(qp.W, qp.w, qp.t_lo, qp.t_hi, tensions, problem.scale,
                                    allocator.rtol_residual, allocator.rtol_bound), count))
@@ -150,7 +151,8 @@ def profile(items: list, backend: str, repeats: int) -> dict[str, Any]:
                                                  "null-space info (r = 1)")]
     medians["rest (result, warm start, bookkeeping)"] = medians["Allocator.solve"] - sum(inside)
     medians["backend adapter (backend.solve - raw daqp)"] = (
-        medians["backend.solve(qp)"] - medians["raw daqp call"] if backend == "qpsolvers:daqp" else None)
+        medians["backend.solve(qp)"] - medians["raw daqp call (reference)"]
+        if backend in ("daqp", "qpsolvers:daqp") else None)
     problems = iter([item.problem for item in items])
     allocator.reset()
     return {"backend": backend, "median_us": medians,

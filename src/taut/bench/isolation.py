@@ -1,8 +1,8 @@
 """Run one back-end's share of a suite in a forked worker, so that a hang or a crash costs only that back-end.
 
 A solver stuck inside its C code cannot be interrupted from Python (observed:
-proxqp once spun for minutes on one static-grid problem in a full run and
-finished in milliseconds on the same problem in isolation).  The worker
+a full run spent minutes inside proxqp on the static-grid set, whose default
+iteration limits allowed 10-18 s per marginally infeasible problem).  The worker
 inherits the problem sets by ``fork`` and sends back messages through a pipe;
 the parent relays them and kills the worker when the back-end's time budget
 is spent.
