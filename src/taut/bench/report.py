@@ -43,6 +43,52 @@ def _num_list(values: list[float] | None) -> str:
     return "–" if not values else "/".join(f"{v:.2f}" for v in values)
 
 
+def headline(results: dict[str, Any]) -> list[str]:
+    """Per back-end totals over every set (cold start) and the fast-path figures, in a few lines."""
+    totals: dict[str, dict[str, float]] = {}
+    for run in results["runs"]:
+        if run["mode"] != "cold":
+            continue
+        entry = totals.setdefault(run["backend"], {"problems": 0, "feasible": 0, "optimal": 0, "agree": 0,
+                                                   "false": 0, "flagged": 0, "missed": 0, "crane": None})
+        summary, outcomes = run["summary"], run["summary"]["outcomes"]
+        entry["problems"] += summary["problems"]
+        entry["feasible"] += summary["lp_feasible"]
+        entry["optimal"] += outcomes["optimal"]
+        entry["agree"] += outcomes["optimal"] + outcomes["suboptimal"] + outcomes["infeasible"]
+        entry["false"] += summary["false_solved"]
+        entry["flagged"] += outcomes["flagged"]
+        entry["missed"] += outcomes["missed"] + outcomes["failed"]
+        if run["set"] == "crane-trajectory":
+            entry["crane"] = summary["time_us"]["median"]
+    rows = sorted(totals.items(), key=lambda item: (-item[1]["optimal"] / max(1, item[1]["feasible"]),
+                                                    item[1]["crane"] or float("inf")))
+    lines = ["## Headline", "",
+             "Totals over every set, cold start (each problem once per back-end; r = 2 sets skipped by the "
+             "r ≤ 1 back-ends).", ""]
+    lines += _table(["back-end", "problems", "verified optimal / LP-feasible", "status agrees with LP",
+                     "false solved", "flagged inaccurate", "missed or failed", "crane-trajectory median µs"],
+                    [[f"`{name}`", str(e["problems"]), f"{e['optimal']}/{e['feasible']}",
+                      f"{e['agree']}/{e['problems']}", str(e["false"]), str(e["flagged"]), str(e["missed"]),
+                      _num(e["crane"])] for name, e in rows])
+    fast = results.get("fast_path", {})
+    if "exact" in fast:
+        items = [f"`{e['backend']}` {_num(e['ratio'])}× its {e['raw']} raw call ({_num(e['taut_median_us'])} vs "
+                 f"{_num(e['raw_median_us'])} µs, target ≤ {e['target']}: {'met' if e['met'] else 'missed'})"
+                 for e in fast["persistent"]]
+        fastest = next(e for e in fast["exact"] if e["backend"] == fast["fastest_exact"])
+        items.insert(0, f"fastest exact `{fastest['backend']}` {_num(fastest['ratio'])}× raw daqp "
+                        f"({_num(fastest['taut_median_us'])} vs {_num(fastest['raw_median_us'])} µs, target ≤ 1.5: "
+                        f"{'met' if fastest['met'] else 'missed'})")
+        lines += ["Fast path on `crane-trajectory` (warm, interleaved): " + "; ".join(items) + ".", ""]
+    batch = results.get("batch", {})
+    if "us_per_problem" in batch:
+        lines += [f"`allocate_batch`: {_num(batch['us_per_problem'])} µs per 5×6 problem in a batch of "
+                  f"{batch['size']} (target ≤ 0.5: {'met' if batch['met'] else 'missed'}), max relative difference "
+                  f"to per-call {_num(batch['agreement_max_relative'])}.", ""]
+    return lines
+
+
 def _fast_path(results: dict[str, Any]) -> list[str]:
     fast = results.get("fast_path", {})
     lines = ["## Fast path (targets of issue 5)", ""]
@@ -226,7 +272,7 @@ def write_report(results: dict[str, Any]) -> str:
     if settings["skipped_backends"] or results.get("unavailable"):
         skipped = {**settings["skipped_backends"], **results.get("unavailable", {})}
         lines += ["Back-ends left out: " + "; ".join(f"`{k}` ({v})" for k, v in skipped.items()), ""]
-    lines += (_fast_path(results) + _batch(results) + _set_tables(results) + _cold_vs_warm(results)
+    lines += (headline(results) + _fast_path(results) + _batch(results) + _set_tables(results) + _cold_vs_warm(results)
               + _scaling(results) + _closed_loop(results))
     lines += ["Plots next to this file: `time_per_backend.png`, `time_vs_accuracy.png`, `success_rate.png`, "
               "`time_vs_cables.png`.", ""]
