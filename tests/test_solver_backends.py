@@ -392,12 +392,13 @@ def test_warm_started_allocator_matches_cold_solves(name, max_rate, t_max):
 
 
 def _crane_ticks() -> list[AllocationProblem]:
-    """37 recorded ticks of ``taut simulate`` (crane-reduced, qpsolvers:daqp, 1 kHz; 2.3 s run).
+    """49 recorded ticks of ``taut simulate --duration 2.3`` (crane-reduced, qpsolvers:daqp, 1 kHz).
 
     Ticks 0-120 every 30 (infeasible: the start pose), 122-127 (cable 1 on
-    t_min = 50 N) and 498-523 (tensions of 0.5-4 kN, t_max = inf, objective
+    t_min = 50 N), 498-523 (tensions of 0.5-4 kN, t_max = inf, objective
     ~1e7), where Clarabel cycled to MaxIterations on 17 of 26 before its
-    objective was normalised.
+    objective was normalised, and 1000-1011, where cvxpy's warm-started QPALM
+    ran to its iteration limit on all but the first.
     """
     data = np.load(Path(__file__).parent / "data" / "crane_reduced_ticks.npz")
     return [AllocationProblem(W=W, w=w, t_min=float(data["t_min"]), t_max=float(data["t_max"]),
@@ -405,22 +406,28 @@ def _crane_ticks() -> list[AllocationProblem]:
             for W, w, a, b in zip(data["W"], data["w"], data["term_a"], data["term_b"])]
 
 
-@pytest.mark.parametrize("name", [n for n in VARIANTS if n in ("osqp", "clarabel", "cvxpy")])
+@pytest.mark.parametrize("name", [n for n in VARIANTS if n in ("osqp", "clarabel") or n.startswith("cvxpy")])
 def test_persistent_workspace_matches_fresh_solves_on_recorded_ticks(name):
-    """One back-end object over the recorded crane ticks answers as a fresh one per tick, and exactly."""
+    """One warm-started back-end over the recorded crane ticks answers as a fresh one per tick, and exactly.
+
+    No rate limit, so both solve the same QP; the persistent one carries its
+    workspace and warm start from tick to tick as in a control loop.
+    """
     persistent = Allocator(make_backend(name), fallback="none")
     exact = Allocator(make_backend("qpsolvers:daqp"), fallback="none")
     for tick, problem in enumerate(_crane_ticks()):
         result = persistent.solve(problem)
-        persistent.reset()                           # same bounds as the fresh solve: no rate limit
         fresh = Allocator(make_backend(name), fallback="none").solve(problem)
         reference = exact.solve(problem)
         exact.reset()
         assert result.status is fresh.status is reference.status, (tick, result.message, fresh.message)
         if reference.status is Status.OPTIMAL:
-            scale = float(np.max(np.abs(reference.tensions)))
-            np.testing.assert_allclose(result.tensions, fresh.tensions, rtol=0, atol=RTOL_FEASIBILITY * scale)
-            np.testing.assert_allclose(result.tensions, reference.tensions, rtol=0, atol=RTOL_FEASIBILITY * scale)
+            # The objective, not the tensions: some ticks are nearly flat along T (kN tensions, an
+            # objective of ~1e7 whose smallest curvature is 1), where an objective error of 3e-12
+            # relative already moves T by ~4 mN (|dT| <= sqrt(2 dJ / lambda_min(H))).
+            for answer in (result, fresh):
+                assert abs(answer.objective - reference.objective) <= RTOL_OBJECTIVE * abs(reference.objective), \
+                    (tick, answer.objective, reference.objective, answer.message)
 
 
 @pytest.mark.skipif("osqp" not in VARIANTS, reason="osqp not installed")

@@ -78,6 +78,10 @@ DEFAULT_OPTIONS: dict[str, dict[str, Any]] = {
 COLD_START_ONLY: dict[str, str] = {
     "PROXQP": "cvxpy 1.9.1's PROXQP warm path passes the changed inequality bound to proxsuite's "
               "QP.update as 'ub' (proxsuite calls it 'u'): a TypeError whenever the bounds change",
+    "QPALM": "cvxpy 1.9.1's QPALM warm path updates the cached solver in place (update_Q_A, "
+             "update_q, update_bounds, previous x and y): warm, 428 of 600 recorded crane ticks ended "
+             "at max_iter 1e5 ('user_limit', ~126 ms each) and 77 of the 178 feasible ticks of a "
+             "closed loop; cold, all of them optimal in ~20 iterations",
 }
 
 # Option names cvxpy's interface reads for solvers whose interface silently
