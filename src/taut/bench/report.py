@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from typing import Any
 
+import numpy as np
+
 
 def _num(value: Any, digits: int = 3) -> str:
     if value is None:
@@ -241,6 +243,36 @@ def _scaling(results: dict[str, Any]) -> list[str]:
     return lines + _table(["back-end", *[f"n = {low}…{high}" for low, high in buckets]], rows)
 
 
+def _per_group(results: dict[str, Any], set_name: str = "n+2") -> list[str]:
+    """Median and p99 through taut and the first raw call's median, per group of ``set_name`` (cold)."""
+    runs = [run for run in results["runs"] if run["set"] == set_name and run["mode"] == "cold"]
+    if not runs:
+        return []
+    groups = list(dict.fromkeys(group for run in runs for group in run["groups"]))
+    rows = []
+    for run in sorted(runs, key=lambda run: run["summary"]["time_us"]["median"] or float("inf")):
+        cells = [f"`{run['backend']}`"]
+        columns = run["problems"]
+        raw_name = run["raw_names"][0] if run["raw_names"] else None
+        for group in groups:
+            if group not in run["groups"]:
+                cells.append("–")
+                continue
+            g = run["groups"].index(group)
+            picks = [k for k, value in enumerate(columns["group"]) if value == g]
+            times = np.array([columns["time_us"][k] for k in picks])
+            text = f"{_num(float(np.median(times)))} / {_num(float(np.percentile(times, 99)))}"
+            if raw_name is not None:
+                raw = np.array([columns["raw_time_us"][raw_name][k] for k in picks], dtype=float)
+                raw = raw[np.isfinite(raw)]
+                if raw.size:
+                    text += f" (raw {_num(float(np.median(raw)))}, ×{_num(float(np.median(times) / np.median(raw)))})"
+            cells.append(text)
+        rows.append(cells)
+    lines = [f"## `{set_name}` per group (cold; median / p99 µs through taut, raw = first raw call's median)", ""]
+    return lines + _table(["back-end", *groups], rows)
+
+
 def _closed_loop(results: dict[str, Any]) -> list[str]:
     loop = results.get("closed_loop", {})
     lines = ["## Closed loop", ""]
@@ -273,7 +305,7 @@ def write_report(results: dict[str, Any]) -> str:
         skipped = {**settings["skipped_backends"], **results.get("unavailable", {})}
         lines += ["Back-ends left out: " + "; ".join(f"`{k}` ({v})" for k, v in skipped.items()), ""]
     lines += (headline(results) + _fast_path(results) + _batch(results) + _set_tables(results) + _cold_vs_warm(results)
-              + _scaling(results) + _closed_loop(results))
+              + _per_group(results) + _scaling(results) + _closed_loop(results))
     lines += ["Plots next to this file: `time_per_backend.png`, `time_vs_accuracy.png`, `success_rate.png`, "
               "`time_vs_cables.png`.", ""]
     return "\n".join(lines)
