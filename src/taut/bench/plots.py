@@ -106,21 +106,22 @@ def success_rate(results: dict[str, Any], path: Path) -> None:
 
 
 def time_vs_cables(results: dict[str, Any], path: Path) -> None:
-    """Median time per call against the number of cables n on random-dense, one line per back-end."""
+    """Median time per call against the number of cables n on random-dense (LP-feasible), one line per back-end."""
     plt = _pyplot()
     fig, ax = plt.subplots(figsize=(8.0, 5.5))
     runs = [run for run in _cold_runs(results) if run["set"] == "random-dense"]
     colours = plt.get_cmap("tab20")
     for k, run in enumerate(sorted(runs, key=lambda run: run["backend"])):
-        sizes = np.array([int(run["groups"][group].split("x")[1]) for group in run["problems"]["group"]])
-        times = np.array(run["problems"]["time_us"], dtype=float)
+        feasible = np.array(run["problems"]["lp_feasible"], dtype=bool)
+        sizes = np.array([int(run["groups"][group].split("x")[1]) for group in run["problems"]["group"]])[feasible]
+        times = np.array(run["problems"]["time_us"], dtype=float)[feasible]
         cables = np.unique(sizes)
         ax.plot(cables, [np.median(times[sizes == n]) for n in cables], marker="o", markersize=3,
                 label=run["backend"], color=colours(k % 20))
     ax.set_yscale("log")
     ax.set_xlabel("number of cables n (random-dense, m = 2…6)")
     ax.set_ylabel("median time per call through taut (µs)")
-    ax.set_title("Scaling with the problem size (cold start)")
+    ax.set_title("Scaling with the problem size (LP-feasible problems, cold start)")
     if runs:
         ax.legend(fontsize=7, ncol=2)
     fig.tight_layout()

@@ -233,13 +233,16 @@ def _scaling(results: dict[str, Any]) -> list[str]:
         sizes = [int(run["groups"][group].split("x")[1]) for group in run["problems"]["group"]]
         cells = []
         for low, high in buckets:
-            times = sorted(t for t, n in zip(run["problems"]["time_us"], sizes) if low <= n <= high)
+            columns = run["problems"]
+            times = sorted(t for t, n, feasible in zip(columns["time_us"], sizes, columns["lp_feasible"])
+                           if feasible and low <= n <= high)
             cells.append(_num(float(times[len(times) // 2])) if times else "–")
         rows.append([f"`{run['backend']}`", *cells])
     if not rows:
         return []
     rows.sort(key=lambda row: float(row[-1]) if row[-1] != "–" else float("inf"))
-    lines = ["## Scaling with the number of cables (`random-dense`, cold, median µs, feasible and infeasible)", ""]
+    lines = ["## Scaling with the number of cables (`random-dense`, cold, median µs, LP-feasible problems)", "",
+             "Infeasible problems are left out here: taut's LP confirmation (~1.5 ms) would hide the solvers.", ""]
     return lines + _table(["back-end", *[f"n = {low}…{high}" for low, high in buckets]], rows)
 
 
