@@ -14,7 +14,7 @@ from typing import Any, Callable
 from taut.bench import batch, closedloop, fastpath
 from taut.bench.contenders import applicable, make_contender, raw_solvers_for
 from taut.bench.isolation import run_isolated
-from taut.bench.machine import machine_info, package_versions
+from taut.bench.machine import machine_info, package_versions, source_state
 from taut.bench.metrics import TIME_SHIFT_US, Tolerances
 from taut.bench.problems import ProblemSet
 from taut.bench.reference import ReferenceSolver
@@ -112,6 +112,7 @@ def run_suite(suite: Suite, backends: list[str] | None = None, sets: list[str] |
         "command": command,
         "machine": machine_info(),
         "versions": package_versions(),
+        "source": source_state(),
         "settings": {"suite": suite.name, "quick": quick, "seed": suite.seed, "repeats": suite.repeats,
                      "repeats_override": suite.repeats_override, "backends": chosen,
                      "skipped_backends": skipped, "sets": set_names,

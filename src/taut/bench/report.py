@@ -37,6 +37,9 @@ def _machine(results: dict[str, Any]) -> list[str]:
         "- the machine may be shared with other jobs: absolute times are this machine's at this moment; "
         "the taut/raw ratios are measured interleaved call by call and are the robust figures",
         f"- versions: {versions}",
+        f"- source: commit {(results.get('source') or {}).get('commit') or '?'}"
+        + (f", with uncommitted changes in {', '.join(results['source']['modified'])}"
+           if (results.get("source") or {}).get("modified") else ""),
         f"- run time of the whole suite: {results.get('wall_time_s', 0.0):.0f} s", "",
     ]
 
