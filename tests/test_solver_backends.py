@@ -430,6 +430,37 @@ def test_persistent_workspace_matches_fresh_solves_on_recorded_ticks(name):
                     (tick, answer.objective, reference.objective, answer.message)
 
 
+#: ECOS is offered but inexact (docs/allocation.md): on the 44 feasible recorded ticks it reaches a
+#: verified optimum on 37 with its objective normalised (1 without); the rest must be flagged.
+ECOS_MIN_OPTIMAL_FRACTION = 0.8
+
+
+@pytest.mark.parametrize("name", [n for n in VARIANTS if n.startswith("qpsolvers:")])
+def test_recorded_crane_ticks_are_solved_exactly(name):
+    """Every qpsolvers solver on the recorded kN-scale crane ticks: daqp's status and objective.
+
+    Without the objective normalisation qpsolvers:clarabel failed on 9 of the 44
+    feasible ticks and ecos reached a verified optimum on 1.
+    """
+    exact = Allocator(make_backend("qpsolvers:daqp"), fallback="none")
+    allocator = Allocator(make_backend(name), fallback="none")
+    optimal = feasible = 0
+    for tick, problem in enumerate(_crane_ticks()):
+        result, reference = allocator.solve(problem), exact.solve(problem)
+        exact.reset()
+        if reference.status is not Status.OPTIMAL:
+            assert result.status is reference.status, (tick, result.message)
+            continue
+        feasible += 1
+        if name == "qpsolvers:ecos" and result.status is Status.INACCURATE:
+            continue                                 # flagged, as KNOWN_INEXACT allows
+        assert result.status is Status.OPTIMAL, (tick, result.message)
+        assert abs(result.objective - reference.objective) <= RTOL_OBJECTIVE * abs(reference.objective), tick
+        optimal += 1
+    assert optimal >= (ECOS_MIN_OPTIMAL_FRACTION if name == "qpsolvers:ecos" else 1.0) * feasible, \
+        (optimal, feasible)
+
+
 @pytest.mark.skipif("osqp" not in VARIANTS, reason="osqp not installed")
 def test_osqp_sets_up_once_per_shape():
     backend = make_backend("osqp")

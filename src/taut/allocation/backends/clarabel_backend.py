@@ -21,9 +21,9 @@ what is saved is the set-up (allocation, equilibration structure, symbolic
 factorisation).
 
 Cost normalisation: Clarabel gets ``P = H / c``, ``q = f / c`` with
-``c = max(|H|, |f|)`` (:func:`cost_scale`); the minimiser is the same, and
-without it Clarabel cycled to its iteration limit on ~11 % of the recorded
-crane ticks (objectives ~1e7, see :func:`cost_scale`).
+``c = max(|H|, |f|)`` (:func:`taut.allocation.backends.scaling.cost_scale`);
+the minimiser is the same, and without it Clarabel cycled to its iteration
+limit on 17 of 150 recorded crane ticks (objectives ~1e7, see that module).
 
 Multipliers: Clarabel's dual ``z`` satisfies ``P x + q + A'z = 0`` with
 ``z >= 0`` on the nonnegative cone, so ``c z[:m]`` is taut's ``y`` and a lower
@@ -50,6 +50,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from taut.allocation.backends.base import BackendOptionError
+from taut.allocation.backends.scaling import cost_scale
 from taut.allocation.problem import FloatArray, QPData
 from taut.allocation.result import BackendSolution, Status
 
@@ -76,18 +77,6 @@ _STATUS = {
     "MaxTime": Status.INACCURATE,
     "InsufficientProgress": Status.INACCURATE,
 }
-
-
-def cost_scale(qp: QPData) -> float:
-    """Largest cost coefficient, ``max(|H|, |f|)``: what the objective is divided by for Clarabel.
-
-    Clarabel's own equilibration does not normalise objectives of ~1e7 (kN
-    tensions, a weighted quadratic term: ``|f|`` ~ 1.4e4 on the crane): on 17 of
-    150 recorded crane ticks its homogeneous embedding then cycled (gap ~2,
-    kappa/tau ~300) until MaxIterations, 3 kN from the optimum.  Normalised, all
-    150 solve in <= 8 iterations.
-    """
-    return max(float(np.max(np.abs(qp.H))), float(np.max(np.abs(qp.f))), np.finfo(float).tiny)
 
 
 def update_and_solve(solver: Any, Px: FloatArray, q: FloatArray, Ax: FloatArray, b: FloatArray) -> Any:

@@ -15,6 +15,9 @@ Per-solver choices
 * Default tolerances (:data:`DEFAULT_OPTIONS`) are tight enough that answers
   pass the allocator's ~1e-6 relative verification; the user's options
   override them key by key.
+* The objective is normalised (divided by its largest coefficient) for the
+  interior-point solvers in :data:`COST_NORMALISED`, which stall on the crane's
+  ~1e7 objectives otherwise; their multipliers are scaled back.
 * ECOS rejects infinite bounds; for it the box is passed as inequality rows
   ``G T <= h`` holding only the finite bounds, and its multipliers of those
   rows are mapped back onto ``z``.
@@ -39,6 +42,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from taut.allocation.backends.base import BackendOptionError
+from taut.allocation.backends.scaling import cost_scale
 from taut.allocation.problem import FloatArray, QPData
 from taut.allocation.result import BackendSolution, Status
 
@@ -88,6 +92,12 @@ COLD_START_ONLY: dict[str, str] = {
               "recorded crane ticks (t_max = inf) warm started from the previous tensions 299 ended at "
               "maxiters (status 'unknown'), 2 still with only the finite bounds passed; cold, 300 optimal",
 }
+
+#: Interior-point solvers given the objective divided by
+#: :func:`~taut.allocation.backends.scaling.cost_scale` (multipliers scaled back).  On 600 recorded
+#: crane ticks (objective ~1e7) unscaled: clarabel failed on 3, ecos ended inaccurate/failed on 590;
+#: the other solvers were optimal on all 600 unscaled and are left as they are.
+COST_NORMALISED = frozenset({"clarabel", "ecos"})
 
 #: Solvers that reject infinite bounds.
 FINITE_BOUNDS_ONLY = frozenset({"ecos"})
@@ -197,6 +207,7 @@ class QpsolversBackend:
         self._exact_symmetry = solver in EXACT_SYMMETRY_ONLY
         self._silent = solver in SILENT_SOLVERS and not options.get("verbose", False)
         self._warm_start = solver in WARM_START_SOLVERS
+        self._normalise_cost = solver in COST_NORMALISED
         self._check_options(options)
 
     def _check_options(self, options: dict[str, Any]) -> None:
@@ -223,14 +234,18 @@ class QpsolversBackend:
                 f"options {sorted(options)} rejected by {self.name}: {type(error).__name__}: {error}"
             ) from error
 
-    def _problem(self, qp: QPData) -> tuple[Any, FloatArray | None]:
-        """qpsolvers Problem of ``qp`` and, for finite-bounds-only solvers, the bound rows' signs."""
+    def _problem(self, qp: QPData, scale: float) -> tuple[Any, FloatArray | None]:
+        """qpsolvers Problem of ``qp`` (objective divided by ``scale``) and, for finite-bounds-only
+        solvers, the bound rows' signs."""
         from qpsolvers import Problem
 
         H = 0.5 * (qp.H + qp.H.T) if self._exact_symmetry else qp.H
+        f = qp.f
+        if scale != 1.0:
+            H, f = H / scale, f / scale
         H, W = (sp.csc_matrix(H), sp.csc_matrix(qp.W)) if self._sparse else (H, qp.W)
         if not self._finite_bounds_only:
-            return Problem(P=H, q=qp.f, A=W, b=qp.w, lb=qp.t_lo, ub=qp.t_hi), None
+            return Problem(P=H, q=f, A=W, b=qp.w, lb=qp.t_lo, ub=qp.t_hi), None
         lower = np.flatnonzero(np.isfinite(qp.t_lo))
         upper = np.flatnonzero(np.isfinite(qp.t_hi))
         rows = np.concatenate([lower, upper])
@@ -240,17 +255,23 @@ class QpsolversBackend:
         h = np.concatenate([-qp.t_lo[lower], qp.t_hi[upper]])
         if self._sparse:
             G = sp.csc_matrix(G)
-        problem = Problem(P=H, q=qp.f, G=G if rows.size else None, h=h if rows.size else None, A=W, b=qp.w)
+        problem = Problem(P=H, q=f, G=G if rows.size else None, h=h if rows.size else None, A=W, b=qp.w)
         return problem, np.stack([rows.astype(float), signs]) if rows.size else np.zeros((2, 0))
 
-    def _solve_raw(self, qp: QPData) -> tuple[Any, list[warnings.WarningMessage], FloatArray | None]:
-        """``qpsolvers.solve_problem`` on ``qp`` exactly as :meth:`solve` calls it.
+    def cost_scale(self, qp: QPData) -> float:
+        """What the objective of ``qp`` is divided by for this solver (1 unless :data:`COST_NORMALISED`)."""
+        return cost_scale(qp) if self._normalise_cost else 1.0
+
+    def _solve_raw(self, qp: QPData, scale: float = 1.0
+                   ) -> tuple[Any, list[warnings.WarningMessage], FloatArray | None]:
+        """``qpsolvers.solve_problem`` on ``qp`` exactly as :meth:`solve` calls it (with
+        ``scale = self.cost_scale(qp)``).
 
         This is the raw call a benchmark times beside :meth:`solve`.
         """
         from qpsolvers import solve_problem
 
-        problem, box_rows = self._problem(qp)
+        problem, box_rows = self._problem(qp, scale)
         initvals = qp.t_warm if self._warm_start else None
         if self._silent:
             return solve_problem(problem, solver=self.solver, initvals=initvals, **self.options), [], box_rows
@@ -262,7 +283,8 @@ class QpsolversBackend:
     def solve(self, qp: QPData) -> BackendSolution:
         """Solve ``qp``; never raises (solver exceptions become FAILED)."""
         try:
-            solution, caught, box_rows = self._solve_raw(qp)
+            scale = self.cost_scale(qp)
+            solution, caught, box_rows = self._solve_raw(qp, scale)
         except Exception as error:  # noqa: BLE001 - the contract: exceptions become FAILED
             return BackendSolution(None, Status.FAILED, f"{self.name} raised {type(error).__name__}: {error}")
         words = _solver_words(solution.extras, caught)
@@ -288,8 +310,8 @@ class QpsolversBackend:
             tensions=np.array(x, dtype=float),
             status=Status.OPTIMAL,
             message=words or "found",
-            eq_multipliers=None if solution.y is None else np.array(solution.y, dtype=float),
-            bound_multipliers=z_box,
+            eq_multipliers=None if solution.y is None else np.array(solution.y, dtype=float) * scale,
+            bound_multipliers=None if z_box is None else z_box * scale,
             iterations=iterations,
         )
 
