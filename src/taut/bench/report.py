@@ -284,21 +284,23 @@ def _closed_loop(results: dict[str, Any]) -> list[str]:
     lines = ["## Closed loop", ""]
     if "pending" in loop:
         return lines + [f"Pending: {loop['pending']}", ""]
-    lines.append(f"Scenario `{loop['scenario']}`, {loop['duration_s']} s simulated per back-end. Solver share = "
-                 "sum of back-end solve times (verification excluded) / wall time of the loop.")
+    lines.append(f"Scenario `{loop['scenario']}`, {loop['duration_s']} s simulated per back-end. Allocation share "
+                 "= time inside `Allocator.solve` (verification included) / wall time of the loop; solver share = "
+                 "the back-end calls alone (`AllocationResult.solve_time`).")
     lines.append("")
     rows = []
     for run in loop["runs"]:
         if "error" in run:
-            rows.append([f"`{run['backend']}`", run["error"], "", "", "", "", ""])
+            rows.append([f"`{run['backend']}`", run["error"], "", "", "", "", "", ""])
             continue
         rms = run["tracking_rms"] or {}
         rms_text = ", ".join(f"{k} {_num(v)}" for k, v in rms.items() if k != "psi_b")
         psi = run["psi_b_range_deg"]
         rows.append([f"`{run['backend']}`", rms_text, "–" if psi is None else f"{psi[0]:.1f} … {psi[1]:.1f}",
-                     _pct(run["fraction_feasible"]), _pct(run["solver_share"]),
+                     _pct(run["fraction_feasible"]), _pct(run["allocation_share"]), _pct(run["solver_share"]),
                      _num(run["allocation_median_us"]), _num(run["realtime_factor"])])
-    lines += _table(["back-end", "tracking RMS (m, rad)", "ψ_b range °", "ticks feasible", "solver share",
+    lines += _table(["back-end", "tracking RMS (m, rad)", "ψ_b range °", "ticks feasible", "allocation share",
+                     "solver share",
                      "solve median µs", "real-time factor"], rows)
     return lines
 
