@@ -85,3 +85,9 @@ def test_batch_agrees_with_per_call_allocation(quick_results):
     assert batch["agreement_compared"] > 0
     assert batch["agreement_status_mismatches"] == 0
     assert batch["agreement_max_relative"] <= 1e-9
+
+
+def test_an_unknown_backend_name_is_an_error_not_a_silent_skip(tmp_path, capsys):
+    code = taut_main(["bench", "--quick", "--backends", "osqpp", "--out", str(tmp_path), "--no-progress"])
+    assert code == 2
+    assert "unknown back-end 'osqpp'" in capsys.readouterr().err

@@ -27,8 +27,15 @@ SCHEMA_VERSION = 1
 
 
 def resolve_backends(suite: Suite, requested: list[str] | None) -> tuple[list[str], dict[str, str]]:
-    """Back-ends to run (in order) and those left out with the reason."""
+    """Back-ends to run (in order) and those left out with the reason.
+
+    Raises
+    ------
+    ValueError
+        A name whose family taut does not know (e.g. a typo).
+    """
     from taut import available_backends
+    from taut.allocation.registry import spec_of
 
     available = available_backends()
     skipped: dict[str, str] = {}
@@ -41,10 +48,11 @@ def resolve_backends(suite: Suite, requested: list[str] | None) -> tuple[list[st
         names = list(suite.backends)
     chosen = []
     for name in names:
-        if name not in available:
-            skipped[name] = "not available on this machine"
-        else:
+        if name in available:
             chosen.append(name)
+            continue
+        spec_of(name)  # an unknown family is a typo: ValueError naming the known ones
+        skipped[name] = "not available on this machine"
     return chosen, skipped
 
 
