@@ -51,6 +51,9 @@ def test_full_scenarios_are_unbounded_and_reduced_ones_are_not():
     (lambda d: d["initial"].update(x=[9.0, 0.7, 0.0, 0.0, 1.5, 0.0]), "initial.x[0] = 9.0 lies outside"),
     (lambda d: d["allocation"].update(backend="interval") or d["controller"].update(mode="full"),
      "'interval' needs redundancy r = 1"),
+    (lambda d: d["allocation"].update(backend="nosuch"), "allocation.backend: unknown back-end 'nosuch'"),
+    (lambda d: d["allocation"].update(options={"intervall": {"rule": "center"}}),
+     "allocation.options: unknown back-end 'intervall'"),
 ])
 def test_invalid_settings_name_the_key_path(mutate, expected):
     data = _crane_reduced()

@@ -18,6 +18,8 @@ from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
+from taut.allocation.registry import spec_of
+
 #: Scenario used by ``taut simulate`` without an argument.
 DEFAULT_SCENARIO = "crane-reduced"
 
@@ -122,6 +124,20 @@ class AllocationConfig(_Table):
     max_rate: float | None = Field(None, gt=0.0, description="rate limit, N per tick")
     t_min: float = Field(50.0, lt=math.inf, description="N; -inf for the unbounded full-actuation solve")
     t_max: float = Field(math.inf, gt=-math.inf, description="N")
+
+    @field_validator("backend")
+    @classmethod
+    def _known_backend(cls, value: str) -> str:
+        spec_of(value)  # the family must exist; its variant is checked when the back-end is built
+        return value
+
+    @field_validator("options")
+    @classmethod
+    def _known_option_tables(cls, value: dict[str, dict[str, Any]]) -> dict[str, dict[str, Any]]:
+        # A misspelt back-end name here would silently drop its options.
+        for name in value:
+            spec_of(name)
+        return value
 
     @model_validator(mode="after")
     def _ordered(self) -> "AllocationConfig":
