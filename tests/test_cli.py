@@ -64,6 +64,14 @@ def test_unknown_backend_and_interval_without_redundancy_exit_2(capsys):
     assert "needs redundancy r = 1" in capsys.readouterr().err
 
 
+def test_unusable_out_folder_exits_2_naming_the_flag(tmp_path, capsys):
+    blocker = tmp_path / "a_file"
+    blocker.write_text("")
+    assert main(["simulate", "crane-reduced", "--out", str(blocker / "run"), "--quiet"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith(f"taut: error: --out {blocker / 'run'}: cannot create")
+
+
 def test_diverging_run_exits_nonzero_and_keeps_the_log(tmp_path, capsys):
     """The console script itself (a subprocess): a tiny workspace box stops the run, exit code 1."""
     config = tmp_path / "tiny.toml"

@@ -65,6 +65,11 @@ def _simulate(args: argparse.Namespace) -> int:
         return _error(f"{config.source}: {error}".replace("\n", " "))
     name = config.name or Path(config.source).stem
     out = args.out if args.out is not None else Path("runs") / name
+    try:
+        # Before the run, so that an unusable folder is a usage error, not a traceback after the loop.
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as error:
+        return _error(f"--out {out}: cannot create the output folder: {error.strerror}")
     n_ticks = int(round(scenario.duration * scenario.control_rate))
     print(f"taut simulate: {name} ({config.controller.mode}, back-end {scenario.backend}, "
           f"{scenario.duration:g} s at {scenario.control_rate:g} Hz) -> {out}", file=sys.stderr)
