@@ -275,6 +275,9 @@ def test_margin_lp_known_answers() -> None:
     assert not feasible_tensions(W, [-10.0], 0.0, np.inf).feasible
     # Antagonistic cables (T1 - T2 = 0) can be tightened without end.
     assert tension_margin(np.array([[1.0, -1.0]]), [0.0], 0.0).margin == np.inf
+    # W T = w itself unsolvable (two rows asking T1 = 1 and T1 = 2): no margin at all, not an exception.
+    unsolvable = tension_margin(np.array([[1.0, 0.0], [1.0, 0.0]]), [1.0, 2.0], 0.0)
+    assert unsolvable.margin == -np.inf and unsolvable.tensions is None
     # Agreement with the closed form: for r = 1 the margin LP's s is the best min-distance along the interval.
     problem = random_problem(5, ProblemSpec(m=3, r=1))
     margin = tension_margin(problem.W, problem.w, problem.t_min, problem.t_max)

@@ -2,7 +2,9 @@
 
 The allocator uses :func:`feasible_tensions` to confirm a back-end's
 "infeasible" (or failure) so that every back-end reports the same status on
-the same problem; the robots' feasibility analysis uses :func:`tension_margin`.
+the same problem.  :func:`tension_margin` is the uniform-margin LP of the
+public API (``taut.analysis.feasibility.margin_lp`` solves its own copy of it,
+with ``t_max`` kept as a plain bound that the margin does not tighten).
 """
 
 from __future__ import annotations
@@ -42,9 +44,10 @@ class TensionMargin:
     """The largest uniform margin ``s`` (N) the bounds allow, and a T achieving it.
 
     ``margin`` is negative when the bounds cannot be met (it is then the
-    smallest uniform relaxation that makes them feasible) and ``inf`` when
-    the margin is unbounded (e.g. only lower bounds and a null-space
-    direction along which every cable tightens).
+    smallest uniform relaxation that makes them feasible), ``-inf`` when
+    ``W T = w`` has no solution at all, and ``inf`` when the margin is
+    unbounded (e.g. only lower bounds and a null-space direction along which
+    every cable tightens).
     """
 
     margin: float
@@ -104,8 +107,8 @@ def tension_margin(W: ArrayLike, w: ArrayLike, t_lo: ArrayLike, t_hi: ArrayLike 
     t_lo, t_hi : float or (n,) arrays
         Bounds in N; infinite entries impose nothing.
     use_upper : bool
-        False gives the lower-bound-only margin ``T >= t_min + s`` of the
-        feasibility analysis (issue 3).
+        False ignores the upper bounds: the lower-bound-only margin
+        ``T >= t_min + s`` (issue 3's feasibility margin when ``t_max = inf``).
 
     Returns
     -------
@@ -134,4 +137,7 @@ def tension_margin(W: ArrayLike, w: ArrayLike, t_lo: ArrayLike, t_hi: ArrayLike 
         return TensionMargin(float(outcome.x[-1]), np.asarray(outcome.x[:n], dtype=float), outcome.message)
     if outcome.status == _LP_UNBOUNDED:
         return TensionMargin(np.inf, None, outcome.message)
+    if outcome.status == _LP_INFEASIBLE:
+        # s is free, so only W T = w itself can be infeasible: no relaxation of the bounds helps.
+        return TensionMargin(-np.inf, None, outcome.message)
     raise RuntimeError(f"margin LP ended with status {outcome.status}: {outcome.message}")
