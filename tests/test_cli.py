@@ -64,6 +64,12 @@ def test_unknown_backend_and_interval_without_redundancy_exit_2(capsys):
     assert "needs redundancy r = 1" in capsys.readouterr().err
 
 
+def test_eq29_bound_refuses_a_ship_with_several_sinusoids_per_axis(capsys):
+    assert main(["simulate", "crane-reduced", "--set", 'controller.bound="eq29"',
+                 "--set", "ship.y=[[0.05, 1.57], [0.01, 3.0]]", "--quiet"]) == 2
+    assert "one sinusoid per ship axis" in capsys.readouterr().err
+
+
 def test_unusable_out_folder_exits_2_naming_the_flag(tmp_path, capsys):
     blocker = tmp_path / "a_file"
     blocker.write_text("")

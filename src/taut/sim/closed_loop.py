@@ -147,8 +147,12 @@ def build_scenario(config: ScenarioConfig, backend: str | None = None) -> Scenar
             raise ValueError(f"controller.bound = {config.controller.bound!r} needs a sinusoidal ship motion "
                              f"({error}); use bound = \"printed\" with a recorded motion") from None
         ship_bounds = ShipMotionBounds.from_components(components)
-        ship_axes = [(parts[0][0], parts[0][1]) if parts else (0.0, 0.0) for parts in
-                     (components["y"], components["z"], components["psi"])]
+        axes = (components["y"], components["z"], components["psi"])
+        if config.controller.bound == "eq29" and any(len(parts) > 1 for parts in axes):
+            # Eq. 29 is written for one sinusoid per axis; keeping only the first would under-bound D.
+            raise ValueError("controller.bound = \"eq29\" is the paper's formula for one sinusoid per ship "
+                             "axis; this ship motion has more (use bound = \"computed\")")
+        ship_axes = [(parts[0][0], parts[0][1]) if parts else (0.0, 0.0) for parts in axes]
     else:
         ship_bounds, ship_axes = ShipMotionBounds(0.0, 0.0, 0.0, 0.0, 0.0), None
     c = config.controller
