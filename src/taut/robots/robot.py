@@ -133,11 +133,6 @@ class CableRobot:
         """Constant diagonal mass matrix ``M`` (kg, kg m^2), ``(n_dof, n_dof)``."""
         return np.diag(self.mass_diagonal)
 
-    def gravity_in_base(self, ship_state: ShipState | None = None) -> FloatArray:
-        """Gravity expressed in frame A, ``R_A^T g_N`` (m/s^2)."""
-        angle = 0.0 if ship_state is None else float(ship_state.angle)
-        return rotate(-angle, np.asarray(self.gravity))
-
     def bias(self, x: ArrayLike, xdot: ArrayLike, ship_state: ShipState | None = None) -> FloatArray:
         """``D(x, xdot, X_A)`` of eq. 14 (N, N m): gravity and every moving-frame term.
 

@@ -27,10 +27,6 @@ class Plant:
         # The last (ship, t, ship.state(t)): RK4 asks for the midpoint twice and a step's end is the next start.
         self._last_ship_state: tuple[ShipMotion, float, ShipState] | None = None
 
-    @property
-    def state_size(self) -> int:
-        return 2 * self.robot.n_dof
-
     def derivative(self, t: float, state: ArrayLike, tensions: ArrayLike) -> FloatArray:
         """Time derivative of ``state = [x, xdot]`` (m, rad, m/s, rad/s) under ``tensions`` (N)."""
         state = np.asarray(state, dtype=float)
