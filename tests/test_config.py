@@ -52,6 +52,7 @@ def test_full_scenarios_are_unbounded_and_reduced_ones_are_not():
     (lambda d: d["allocation"].update(backend="interval") or d["controller"].update(mode="full"),
      "'interval' needs redundancy r = 1"),
     (lambda d: d["allocation"].update(backend="nosuch"), "allocation.backend: unknown back-end 'nosuch'"),
+    (lambda d: d["allocation"].update(max_rate=float("inf")), "allocation.max_rate: Input should be a finite number"),
     (lambda d: d["allocation"].update(options={"intervall": {"rule": "center"}}),
      "allocation.options: unknown back-end 'intervall'"),
 ])

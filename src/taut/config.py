@@ -121,7 +121,7 @@ class AllocationConfig(_Table):
     options: dict[str, dict[str, Any]] = Field(default_factory=dict,
                                                description="solver options per back-end name")
     fallback: Literal["none", "least-squares"] = "least-squares"
-    max_rate: float | None = Field(None, gt=0.0, description="rate limit, N per tick")
+    max_rate: float | None = Field(None, gt=0.0, allow_inf_nan=False, description="rate limit, N per tick")
     t_min: float = Field(50.0, lt=math.inf, description="N; -inf for the unbounded full-actuation solve")
     t_max: float = Field(math.inf, gt=-math.inf, description="N")
 
