@@ -53,6 +53,10 @@ def test_full_scenarios_are_unbounded_and_reduced_ones_are_not():
      "'interval' needs redundancy r = 1"),
     (lambda d: d["allocation"].update(backend="nosuch"), "allocation.backend: unknown back-end 'nosuch'"),
     (lambda d: d["allocation"].update(max_rate=float("inf")), "allocation.max_rate: Input should be a finite number"),
+    (lambda d: d["controller"].update(rho=float("inf")), "controller.rho: Input should be a finite number"),
+    (lambda d: d["controller"].update(eta=float("nan")), "controller.eta"),
+    (lambda d: d["simulation"].update(control_rate=float("inf")), "simulation.control_rate: Input should be a finite"),
+    (lambda d: d["initial"].update(xdot=float("inf")), "initial.xdot"),
     (lambda d: d["allocation"].update(options={"intervall": {"rule": "center"}}),
      "allocation.options: unknown back-end 'intervall'"),
 ])

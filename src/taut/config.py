@@ -14,7 +14,7 @@ import math
 import tomllib
 from importlib import resources
 from pathlib import Path
-from typing import Any, Literal
+from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
@@ -29,17 +29,12 @@ class ConfigError(ValueError):
 
 
 class _Table(BaseModel):
-    model_config = ConfigDict(extra="forbid", populate_by_name=True, frozen=True)
+    # No inf/NaN anywhere but where a field allows it (the tension bounds): an infinite gain or rate
+    # would otherwise pass the schema and fail deep inside the loop.
+    model_config = ConfigDict(extra="forbid", populate_by_name=True, frozen=True, allow_inf_nan=False)
 
 
 PerState = float | list[float]
-
-
-def _finite(values: PerState, name: str) -> PerState:
-    items = values if isinstance(values, list) else [values]
-    if not all(math.isfinite(v) for v in items):
-        raise ValueError(f"{name} must be finite")
-    return values
 
 
 class RobotConfig(_Table):
@@ -108,11 +103,6 @@ class ControllerConfig(_Table):
     psi_kd: float = Field(10.0, ge=0.0, description="k_d, 1/s")
     rho: float = Field(100.0, ge=0.0, description="weight of the psi_b term, 1/m^2 (tension cost weight 1)")
 
-    @field_validator("lam", "eta", "boundary_layer")
-    @classmethod
-    def _finite_gains(cls, value: PerState) -> PerState:
-        return _finite(value, "gain")
-
 
 class AllocationConfig(_Table):
     """Which back-end allocates the tensions, with what bounds."""
@@ -121,9 +111,9 @@ class AllocationConfig(_Table):
     options: dict[str, dict[str, Any]] = Field(default_factory=dict,
                                                description="solver options per back-end name")
     fallback: Literal["none", "least-squares"] = "least-squares"
-    max_rate: float | None = Field(None, gt=0.0, allow_inf_nan=False, description="rate limit, N per tick")
-    t_min: float = Field(50.0, lt=math.inf, description="N; -inf for the unbounded full-actuation solve")
-    t_max: float = Field(math.inf, gt=-math.inf, description="N")
+    max_rate: float | None = Field(None, gt=0.0, description="rate limit, N per tick")
+    t_min: float = Field(50.0, lt=math.inf, allow_inf_nan=True, description="N; -inf for the unbounded full-actuation solve")
+    t_max: float = Field(math.inf, gt=-math.inf, allow_inf_nan=True, description="N")
 
     @field_validator("backend")
     @classmethod
@@ -146,6 +136,10 @@ class AllocationConfig(_Table):
         return self
 
 
+#: A workspace box limit may be infinite (no limit on that coordinate); NaN fails the lo < hi check.
+_BoxLimit = Annotated[float, Field(allow_inf_nan=True)]
+
+
 class RunConfig(_Table):
     """Time base, integrator and the workspace box that stops a diverging run."""
 
@@ -155,8 +149,8 @@ class RunConfig(_Table):
     integrator: Literal["rk4", "continuous"] = Field(
         "rk4", description="rk4: sampled controller; continuous: controller evaluated inside solve_ivp")
     transient: float = Field(0.5, ge=0.0, description="s excluded from the tracking and tension statistics")
-    workspace_min: list[float] = Field(description="lower corner of the box the state must stay in, m or rad")
-    workspace_max: list[float] = Field(description="upper corner, m or rad")
+    workspace_min: list[_BoxLimit] = Field(description="lower corner of the box the state must stay in, m or rad")
+    workspace_max: list[_BoxLimit] = Field(description="upper corner, m or rad")
     log_flush_every: int = Field(1000, ge=1, description="ticks per log chunk written to disk")
 
 
