@@ -305,3 +305,11 @@ def test_unbounded_problem_fallback_is_finite() -> None:
     W = np.array([[1.0, 2.0, 0.0], [0.0, 1.0, 1.0]])
     best = least_squares_tensions(W, np.array([3.0, 4.0]), np.full(3, -np.inf), np.full(3, np.inf))
     assert best.ok and np.allclose(W @ best.tensions, [3.0, 4.0], atol=1e-6)
+
+
+def test_all_finite_is_not_fooled_by_an_overflowing_sum() -> None:
+    """The allocator's check on a back-end's tensions: finite entries whose sum overflows are finite."""
+    from taut.allocation.problem import all_finite
+
+    assert all_finite(np.array([1e308, 1e308]))
+    assert not all_finite(np.array([1.0, np.nan])) and not all_finite(np.array([np.inf, -np.inf]))

@@ -35,10 +35,10 @@ from taut.allocation.backends.base import Backend, BackendOptionError
 from taut.allocation.fallback import FALLBACKS, least_squares_tensions
 from taut.allocation import feasibility
 from taut.allocation.nullspace import TransposeQR, interval_of_m
-from taut.allocation.problem import AllocationProblem, FloatArray, QPData
+from taut.allocation.problem import AllocationProblem, FloatArray, QPData, all_finite
 from taut.allocation.registry import make_backend
 from taut.allocation.result import AllocationResult, BackendSolution, Status
-from taut.allocation.verify import RTOL_BOUND, RTOL_RESIDUAL, Check, all_finite, check_tensions
+from taut.allocation.verify import RTOL_BOUND, RTOL_RESIDUAL, Check, check_tensions
 
 #: The project's default back-end (``taut simulate``, configs).
 DEFAULT_BACKEND = "qpsolvers:daqp"

@@ -40,7 +40,7 @@ class RankDeficientError(ValueError):
     """W has rank < m: no tensions can produce an arbitrary wrench (a singular pose)."""
 
 
-def _all_finite(array: FloatArray) -> bool:
+def all_finite(array: FloatArray) -> bool:
     """True when every entry is finite.
 
     NaN and inf propagate through a sum, so a finite sum proves it cheaply; only
@@ -57,7 +57,7 @@ def _as_finite_array(name: str, value: ArrayLike, ndim: int) -> FloatArray:
         raise TypeError(f"{name} must be a numeric array, got {type(value).__name__}") from error
     if array.ndim != ndim:
         raise ValueError(f"{name} must be {ndim}-D, got shape {array.shape}")
-    if not _all_finite(array):
+    if not all_finite(array):
         raise ValueError(f"{name} contains NaN or inf")
     return array
 
@@ -202,10 +202,10 @@ class AllocationProblem:
             if lo > hi:
                 raise ValueError(f"t_min > t_max for cable {i}: {lo} > {hi}")
         weights = _as_bound("weights", 1.0 if self.weights is None else self.weights, n)
-        if not (_all_finite(weights) and min(weights.tolist()) > 0.0):
+        if not (all_finite(weights) and min(weights.tolist()) > 0.0):
             raise ValueError("weights must be finite and > 0")
         t_ref = _as_bound("t_ref", 0.0 if self.t_ref is None else self.t_ref, n)
-        if not _all_finite(t_ref):
+        if not all_finite(t_ref):
             raise ValueError("t_ref must be finite")
         terms = tuple(self.terms)
         for k, term in enumerate(terms):

@@ -117,8 +117,3 @@ def check_tensions(W: FloatArray, w: FloatArray, t_lo: FloatArray, t_hi: FloatAr
     residual_tol = rtol_residual * max(scale.wrench, scale.matrix * t_abs, _TINY)
     bound_tol = rtol_bound * max(t_abs, scale.bounds, _TINY)
     return Check(residual, max(worst, 0.0), -worst, residual_tol, bound_tol)
-
-
-def all_finite(values: FloatArray) -> bool:
-    """True when every entry is finite (NaN and inf propagate through the sum)."""
-    return math.isfinite(sum(values.tolist()))
