@@ -26,9 +26,8 @@ def test_simulate_writes_log_summary_and_figures_consistent_with_each_other(tmp_
     assert summary["completed"] is True and summary["backend"] == "qpsolvers:daqp"
     log = load_log(out)
     assert len(log) == 300
+    assert summary["transient_s"] == 0.0   # 0.3 s is shorter than the 0.5 s transient: whole-run figures, said so
     after = log["t"] >= summary["transient_s"]
-    if not np.any(after):
-        after = np.ones(len(log), bool)
     assert np.allclose(summary["tension_min"], log["tensions"][after].min(axis=0))
     assert np.allclose(summary["tension_max"], log["tensions"][after].max(axis=0))
     fractions = [summary[f"fraction_{s}"] for s in ("optimal", "relaxed", "infeasible", "inaccurate", "failed",

@@ -71,7 +71,9 @@ def _summarize(log: SimulationLog, wall_time: float | None) -> dict[str, Any]:
     duration = float(t[-1] + dt)
     after = t >= transient
     if not np.any(after):
+        # A run shorter than the transient: the "after transient" figures cover the whole run, say so.
         after = np.ones_like(t, dtype=bool)
+        out["transient_s"] = 0.0
     tensions = log["tensions"]
     status = log["status"].astype(str)
     for name in ("optimal", "relaxed", "infeasible", "inaccurate", "failed", "singular"):
