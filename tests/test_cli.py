@@ -69,6 +69,14 @@ def test_eq29_bound_refuses_a_ship_with_several_sinusoids_per_axis(capsys):
     assert "one sinusoid per ship axis" in capsys.readouterr().err
 
 
+def test_missing_robot_file_exits_2_naming_the_key(tmp_path, capsys):
+    config = tmp_path / "own_robot.toml"
+    config.write_text(scenario_path("crane-reduced").read_text().replace('scenario = "crane"', 'file = "nope.toml"'))
+    assert main(["simulate", str(config), "--quiet"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "robot.file: no such file" in err[0]
+
+
 def test_unusable_out_folder_exits_2_naming_the_flag(tmp_path, capsys):
     blocker = tmp_path / "a_file"
     blocker.write_text("")

@@ -105,7 +105,7 @@ def _ship_from_config(config: ScenarioConfig):
     from taut.robots import ShipMotion
 
     if config.ship.csv is not None:
-        return ShipMotion.from_csv(config.resolve(config.ship.csv))
+        return ShipMotion.from_csv(_existing_file("ship.csv", config.resolve(config.ship.csv)))
     return ShipMotion.sinusoids(y=config.ship.y, z=config.ship.z, psi=config.ship.psi)
 
 
@@ -114,7 +114,14 @@ def _robot_from_config(config: ScenarioConfig):
 
     if config.robot.scenario is not None:
         return dual_stage(config.robot.scenario)
-    return load_robot(config.resolve(config.robot.file))
+    return load_robot(_existing_file("robot.file", config.resolve(config.robot.file)))
+
+
+def _existing_file(key: str, path: Path) -> Path:
+    """``path`` if it is a file; else a ValueError naming the config key (not an OSError traceback)."""
+    if not path.is_file():
+        raise ValueError(f"{key}: no such file {str(path)!r}")
+    return path
 
 
 def build_scenario(config: ScenarioConfig, backend: str | None = None) -> Scenario:
