@@ -30,6 +30,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from taut.allocation import AllocationResult, Status
+from taut.allocation.backends.base import BackendOptionError
 from taut.allocation.nullspace import null_space_interval
 from taut.allocation.problem import RankDeficientError
 from taut.config import ScenarioConfig
@@ -174,8 +175,13 @@ def build_scenario(config: ScenarioConfig, backend: str | None = None) -> Scenar
     name = backend or config.allocation.backend
     if name == "interval" and c.mode != "reduced":
         raise ValueError("back-end 'interval' needs redundancy r = 1: use controller.mode = \"reduced\"")
-    allocator = Allocator(backend=name, options=config.allocation.options.get(name),
-                          fallback=config.allocation.fallback, max_rate=config.allocation.max_rate)
+    try:
+        allocator = Allocator(backend=name, options=config.allocation.options.get(name),
+                              fallback=config.allocation.fallback, max_rate=config.allocation.max_rate)
+    except BackendOptionError as error:
+        raise ValueError(f"allocation.options.{name}: {error}") from None
+    except ValueError as error:
+        raise ValueError(f"allocation.backend = {name!r}: {error}") from None
     trajectory = SinusoidTrajectory.from_arrays(config.trajectory.offset, config.trajectory.amplitude,
                                                 config.trajectory.omega, config.per_state(config.trajectory.phase))
     s = config.simulation
