@@ -4,7 +4,10 @@ Target (issue 5): at most 0.5 us per 5x6 problem in batches of 10 000, agreeing
 with the per-call ``Allocator.solve`` answers to 1e-9 relative.  The batch is
 the crane's static grid (:func:`taut.bench.sets.static_grid.grid_arrays`) at
 ``ceil(sqrt(size))^2`` poses cut to ``size``; the agreement check solves a
-sample of them one by one with the ``closed-form`` back-end.
+sample of them one by one with the ``closed-form`` back-end.  There is no raw
+call to interleave with, so the time is absolute and follows the machine's
+load: the median of the timed calls is judged against the target, the fastest
+call is reported beside it.
 """
 
 from __future__ import annotations
@@ -57,7 +60,8 @@ def measure(size: int, repeats: int, seed: int, sample: int = 200) -> dict[str, 
                 "cumulative_us_per_problem": row["cumulative_us_per_solve"] / size}
                for row in top_functions(call, calls=1, top=12)]
     return {"size": size, "shape": list(W.shape[1:]), "repeats": repeats, "median_call_us": float(np.median(times)),
-            "us_per_problem": per_problem, "target_us_per_problem": TARGET_US_PER_PROBLEM,
+            "us_per_problem": per_problem, "us_per_problem_min": float(np.min(times)) / size,
+            "target_us_per_problem": TARGET_US_PER_PROBLEM,
             "met": per_problem <= TARGET_US_PER_PROBLEM, **agreement, "cprofile_top": profile}
 
 

@@ -89,8 +89,9 @@ def headline(results: dict[str, Any]) -> list[str]:
     batch = results.get("batch", {})
     if "us_per_problem" in batch:
         lines += [f"`allocate_batch`: {_num(batch['us_per_problem'])} µs per 5×6 problem in a batch of "
-                  f"{batch['size']} (target ≤ 0.5: {'met' if batch['met'] else 'missed'}), max relative difference "
-                  f"to per-call {_num(batch['agreement_max_relative'])}.", ""]
+                  f"{batch['size']} (median; fastest call {_num(batch.get('us_per_problem_min'))} µs; target ≤ 0.5: "
+                  f"{'met' if batch['met'] else 'missed'}), max relative difference to per-call "
+                  f"{_num(batch['agreement_max_relative'])}.", ""]
     return lines
 
 
@@ -134,8 +135,10 @@ def _batch(results: dict[str, Any]) -> list[str]:
     if "pending" in batch:
         return lines + [f"Pending: {batch['pending']}", ""]
     lines.append(f"`allocate_batch` on {batch['size']} crane static-grid problems ({batch['shape'][0]}×"
-                 f"{batch['shape'][1]} + ψ_b term): {_num(batch['us_per_problem'])} µs per problem "
-                 f"(target ≤ {batch['target_us_per_problem']}: {'met' if batch['met'] else '**missed**'}); "
+                 f"{batch['shape'][1]} + ψ_b term): {_num(batch['us_per_problem'])} µs per problem, median of "
+                 f"{batch['repeats']} calls (fastest call {_num(batch.get('us_per_problem_min'))} µs; absolute, no "
+                 f"raw call to interleave with; target ≤ {batch['target_us_per_problem']}: "
+                 f"{'met' if batch['met'] else '**missed**'}); "
                  f"agreement with per-call `closed-form` on {batch['agreement_compared']} sampled optimal "
                  f"problems: max relative difference {_num(batch['agreement_max_relative'])} "
                  f"(≤ {batch['agreement_rtol']}: {'met' if batch['agreement_met'] else '**missed**'}), "
