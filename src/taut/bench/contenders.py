@@ -27,13 +27,13 @@ class Contender(Protocol):
 
 
 class TautContender:
-    """``Allocator(backend, fallback="none")``: the public, verified path."""
+    """``Allocator(backend, fallback="none", **settings)``: the public, verified path."""
 
-    def __init__(self, backend: str) -> None:
+    def __init__(self, backend: str, **settings: object) -> None:
         from taut.allocation import Allocator
 
         self.name = backend
-        self.allocator = Allocator(backend, fallback="none")
+        self.allocator = Allocator(backend, fallback="none", **settings)
         self.solve = self.allocator.solve  # bound once: the bench times the allocator, not a wrapper
         self.reset = self.allocator.reset
 

@@ -20,7 +20,7 @@ from typing import Any, Callable
 import numpy as np
 
 from taut.bench import raw
-from taut.bench.contenders import make_contender, raw_solvers_for
+from taut.bench.contenders import TautContender, make_contender, raw_solvers_for
 from taut.bench.problems import ProblemSet
 from taut.bench.profiling import top_functions
 from taut.bench.runner import run_group
@@ -72,6 +72,13 @@ def measure(problem_set: ProblemSet, available: list[str], repeats: int, with_pr
         out["exact"].append(_ratio_entry(backend, "daqp", taut_us, raw_us[:, 0, :], EXACT_TARGET, results))
     if out["exact"]:
         fastest = min(out["exact"], key=lambda entry: entry["taut_median_us"])
+        # The same back-end without the r = 1 null-space info (m interval, m) the allocator adds by default:
+        # what a caller who does not log Fig. 8 can switch off (Allocator(null_space_info=False)).
+        log(f"fast path: {fastest['backend']} without null-space info vs raw daqp")
+        lean = TautContender(fastest["backend"], null_space_info=False)
+        results, taut_us, raw_us, _ = run_group(items, lean, [raw.DaqpRaw()], True, repeats)
+        out["lean"] = {**_ratio_entry(fastest["backend"], "daqp", taut_us, raw_us[:, 0, :], EXACT_TARGET, results),
+                       "settings": {"null_space_info": False}}
         out["fastest_exact"] = fastest["backend"]
         out["fastest_exact_ratio"] = fastest["ratio"]
         out["fastest_exact_met"] = fastest["met"]

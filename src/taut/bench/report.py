@@ -115,6 +115,11 @@ def _fast_path(results: dict[str, Any]) -> list[str]:
         lines.append(f"Fastest exact back-end: `{fast['fastest_exact']}`, ratio to the raw daqp call "
                      f"{_num(fast['fastest_exact_ratio'])} (target ≤ 1.5: "
                      f"{'met' if fast['fastest_exact_met'] else 'missed'}).")
+        lean = fast.get("lean")
+        if lean:
+            lines.append(f"The same with `Allocator(..., null_space_info=False)` (no m interval / m in "
+                         f"`result.info`): {_num(lean['taut_median_us'])} µs against {_num(lean['raw_median_us'])} "
+                         f"µs raw, ratio {_num(lean['ratio'])} ({'met' if lean['met'] else 'missed'}).")
         lines.append("")
     for profile in fast.get("profiles", []):
         lines.append(f"### Where the time of `Allocator.solve` goes (`{profile['backend']}`, median µs per call)")
