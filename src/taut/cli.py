@@ -139,7 +139,9 @@ def _print_summary(summary: dict, out: Path) -> None:
                          + ", ".join(f"{v:.3f}" for v in summary["negative_tension_fraction"]))
         if summary.get("allocation_time_median_s") is not None:
             lines.append(f"allocation time median {summary['allocation_time_median_s'] * 1e6:.0f} us, "
-                         f"p99 {summary['allocation_time_p99_s'] * 1e6:.0f} us")
+                         f"p99 {summary['allocation_time_p99_s'] * 1e6:.0f} us (back-end call alone: median "
+                         f"{summary['solver_time_median_s'] * 1e6:.0f} us, p99 "
+                         f"{summary['solver_time_p99_s'] * 1e6:.0f} us)")
     lines.append(f"wrote {out}/log.npz, summary.json and figures")
     print("\n".join(lines))
 

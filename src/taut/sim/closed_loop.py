@@ -212,12 +212,15 @@ class TickOutcome:
     tensions: FloatArray
     status: str
     solve_time: float
+    allocation_time: float
     wrench_residual: float
     m_interval: tuple[float, float]
     m: float
 
 
 def _allocate(scenario: Scenario, request: AllocationRequest) -> TickOutcome:
+    """Tensions for one tick; ``allocation_time`` covers all of it (problem, solve, checks, fallback)."""
+    start = time.perf_counter()
     nan_pair = (math.nan, math.nan)
     try:
         problem = request.problem(scenario.t_min, scenario.t_max)
@@ -226,7 +229,8 @@ def _allocate(scenario: Scenario, request: AllocationRequest) -> TickOutcome:
         # least-squares tensions within the bounds and flag the tick.
         tensions = np.clip(np.linalg.lstsq(request.W, request.w, rcond=None)[0], scenario.t_min, scenario.t_max)
         residual = float(np.max(np.abs(request.W @ tensions - request.w)))
-        return TickOutcome(request, tensions, SINGULAR, 0.0, residual, nan_pair, math.nan)
+        return TickOutcome(request, tensions, SINGULAR, 0.0, time.perf_counter() - start, residual,
+                           nan_pair, math.nan)
     result: AllocationResult = scenario.allocator.solve(problem)
     interval = result.info.get("m_interval")
     m = result.info.get("m")
@@ -235,7 +239,7 @@ def _allocate(scenario: Scenario, request: AllocationRequest) -> TickOutcome:
         interval = (space.m_lo, space.m_hi)
         m = float(space.direction @ (result.tensions - space.t_particular))
     return TickOutcome(request, np.asarray(result.tensions, float), str(Status(result.status).value),
-                       float(result.solve_time), float(result.wrench_residual),
+                       float(result.solve_time), time.perf_counter() - start, float(result.wrench_residual),
                        tuple(interval) if interval is not None else nan_pair,
                        float(m) if m is not None else math.nan)
 
@@ -313,7 +317,7 @@ def run_closed_loop(config: ScenarioConfig | Scenario, out_dir: str | Path | Non
                 t=t, x=x.copy(), xdot=xdot.copy(), x_d=x_d, xdot_d=xdot_d, xddot_d=xddot_d,
                 wrench=request.w, sliding=request.sliding, gains=request.gains,
                 disturbance_bound=request.disturbance_bound, tensions=outcome.tensions,
-                status=outcome.status, solve_time=outcome.solve_time,
+                status=outcome.status, solve_time=outcome.solve_time, allocation_time=outcome.allocation_time,
                 wrench_residual=outcome.wrench_residual, m_interval=np.array(outcome.m_interval),
                 m=outcome.m, psi_b=x[psi_index] if psi_index is not None else math.nan,
                 psi_target=request.psi_target, alloc_W=request.W, alloc_w=request.w,

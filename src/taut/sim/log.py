@@ -10,7 +10,9 @@ JSON string under the key ``metadata``.
 Fields written by :mod:`taut.sim.closed_loop` (K ticks, n states, m wrench
 rows, c cables): ``t`` (K,), ``x``, ``xdot``, ``x_d``, ``xdot_d``, ``xddot_d``
 (K, n), ``wrench`` (K, m), ``sliding``, ``gains`` (K, m), ``disturbance_bound``
-(K, n), ``tensions`` (K, c), ``status`` (K,) str, ``solve_time`` (K,) s,
+(K, n), ``tensions`` (K, c), ``status`` (K,) str, ``solve_time`` (K,) s (the back-end
+call alone), ``allocation_time`` (K,) s (the whole allocation of the tick: problem
+construction, back-end, verification, LP and fallback),
 ``wrench_residual`` (K,), ``m_interval`` (K, 2) and ``m`` (K,) (NaN unless
 r = 1), ``psi_b`` (K,), ``psi_target`` (K,), and the allocation inputs
 ``alloc_W`` (K, m, c), ``alloc_w`` (K, m), ``alloc_term_a`` (K, c),

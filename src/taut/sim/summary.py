@@ -43,7 +43,12 @@ def summarize(log: SimulationLog, wall_time: float | None = None) -> dict[str, A
         [min, max] of psi_b over the run, degrees.
     ``tracking_rms``, ``tracking_max``
         Per state name, |x - x_d| after the transient (m or rad).
-    ``transient_s``, ``allocation_time_median_s``, ``allocation_time_p99_s``
+    ``transient_s``
+    ``allocation_time_median_s``, ``allocation_time_p99_s``
+        The whole allocation of a tick (problem construction, back-end,
+        verification, LP and fallback), s.
+    ``solver_time_median_s``, ``solver_time_p99_s``
+        The back-end call alone (``AllocationResult.solve_time``), s.
     ``realtime_factor``
         Simulated time / wall time (> 1: faster than real time).
     ``backend``, ``completed``, ``stop_reason``, ``duration_s``, ``wall_time_s``, ``n_ticks``
@@ -91,9 +96,11 @@ def _summarize(log: SimulationLog, wall_time: float | None) -> dict[str, Any]:
     error = np.abs(log["x"][after] - log["x_d"][after])
     out["tracking_rms"] = {name: float(v) for name, v in zip(names, np.sqrt(np.mean(error ** 2, axis=0)))}
     out["tracking_max"] = {name: float(v) for name, v in zip(names, error.max(axis=0))}
-    solve = log["solve_time"][status != "singular"]
-    out["allocation_time_median_s"] = float(np.median(solve)) if solve.size else None
-    out["allocation_time_p99_s"] = float(np.percentile(solve, 99)) if solve.size else None
+    allocated = status != "singular"
+    for key, field in (("allocation_time", "allocation_time"), ("solver_time", "solve_time")):
+        times = log[field][allocated]
+        out[f"{key}_median_s"] = float(np.median(times)) if times.size else None
+        out[f"{key}_p99_s"] = float(np.percentile(times, 99)) if times.size else None
     wall = wall_time if wall_time is not None else meta.get("wall_time_s")
     out["duration_s"] = duration
     out["wall_time_s"] = _finite_or_none(float(wall)) if wall is not None else None
