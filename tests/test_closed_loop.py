@@ -57,6 +57,9 @@ def test_reduced_controller_keeps_tensions_above_t_min_on_the_crane():
     settled = log["t"] >= 0.5
     error = np.abs(log["x"] - log["x_d"])[settled][:, [0, 1, 3, 4, 5]]
     assert np.max(error) < 5e-3
+    # the tick's allocation time contains its back-end call, and the summary reports both
+    assert np.all(log["allocation_time"] >= log["solve_time"])
+    assert result.summary["allocation_time_median_s"] >= result.summary["solver_time_median_s"] > 0.0
 
 
 def test_interval_rule_and_qp_agree_when_rho_is_large():
