@@ -59,6 +59,8 @@ def test_full_scenarios_are_unbounded_and_reduced_ones_are_not():
     (lambda d: d["initial"].update(xdot=float("inf")), "initial.xdot"),
     (lambda d: d["allocation"].update(options={"intervall": {"rule": "center"}}),
      "allocation.options: unknown back-end 'intervall'"),
+    (lambda d: d["allocation"].update(max_rate=100.0) or d["simulation"].update(integrator="continuous"),
+     "allocation.max_rate: a rate limit needs simulation.integrator"),
 ])
 def test_invalid_settings_name_the_key_path(mutate, expected):
     data = _crane_reduced()

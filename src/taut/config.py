@@ -197,6 +197,11 @@ class ScenarioConfig(_Table):
         if self.allocation.backend == "interval" and self.controller.mode != "reduced":
             raise ValueError("allocation.backend: 'interval' needs redundancy r = 1, i.e. controller.mode = "
                              "\"reduced\"")
+        if self.simulation.integrator == "continuous" and self.allocation.max_rate is not None:
+            # solve_ivp evaluates the right-hand side at trial and rejected steps, so a stateful rate
+            # limit (T_prev of the last evaluation) would not be the one of the sampled loop.
+            raise ValueError("allocation.max_rate: a rate limit needs simulation.integrator = \"rk4\" "
+                             "(the continuous reference has no ticks)")
         return self
 
     def per_state(self, value: PerState) -> list[float]:
