@@ -92,3 +92,20 @@ def test_relative_paths_resolve_against_the_file(tmp_path):
     data = _crane_reduced()
     config = parse_config(data, str(tmp_path / "sub" / "scenario.toml"))
     assert config.resolve("ship.csv") == tmp_path / "sub" / "ship.csv"
+
+
+def test_packaged_scenarios_follow_the_papers_desired_trajectory():
+    """The configs' [trajectory] tables and the analyses' x_d (section 4) are the same signal."""
+    import numpy as np
+
+    from taut.analysis.trajectory import paper_desired_trajectory
+    from taut.sim.closed_loop import build_scenario
+
+    times = np.linspace(0.0, 20.0, 41)
+    expected = paper_desired_trajectory(times)
+    assert np.allclose(expected[0][0], [0.35, 0.55, 0.0, 0.0, 1.6, 0.0], rtol=0, atol=1e-15)
+    for path in packaged_scenarios():
+        trajectory = build_scenario(load_config(path.stem)).trajectory
+        for k, t in enumerate(times):
+            for got, want in zip(trajectory(t), expected):
+                np.testing.assert_allclose(got, want[k], rtol=0, atol=1e-12)

@@ -42,9 +42,9 @@ class SinusoidTrajectory:
                 raise ValueError(f"trajectory {name} must be a finite 1-D array of shape {n}, got {array.shape}")
             object.__setattr__(self, name, array)
 
-    def __call__(self, t: float) -> tuple[FloatArray, FloatArray, FloatArray]:
-        """``(x_d, xdot_d, xddot_d)`` at time t (s)."""
-        angle = self.omega * t + self.phase
+    def __call__(self, t: ArrayLike) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """``(x_d, xdot_d, xddot_d)`` at time t (s), each ``(n,)``, or ``(..., n)`` for an array of times."""
+        angle = self.omega * np.asarray(t, dtype=float)[..., None] + self.phase
         sine, cosine = np.sin(angle), np.cos(angle)
         return (self.offset + self.amplitude * sine,
                 self.amplitude * self.omega * cosine,
