@@ -7,7 +7,7 @@ import pytest
 
 from taut.allocation.feasibility import tension_margin
 from taut.analysis.crane_design import one_redundancy_margin, square_margin, trajectory_wrenches
-from taut.analysis.feasibility import margin_lp, required_wrench, wrench_feasibility
+from taut.analysis.feasibility import required_wrench, wrench_feasibility
 from taut.analysis.singularity import pulley_bends, straight_through_crossings
 from taut.analysis.trajectory import paper_desired_trajectory
 from taut.robots import dual_stage, load_robot
@@ -16,15 +16,21 @@ TIMES = np.linspace(0.0, 20.0, 161)
 REDUCED = [0, 1, 3, 4, 5]
 
 
+def margin_lp(W, w, t_min, t_max=np.inf):
+    """The feasibility analysis's margin: T >= t_min + s with t_max a hard bound."""
+    return tension_margin(W, w, t_min, t_max, upper="hard")
+
+
 def test_margin_by_hand() -> None:
     """Two opposed cables on one axis: T1 - T2 = 50, 10 <= T <= 100 -> T2 = 50 + ... s = 40."""
-    margin, tensions = margin_lp([[1.0, -1.0]], [50.0], t_min=10.0, t_max=100.0)
-    assert margin == pytest.approx(40.0)
-    np.testing.assert_allclose(tensions, [100.0, 50.0])
-    assert margin_lp([[1.0, -1.0]], [50.0], t_min=10.0)[0] == np.inf       # no upper bound
-    assert margin_lp([[1.0, 1.0]], [10.0], t_min=10.0)[0] == pytest.approx(-5.0)
-    assert margin_lp([[1.0, 1.0]], [500.0], t_min=10.0, t_max=100.0)[0] == -np.inf
-    assert margin_lp([[1.0, 0.0], [1.0, 0.0]], [1.0, 2.0], t_min=0.0)[0] == -np.inf   # W T = w impossible
+    outcome = margin_lp([[1.0, -1.0]], [50.0], t_min=10.0, t_max=100.0)
+    assert outcome.margin == pytest.approx(40.0)
+    np.testing.assert_allclose(outcome.tensions, [100.0, 50.0])
+    assert margin_lp([[1.0, -1.0]], [50.0], t_min=10.0).margin == np.inf       # no upper bound
+    assert margin_lp([[1.0, 1.0]], [10.0], t_min=10.0).margin == pytest.approx(-5.0)
+    assert margin_lp([[1.0, 1.0]], [500.0], t_min=10.0, t_max=100.0).margin == -np.inf
+    assert margin_lp([[1.0, 0.0], [1.0, 0.0]], [1.0, 2.0], t_min=0.0).margin == -np.inf   # W T = w impossible
+    assert margin_lp([[1.0, 1.0]], [500.0], t_min=-np.inf, t_max=100.0).margin == -np.inf  # hard bound only
 
 
 def test_margin_lp_agrees_with_closed_forms_and_the_allocation_layer() -> None:
@@ -32,9 +38,9 @@ def test_margin_lp_agrees_with_closed_forms_and_the_allocation_layer() -> None:
     for _ in range(30):
         W = rng.normal(size=(5, 6))
         w = W @ rng.uniform(0, 400, 6) + rng.normal(scale=50, size=5)
-        margin, tensions = margin_lp(W, w, t_min=50.0)
+        margin, tensions = (lambda o: (o.margin, o.tensions))(margin_lp(W, w, t_min=50.0))
         expected = one_redundancy_margin(W[None], w[None], 50.0)[0]
-        other = tension_margin(W, w, 50.0, use_upper=False).margin
+        other = tension_margin(W, w, 50.0, upper="ignore").margin
         if np.isfinite(expected):
             assert margin == pytest.approx(expected, rel=1e-7, abs=1e-6)
             assert other == pytest.approx(expected, rel=1e-7, abs=1e-6)
@@ -43,7 +49,7 @@ def test_margin_lp_agrees_with_closed_forms_and_the_allocation_layer() -> None:
         else:
             assert margin == other == np.inf
         square = np.vstack([W, rng.normal(size=6)])
-        full = margin_lp(square, np.r_[w, 10.0], t_min=50.0)[0]
+        full = margin_lp(square, np.r_[w, 10.0], t_min=50.0).margin
         assert full == pytest.approx(square_margin(square[None], np.r_[w, 10.0][None], 50.0)[0], rel=1e-7, abs=1e-6)
 
 

@@ -2,14 +2,14 @@
 
 The allocator uses :func:`feasible_tensions` to confirm a back-end's
 "infeasible" (or failure) so that every back-end reports the same status on
-the same problem.  :func:`tension_margin` is the uniform-margin LP of the
-public API (``taut.analysis.feasibility.margin_lp`` solves its own copy of it,
-with ``t_max`` kept as a plain bound that the margin does not tighten).
+the same problem.  :func:`tension_margin` is the uniform-margin LP, also
+behind the robots' feasibility analysis (:mod:`taut.analysis.feasibility`).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Literal
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -61,9 +61,17 @@ def _vectors(W: ArrayLike, w: ArrayLike, t_lo: ArrayLike, t_hi: ArrayLike
     w = np.asarray(w, dtype=float)
     if W.ndim != 2 or w.shape != (W.shape[0],):
         raise ValueError(f"W must be (m, n) and w (m,), got {W.shape} and {w.shape}")
+    if not (np.all(np.isfinite(W)) and np.all(np.isfinite(w))):
+        raise ValueError("W and w must be finite")
     n = W.shape[1]
-    return (W, w, np.broadcast_to(np.asarray(t_lo, dtype=float), (n,)),
-            np.broadcast_to(np.asarray(t_hi, dtype=float), (n,)))
+    t_lo = np.broadcast_to(np.asarray(t_lo, dtype=float), (n,))
+    t_hi = np.broadcast_to(np.asarray(t_hi, dtype=float), (n,))
+    if np.any(np.isnan(t_lo)) or np.any(np.isnan(t_hi)):
+        raise ValueError("the tension bounds t_lo, t_hi contain NaN")
+    clash = np.flatnonzero(t_lo > t_hi)
+    if clash.size:
+        raise ValueError(f"t_lo > t_hi for cable {clash[0]}: {t_lo[clash[0]]} > {t_hi[clash[0]]}")
+    return W, w, t_lo, t_hi
 
 
 def feasible_tensions(W: ArrayLike, w: ArrayLike, t_lo: ArrayLike, t_hi: ArrayLike) -> FeasibilityVerdict:
@@ -95,8 +103,8 @@ def feasible_tensions(W: ArrayLike, w: ArrayLike, t_lo: ArrayLike, t_hi: ArrayLi
 
 
 def tension_margin(W: ArrayLike, w: ArrayLike, t_lo: ArrayLike, t_hi: ArrayLike = np.inf, *,
-                   use_upper: bool = True) -> TensionMargin:
-    """Largest s with ``W T = w``, ``T >= t_lo + s`` (and ``T <= t_hi - s`` if ``use_upper``).
+                   upper: Literal["shrink", "hard", "ignore"] = "shrink") -> TensionMargin:
+    """Largest s with ``W T = w`` and ``T >= t_lo + s``, the upper bounds as ``upper`` says.
 
     Parameters
     ----------
@@ -106,14 +114,20 @@ def tension_margin(W: ArrayLike, w: ArrayLike, t_lo: ArrayLike, t_hi: ArrayLike 
         Wrench.
     t_lo, t_hi : float or (n,) arrays
         Bounds in N; infinite entries impose nothing.
-    use_upper : bool
-        False ignores the upper bounds: the lower-bound-only margin
-        ``T >= t_min + s`` (issue 3's feasibility margin when ``t_max = inf``).
+    upper : {"shrink", "hard", "ignore"}
+        ``"shrink"``: ``T <= t_hi - s`` (the margin to both bounds);
+        ``"hard"``: ``T <= t_hi`` kept as a plain bound that the margin does
+        not tighten (issue 3's feasibility margin ``T >= t_min + s`` of a
+        robot with rated cables); ``"ignore"``: no upper bound.
 
     Returns
     -------
     TensionMargin
+        ``margin`` is ``-inf`` when no T solves ``W T = w`` within the hard
+        bounds, ``inf`` when unbounded.
     """
+    if upper not in ("shrink", "hard", "ignore"):
+        raise ValueError(f"upper must be 'shrink', 'hard' or 'ignore', got {upper!r}")
     W, w, t_lo, t_hi = _vectors(W, w, t_lo, t_hi)
     m, n = W.shape
     eye = np.eye(n)
@@ -122,22 +136,26 @@ def tension_margin(W: ArrayLike, w: ArrayLike, t_lo: ArrayLike, t_hi: ArrayLike 
     if finite_lo.any():  # -T + s <= -t_lo
         rows.append(np.hstack((-eye[finite_lo], np.ones((int(finite_lo.sum()), 1)))))
         limits.append(-t_lo[finite_lo])
-    finite_hi = np.isfinite(t_hi) & use_upper
+    finite_hi = np.isfinite(t_hi) & (upper == "shrink")
     if finite_hi.any():  # T + s <= t_hi
         rows.append(np.hstack((eye[finite_hi], np.ones((int(finite_hi.sum()), 1)))))
         limits.append(t_hi[finite_hi])
     if not rows:
-        return TensionMargin(np.inf, None, "no finite bound: the margin is unbounded")
+        verdict = feasible_tensions(W, w, t_lo, t_hi if upper == "hard" else np.inf)
+        if not verdict.feasible:
+            return TensionMargin(-np.inf, None, verdict.message)
+        return TensionMargin(np.inf, verdict.tensions, "no bound the margin applies to: it is unbounded")
     cost = np.zeros(n + 1)
     cost[-1] = -1.0
+    hard = [None if upper != "hard" or np.isinf(hi) else float(hi) for hi in t_hi]
     outcome = linprog(cost, A_ub=np.vstack(rows), b_ub=np.concatenate(limits),
-                      A_eq=np.hstack((W, np.zeros((m, 1)))), b_eq=w, bounds=[(None, None)] * (n + 1),
-                      method="highs")
+                      A_eq=np.hstack((W, np.zeros((m, 1)))), b_eq=w,
+                      bounds=[(None, hi) for hi in hard] + [(None, None)], method="highs")
     if outcome.status == _LP_OPTIMAL:
         return TensionMargin(float(outcome.x[-1]), np.asarray(outcome.x[:n], dtype=float), outcome.message)
     if outcome.status == _LP_UNBOUNDED:
         return TensionMargin(np.inf, None, outcome.message)
     if outcome.status == _LP_INFEASIBLE:
-        # s is free, so only W T = w itself can be infeasible: no relaxation of the bounds helps.
+        # s is free, so only W T = w itself (within hard upper bounds) can be infeasible.
         return TensionMargin(-np.inf, None, outcome.message)
     raise RuntimeError(f"margin LP ended with status {outcome.status}: {outcome.message}")

@@ -1,6 +1,7 @@
 """Wrench feasibility: can ``t_min <= T <= t_max`` produce the wrench a pose needs?
 
-For each pose the linear programme (HiGHS through ``scipy.optimize.linprog``)
+For each pose the linear programme (HiGHS, through the allocation layer's
+:func:`taut.allocation.feasibility.tension_margin` with ``upper="hard"``)
 
     maximise s   subject to   W T = w,   T >= t_min + s,   T <= t_max
 
@@ -18,15 +19,11 @@ from typing import Sequence
 
 import numpy as np
 from numpy.typing import ArrayLike
-from scipy.optimize import linprog
 
+from taut.allocation.feasibility import tension_margin
 from taut.robots.layout import FloatArray
 from taut.robots.robot import CableRobot
 from taut.robots.ship import ShipState
-
-#: Margins above this (N) are reported as unbounded (+inf).
-MARGIN_CAP = 1e9
-
 
 @dataclass(frozen=True)
 class FeasibilityReport:
@@ -61,49 +58,6 @@ class FeasibilityReport:
     @property
     def min_margin(self) -> float:
         return float(np.min(self.margin))
-
-
-def margin_lp(W: ArrayLike, w: ArrayLike, t_min: float, t_max: float = np.inf) -> tuple[float, FloatArray | None]:
-    """Largest ``s`` with ``W T = w``, ``t_min + s <= T <= t_max`` for one pose.
-
-    Parameters
-    ----------
-    W
-        ``(m, n)`` structure matrix rows that must be matched.
-    w
-        ``(m,)`` required wrench (N, N m).
-    t_min, t_max
-        Tension bounds, N.
-
-    Returns
-    -------
-    (margin, tensions)
-        ``margin`` in N (``-inf`` if infeasible for every ``s``, ``+inf`` if
-        unbounded); ``tensions`` ``(n,)`` or ``None`` when ``margin = -inf``.
-    """
-    W = np.asarray(W, dtype=float)
-    w = np.asarray(w, dtype=float)
-    m, n = W.shape
-    if w.shape != (m,):
-        raise ValueError(f"w must have shape ({m},), got {w.shape}")
-    if not (np.all(np.isfinite(W)) and np.all(np.isfinite(w))):
-        raise ValueError("W and w must be finite")
-    if t_min > t_max:
-        raise ValueError(f"t_min ({t_min}) must not exceed t_max ({t_max})")
-    cost = np.zeros(n + 1)
-    cost[-1] = -1.0
-    a_eq = np.hstack([W, np.zeros((m, 1))])
-    a_ub = np.hstack([-np.eye(n), np.ones((n, 1))])
-    b_ub = np.full(n, -float(t_min))
-    upper = None if np.isinf(t_max) else float(t_max)
-    bounds = [(None, upper)] * n + [(None, MARGIN_CAP)]
-    result = linprog(cost, A_ub=a_ub, b_ub=b_ub, A_eq=a_eq, b_eq=w, bounds=bounds, method="highs")
-    if result.status == 2:
-        return -np.inf, None
-    if result.status != 0:
-        raise RuntimeError(f"HiGHS failed on the margin LP: {result.message}")
-    margin = float(result.x[-1])
-    return (np.inf if margin >= MARGIN_CAP * (1 - 1e-9) else margin), result.x[:n]
 
 
 def required_wrench(
@@ -161,6 +115,8 @@ def wrench_feasibility(
     -------
     FeasibilityReport
     """
+    if not t_min <= t_max:
+        raise ValueError(f"t_min ({t_min}) must not exceed t_max ({t_max}) and neither may be NaN")
     poses = robot.layout.check_state("poses", np.atleast_2d(poses))
     wrenches = required_wrench(robot, poses) if wrenches is None else np.atleast_2d(np.asarray(wrenches, dtype=float))
     if wrenches.shape != poses.shape:
@@ -171,9 +127,10 @@ def wrench_feasibility(
     margin = np.empty(len(poses))
     tensions = np.full((len(poses), robot.n_cables), np.nan)
     for k in range(len(poses)):
-        margin[k], solution = margin_lp(W[k], wrenches[k, keep], t_min, t_max)
-        if solution is not None:
-            tensions[k] = solution
+        outcome = tension_margin(W[k], wrenches[k, keep], t_min, t_max, upper="hard")
+        margin[k] = outcome.margin
+        if outcome.tensions is not None:
+            tensions[k] = outcome.tensions
     return FeasibilityReport(
         feasible=margin >= 0.0,
         margin=margin,
