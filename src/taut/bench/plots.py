@@ -28,7 +28,7 @@ def time_per_backend(results: dict[str, Any], path: Path) -> None:
     sets = list(dict.fromkeys(run["set"] for run in runs))
     backends = sorted({run["backend"] for run in runs},
                       key=lambda b: np.median([r["summary"]["time_us"]["median"] for r in runs if r["backend"] == b]))
-    fig, ax = plt.subplots(figsize=(max(8.0, 0.5 * len(backends) * max(1, len(sets)) / 2), 5.0))
+    fig, ax = plt.subplots(figsize=(max(8.0, 0.6 * len(backends)), 5.5))
     width = 0.8 / max(1, len(sets))
     for j, name in enumerate(sets):
         values = [next((r["summary"]["time_us"]["median"] for r in runs if r["set"] == name and r["backend"] == b),
@@ -90,14 +90,17 @@ def success_rate(results: dict[str, Any], path: Path) -> None:
             grid[backends.index(run["backend"]), sets.index(run["set"])] = 100.0 * rate
     fig, ax = plt.subplots(figsize=(1.6 * len(sets) + 3.0, 0.35 * len(backends) + 1.5))
     image = ax.imshow(grid, vmin=0.0, vmax=100.0, cmap="viridis", aspect="auto")
+    labels = [name if np.any(np.isfinite(grid[:, j])) else f"{name}\n(no LP-feasible problem)"
+              for j, name in enumerate(sets)]
     ax.set_xticks(range(len(sets)))
-    ax.set_xticklabels(sets, rotation=30, ha="right", fontsize=8)
+    ax.set_xticklabels(labels, rotation=30, ha="right", fontsize=8)
     ax.set_yticks(range(len(backends)))
     ax.set_yticklabels(backends, fontsize=8)
     for i in range(len(backends)):
         for j in range(len(sets)):
             if np.isfinite(grid[i, j]):
-                ax.text(j, i, f"{grid[i, j]:.0f}", ha="center", va="center", fontsize=7, color="white")
+                ax.text(j, i, f"{grid[i, j]:.0f}", ha="center", va="center", fontsize=7,
+                        color="black" if grid[i, j] > 60.0 else "white")
     fig.colorbar(image, ax=ax, label="verified optimal, % of LP-feasible problems")
     ax.set_title("Success rate (cold start)")
     fig.tight_layout()
