@@ -91,3 +91,22 @@ def test_an_unknown_backend_name_is_an_error_not_a_silent_skip(tmp_path, capsys)
     code = taut_main(["bench", "--quick", "--backends", "osqpp", "--out", str(tmp_path), "--no-progress"])
     assert code == 2
     assert "unknown back-end 'osqpp'" in capsys.readouterr().err
+
+
+def test_an_unusable_out_folder_is_refused_before_the_run(tmp_path, capsys):
+    blocker = tmp_path / "a-file"
+    blocker.write_text("")
+    code = taut_main(["bench", "--quick", "--backends", "closed-form", "--out", str(blocker / "sub"),
+                      "--no-progress"])
+    assert code == 2
+    err = capsys.readouterr().err
+    assert f"--out {blocker / 'sub'}: cannot write there" in err and len(err.strip().splitlines()) == 1
+
+
+def test_without_the_repository_benchmarks_folder_it_says_to_run_from_a_checkout(tmp_path, monkeypatch, capsys):
+    # a non-editable install has no benchmarks/ next to the package
+    monkeypatch.setattr("taut.bench.command.SCHEMA_PATH", tmp_path / "benchmarks" / "schema.json")
+    code = taut_main(["bench", "--quick", "--out", str(tmp_path / "out"), "--no-progress"])
+    assert code == 2
+    assert "run it from a git checkout" in capsys.readouterr().err
+    assert not (tmp_path / "out").exists()

@@ -9,11 +9,12 @@ import argparse
 import json
 import shlex
 import sys
+import tempfile
 from pathlib import Path
 
 from tqdm import tqdm
 
-from taut.bench.suite import SET_NAMES, SuiteError, load_suite
+from taut.bench.suite import SET_NAMES, SuiteError, load_suite, suite_path
 
 #: JSON schema of results.json (kept with the suites in the repository).
 SCHEMA_PATH = Path(__file__).resolve().parents[3] / "benchmarks" / "schema.json"
@@ -44,17 +45,35 @@ def validate(results: dict, schema_path: Path = SCHEMA_PATH) -> None:
 
 def main(args: argparse.Namespace) -> int:
     """Run the suite; 0 on success, 2 on a bad suite or argument."""
-    from taut.bench.engine import run_suite
+    from taut.bench.engine import resolve_backends, run_suite
     from taut.bench.plots import write_plots
     from taut.bench.report import write_report
 
+    if not SCHEMA_PATH.is_file():
+        # suites and schema live in the repository, not in the wheel
+        print(f"taut bench: {SCHEMA_PATH} not found; taut bench reads benchmarks/ of the repository: run it "
+              "from a git checkout with an editable install (pip install -e .)", file=sys.stderr)
+        return 2
     try:
-        suite = load_suite(args.suite or ("quick" if args.quick else "full"))
+        suite_file = suite_path(args.suite or ("quick" if args.quick else "full"))
+        suite = load_suite(suite_file)
     except SuiteError as error:
-        print(f"taut bench: {error}", file=sys.stderr)
+        print(f"taut bench: --suite: {error}" if args.suite else f"taut bench: {error}", file=sys.stderr)
+        return 2
+    try:
+        resolve_backends(suite, args.backends)
+    except ValueError as error:
+        where = "--backends" if args.backends else f"{suite_file}: backends"
+        print(f"taut bench: {where}: {error}", file=sys.stderr)
         return 2
     out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        # fail now, not after a run of minutes, if the folder cannot take files
+        tempfile.TemporaryFile(dir=out).close()
+    except OSError as error:
+        print(f"taut bench: --out {args.out}: cannot write there ({error.strerror})", file=sys.stderr)
+        return 2
     command = "taut bench " + " ".join(shlex.quote(arg) for arg in sys.argv[2:]) if len(sys.argv) > 1 else ""
     bar = tqdm(total=0, unit="problem", disable=args.no_progress, desc=f"taut bench ({suite.name})")
 
@@ -66,11 +85,8 @@ def main(args: argparse.Namespace) -> int:
         results = run_suite(suite, backends=args.backends, sets=args.sets, quick=suite.name == "quick",
                             command=command.strip(), progress=bar.update, set_total=set_total,
                             log=bar.set_postfix_str)
-    except ValueError as error:
+    finally:
         bar.close()
-        print(f"taut bench: {error}", file=sys.stderr)
-        return 2
-    bar.close()
     validate(results)
     # compact separators: the per-problem columns would double the file with indentation
     (out / "results.json").write_text(json.dumps(results, separators=(",", ":"), allow_nan=False) + "\n")
