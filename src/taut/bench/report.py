@@ -7,6 +7,33 @@ from typing import Any
 import numpy as np
 
 
+#: Back-ends that are not optimisers, and the note that says how to read their success rate.
+SELECTION_RULES = {
+    "interval": "`interval` is the paper's selection rule (m picked inside the feasible interval by eq. 35's "
+                "rule, ignoring the tension cost), not an optimiser: its success rate only counts the answers that "
+                "happen to lie within 1e-6 of the QP optimum; its other feasible answers are `suboptimal` "
+                "(see max gap), and status agreement with the LP is the figure that judges it.",
+}
+
+
+def _rule_notes(backends: list[str], full: bool = True) -> list[str]:
+    """Footnotes for the selection rules among ``backends`` (their cells carry a †).
+
+    The full note goes under the headline table; the per-set tables get a short one referring to it.
+    """
+    names = [name for name in dict.fromkeys(backends) if name in SELECTION_RULES]
+    if not names:
+        return []
+    if full:
+        return [f"† {SELECTION_RULES[name]}" for name in names] + [""]
+    return [f"† {', '.join(f'`{name}`' for name in names)}: a selection rule, not an optimiser; success counts "
+            "only the answers that happen to be optimal (see the note under the headline table).", ""]
+
+
+def _name(backend: str) -> str:
+    return f"`{backend}` †" if backend in SELECTION_RULES else f"`{backend}`"
+
+
 def _num(value: Any, digits: int = 3) -> str:
     if value is None:
         return "–"
@@ -73,9 +100,10 @@ def headline(results: dict[str, Any]) -> list[str]:
              "r ≤ 1 back-ends).", ""]
     lines += _table(["back-end", "problems", "verified optimal / LP-feasible", "status agrees with LP",
                      "false solved", "flagged inaccurate", "missed or failed", "crane-trajectory median µs"],
-                    [[f"`{name}`", str(e["problems"]), f"{e['optimal']}/{e['feasible']}",
+                    [[_name(name), str(e["problems"]), f"{e['optimal']}/{e['feasible']}",
                       f"{e['agree']}/{e['problems']}", str(e["false"]), str(e["flagged"]), str(e["missed"]),
                       _num(e["crane"])] for name, e in rows])
+    lines += _rule_notes([name for name, _ in rows])
     fast = results.get("fast_path", {})
     if "exact" in fast:
         items = [f"`{e['backend']}` {_num(e['ratio'])}× its {e['raw']} raw call ({_num(e['taut_median_us'])} vs "
@@ -190,7 +218,7 @@ def _set_tables(results: dict[str, Any]) -> list[str]:
                                       for raw_name, raw in summary["raw"].items())
                 steps = ", ".join(_num(v) if len(summary["max_step"]) == 1 else f"{group} {_num(v)}"
                                   for group, v in summary["max_step"].items())
-                rows.append([f"`{run['backend']}`", _pct(summary["success_rate"]), _pct(summary["agreement_rate"]),
+                rows.append([_name(run["backend"]), _pct(summary["success_rate"]), _pct(summary["agreement_rate"]),
                              str(summary["false_solved"]), str(summary["outcomes"]["flagged"]),
                              _num(summary["time_us"]["median"]), _num(summary["time_us"]["p99"]),
                              _num(summary["time_us"]["sgm"]), raw_cells or "–", _num(summary["residual_max"]),
@@ -200,6 +228,7 @@ def _set_tables(results: dict[str, Any]) -> list[str]:
             lines.append("")
             lines += _table(["back-end", "success", "agreement", "false solved", "flagged", "median µs", "p99 µs",
                              "sgm µs", "raw median (ratio)", "max residual", "max gap", "max step N"], rows)
+            lines += _rule_notes([run["backend"] for run in runs], full=False)
     return lines
 
 
