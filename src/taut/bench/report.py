@@ -189,9 +189,10 @@ def _set_tables(results: dict[str, Any]) -> list[str]:
              "Success = verified optimal (bench check of residual, bounds and objective gap ≤ 1e-6 to the exact "
              "optimum) over LP-feasible problems; agreement = status matches the HiGHS feasibility LP; "
              "false solved = claimed optimal on an LP-infeasible problem or with tensions that fail the check. "
-             "Times per call through `Allocator.solve` (median, p99, shifted geometric mean with shift 10 µs "
-             "as in qpbenchmark); raw = the solver called directly in the same run, interleaved; ratio = median "
-             "taut / median raw. Rows sorted by success, then median time.", ""]
+             "Times per call through `Allocator.solve`: a problem's time is the median of its passes; median, "
+             "p99 and shifted geometric mean (shift 10 µs, the formula of qpbenchmark, in µs, not divided by the "
+             "best back-end's) are over the problems of the set; raw = the solver called directly in the same "
+             "run, interleaved; ratio = median taut / median raw. Rows sorted by success, then median time.", ""]
     for problem_set in results["sets"]:
         name = problem_set["name"]
         lines.append(f"### `{name}`")
