@@ -17,6 +17,7 @@
 
 # %%
 # %matplotlib inline
+import gzip
 import json
 import subprocess
 import sys
@@ -44,11 +45,19 @@ def repository_root(start=Path.cwd()):
     return None
 
 
+def read_results(path):
+    """A results.json, or the gzipped results.json.gz kept in the repository."""
+    with (gzip.open(path, "rt") if path.suffix == ".gz" else path.open()) as handle:
+        return json.load(handle)
+
+
 def committed_full_report(root):
-    """The newest committed results.json of a full (not --quick) run, or None."""
+    """The newest committed results.json(.gz) of a full (not --quick) run, or None."""
     candidates = []
-    for path in sorted((root / "benchmarks" / "results").glob("**/results.json")) if root else []:
-        results = json.loads(path.read_text())
+    folder = root / "benchmarks" / "results" if root else None
+    paths = sorted([*folder.glob("**/results.json"), *folder.glob("**/results.json.gz")]) if folder else []
+    for path in paths:
+        results = read_results(path)
         if not results["settings"]["quick"]:
             candidates.append((results["created"], path))
     return max(candidates)[1] if candidates else None
@@ -66,7 +75,7 @@ if source is None:
     print(completed.stdout[-500:], completed.stderr[-2000:])
     completed.check_returncode()
     source = out / "results.json"
-results = json.loads(source.read_text())
+results = read_results(source)
 validate(results)          # raises if the file does not match benchmarks/schema.json
 machine = results["machine"]
 print(f"loaded {source}\nsuite {results['settings']['suite']!r}, created {results['created']}, "
@@ -80,20 +89,26 @@ if results["unavailable"]:
 # ## How to read the metrics
 #
 # For every (problem set, back-end, start mode) the result holds one *run*: per-problem columns and a
-# summary. The bench has its own exact reference for every problem (closed forms for redundancy ≤ 1,
-# enumeration of active sets or a tight solve otherwise) and its own verdict of feasibility (an LP, HiGHS).
+# summary. The bench has its own exact reference for every problem (the lowest verified objective of two
+# active-set solvers called directly, quadprog and DAQP, and for redundancy ≤ 1 taut's closed form; their
+# spread is in `reference_spread_max`) and its own verdict of feasibility (an LP, HiGHS).
 #
 # * **outcome** of one problem: `optimal` (verified: residual, bounds and objective gap to the exact
-#   optimum all ≤ 1e-6 relative), `suboptimal` (feasible but the gap is larger), `false-solved` (claimed
-#   optimal but the checks fail — the dangerous one; taut's allocator would have downgraded it),
-#   `infeasible` (correctly reported on an LP-infeasible problem), `flagged` (feasible, but taut marked the
-#   answer inaccurate or failed: safe, not useful), `missed` (said infeasible on a feasible problem),
-#   `failed`.
+#   optimum all ≤ 1e-6 relative), `suboptimal` (feasible but the gap is larger), `false-solved` (taut's
+#   answer says optimal although the LP says infeasible or the bench's checks fail — the dangerous one: the
+#   allocator's own verification let it through), `infeasible` (correctly reported on an LP-infeasible
+#   problem), `flagged` (taut marked the answer `inaccurate`: it caught a solver's claim — safe, not
+#   useful), `missed` (reported infeasible or failed on a feasible problem), `failed` (reported failed on an
+#   infeasible one).
 # * **success rate** = optimal / LP-feasible problems; **agreement** = share of problems whose status
-#   matches the LP's verdict.
+#   matches the LP's verdict. The paper's `interval` rule is a selection rule, not an optimiser: its
+#   success rate only counts the ticks where its choice happens to be the QP's optimum (its other feasible
+#   answers are `suboptimal`); agreement is the figure that judges it.
 # * **time** per call through taut (`Allocator.solve`, verification included): median, p99 and the
 #   shifted geometric mean **sgm** = exp(mean log(t + s)) − s with the shift s of `settings.time_shift_us`
-#   (as in qpbenchmark: robust to a few slow outliers without hiding them like the median does).
+#   (qpbenchmark's formula: robust to a few slow outliers without hiding them like the median does; kept
+#   in µs here, where qpbenchmark divides it by the best solver's). Each problem's time is the median of
+#   its passes; median, p99 and sgm are over the problems of a set.
 # * **raw** time: the same solver called directly on the same problem, interleaved call by call with the
 #   taut call; the **ratio** taut/raw is taut's overhead and is robust to the machine's load, while the
 #   absolute times are this machine's at that moment (the load average is recorded).
@@ -310,9 +325,9 @@ plt.show()
 # %%
 loop = results["closed_loop"]
 show_table(["back-end", "completed", "ticks", "z_c rms (m)", "ψ_b range (deg)", "feasible ticks",
-            "allocation share", "median alloc µs", "real-time factor"],
+            "allocation share", "solver share", "median alloc µs", "real-time factor"],
            [(r["backend"], r["completed"], r["ticks"], f"{r['tracking_rms']['z_c']:.2e}",
              f"[{r['psi_b_range_deg'][0]:.1f}, {r['psi_b_range_deg'][1]:.1f}]", f"{r['fraction_feasible']:.1%}",
-             f"{r['solver_share']:.1%}", f"{r['allocation_median_us']:.3g}", f"{r['realtime_factor']:.2f}")
+             f"{r['allocation_share']:.1%}", f"{r['solver_share']:.1%}", f"{r['allocation_median_us']:.3g}", f"{r['realtime_factor']:.2f}")
             for r in loop["runs"]])
 print(f"scenario {loop['scenario']}, {loop['duration_s']} s simulated per back-end")
