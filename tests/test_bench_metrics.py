@@ -17,7 +17,8 @@ from taut.bench.metrics import (
 )
 from taut.bench.problems import ProblemSet, bench_problem, lp_feasible
 from taut.bench.reference import ReferenceSolver
-from taut.bench.runner import run_set
+from taut.bench.runner import Run, run_group, run_set
+from taut.bench.summary import summarize_run
 
 # Two cables pulling a unit load along one axis: W = [1 1], w = 10.
 # min 1/2 ||T||^2 -> T = (5, 5), J* = 25; with t_max = 4 no T exists (at most 8 N).
@@ -108,3 +109,56 @@ def test_tolerances_decide_between_optimal_and_suboptimal():
     close = np.array([5.0 + 1e-4, 5.0 - 1e-4])   # J - J* = 1e-8
     assert score(KNOWN, True, "optimal", close, 25.0, Tolerances(gap=1e-6)).outcome == "optimal"
     assert score(KNOWN, True, "optimal", close, 25.0, Tolerances(gap=1e-12)).outcome == "suboptimal"
+
+
+class _Recorder:
+    """A contender or raw solver that logs its calls in a shared list (returns the stub's answer)."""
+
+    def __init__(self, name: str, calls: list[str]) -> None:
+        self.name, self.calls, self.stub = name, calls, LyingStub()
+
+    def solve(self, problem_or_qp):
+        self.calls.append(self.name)
+        if self.name == "taut":
+            return self.stub.solve(problem_or_qp)
+        return None
+
+    def reset(self) -> None:
+        self.calls.append(f"reset-{self.name}")
+
+
+def test_taut_and_raw_calls_are_interleaved_with_the_order_flipping_per_tick_and_pass():
+    calls: list[str] = []
+    items = [bench_problem(KNOWN, "g", k) for k in range(3)]
+    results, taut_us, raw_us, answers = run_group(items, _Recorder("taut", calls), [_Recorder("raw", calls)],
+                                                  warm=True, repeats=2)
+    solves = [call for call in calls if not call.startswith("reset")]
+    pairs = [tuple(solves[k:k + 2]) for k in range(0, len(solves), 2)]
+    first, second = ("taut", "raw"), ("raw", "taut")
+    assert pairs == [first, second, first, second, first, second]   # pass 0: t r | r t | t r; pass 1 flipped
+    assert calls.count("reset-taut") == 2 and calls.count("reset-raw") == 2   # warm: a reset per pass only
+    assert taut_us.shape == (2, 3) and raw_us.shape == (2, 1, 3) and len(results) == 3
+    assert answers == [[None, None, None]]
+
+
+def test_summary_rates_and_the_raw_ratio_on_known_columns():
+    run = Run("hand-made", "liar", "cold", ["raw"])
+    # four problems: two feasible (one optimal, one suboptimal), one infeasible said so, one false "solved"
+    run.index, run.group = [0, 1, 2, 3], ["g"] * 4
+    run.lp_feasible = [True, True, False, False]
+    run.status = ["optimal", "optimal", "infeasible", "optimal"]
+    run.outcome = ["optimal", "suboptimal", "infeasible", "false-solved"]
+    run.time_us = [10.0, 20.0, 30.0, 1000.0]
+    run.raw_time_us["raw"] = [5.0, 5.0, None, 2.0]   # no raw time on problem 2: left out of the ratio
+    run.raw_difference["raw"] = [0.0, 1e-9, None, None]
+    run.residual, run.bound_violation = [0.0] * 4, [0.0] * 4
+    run.gap, run.step = [0.0, 0.5, None, None], [None] * 4
+    summary = summarize_run(run)
+    assert summary["success_rate"] == pytest.approx(1 / 2)
+    assert summary["agreement_rate"] == pytest.approx(3 / 4)
+    assert summary["false_solved"] == 1
+    assert summary["gap_max"] == pytest.approx(0.5)
+    # median taut time over problems 0, 1, 3 (20 us) / median raw (5 us), not a median of per-problem ratios
+    assert summary["raw"]["raw"]["ratio"] == pytest.approx(20.0 / 5.0)
+    assert summary["time_us"]["p99"] == pytest.approx(30.0 + 0.97 * 970.0)   # linear between the two largest
+    assert summary["time_us"]["sgm"] == pytest.approx(np.exp(np.mean(np.log(np.array(run.time_us) + 10.0))) - 10.0)
