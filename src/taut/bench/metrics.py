@@ -41,6 +41,9 @@ TIME_SHIFT_US = 10.0
 
 OUTCOMES = ("optimal", "suboptimal", "false-solved", "infeasible", "flagged", "missed", "failed")
 
+#: Outcomes whose status matches the LP's verdict (feasible answered, infeasible said so): "agreement".
+AGREEING = ("optimal", "suboptimal", "infeasible")
+
 
 @dataclass(frozen=True)
 class Tolerances:
@@ -68,10 +71,6 @@ class Score:
     bound_violation: float
     objective: float
     gap: float | None
-
-    @property
-    def agrees_with_lp(self) -> bool:
-        return self.outcome in ("optimal", "suboptimal", "infeasible")
 
 
 def primal_residuals(problem: AllocationProblem, tensions: np.ndarray) -> tuple[float, float]:

@@ -6,6 +6,8 @@ from typing import Any
 
 import numpy as np
 
+from taut.bench.metrics import AGREEING
+
 
 #: Back-ends that are not optimisers, and the note that says how to read their success rate.
 SELECTION_RULES = {
@@ -87,7 +89,7 @@ def headline(results: dict[str, Any]) -> list[str]:
         entry["problems"] += summary["problems"]
         entry["feasible"] += summary["lp_feasible"]
         entry["optimal"] += outcomes["optimal"]
-        entry["agree"] += outcomes["optimal"] + outcomes["suboptimal"] + outcomes["infeasible"]
+        entry["agree"] += sum(outcomes[outcome] for outcome in AGREEING)
         entry["false"] += summary["false_solved"]
         entry["flagged"] += outcomes["flagged"]
         entry["missed"] += outcomes["missed"] + outcomes["failed"]

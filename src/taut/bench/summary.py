@@ -8,7 +8,7 @@ from typing import Any
 
 import numpy as np
 
-from taut.bench.metrics import outcome_counts, time_summary
+from taut.bench.metrics import AGREEING, outcome_counts, time_summary
 from taut.bench.runner import Run
 
 
@@ -27,7 +27,7 @@ def summarize_run(run: Run) -> dict[str, Any]:
     """
     counts = outcome_counts(run.outcome)
     feasible = sum(run.lp_feasible)
-    agree = counts["optimal"] + counts["suboptimal"] + counts["infeasible"]
+    agree = sum(counts[outcome] for outcome in AGREEING)
     claimed = [k for k, status in enumerate(run.status) if status == "optimal"]
     residuals = _finite([run.residual[k] for k in claimed])
     violations = _finite([run.bound_violation[k] for k in claimed])
