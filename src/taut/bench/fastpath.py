@@ -61,15 +61,10 @@ def measure(problem_set: ProblemSet, available: list[str], repeats: int, with_pr
     out: dict[str, Any] = {"set": problem_set.name, "problems": len(items), "repeats": repeats,
                            "exact": [], "persistent": []}
     for backend in EXACT_CANDIDATES:
-        if backend not in available:
-            continue
-        contender, why = make_contender(backend)
-        if contender is None:
-            out.setdefault("unavailable", {})[backend] = why
-            continue
-        log(f"fast path: {backend} vs raw daqp")
-        results, taut_us, raw_us, _ = run_group(items, contender, [raw.DaqpRaw()], True, repeats)
-        out["exact"].append(_ratio_entry(backend, "daqp", taut_us, raw_us[:, 0, :], EXACT_TARGET, results))
+        if backend in available:
+            entry = _measure_against(backend, raw.DaqpRaw(), EXACT_TARGET, items, repeats, out, log)
+            if entry is not None:
+                out["exact"].append(entry)
     if out["exact"]:
         fastest = min(out["exact"], key=lambda entry: entry["taut_median_us"])
         # The same back-end without the r = 1 null-space info (m interval, m) the allocator adds by default:
@@ -89,18 +84,25 @@ def measure(problem_set: ProblemSet, available: list[str], repeats: int, with_pr
     for backend, target in PERSISTENT_TARGETS.items():
         if backend not in available:
             continue
-        contender, why = make_contender(backend)
-        if contender is None:
-            out.setdefault("unavailable", {})[backend] = why
+        entry = _measure_against(backend, raw_solvers_for(backend)[0], target, items, repeats, out, log)
+        if entry is None:
             continue
-        log(f"fast path: {backend} vs its raw call")
-        solver = raw_solvers_for(backend)[0]
-        results, taut_us, raw_us, _ = run_group(items, contender, [solver], True, repeats)
-        entry = _ratio_entry(backend, solver.name, taut_us, raw_us[:, 0, :], target, results)
         out["persistent"].append(entry)
         if with_profile and not entry["met"]:
             out.setdefault("profiles", []).append(profile(items, backend, repeats))
     return out
+
+
+def _measure_against(backend: str, solver: raw.RawSolver, target: float, items: list, repeats: int,
+                     out: dict[str, Any], log: Callable[[str], None]) -> dict[str, Any] | None:
+    """Warm ``backend`` through taut interleaved with ``solver`` on ``items``; None (noted in ``out``) if unusable."""
+    contender, why = make_contender(backend)
+    if contender is None:
+        out.setdefault("unavailable", {})[backend] = why
+        return None
+    log(f"fast path: {backend} vs raw {solver.name}")
+    results, taut_us, raw_us, _ = run_group(items, contender, [solver], True, repeats)
+    return _ratio_entry(backend, solver.name, taut_us, raw_us[:, 0, :], target, results)
 
 
 def _median_us(call: Callable[[], Any], count: int) -> float:
