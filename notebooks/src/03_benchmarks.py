@@ -325,7 +325,7 @@ plt.show()
 # %%
 loop = results["closed_loop"]
 show_table(["back-end", "completed", "ticks", "z_c rms (m)", "ψ_b range (deg)", "feasible ticks",
-            "allocation share", "solver share", "median alloc µs", "real-time factor"],
+            "allocation share", "solver share", "solver median µs", "real-time factor"],
            [(r["backend"], r["completed"], r["ticks"], f"{r['tracking_rms']['z_c']:.2e}",
              f"[{r['psi_b_range_deg'][0]:.1f}, {r['psi_b_range_deg'][1]:.1f}]", f"{r['fraction_feasible']:.1%}",
              f"{r['allocation_share']:.1%}", f"{r['solver_share']:.1%}", f"{r['allocation_median_us']:.3g}", f"{r['realtime_factor']:.2f}")
