@@ -110,3 +110,11 @@ def test_without_the_repository_benchmarks_folder_it_says_to_run_from_a_checkout
     assert code == 2
     assert "run it from a git checkout" in capsys.readouterr().err
     assert not (tmp_path / "out").exists()
+
+
+def test_a_requested_backend_that_is_not_available_is_an_error(tmp_path, capsys):
+    code = taut_main(["bench", "--quick", "--backends", "closed-form", "qpsolvers:daqpp", "--out", str(tmp_path),
+                      "--no-progress"])
+    assert code == 2
+    assert "--backends: 'qpsolvers:daqpp' not available" in capsys.readouterr().err
+    assert not (tmp_path / "results.json").exists()

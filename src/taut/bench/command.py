@@ -61,10 +61,16 @@ def main(args: argparse.Namespace) -> int:
         print(f"taut bench: --suite: {error}" if args.suite else f"taut bench: {error}", file=sys.stderr)
         return 2
     try:
-        resolve_backends(suite, args.backends)
+        _, skipped = resolve_backends(suite, args.backends)
     except ValueError as error:
         where = "--backends" if args.backends else f"{suite_file}: backends"
         print(f"taut bench: {where}: {error}", file=sys.stderr)
+        return 2
+    missing = [name for name in args.backends or [] if name in skipped]
+    if missing:
+        # asked for by name: a typo in the solver part (qpsolvers:daqpp) must not end in an empty report
+        print(f"taut bench: --backends: {', '.join(map(repr, missing))} not available on this machine "
+              "(see `taut backends`)", file=sys.stderr)
         return 2
     out = Path(args.out)
     try:
