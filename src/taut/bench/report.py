@@ -246,7 +246,7 @@ def _cold_vs_warm(results: dict[str, Any]) -> list[str]:
         groups = {warm["groups"][g] for g in warm["problems"]["group"]}
         cold_times = [t for t, g in zip(cold["problems"]["time_us"], cold["problems"]["group"])
                       if cold["groups"][g] in groups]
-        cold_median = float(sorted(cold_times)[len(cold_times) // 2]) if cold_times else None
+        cold_median = float(np.median(cold_times)) if cold_times else None
         warm_median = warm["summary"]["time_us"]["median"]
         rows.append((warm["set"], warm["backend"], cold_median, warm_median,
                      max(warm["summary"]["max_step"].values(), default=None),
@@ -277,9 +277,9 @@ def _scaling(results: dict[str, Any]) -> list[str]:
         cells = []
         for low, high in buckets:
             columns = run["problems"]
-            times = sorted(t for t, n, feasible in zip(columns["time_us"], sizes, columns["lp_feasible"])
-                           if feasible and low <= n <= high)
-            cells.append(_num(float(times[len(times) // 2])) if times else "–")
+            times = [t for t, n, feasible in zip(columns["time_us"], sizes, columns["lp_feasible"])
+                     if feasible and low <= n <= high]
+            cells.append(_num(float(np.median(times))) if times else "–")
         rows.append([f"`{run['backend']}`", *cells])
     if not rows:
         return []
