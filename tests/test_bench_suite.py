@@ -118,3 +118,21 @@ def test_a_requested_backend_that_is_not_available_is_an_error(tmp_path, capsys)
     assert code == 2
     assert "--backends: 'qpsolvers:daqpp' not available" in capsys.readouterr().err
     assert not (tmp_path / "results.json").exists()
+
+
+@pytest.mark.parametrize("corrupt", ["drop_false_solved", "unknown_outcome", "rate_above_one", "extra_key"])
+def test_the_schema_rejects_a_corrupted_quick_result(quick_results, corrupt):
+    import copy
+
+    results = copy.deepcopy(quick_results[1])
+    run = results["runs"][0]
+    if corrupt == "drop_false_solved":
+        del run["summary"]["false_solved"]
+    elif corrupt == "unknown_outcome":
+        run["problems"]["outcome"][0] = "solved"
+    elif corrupt == "rate_above_one":
+        run["summary"]["agreement_rate"] = 1.5
+    else:
+        results["speedup"] = 2.0
+    with pytest.raises(jsonschema.ValidationError):
+        jsonschema.validate(results, json.loads(SCHEMA_PATH.read_text()))
