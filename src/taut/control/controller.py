@@ -25,7 +25,7 @@ out of ``b``.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Literal, Sequence
+from typing import TYPE_CHECKING, Literal, Sequence
 
 import numpy as np
 from numpy.typing import NDArray
@@ -40,6 +40,9 @@ from taut.control.disturbance import (
     printed_bound,
 )
 from taut.control.sliding_mode import SlidingModeLaw
+
+if TYPE_CHECKING:
+    from taut.robots import CableRobot
 
 FloatArray = NDArray[np.float64]
 BoundKind = Literal["computed", "printed", "eq29"]
@@ -149,7 +152,7 @@ class CableController:
         Gravitational acceleration for ``bound = "eq29"``, m/s^2.
     """
 
-    def __init__(self, robot, ship_bounds: ShipMotionBounds, settings: ControllerSettings,
+    def __init__(self, robot: CableRobot, ship_bounds: ShipMotionBounds, settings: ControllerSettings,
                  ship_axes: Sequence[tuple[float, float]] | None = None, g: float = 9.81) -> None:
         from taut.robots.ship import ShipState
 

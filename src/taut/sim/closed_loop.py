@@ -24,7 +24,7 @@ import math
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable
+from typing import TYPE_CHECKING, Any, Callable
 
 import numpy as np
 from numpy.typing import NDArray
@@ -46,6 +46,10 @@ from taut.sim.log import LogWriter, SimulationLog
 from taut.sim.plant import Plant
 from taut.sim.summary import summarize
 
+if TYPE_CHECKING:
+    from taut.allocation import Allocator
+    from taut.robots import CableRobot, ShipMotion
+
 FloatArray = NDArray[np.float64]
 
 #: Status string of a tick whose W was rank deficient (no allocation problem exists).
@@ -60,11 +64,11 @@ class Divergence(RuntimeError):
 class Scenario:
     """The objects a closed-loop run is made of (built from a config by :func:`build_scenario`)."""
 
-    robot: Any
-    ship: Any
+    robot: CableRobot
+    ship: ShipMotion
     trajectory: SinusoidTrajectory
     controller: CableController
-    allocator: Any
+    allocator: Allocator
     x0: FloatArray
     xdot0: FloatArray
     t_min: float
@@ -102,7 +106,7 @@ class RunResult:
     message: str
 
 
-def _ship_from_config(config: ScenarioConfig):
+def _ship_from_config(config: ScenarioConfig) -> ShipMotion:
     from taut.robots import ShipMotion
 
     if config.ship.csv is not None:
@@ -110,7 +114,7 @@ def _ship_from_config(config: ScenarioConfig):
     return ShipMotion.sinusoids(y=config.ship.y, z=config.ship.z, psi=config.ship.psi)
 
 
-def _robot_from_config(config: ScenarioConfig):
+def _robot_from_config(config: ScenarioConfig) -> CableRobot:
     from taut.robots import dual_stage, load_robot
 
     if config.robot.scenario is not None:
