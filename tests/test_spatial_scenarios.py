@@ -63,8 +63,9 @@ def test_simulate_a_spatial_scenario_writes_a_summary_consistent_with_its_log(tm
     for figure in ("states.png", "tensions.png", "tracking.png", "scene.png"):
         assert (out / figure).stat().st_size > 10_000
     assert not (out / "psi_b.png").exists() and not (out / "null_space.png").exists()
-    printed = capsys.readouterr().out
-    assert "tracking rms: x" in printed and "orientation" in printed
+    printed = capsys.readouterr()
+    assert "tracking rms: x" in printed.out and "orientation" in printed.out
+    assert printed.err.startswith("taut simulate: cogiro-pick (sliding-mode, back-end daqp, 0.6 s at 1000 Hz)")
 
 
 def _cogiro(**changes) -> dict:
