@@ -46,10 +46,9 @@ def test_full_scenarios_are_unbounded_and_reduced_ones_are_not():
     (lambda d: d["allocation"].update(t_min=10.0, t_max=5.0), "t_min (10.0 N) must be <= t_max (5.0 N)"),
     (lambda d: d["controller"].update(mode="half"), "controller.mode: Input should be 'full' or 'reduced'"),
     (lambda d: d["simulation"].update(control_rate=-1.0), "simulation.control_rate: Input should be greater than 0"),
-    (lambda d: d["initial"].pop("x"), "initial.x: required key is missing"),
+    (lambda d: d.pop("trajectory"), "trajectory: required key is missing"),
     (lambda d: d["ship"].update(y=[[0.05]]), "ship.y"),
-    (lambda d: d["robot"].update(file="other.toml"), "exactly one of 'scenario'"),
-    (lambda d: d["initial"].update(x=[9.0, 0.7, 0.0, 0.0, 1.5, 0.0]), "initial.x[0]: 9.0 lies outside"),
+    (lambda d: d["robot"].update(file="other.toml"), "robot: give exactly one of 'name' (a packaged robot), 'file'"),
     (lambda d: d["allocation"].update(backend="nosuch"), "allocation.backend: unknown back-end 'nosuch'"),
     (lambda d: d["allocation"].update(max_rate=float("inf")), "allocation.max_rate: Input should be a finite number"),
     (lambda d: d["controller"].update(rho=float("inf")), "controller.rho: Input should be a finite number"),
@@ -95,7 +94,7 @@ def test_relative_paths_resolve_against_the_file(tmp_path):
 
 
 def test_packaged_scenarios_follow_the_papers_desired_trajectory():
-    """The configs' [trajectory] tables and the analyses' x_d (section 4) are the same signal."""
+    """The paper's configs' [trajectory] tables and the analyses' x_d (section 4) are the same signal."""
     import numpy as np
 
     from taut.analysis.trajectory import paper_desired_trajectory
@@ -104,11 +103,22 @@ def test_packaged_scenarios_follow_the_papers_desired_trajectory():
     times = np.linspace(0.0, 20.0, 41)
     expected = paper_desired_trajectory(times)
     assert np.allclose(expected[0][0], [0.35, 0.55, 0.0, 0.0, 1.6, 0.0], rtol=0, atol=1e-15)
-    for path in packaged_scenarios():
+    paper = [path for path in packaged_scenarios() if load_config(path.stem).robot.scenario is not None]
+    assert len(paper) == 4
+    for path in paper:
         trajectory = build_scenario(load_config(path.stem)).trajectory
         for k, t in enumerate(times):
             for got, want in zip(trajectory(t), expected):
                 np.testing.assert_allclose(got, want[k], rtol=0, atol=1e-12)
+
+
+def test_an_initial_state_outside_the_box_is_refused_when_the_scenario_is_built():
+    """The box and the initial state (given, or the trajectory's at t = 0) meet when the robot is known."""
+    from taut.sim.closed_loop import build_scenario
+
+    config = load_config("crane-reduced", {"initial.x": [9.0, 0.7, 0.0, 0.0, 1.5, 0.0]})
+    with pytest.raises(ConfigError, match=r"initial.x\[0\]: y_b = 9 lies outside the workspace box \[-3, 3\]"):
+        build_scenario(config)
 
 
 @pytest.mark.parametrize("overrides, error, expected", [

@@ -51,15 +51,19 @@ def summarize(log: SimulationLog, wall_time: float | None = None) -> dict[str, A
     ``fraction_optimal``, ``fraction_relaxed``, ``fraction_infeasible``,
     ``fraction_inaccurate``, ``fraction_failed``, ``fraction_singular``
         Share of all ticks with that allocation status (``..._after_transient`` too).
-    ``ticks_below_t_min_after_transient``
-        Ticks after the transient with some tension below ``t_min`` (1e-6 N slack).
+    ``ticks_below_t_min_after_transient``, ``ticks_above_t_max_after_transient``
+        Ticks after the transient with some tension below its ``t_min`` (above its
+        ``t_max``), 1e-6 N slack; the limits are one for all cables or one per cable.
     ``negative_tension_fraction``
         Per cable, share of all ticks with T < 0.
     ``psi_b_range_deg``
         [min, max] of psi_b over the run, degrees.
     ``tracking_rms``, ``tracking_max``
         Per state name, |x - x_d| after the transient, in the unit ``tracking_units``
-        gives for that name (m or rad).
+        gives for that name (m or rad); for a run that logs its own ``tracking_error``
+        (a spatial platform: the position error and the orientation error angle
+        ``|log(R R_d^T)|``), per name of ``tracking_names`` (``x``, ``y``, ``z`` in m,
+        ``orientation`` in rad).
     ``transient_s``
     ``allocation_time_median_s``, ``allocation_time_p99_s``
         The whole allocation of a tick (problem construction, back-end,
@@ -82,7 +86,7 @@ def summarize(log: SimulationLog, wall_time: float | None = None) -> dict[str, A
 class _Window:
     """Running statistics over the ticks of one time window (after the transient, or the whole run)."""
 
-    fields = ("tensions", "x", "x_d", "sliding")
+    fields = ("tensions", "x", "x_d", "sliding", "tracking_error")
 
     def __init__(self) -> None:
         self.ticks = 0
@@ -90,11 +94,12 @@ class _Window:
         self.tension_min: NDArray[Any] | None = None
         self.tension_max: NDArray[Any] | None = None
         self.below_t_min = 0
+        self.above_t_max = 0
         self.squared_error: NDArray[Any] | None = None
         self.max_error: NDArray[Any] | None = None
         self.in_boundary_layer = 0
 
-    def add(self, chunk: Mapping[str, NDArray[Any]], status: NDArray[Any], t_min: float,
+    def add(self, chunk: Mapping[str, NDArray[Any]], status: NDArray[Any], t_min: NDArray[Any], t_max: NDArray[Any],
             boundary_layer: NDArray[Any] | None) -> None:
         if not len(status):
             return
@@ -105,9 +110,10 @@ class _Window:
         low, high = tensions.min(axis=0), tensions.max(axis=0)
         self.tension_min = low if self.tension_min is None else np.minimum(self.tension_min, low)
         self.tension_max = high if self.tension_max is None else np.maximum(self.tension_max, high)
-        if math.isfinite(t_min):
-            self.below_t_min += int(np.sum(np.any(tensions < t_min - 1e-6, axis=1)))
-        error = np.abs(chunk["x"] - chunk["x_d"])
+        # The limits: one for every cable or one per cable, -inf and inf where there is none.
+        self.below_t_min += int(np.sum(np.any(tensions < t_min - 1e-6, axis=1)))
+        self.above_t_max += int(np.sum(np.any(tensions > t_max + 1e-6, axis=1)))
+        error = np.abs(chunk["tracking_error"] if "tracking_error" in chunk else chunk["x"] - chunk["x_d"])
         squared, worst = np.sum(error ** 2, axis=0), error.max(axis=0)
         self.squared_error = squared if self.squared_error is None else self.squared_error + squared
         self.max_error = worst if self.max_error is None else np.maximum(self.max_error, worst)
@@ -121,16 +127,19 @@ class RunSummary:
     Parameters
     ----------
     metadata : mapping
-        The run description (``transient``, ``t_min``, ``dof_names``,
+        The run description (``transient``, ``t_min``, ``t_max``, ``dof_names``
+        and ``dof_units`` or ``tracking_names`` and ``tracking_units``,
         ``boundary_layer``, ``control_rate``); see :mod:`taut.sim.log`.
     """
 
     #: The log fields it reads.
-    fields = ("t", "tensions", "status", "psi_b", "x", "x_d", "sliding", "allocation_time", "solve_time")
+    fields = ("t", "tensions", "status", "psi_b", "x", "x_d", "sliding", "tracking_error", "allocation_time",
+              "solve_time")
 
     def __init__(self, metadata: Mapping[str, Any]) -> None:
         self.transient = float(metadata.get("transient", 0.0))
-        self.t_min = float(metadata.get("t_min", -math.inf))
+        self.t_min = np.asarray(metadata.get("t_min", -math.inf), dtype=float)
+        self.t_max = np.asarray(metadata.get("t_max", math.inf), dtype=float)
         phi = metadata.get("boundary_layer")
         self.boundary_layer = None if phi is None else np.asarray(phi, float)
         self.after, self.whole = _Window(), _Window()
@@ -153,9 +162,9 @@ class RunSummary:
         self.t_last = float(t[-1])
         status = chunk["status"].astype(str)
         after = t >= self.transient
-        self.whole.add(chunk, status, self.t_min, self.boundary_layer)
+        self.whole.add(chunk, status, self.t_min, self.t_max, self.boundary_layer)
         self.after.add({key: chunk[key][after] for key in _Window.fields if key in chunk}, status[after],
-                       self.t_min, self.boundary_layer)
+                       self.t_min, self.t_max, self.boundary_layer)
         negative = np.sum(chunk["tensions"] < 0.0, axis=0)
         self.negative = negative if self.negative is None else self.negative + negative
         psi = chunk["psi_b"]
@@ -173,7 +182,11 @@ class RunSummary:
             return _strict_json(self._result(metadata, wall_time))
 
     def _result(self, meta: Mapping[str, Any], wall_time: float | None) -> dict[str, Any]:
-        names = list(meta.get("dof_names", []))
+        if "tracking_names" in meta:     # a run that logs its own tracking error (a spatial platform)
+            names, units = list(meta["tracking_names"]), list(meta["tracking_units"])
+        else:
+            names = list(meta.get("dof_names", []))
+            units = list(meta.get("dof_units", [""] * len(names)))
         whole = self.whole
         n_ticks = whole.ticks
         out: dict[str, Any] = {"backend": meta.get("backend"), "completed": bool(meta.get("completed", False)),
@@ -204,13 +217,14 @@ class RunSummary:
         assert self.negative is not None
         out["negative_tension_fraction"] = (self.negative / n_ticks).tolist()
         out["ticks_below_t_min_after_transient"] = after.below_t_min
+        out["ticks_above_t_max_after_transient"] = after.above_t_max
         out["psi_b_range_deg"] = ([float(np.degrees(v)) for v in self.psi_range]
                                   if self.psi_range is not None else None)
         assert after.squared_error is not None and after.max_error is not None
         rms = np.sqrt(after.squared_error / after.ticks)
         out["tracking_rms"] = {name: float(v) for name, v in zip(names, rms)}
         out["tracking_max"] = {name: float(v) for name, v in zip(names, after.max_error)}
-        out["tracking_units"] = dict(zip(names, meta.get("dof_units", [""] * len(names))))
+        out["tracking_units"] = dict(zip(names, units))
         for key, field in (("allocation_time", "allocation_time"), ("solver_time", "solve_time")):
             times = np.concatenate(self.times[field])
             out[f"{key}_median_s"] = float(np.median(times)) if times.size else None
