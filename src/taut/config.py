@@ -40,7 +40,7 @@ from importlib import resources
 from pathlib import Path
 from typing import TYPE_CHECKING, Annotated, Any, Literal
 
-from pydantic import Field, ValidationError, field_validator, model_validator
+from pydantic import Field, ValidationError, ValidationInfo, field_validator, model_validator
 
 from taut.allocation.allocator import AllocatorConfig
 from taut.control.settings import ComputedTorqueConfig, ControllerSettings, PerState
@@ -51,7 +51,7 @@ from taut.settings import SettingsTable, format_validation_error, read_toml, tag
 DEFAULT_SCENARIO = "crane-reduced"
 
 #: Keys whose value is a path relative to the file that names it (rebased when a scenario extends another).
-PATH_KEYS = (("robot", "file"), ("ship", "csv"))
+PATH_KEYS = (("robot", "file"), ("ship", "csv"), ("ship", "rao"))
 
 
 class RobotConfig(SettingsTable):
@@ -82,18 +82,69 @@ def _check_sinusoids(value: list[Sinusoid]) -> list[Sinusoid]:
     return value
 
 
-class ShipConfig(SettingsTable):
-    """Motion of a planar robot's frame A: sums of sinusoids per axis (none: still), or a recorded CSV (t,y,z,psi).
+#: Keys of the ``[ship]`` table that describe a sea state (they need ``spectrum``).
+SEA_STATE_KEYS = ("hs", "tp", "gamma", "seed", "components", "bins", "rao")
 
-    The paper's ship is ``[[0.05, 1.5707963267948966]]`` on each axis (section 4).
+
+class ShipConfig(SettingsTable):
+    """Motion of a planar robot's frame A: sums of sinusoids per axis (none: still), a recorded CSV
+    (t,y,z,psi), or a sea state.
+
+    The paper's ship is ``[[0.05, 1.5707963267948966]]`` on each axis (section 4).  A sea state
+    (``spectrum`` with ``hs`` and ``tp``, :mod:`taut.robots.sea_state`) replaces the sinusoids ``y``,
+    ``z``, ``psi`` (they are emptied, whether the file or its base gave them); it excludes ``csv``.  A
+    sea-state key without ``spectrum`` is an error, so that a sweep over ``ship.hs`` can never leave the
+    motion silently unchanged.
     """
 
     y: list[Sinusoid] = Field(default_factory=list, description="[amplitude m, omega rad/s, phase rad] per sinusoid")
     z: list[Sinusoid] = Field(default_factory=list)
     psi: list[Sinusoid] = Field(default_factory=list, description="[amplitude rad, omega rad/s, phase rad]")
     csv: str | None = Field(None, description="recorded motion, relative to the scenario file")
+    spectrum: Literal["jonswap", "pierson-moskowitz"] | None = Field(
+        None, description="wave spectrum of an irregular sea, realised as a sum of sinusoids")
+    hs: float | None = Field(None, gt=0.0, validate_default=True, description="significant wave height, m")
+    tp: float | None = Field(None, gt=0.0, validate_default=True, description="peak period, s")
+    gamma: float | None = Field(None, ge=1.0, validate_default=True,
+                                description="JONSWAP peak enhancement (default 3.3)")
+    seed: int | None = Field(None, ge=0, validate_default=True, description="seed of the random phases (default 0)")
+    components: int | None = Field(None, ge=1, validate_default=True,
+                                   description="sinusoids of the realisation (default 32)")
+    bins: Literal["equal-energy", "equal-spacing"] | None = Field(
+        None, validate_default=True, description="frequency discretisation (default equal-energy)")
+    rao: str | None = Field(None, validate_default=True,
+                            description="RAO table CSV, relative to the scenario file (default: the packaged "
+                                        "illustrative ship)")
+
+    @model_validator(mode="before")
+    @classmethod
+    def _sea_state_replaces_sinusoids(cls, data: Any) -> Any:
+        if isinstance(data, Mapping) and data.get("spectrum") is not None:
+            data = {**data, "y": [], "z": [], "psi": []}
+        return data
 
     _sinusoids = field_validator("y", "z", "psi")(_check_sinusoids)
+
+    @field_validator("spectrum")
+    @classmethod
+    def _not_with_a_record(cls, value: str | None, info: ValidationInfo) -> str | None:
+        if value is not None and info.data.get("csv") is not None:
+            raise ValueError("a sea state and a recorded motion (ship.csv) exclude each other, give one")
+        return value
+
+    @field_validator(*SEA_STATE_KEYS)
+    @classmethod
+    def _needs_a_spectrum(cls, value: Any, info: ValidationInfo) -> Any:
+        spectrum = info.data.get("spectrum")
+        if "spectrum" not in info.data:
+            return value     # spectrum itself was refused; that error is reported
+        if spectrum is None and value is not None:
+            raise ValueError('a sea-state setting needs ship.spectrum ("jonswap" or "pierson-moskowitz")')
+        if spectrum is not None and value is None and info.field_name in ("hs", "tp"):
+            raise ValueError(f"required with ship.spectrum = {spectrum!r} (got no value)")
+        if spectrum == "pierson-moskowitz" and info.field_name == "gamma" and value not in (None, 1.0):
+            raise ValueError('the Pierson-Moskowitz spectrum has gamma = 1 (use spectrum = "jonswap")')
+        return value
 
 
 class BaseConfig(SettingsTable):
@@ -110,7 +161,6 @@ class BaseConfig(SettingsTable):
     yaw: list[Sinusoid] = Field(default_factory=list)
 
     _sinusoids = field_validator("x", "y", "z", "roll", "pitch", "yaw")(_check_sinusoids)
-
 
 class TrajectoryConfig(SettingsTable):
     """Desired x_d(t) = offset + amplitude sin(omega t + phase), one entry per state (planar robots)."""
@@ -348,22 +398,44 @@ def scenario_path(name_or_path: str | Path | None) -> Path:
     ConfigError
         If neither a file of that path nor a packaged scenario of that name exists.
     """
-    if name_or_path is None:
-        name_or_path = DEFAULT_SCENARIO
+    return packaged_or_path(DEFAULT_SCENARIO if name_or_path is None else name_or_path, "configs", "scenario")
+
+
+def packaged_or_path(name_or_path: str | Path, folder: str, what: str) -> Path:
+    """A TOML file: a path, or the name of one shipped in ``taut/data/<folder>`` (its stem).
+
+    Parameters
+    ----------
+    name_or_path : str or Path
+    folder : str
+        ``"configs"`` (scenarios) or ``"sweeps"``.
+    what : str
+        What the files are, for the message (``"scenario"``).
+
+    Raises
+    ------
+    ConfigError
+        If neither a file of that path nor a packaged file of that name exists (listing the packaged ones).
+    """
     path = Path(name_or_path)
     if path.is_file():
         return path
-    packaged = resources.files("taut") / "data" / "configs" / f"{path.stem}.toml"
+    packaged = resources.files("taut") / "data" / folder / f"{path.stem}.toml"
     if path.parent == Path(".") and packaged.is_file():
         return Path(str(packaged))
-    known = sorted(p.name.removesuffix(".toml") for p in packaged_scenarios())
-    raise ConfigError(f"{name_or_path}: no such file, and not a packaged scenario (known: {', '.join(known)})")
+    known = sorted(p.name.removesuffix(".toml") for p in packaged_files(folder))
+    raise ConfigError(f"{name_or_path}: no such file, and not a packaged {what} (known: {', '.join(known)})")
+
+
+def packaged_files(folder: str) -> list[Path]:
+    """The TOML files shipped in ``taut/data/<folder>``."""
+    directory = resources.files("taut") / "data" / folder
+    return sorted(Path(str(p)) for p in directory.iterdir() if p.name.endswith(".toml"))
 
 
 def packaged_scenarios() -> list[Path]:
     """The scenario files shipped with the package."""
-    folder = resources.files("taut") / "data" / "configs"
-    return sorted(Path(str(p)) for p in folder.iterdir() if p.name.endswith(".toml"))
+    return packaged_files("configs")
 
 
 def _set_dotted(data: dict[str, Any], dotted: str, value: Any) -> None:
@@ -550,5 +622,21 @@ def load_config(name_or_path: str | Path | None = None, overrides: Mapping[str, 
     ConfigError
         Missing file, TOML syntax error, not UTF-8, or invalid settings (key path named).
     """
+    document, source = read_scenario(name_or_path)
+    return parse_config(document, source, overrides, labels)
+
+
+def read_scenario(name_or_path: str | Path | None = None) -> tuple[dict[str, Any], str]:
+    """A scenario file as a document with its ``extends`` chain resolved, and the path it was read from.
+
+    ``parse_config(*read_scenario(name))`` is :func:`load_config`; the document
+    is plain data (paths of its bases made absolute), so a sweep can send it to
+    workers that need not see the file.
+
+    Raises
+    ------
+    ConfigError
+        As :func:`load_config`, for the file and its bases.
+    """
     path = scenario_path(name_or_path)
-    return parse_config(read_toml(path), str(path), overrides, labels)
+    return _with_base(read_toml(path), str(path)), str(path)

@@ -22,6 +22,7 @@ The hierarchy::
     ├── RobotModelError (ValueError)        a robot description (or a pose of it) is inconsistent
     ├── WorkspaceError (ValueError)         a workspace request is invalid (grid, wrench, limits, method)
     ├── DivergenceError (RuntimeError)      a closed-loop run left its workspace or became non-finite
+    ├── ClusterError (RuntimeError)         a Dask cluster cannot be started or reached, or cannot run taut
     ├── RunLogError (ValueError)            a run's log on disk is unreadable and nothing of it can be recovered
     ├── BenchSuiteError (ValueError)        a benchmark suite file is invalid
     └── ServiceError                        about talking to a ``taut serve`` server
@@ -90,6 +91,11 @@ class DivergenceError(TautError, RuntimeError):
     """A closed-loop run left its workspace box or its state became non-finite."""
 
 
+class ClusterError(TautError, RuntimeError):
+    """A sweep's Dask cluster cannot be started or reached, has no workers, or its workers cannot run this
+    taut; the message names the option (``--scheduler``, ``--workers``)."""
+
+
 class RunLogError(TautError, ValueError):
     """A run's log on disk cannot be read (damaged ``log.npz`` and no complete chunk); the message names the file."""
 
@@ -133,6 +139,7 @@ __all__ = [
     "BackendOptionError",
     "BackendUnavailable",
     "BenchSuiteError",
+    "ClusterError",
     "ConfigError",
     "DivergenceError",
     "MissingDependencyError",

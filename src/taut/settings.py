@@ -189,3 +189,4 @@ def validate_table(model: type[Model], data: Mapping[str, Any], source: str = ""
         return model.model_validate(dict(data))
     except ValidationError as error:
         raise ConfigError(format_validation_error(error, source, prefix)) from None
+
