@@ -279,6 +279,22 @@ def test_back_end_that_cannot_solve_the_redundancy_is_refused_at_open_or_solve(c
         assert session.solve(FEASIBLE[0]).status is Status.OPTIMAL  # r = 1 in the same session
 
 
+def test_a_session_solves_the_objective_its_problem_carries_and_refuses_one_it_does_not(client):
+    margin = AllocationProblem(W=[[1.0, -1.0, 0.6, -0.6], [0.8, 0.8, 0.8, 0.8]], w=[10.0, 981.0], t_min=10.0,
+                               t_max=900.0, objective="max-margin")
+    assert "objective" not in problem_fields(FEASIBLE[0])     # a 2-norm request is what it always was
+    with client.open_session(backend="linprog") as session:
+        remote = session.solve(margin)
+    local = Allocator("linprog").solve(margin)
+    assert remote.status is Status.OPTIMAL and np.array_equal(remote.tensions, local.tensions)
+    assert remote.objective == pytest.approx(local.objective) and remote.objective > 0.0
+    with client.open_session(backend="daqp") as session:
+        with pytest.raises(RequestRefused) as refused:
+            session.solve(margin)
+        assert refused.value.code == "unsupported-problem" and "objective 'max-margin'" in refused.value.message
+        assert session.solve(FEASIBLE[0]).status is Status.OPTIMAL
+
+
 def test_problem_of_another_size_than_declared_at_open_is_refused(client):
     small = AllocationProblem(W=[[1.0, -1.0, 0.5], [1.0, 1.0, 1.0]], w=[0.0, 30.0], t_min=1.0)
     with client.open_session(backend="qpsolvers:daqp", n=6, m=5) as session:

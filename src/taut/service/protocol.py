@@ -24,7 +24,7 @@ from typing import Any
 import msgpack
 import numpy as np
 
-from taut.allocation.problem import AllocationProblem, FloatArray, QuadraticTerm
+from taut.allocation.problem import TWO_NORM, AllocationProblem, FloatArray, QuadraticTerm
 from taut.allocation.result import AllocationResult, Status
 from taut.errors import RequestRefused
 from taut.service.config import LimitsConfig
@@ -42,8 +42,9 @@ ERROR_CODES: dict[str, str] = {
                  "data disagree",
     "bad-problem": "the fields decode but do not make an allocation problem (NaN or inf, shapes of W "
                    "and w disagree, t_min > t_max, rank-deficient W, or n/m other than the session's)",
-    "unsupported-problem": "the session's back-end does not solve problems of this redundancy r = n - m "
-                           "(e.g. closed-form or interval with r = 2)",
+    "unsupported-problem": "the session's back-end does not take this problem: its redundancy r = n - m "
+                           "(e.g. closed-form or interval with r = 2), its objective (daqp and the 1-norm), or "
+                           "an infinite bound (Pott's closed form)",
     "bad-settings": "the open request's settings are not valid Allocator settings (the key is named)",
     "backend-unavailable": "the back-end's package is not installed on the server",
     "unknown-session": "no open session has this id (never opened, closed, or expired)",
@@ -57,7 +58,7 @@ ERROR_CODES: dict[str, str] = {
 OPERATIONS = ("open", "solve", "reset", "close", "info")
 
 #: Keys of a solve request besides v, op, id.
-SOLVE_FIELDS = ("session", "W", "w", "t_min", "t_max", "weights", "t_ref", "terms")
+SOLVE_FIELDS = ("session", "W", "w", "t_min", "t_max", "weights", "t_ref", "terms", "objective", "p")
 
 _ENVELOPE = ("v", "op", "id")
 _FLOAT64_LE = np.dtype("<f8")
@@ -298,8 +299,13 @@ def solve_problem(message: Mapping[str, Any], limits: LimitsConfig) -> Allocatio
             terms.append(QuadraticTerm(a, b, rho))
         except (ValueError, TypeError) as error:
             raise refuse("bad-problem", f"{where}: {error}") from None
+    objective = message.get("objective", TWO_NORM)
+    if not isinstance(objective, str):
+        raise refuse("bad-field", f"solve.objective: must be a string, got {_kind(objective)}")
+    exponent = message.get("p")
     try:
-        return AllocationProblem(W=W, w=w, terms=tuple(terms), **bounds)
+        return AllocationProblem(W=W, w=w, terms=tuple(terms), objective=objective,
+                                 p=None if exponent is None else _number(exponent, "solve.p"), **bounds)
     except (ValueError, TypeError) as error:  # taut's ProblemError and its kin name the argument
         raise refuse("bad-problem", f"solve: {error}") from None
 
@@ -312,8 +318,9 @@ def _number_or_array(value: Any) -> float | dict[str, Any]:
 
 
 def problem_fields(problem: AllocationProblem) -> dict[str, Any]:
-    """The solve request fields of a problem (the inverse of :func:`solve_problem`)."""
-    return {
+    """The solve request fields of a problem (the inverse of :func:`solve_problem`; the objective only when it
+    is not the default 2-norm, so that a 2-norm request is what it always was)."""
+    fields: dict[str, Any] = {
         "W": encode_array(problem.W),
         "w": encode_array(problem.w),
         "t_min": _number_or_array(problem.t_min),
@@ -322,6 +329,11 @@ def problem_fields(problem: AllocationProblem) -> dict[str, Any]:
         "t_ref": _number_or_array(problem.t_ref),
         "terms": [{"a": encode_array(term.a), "b": term.b, "rho": term.rho} for term in problem.terms or ()],
     }
+    if problem.objective != TWO_NORM:
+        fields["objective"] = problem.objective
+        if problem.p is not None:
+            fields["p"] = problem.p
+    return fields
 
 
 def _plain(value: Any) -> Any:

@@ -193,7 +193,9 @@ def build_scenario(config: ScenarioConfig) -> Scenario:
         A missing robot or ship file, naming its key.
     UnsupportedProblemError
         The back-end cannot solve the redundancy the controller asks for
-        (``interval`` needs r = 1).
+        (``interval`` needs r = 1), does not solve the loop's 2-norm QP
+        (``linprog``), or needs finite bounds the scenario does not give
+        (``closed-form:pott`` with ``t_max = inf``).
     """
     from taut.robots.spatial import SpatialRobot
 
@@ -203,11 +205,14 @@ def build_scenario(config: ScenarioConfig) -> Scenario:
     return _planar_scenario(config, robot)
 
 
-def _allocator(config: ScenarioConfig, redundancy: int) -> Allocator:
+def _allocator(config: ScenarioConfig, redundancy: int, t_min: float | FloatArray,
+               t_max: float | FloatArray) -> Allocator:
     from taut.allocation.allocator import Allocator
 
     allocator = Allocator.from_config(config.allocation.allocator_settings(), path="allocation")
-    allocator.require(redundancy, key="allocation.backend")
+    # the loop's problems: the 2-norm QP (with its terms) within the scenario's bounds
+    bounded = bool(np.all(np.isfinite(t_min)) and np.all(np.isfinite(t_max)))
+    allocator.require(redundancy, key="allocation.backend", bounded=bounded)
     return allocator
 
 
@@ -260,9 +265,9 @@ def _planar_scenario(config: ScenarioConfig, robot: CableRobot) -> Scenario:
 
     return Scenario(
         robot=robot, plant=Plant(robot, ship), trajectory=trajectory, controller=controller,
-        allocator=_allocator(config, redundancy), initial_state=np.concatenate([x0, xdot0]), t_min=t_min,
-        t_max=t_max, duration=s.duration, control_rate=s.control_rate, substeps=s.substeps, integrator=s.integrator,
-        workspace_min=low, workspace_max=high, box=slice(0, n), box_names=names, record=record,
+        allocator=_allocator(config, redundancy, t_min, t_max), initial_state=np.concatenate([x0, xdot0]),
+        t_min=t_min, t_max=t_max, duration=s.duration, control_rate=s.control_rate, substeps=s.substeps,
+        integrator=s.integrator, workspace_min=low, workspace_max=high, box=slice(0, n), box_names=names, record=record,
         psi_index=names.index("psi_b") if "psi_b" in names else None, transient=s.transient,
         flush_every=s.log_flush_every, backend=config.allocation.backend, metadata=metadata)
 
@@ -365,7 +370,7 @@ def _spatial_scenario(config: ScenarioConfig, robot: SpatialRobot) -> Scenario:
         **_tracking_metadata(controller, 6))
     return Scenario(
         robot=robot, plant=SpatialPlant(robot, base, payload), trajectory=trajectory, controller=controller,
-        allocator=_allocator(config, robot.n_cables - 6),
+        allocator=_allocator(config, robot.n_cables - 6, t_min, t_max),
         initial_state=np.concatenate([position, quaternion, twist]), t_min=t_min, t_max=t_max,
         duration=s.duration, control_rate=s.control_rate, substeps=s.substeps, integrator=s.integrator,
         workspace_min=low, workspace_max=high, box=slice(0, 3), box_names=box_names, record=_spatial_record,

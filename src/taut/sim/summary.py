@@ -19,7 +19,8 @@ from numpy.typing import NDArray
 
 from taut.sim.log import SimulationLog
 
-STATUSES = ("optimal", "relaxed", "infeasible", "inaccurate", "failed", "singular")
+#: The tick statuses counted (``feasible``: a method that does not optimise; ``singular``: no problem at that pose).
+STATUSES = ("optimal", "feasible", "relaxed", "infeasible", "inaccurate", "failed", "singular")
 #: Ticks per slice when :func:`summarize` feeds a whole log.
 _SLICE = 65536
 
@@ -48,9 +49,11 @@ def summarize(log: SimulationLog, wall_time: float | None = None) -> dict[str, A
         Per cable, N, after the transient.
     ``tension_min_whole_run``, ``tension_max_whole_run``
         Per cable, N, over every tick (the reaching transient's peaks included).
-    ``fraction_optimal``, ``fraction_relaxed``, ``fraction_infeasible``,
+    ``fraction_optimal``, ``fraction_feasible``, ``fraction_relaxed``, ``fraction_infeasible``,
     ``fraction_inaccurate``, ``fraction_failed``, ``fraction_singular``
-        Share of all ticks with that allocation status (``..._after_transient`` too).
+        Share of all ticks with that allocation status (``..._after_transient`` too);
+        ``feasible`` is the status of the methods that do not optimise (the
+        interval rule, the classic closed forms).
     ``ticks_below_t_min_after_transient``, ``ticks_above_t_max_after_transient``
         Ticks after the transient with some tension below its ``t_min`` (above its
         ``t_max``), 1e-6 N slack; the limits are one for all cables or one per cable.
