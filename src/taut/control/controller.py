@@ -24,6 +24,7 @@ out of ``b``.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
@@ -35,7 +36,8 @@ from taut.allocation import AllocationProblem, QuadraticTerm
 from taut.control.disturbance import (
     ShipMotionBounds,
     body_coordinates,
-    computed_bound,
+    body_table,
+    computed_bound_into,
     eq29_bound,
     gravity_bound,
     printed_bound,
@@ -151,6 +153,9 @@ class CableController:
         self.boundary_layer = per_state(settings.boundary_layer, n, "controller.boundary_layer")
         self.law = SlidingModeLaw(self.mass_matrix, self.controlled, self.lam, self.eta, self.boundary_layer)
         self.bodies = body_coordinates(names)
+        # The computed bound's constant inputs, in the kernel's form.
+        self._body_table = body_table(self.bodies)
+        self._translation_bound = math.hypot(ship_bounds.accel_y, ship_bounds.accel_z)
         zero = np.zeros(n)
         #: Gravity part of D with the ship at rest (N, N m); D has no other part then.
         self.nominal_gravity = np.asarray(robot.bias(zero, zero, ShipState.still()), dtype=float)
@@ -163,7 +168,11 @@ class CableController:
         """Dbar(x, xdot) of the configured kind (N, N m)."""
         kind = self.settings.bound
         if kind == "computed":
-            return computed_bound(x, xdot, self.bodies, self.masses, self.ship_bounds, self._gravity_bound)
+            out = np.empty(self.masses.size)
+            ship = self.ship_bounds
+            computed_bound_into(x, xdot, self._body_table, self.masses, self._translation_bound,
+                                ship.angular_acceleration, ship.angular_velocity, self._gravity_bound, out)
+            return out
         if kind == "printed":
             return printed_bound(x, self.masses)
         assert self.ship_axes is not None  # checked at construction for bound = "eq29"

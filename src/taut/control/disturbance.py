@@ -37,6 +37,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from taut.jit import kernel
+
 FloatArray = NDArray[np.float64]
 
 #: Axis order of the ship motion X_A = (y_A, z_A, psi_A).
@@ -208,21 +210,52 @@ def computed_bound(x: FloatArray, xdot: FloatArray, bodies: Sequence[BodyCoordin
     -------
     (n_dof,) array: bound in N (translation rows) and N m (rotation rows).
     """
-    x = np.asarray(x, dtype=float)
-    xdot = np.asarray(xdot, dtype=float)
-    translation = math.hypot(ship.accel_y, ship.accel_z)
-    a_psi = ship.angular_acceleration
-    w_psi = ship.angular_velocity
-    bound = np.array(gravity, dtype=float, copy=True)
-    for body in bodies:
-        y, z = abs(x[body.y]), abs(x[body.z])
-        yd, zd = abs(xdot[body.y]), abs(xdot[body.z])
-        mass = masses[body.y]
-        bound[body.y] += mass * (translation + a_psi * z + w_psi ** 2 * y + 2.0 * w_psi * zd)
-        bound[body.z] += mass * (translation + a_psi * y + w_psi ** 2 * z + 2.0 * w_psi * yd)
-        if body.psi is not None:
-            bound[body.psi] += masses[body.psi] * a_psi
-    return bound
+    out = np.empty(len(gravity))
+    computed_bound_into(np.asarray(x, dtype=float), np.asarray(xdot, dtype=float), body_table(bodies),
+                        np.asarray(masses, dtype=float), math.hypot(ship.accel_y, ship.accel_z),
+                        ship.angular_acceleration, ship.angular_velocity, np.asarray(gravity, dtype=float), out)
+    return out
+
+
+def body_table(bodies: Sequence[BodyCoordinates]) -> NDArray[np.int64]:
+    """The kernels' form of ``bodies``: rows ``(y, z, psi)`` of state indices, ``psi`` -1 for a point mass."""
+    return np.array([(body.y, body.z, -1 if body.psi is None else body.psi) for body in bodies],
+                    dtype=np.int64).reshape(-1, 3)
+
+
+@kernel("f1 f1 i2 f1 f f f f1 w1")
+def computed_bound_into(x: FloatArray, xdot: FloatArray, bodies: NDArray[np.int64], masses: FloatArray,
+                        translation: float, angular_acceleration: float, angular_velocity: float,
+                        gravity: FloatArray, out: FloatArray) -> None:
+    """:func:`computed_bound` into ``out`` (n_dof,), N and N m.
+
+    Parameters
+    ----------
+    x, xdot : (n_dof,) arrays
+        State in frame A.
+    bodies : (n_bodies, 3) integer array
+        :func:`body_table`.
+    masses : (n_dof,) array
+        Diagonal of M.
+    translation : float
+        ``sqrt(a_y^2 + a_z^2)``, m/s^2.
+    angular_acceleration, angular_velocity : float
+        ``a_psi`` (rad/s^2) and ``w_psi`` (rad/s).
+    gravity : (n_dof,) array
+        Output of :func:`gravity_bound` (N).
+    """
+    out[:] = gravity
+    for b in range(bodies.shape[0]):
+        row_y, row_z, row_psi = bodies[b, 0], bodies[b, 1], bodies[b, 2]
+        y, z = abs(x[row_y]), abs(x[row_z])
+        yd, zd = abs(xdot[row_y]), abs(xdot[row_z])
+        mass = masses[row_y]
+        out[row_y] += mass * (translation + angular_acceleration * z + angular_velocity ** 2 * y
+                              + 2.0 * angular_velocity * zd)
+        out[row_z] += mass * (translation + angular_acceleration * y + angular_velocity ** 2 * z
+                              + 2.0 * angular_velocity * yd)
+        if row_psi >= 0:
+            out[row_psi] += masses[row_psi] * angular_acceleration
 
 
 def printed_bound(x: FloatArray, masses: FloatArray) -> FloatArray:

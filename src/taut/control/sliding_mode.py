@@ -19,6 +19,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from taut.jit import kernel
+
 FloatArray = NDArray[np.float64]
 
 
@@ -27,17 +29,39 @@ def saturation(value: FloatArray) -> FloatArray:
     return np.clip(value, -1.0, 1.0)
 
 
+@kernel("f1 f1 f1 f1 f1 f1 w1 w1")
+def sliding_mode_into(error: FloatArray, error_rate: FloatArray, feedforward: FloatArray, lam: FloatArray,
+                      gains: FloatArray, boundary_layer: FloatArray, acceleration: FloatArray,
+                      sliding: FloatArray) -> None:
+    """:func:`sliding_mode_acceleration` into ``acceleration`` and ``sliding`` (the kernel every law calls)."""
+    for i in range(error.shape[0]):
+        s = error_rate[i] + lam[i] * error[i]
+        sliding[i] = s
+        acceleration[i] = feedforward[i] - lam[i] * error_rate[i] - gains[i] * min(max(s / boundary_layer[i], -1.0),
+                                                                                   1.0)
+
+
 def sliding_mode_acceleration(error: FloatArray, error_rate: FloatArray, feedforward: FloatArray, lam: FloatArray,
                               gains: FloatArray, boundary_layer: FloatArray) -> tuple[FloatArray, FloatArray]:
     """The acceleration ``xdd_d - Lambda e' - K sat(s / Phi)`` of eq. 21 and the sliding variable
     ``s = e' + Lambda e`` of eq. 15, for any error ``e`` with rate ``e'`` and feed-forward acceleration.
 
+    Parameters
+    ----------
+    error, error_rate, feedforward : (m,) arrays
+        ``e`` (m, rad), ``e'`` (m/s, rad/s), the feed-forward acceleration (m/s^2, rad/s^2).
+    lam, gains, boundary_layer : (m,) arrays
+        Lambda (1/s), k (m/s^2, rad/s^2), Phi (m/s, rad/s).
+
     Returns
     -------
     (acceleration, sliding)
     """
-    sliding = error_rate + lam * error
-    return feedforward - lam * error_rate - gains * saturation(sliding / boundary_layer), sliding
+    acceleration, sliding = np.empty(len(error)), np.empty(len(error))
+    error, error_rate, feedforward, lam, gains, boundary_layer = (
+        np.asarray(value, dtype=float) for value in (error, error_rate, feedforward, lam, gains, boundary_layer))
+    sliding_mode_into(error, error_rate, feedforward, lam, gains, boundary_layer, acceleration, sliding)
+    return acceleration, sliding
 
 
 def switching_gains(mass_matrix: FloatArray, disturbance_bound: FloatArray, eta: FloatArray) -> FloatArray:
@@ -122,6 +146,7 @@ class SlidingModeLaw:
         self._mass_s = self.mass_matrix[np.ix_(idx, idx)]
         # |M^-1| of eq. 19, rows of the controlled states (M is constant).
         self._abs_inverse_s = np.abs(np.linalg.inv(self.mass_matrix))[idx]
+        self._settings = np.stack([self.lam, self.eta, self.boundary_layer])
 
     def evaluate(self, x: FloatArray, xdot: FloatArray, x_d: FloatArray, xdot_d: FloatArray,
                  xddot_d: FloatArray, disturbance_bound: FloatArray) -> SlidingModeOutput:
@@ -136,8 +161,49 @@ class SlidingModeLaw:
         disturbance_bound : (n,) array
             Dbar at this state (N, N m).
         """
-        idx = self.controlled
-        gains = self._abs_inverse_s @ disturbance_bound + self.eta[idx]
-        acceleration, sliding = sliding_mode_acceleration(x[idx] - x_d[idx], xdot[idx] - xdot_d[idx], xddot_d[idx],
-                                                          self.lam[idx], gains, self.boundary_layer[idx])
-        return SlidingModeOutput(force=self._mass_s @ acceleration, sliding=sliding, gains=gains)
+        out = np.empty((3, self.controlled.size))
+        sliding_mode_force(x, xdot, x_d, xdot_d, xddot_d, disturbance_bound, self.controlled, self._abs_inverse_s,
+                           self._mass_s, self._settings, out)
+        return SlidingModeOutput(force=out[0], sliding=out[1], gains=out[2])
+
+
+@kernel("f1 f1 f1 f1 f1 f1 i1 f2 f2 f2 w2")
+def sliding_mode_force(x: FloatArray, xdot: FloatArray, x_d: FloatArray, xdot_d: FloatArray, xddot_d: FloatArray,
+                       disturbance_bound: FloatArray, controlled: NDArray[np.int64], abs_inverse: FloatArray,
+                       mass: FloatArray, settings: FloatArray, out: FloatArray) -> None:
+    """Eqs. 15, 19 and 21 on the states ``controlled``: ``out`` (3, m) gets the force u (N, N m), s and k.
+
+    Parameters
+    ----------
+    x, xdot, x_d, xdot_d, xddot_d : (n,) arrays
+        Measured and desired state and the desired acceleration (frame A).
+    disturbance_bound : (n,) array
+        Dbar (N, N m).
+    controlled : (m,) integer array
+        Indices of the controlled states.
+    abs_inverse : (m, n) array
+        ``|M^-1|``, rows of the controlled states.
+    mass : (m, m) array
+        ``M_s``.
+    settings : (3, n) array
+        Lambda (1/s), eta (m/s^2, rad/s^2) and Phi (m/s, rad/s) of every state.
+    out : (3, m) array
+        Overwritten: rows u, s, k.
+    """
+    m, n = controlled.shape[0], x.shape[0]
+    error, error_rate, feedforward = np.empty(m), np.empty(m), np.empty(m)
+    lam, boundary_layer, acceleration = np.empty(m), np.empty(m), np.empty(m)
+    for i in range(m):
+        c = controlled[i]
+        error[i], error_rate[i], feedforward[i] = x[c] - x_d[c], xdot[c] - xdot_d[c], xddot_d[c]
+        lam[i], boundary_layer[i] = settings[0, c], settings[2, c]
+        gain = 0.0
+        for j in range(n):
+            gain += abs_inverse[i, j] * disturbance_bound[j]
+        out[2, i] = gain + settings[1, c]
+    sliding_mode_into(error, error_rate, feedforward, lam, out[2], boundary_layer, acceleration, out[1])
+    for i in range(m):
+        force = 0.0
+        for j in range(m):
+            force += mass[i, j] * acceleration[j]
+        out[0, i] = force

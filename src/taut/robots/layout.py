@@ -47,12 +47,6 @@ def cross2(a: ArrayLike, b: ArrayLike) -> FloatArray:
     return a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
 
 
-def perp(vector: ArrayLike) -> FloatArray:
-    """``S @ vector``: the vector turned by +90 degrees (``(y, z) -> (-z, y)``)."""
-    vector = np.asarray(vector, dtype=float)
-    return np.stack([-vector[..., 1], vector[..., 0]], axis=-1)
-
-
 @dataclass(frozen=True)
 class PlanarStateLayout:
     """Where each body's coordinates sit in the generalised coordinates ``x``.
@@ -133,6 +127,17 @@ class PlanarStateLayout:
 
     def check_state(self, name: str, x: ArrayLike) -> FloatArray:
         """``x`` as a float array of shape ``(..., n_dof)``; clear errors on bad shape or NaN."""
+        array = self.shaped(name, x)
+        if not np.isfinite(array).all():
+            raise ValueError(f"{name} contains NaN or inf: {array}")
+        return array
+
+    def shaped(self, name: str, x: ArrayLike) -> FloatArray:
+        """``x`` as a float array of shape ``(..., n_dof)``, a clear error naming ``name`` otherwise.
+
+        Its values are not looked at: the robot's kernels check them for NaN and
+        inf as they read them (:mod:`taut.robots.planar_kernels`).
+        """
         try:
             array = np.asarray(x, dtype=float)
         except (TypeError, ValueError) as error:
@@ -142,8 +147,6 @@ class PlanarStateLayout:
                 f"{name} must have length {self.n_dof} ({', '.join(self.dof_names)}) "
                 f"along its last axis, got shape {array.shape}"
             )
-        if not np.isfinite(array).all():
-            raise ValueError(f"{name} contains NaN or inf: {array}")
         return array
 
     def positions(self, x: FloatArray) -> FloatArray:

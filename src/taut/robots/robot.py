@@ -19,13 +19,13 @@ bound of eq. 24 drops the factor 2 of the Coriolis term.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
-from numpy.typing import ArrayLike
+from numpy.typing import ArrayLike, NDArray
 
+from taut.robots import planar_kernels
 from taut.robots.bodies import RigidBody
 from taut.robots.layout import FloatArray, PlanarStateLayout, rotate
 from taut.robots.routing import CableRoute, CompiledRouting
@@ -57,14 +57,10 @@ class CableRobot:
     routing: CompiledRouting = field(init=False, repr=False, compare=False)
     #: ``diag(M)``: each body's mass on its ``y, z`` rows, its inertia on its ``psi`` row (kg, kg m^2).
     mass_diagonal: FloatArray = field(init=False, repr=False, compare=False)
-    # Constant pieces of D, per coordinate (see bias): the mass on position rows (0 on psi rows),
-    # the inertia on psi rows (0 on position rows), indicators of the y and z rows, and the matrix
-    # with x @ _perp = S p on every body's position rows.
-    _translation_mass: FloatArray = field(init=False, repr=False, compare=False)
-    _rotation_inertia: FloatArray = field(init=False, repr=False, compare=False)
-    _y_rows: FloatArray = field(init=False, repr=False, compare=False)
-    _z_rows: FloatArray = field(init=False, repr=False, compare=False)
-    _perp: FloatArray = field(init=False, repr=False, compare=False)
+    # The body tables of the kernels (taut.robots.planar_kernels): per body the indices of y, z, psi in x
+    # (psi -1 for a point mass), and its mass and inertia (0 for a point mass).
+    _body_index: NDArray[np.int64] = field(init=False, repr=False, compare=False)
+    _body_mass: FloatArray = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "bodies", tuple(self.bodies))
@@ -76,23 +72,17 @@ class CableRobot:
         layout = PlanarStateLayout(tuple(b.name for b in self.bodies), tuple(b.rotates for b in self.bodies))
         object.__setattr__(self, "layout", layout)
         object.__setattr__(self, "routing", CompiledRouting.build(layout, self.cables))
-        n = layout.n_dof
-        translation_mass, rotation_inertia = np.zeros(n), np.zeros(n)
-        y_rows, z_rows, perp_matrix = np.zeros(n), np.zeros(n), np.zeros((n, n))
-        for body, (y, z), psi in zip(self.bodies, layout.position_index, layout.angle_index):
-            translation_mass[[y, z]] = body.mass
-            y_rows[y], z_rows[z] = 1.0, 1.0
-            perp_matrix[z, y], perp_matrix[y, z] = -1.0, 1.0   # S (p_y, p_z) = (-p_z, p_y)
+        body_index = np.full((len(self.bodies), 3), -1, dtype=np.int64)
+        body_mass = np.zeros((len(self.bodies), 2))
+        mass_diagonal = np.zeros(layout.n_dof)
+        for k, (body, (y, z), psi) in enumerate(zip(self.bodies, layout.position_index, layout.angle_index)):
+            body_index[k, :2] = y, z
+            body_mass[k, 0] = mass_diagonal[y] = mass_diagonal[z] = body.mass
             if psi is not None:
-                rotation_inertia[psi] = body.inertia
-        for name, value in (
-            ("mass_diagonal", translation_mass + rotation_inertia),
-            ("_translation_mass", translation_mass),
-            ("_rotation_inertia", rotation_inertia),
-            ("_y_rows", y_rows),
-            ("_z_rows", z_rows),
-            ("_perp", perp_matrix),
-        ):
+                body_index[k, 2] = psi
+                body_mass[k, 1] = mass_diagonal[psi] = body.inertia
+        for name, value in (("mass_diagonal", mass_diagonal), ("_body_index", body_index),
+                            ("_body_mass", body_mass)):
             value.setflags(write=False)
             object.__setattr__(self, name, value)
 
@@ -133,8 +123,13 @@ class CableRobot:
         Force rows in N per N of tension (frame A), moment rows in N m per N.
         For the paper's robot this is ``J(x)`` of eq. 14, derived from the
         routes (it differs from the printed ``J_c`` of eq. 13, see docs/model.md).
+
+        Raises
+        ------
+        ValueError
+            ``x`` has the wrong length, holds NaN or inf, or puts a segment at zero length.
         """
-        return self.routing.structure_matrix(self.layout.check_state("x", x))
+        return self.routing.structure_matrix(self.layout.shaped("x", x))
 
     # -------------------------------------------------------------- dynamics
     def mass_matrix(self) -> FloatArray:
@@ -147,7 +142,7 @@ class CableRobot:
         Parameters
         ----------
         x, xdot
-            Pose and velocity relative to frame A, shape ``(..., n_dof)``.
+            Pose and velocity relative to frame A, shape ``(..., n_dof)`` (broadcast against each other).
         ship_state
             Motion of frame A (``None``: A fixed in N).
 
@@ -157,46 +152,75 @@ class CableRobot:
             ``(..., n_dof)``; force rows ``m (R_A^T p_A'' + psi_A'' S p
             - psi_A'^2 p + 2 psi_A' S p' - R_A^T g_N)``, rotation rows
             ``I psi_A''`` (see the module docstring for the derivation).
-        """
-        return self._bias(self.layout.check_state("x", x), self.layout.check_state("xdot", xdot), ship_state)
 
-    def _bias(self, x: FloatArray, xdot: FloatArray, ship_state: ShipState | None) -> FloatArray:
-        """:meth:`bias` of validated ``x``, ``xdot``."""
-        state = ShipState.still() if ship_state is None else ship_state
-        angle = float(state.angle)
-        rate = float(state.angular_velocity)
-        angular_acceleration = float(state.angular_acceleration)
-        # R_A^T (p_A'' - g_N): base acceleration minus gravity, in frame A, on every body's (y, z) rows
-        dy, dz = (np.asarray(state.acceleration, dtype=float) - self.gravity).tolist()
-        c, s = math.cos(angle), math.sin(angle)
-        translation = (c * dy + s * dz) * self._y_rows + (c * dz - s * dy) * self._z_rows
-        specific = (
-            translation
-            + angular_acceleration * (x @ self._perp)
-            - rate**2 * x
-            + 2.0 * rate * (xdot @ self._perp)
-        )
-        # specific is not an acceleration on psi rows; _translation_mass is zero there
-        return self._translation_mass * specific + self._rotation_inertia * angular_acceleration
+        Raises
+        ------
+        ValueError
+            ``x`` or ``xdot`` has the wrong length or holds NaN or inf.
+        """
+        x, xdot = np.broadcast_arrays(self.layout.shaped("x", x), self.layout.shaped("xdot", xdot))
+        n = self.n_dof
+        poses, velocities = x.reshape(-1, n), xdot.reshape(-1, n)
+        out = np.empty(poses.shape)
+        code = planar_kernels.biases(poses, velocities, self._body_index, self._body_mass,
+                                     *self._frame_motion(ship_state), out)
+        self.routing.raise_for(code, x if code == planar_kernels.BAD_X else xdot,
+                               "x" if code == planar_kernels.BAD_X else "xdot")
+        return out.reshape(x.shape)
 
     def accelerations(
         self, x: ArrayLike, xdot: ArrayLike, tensions: ArrayLike, ship_state: ShipState | None = None
     ) -> FloatArray:
-        """``xdd = M^-1 (W(x) T - D(x, xdot, X_A))`` for one pose, ``(n_dof,)``.
+        """``xdd = M^-1 (W(x) T - D(x, xdot, X_A))`` (eq. 14) for one state, ``(n_dof,)`` in m/s^2 and rad/s^2.
 
-        ``tensions`` (N) must have shape ``(n_cables,)`` and be finite.
+        Parameters
+        ----------
+        x, xdot
+            Pose and velocity relative to frame A, ``(n_dof,)`` each.
+        tensions
+            ``(n_cables,)``, N.
+        ship_state
+            Motion of frame A (``None``: A fixed in N).
+
+        Raises
+        ------
+        ValueError
+            An argument of the wrong shape or holding NaN or inf (naming it), or
+            a segment at zero length.
         """
+        x, xdot = np.asarray(x, dtype=float), np.asarray(xdot, dtype=float)
         tensions = np.asarray(tensions, dtype=float)
+        n = self.mass_diagonal.shape[0]
+        if x.shape != (n,) or xdot.shape != (n,) or tensions.shape != (len(self.cables),):
+            self._raise_for_shapes(x, xdot, tensions)
+        xddot = np.empty(n)
+        code = planar_kernels.accelerations(x, xdot, tensions, *self._frame_motion(ship_state), self.routing.ends,
+                                            self.routing.end_geometry, self._body_index, self._body_mass,
+                                            self.mass_diagonal, xddot)
+        if code != planar_kernels.OK:
+            name, value = {planar_kernels.BAD_XDOT: ("xdot", xdot),
+                           planar_kernels.BAD_TENSIONS: ("tensions", tensions)}.get(code, ("x", x))
+            self.routing.raise_for(code, value, name)
+        return xddot
+
+    def _raise_for_shapes(self, x: FloatArray, xdot: FloatArray, tensions: FloatArray) -> None:
+        """The error of :meth:`accelerations` for arguments of the wrong shape."""
         if tensions.shape != (self.n_cables,):
             raise ValueError(f"tensions must have shape ({self.n_cables},), got {tensions.shape}")
-        if not np.isfinite(tensions).all():
-            raise ValueError(f"tensions contain NaN or inf: {tensions}")
-        x = self.layout.check_state("x", x)
-        if x.ndim != 1:
-            raise ValueError(f"x must be a single pose of shape ({self.n_dof},), got {x.shape}")
-        xdot = self.layout.check_state("xdot", xdot)
-        wrench = self.routing.structure_matrix(x) @ tensions - self._bias(x, xdot, ship_state)
-        return wrench / self.mass_diagonal
+        for name, value in (("x", x), ("xdot", xdot)):
+            if value.shape != (self.n_dof,):
+                raise ValueError(f"{name} must be a single state of shape ({self.n_dof},) "
+                                 f"({', '.join(self.dof_names)}), got {value.shape}")
+
+    def _frame_motion(self, ship_state: ShipState | None) -> tuple[float, float, float, float, float, float, float]:
+        """The kernels' description of frame A's motion and gravity: ``psi_A`` (rad), ``psi_A'`` (rad/s),
+        ``psi_A''`` (rad/s^2), ``p_A''`` in N (m/s^2), ``g_N`` (m/s^2)."""
+        gravity_y, gravity_z = self.gravity
+        if ship_state is None:
+            return 0.0, 0.0, 0.0, 0.0, 0.0, gravity_y, gravity_z
+        acceleration = ship_state.acceleration
+        return (float(ship_state.angle), float(ship_state.angular_velocity), float(ship_state.angular_acceleration),
+                float(acceleration[0]), float(acceleration[1]), gravity_y, gravity_z)
 
     # ------------------------------------------------------------- geometry
     def anchor_points(self) -> FloatArray:

@@ -19,10 +19,9 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from taut.robots.layout import FloatArray, PlanarStateLayout, cross2, perp
-
-#: Segments shorter than this (m) have no defined direction; evaluation refuses them.
-MIN_SEGMENT_LENGTH = 1e-9
+from taut.robots import planar_kernels
+from taut.robots.layout import FloatArray, PlanarStateLayout
+from taut.robots.planar_kernels import MIN_SEGMENT_LENGTH
 
 #: The body index used for points fixed on the base frame A.
 BASE = -1
@@ -79,35 +78,20 @@ class CableRoute:
 
 @dataclass(frozen=True)
 class CompiledRouting:
-    """Routes flattened into segment arrays, evaluated for all segments at once.
+    """Routes flattened into segment tables, evaluated by the kernels of :mod:`taut.robots.planar_kernels`.
 
-    Segment ``k`` of the flattened list runs from node ``(tail_body[k],
-    tail_point[k])`` to node ``(head_body[k], head_point[k])`` and belongs to
-    cable ``cable[k]``; a body index of :data:`BASE` means frame A.
+    Segment ``j`` of the flattened list runs from node ``(tail_body[j],
+    tail_point[j])`` to node ``(head_body[j], head_point[j])`` and belongs to
+    cable ``cable[j]``; a body index of :data:`BASE` means frame A.  The ``2 k``
+    segment ends (all tails, then all heads) are the rows of the kernels'
+    tables, built once here:
 
-    The ``2 k`` segment ends (all tails, then all heads) are evaluated together:
-    an end at ``rho`` on body ``b`` sits at ``p_b + R(psi_b) rho`` in frame A, an
-    end on frame A at its anchor.  Everything that depends only on the routes
-    is precomputed here as constant arrays, so one evaluation is a handful of
-    numpy operations whatever the number of cables and pulleys:
-
-    ``end_centre`` ``(n_dof, 2 k * 2)``
-        picks the body centre ``p_b`` of each end out of ``x`` (zero for frame A),
-        ``x @ end_centre`` flattened over ``(end, axis)``;
-    ``end_anchor`` ``(2 k, 2)``
-        the anchor of each end on frame A (zero for ends on bodies);
-    ``end_point``, ``end_point_perp``, ``end_angle``
-        ``rho`` of each end, ``S rho`` and the index in ``x`` of its body's
-        ``psi`` (any index where ``rho = 0``: frame A and point masses, whose
-        offset is zero);
-    ``force_map`` ``(k * 2, n_dof * n_cables)`` and ``moment_map`` ``(2 k, n_dof * n_cables)``
-        where a unit pull along a segment's direction ``u`` lands in ``W``
-        (flattened): the force ``u`` on its tail's body and ``-u`` on its head's
-        (+1 and -1 on their ``y, z`` rows), and the moment ``rho_e x u`` of each
-        end ``e`` about its body's centre (+1 for tails, -1 for heads, on the
-        ``psi`` row);
-    ``segment_cable`` ``(k, n_cables)``
-        which cable each segment belongs to (0 or 1), for the length sums.
+    ``ends`` ``(2 k, 4)`` integers
+        the indices in ``x`` of the end's body's ``y``, ``z``, ``psi`` (-1 on
+        frame A; ``psi`` -1 on a point mass) and the cable of its segment;
+    ``end_geometry`` ``(2 k, 4)``
+        ``rho`` of the end on its body (zero on frame A) and its anchor on
+        frame A (zero on a body), m.
     """
 
     layout: PlanarStateLayout
@@ -117,49 +101,24 @@ class CompiledRouting:
     tail_point: FloatArray
     head_body: NDArray[np.int64]
     head_point: FloatArray
-    end_centre: FloatArray = field(init=False, repr=False, compare=False)
-    end_anchor: FloatArray = field(init=False, repr=False, compare=False)
-    end_point: FloatArray = field(init=False, repr=False, compare=False)
-    end_point_perp: FloatArray = field(init=False, repr=False, compare=False)
-    end_angle: NDArray[np.int64] = field(init=False, repr=False, compare=False)
-    force_map: FloatArray = field(init=False, repr=False, compare=False)
-    moment_map: FloatArray = field(init=False, repr=False, compare=False)
-    segment_cable: FloatArray = field(init=False, repr=False, compare=False)
+    ends: NDArray[np.int64] = field(init=False, repr=False, compare=False)
+    end_geometry: FloatArray = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         layout = self.layout
-        n_segments, n_dof, n_cables = len(self.cable), layout.n_dof, len(self.cable_names)
         body = np.concatenate([self.tail_body, self.head_body])
         point = np.concatenate([self.tail_point, self.head_point])
-        n_ends = 2 * n_segments
         on_body = body != BASE
-        end_point = np.where(on_body[:, None], point, 0.0)
-        end_centre = np.zeros((n_dof, n_ends, 2))
-        end_angle = np.zeros(n_ends, dtype=np.int64)
-        force_map = np.zeros((n_segments, 2, n_dof, n_cables))
-        moment_map = np.zeros((n_ends, n_dof, n_cables))
+        ends = np.full((body.size, 4), -1, dtype=np.int64)
+        ends[:, 3] = np.concatenate([self.cable, self.cable])
         for e in np.flatnonzero(on_body):
-            # The tail is pulled along +u (towards the head), the head along -u.
-            b, k, sign = body[e], e % n_segments, 1.0 if e < n_segments else -1.0
-            c = self.cable[k]
-            for axis, dof in enumerate(layout.position_index[b]):
-                end_centre[dof, e, axis] = 1.0
-                force_map[k, axis, dof, c] += sign
-            if layout.angle_index[b] is not None:
-                end_angle[e] = layout.angle_index[b]
-                moment_map[e, layout.angle_index[b], c] = sign
-        segment_cable = np.zeros((n_segments, n_cables))
-        segment_cable[np.arange(n_segments), self.cable] = 1.0
-        for name, value in (
-            ("end_centre", end_centre.reshape(n_dof, n_ends * 2)),
-            ("end_anchor", np.where(on_body[:, None], 0.0, point)),
-            ("end_point", end_point),
-            ("end_point_perp", perp(end_point)),
-            ("end_angle", end_angle),
-            ("force_map", force_map.reshape(n_segments * 2, n_dof * n_cables)),
-            ("moment_map", moment_map.reshape(n_ends, n_dof * n_cables)),
-            ("segment_cable", segment_cable),
-        ):
+            ends[e, :2] = layout.position_index[body[e]]
+            angle = layout.angle_index[body[e]]
+            if angle is not None:
+                ends[e, 2] = angle
+        end_geometry = np.concatenate([np.where(on_body[:, None], point, 0.0),
+                                       np.where(on_body[:, None], 0.0, point)], axis=1)
+        for name, value in (("ends", ends), ("end_geometry", end_geometry)):
             value.setflags(write=False)
             object.__setattr__(self, name, value)
 
@@ -223,21 +182,12 @@ class CompiledRouting:
             If a segment is shorter than :data:`MIN_SEGMENT_LENGTH` at some pose
             (its direction, hence ``W``, is undefined there).
         """
-        # R(psi) rho = cos(psi) rho + sin(psi) S rho
-        angle = x[..., self.end_angle, None]
-        end_offset = np.cos(angle) * self.end_point + np.sin(angle) * self.end_point_perp
-        centre = (x @ self.end_centre).reshape(end_offset.shape)
-        position = centre + self.end_anchor + end_offset
-        k = self.n_segments
-        delta = position[..., k:, :] - position[..., :k, :]
-        length = np.hypot(delta[..., 0], delta[..., 1])
-        if (length < MIN_SEGMENT_LENGTH).any():
-            first = int(np.argwhere(length < MIN_SEGMENT_LENGTH)[0][-1])
-            raise ValueError(
-                f"cable {self.cable_names[self.cable[first]]!r}: a segment has zero length "
-                f"(< {MIN_SEGMENT_LENGTH} m) at this pose, its direction is undefined"
-            )
-        return length, delta / length[..., None], end_offset
+        poses, k = x.shape[:-1], self.n_segments
+        flat = x.reshape(-1, self.layout.n_dof)
+        length, unit, end_offset = np.empty((flat.shape[0], k)), np.empty((flat.shape[0], k, 2)), \
+            np.empty((flat.shape[0], 2 * k, 2))
+        self.raise_for(planar_kernels.segment_geometry(flat, self.ends, self.end_geometry, length, unit, end_offset))
+        return length.reshape(poses + (k,)), unit.reshape(poses + (k, 2)), end_offset.reshape(poses + (2 * k, 2))
 
     def segments(self, x: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
         """:meth:`segment_geometry` with the end offsets split: ``(length, unit, tail_offset, head_offset)``.
@@ -249,19 +199,45 @@ class CompiledRouting:
         return length, unit, end_offset[..., :k, :], end_offset[..., k:, :]
 
     def lengths(self, x: FloatArray) -> FloatArray:
-        """Cable lengths ``(..., n_cables)`` in m (eqs. 6-7 for the paper's robot)."""
-        return self.segment_geometry(x)[0] @ self.segment_cable
+        """Cable lengths ``(..., n_cables)`` in m (eqs. 6-7 for the paper's robot): sums of segment lengths."""
+        length = self.segment_geometry(x)[0]
+        out = np.zeros(length.shape[:-1] + (self.n_cables,))
+        for j, cable in enumerate(self.cable):
+            out[..., cable] += length[..., j]
+        return out
 
     def structure_matrix(self, x: FloatArray) -> FloatArray:
         """``W(x)``, shape ``(..., n_dof, n_cables)``: generalised force per unit tension.
 
         Column ``j`` holds, for every body the cable touches, the force (frame A,
         N/N) and the moment about the body's centre (N m/N) of a unit tension
-        in cable ``j``.  Equals ``-(dl/dx)^T``.
+        in cable ``j``.  Equals ``-(dl/dx)^T``.  ``x`` is ``(..., n_dof)``; a pose
+        that is not finite is refused by the kernel.
+
+        Raises
+        ------
+        ValueError
+            A pose holds NaN or inf, or a segment is too short at some pose.
         """
-        _, unit, end_offset = self.segment_geometry(x)
-        k, poses = self.n_segments, x.shape[:-1]
-        # rho_e x u of every end (tails, then heads): arms (..., 2, k, 2) against u (..., 1, k, 2)
-        moment = cross2(end_offset.reshape(poses + (2, k, 2)), unit[..., None, :, :]).reshape(poses + (2 * k,))
-        flat = unit.reshape(poses + (2 * k,)) @ self.force_map + moment @ self.moment_map
-        return flat.reshape(poses + (self.layout.n_dof, self.n_cables))
+        poses, n = x.shape[:-1], self.layout.n_dof
+        flat = x.reshape(-1, n)
+        W = np.empty((flat.shape[0], n, self.n_cables))
+        self.raise_for(planar_kernels.structure_matrices(flat, self.ends, self.end_geometry, W), x)
+        return W.reshape(poses + (n, self.n_cables))
+
+    def raise_for(self, code: int, x: FloatArray | None = None, name: str = "x") -> None:
+        """The error of a kernel's status ``code`` (:mod:`taut.robots.planar_kernels`), naming the argument
+        ``name`` (the pose ``x``) or the cable; nothing for :data:`~taut.robots.planar_kernels.OK`.
+
+        Raises
+        ------
+        ValueError
+            For every other code.
+        """
+        if code == planar_kernels.OK:
+            return
+        if code >= planar_kernels.SHORT_SEGMENT:
+            cable = self.cable_names[self.cable[code - planar_kernels.SHORT_SEGMENT]]
+            raise ValueError(f"cable {cable!r}: a segment has zero length (< {MIN_SEGMENT_LENGTH} m) at this pose, "
+                             "its direction is undefined")
+        raise ValueError(f"{name} contains NaN or inf: {x}")

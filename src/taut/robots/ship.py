@@ -14,12 +14,12 @@ from __future__ import annotations
 import csv
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Protocol
 
 import numpy as np
-from numpy.typing import ArrayLike
+from numpy.typing import ArrayLike, NDArray
 from scipy.interpolate import CubicSpline
 
 from taut.jit import kernel
@@ -97,19 +97,35 @@ def sum_of_sinusoids(amplitude: FloatArray, omega: FloatArray, phase: FloatArray
     return value, velocity, acceleration
 
 
+@kernel("f1 f1 f1 i1 f w2")
+def sums_of_sinusoids(amplitude: FloatArray, omega: FloatArray, phase: FloatArray, starts: NDArray[np.int64],
+                      t: float, out: FloatArray) -> None:
+    """:func:`sum_of_sinusoids` of several axes at once into ``out`` (n_axes, 3): value, rate, acceleration.
+
+    Axis ``a`` is the sum over the components ``starts[a]`` to ``starts[a + 1] - 1``
+    of the concatenated ``amplitude``, ``omega``, ``phase``.
+    """
+    for a in range(starts.shape[0] - 1):
+        first, last = starts[a], starts[a + 1]
+        out[a, 0], out[a, 1], out[a, 2] = sum_of_sinusoids(amplitude[first:last], omega[first:last],
+                                                            phase[first:last], t)
+
+
 @dataclass(frozen=True)
 class SinusoidSignal:
     """A sum of sinusoids (an empty sum is a motionless axis)."""
 
     components: tuple[Sinusoid, ...] = ()
+    #: The components as the kernel's arrays (amplitudes, omegas, phases), built once.
+    columns: tuple[FloatArray, FloatArray, FloatArray] = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
-        # The components as the kernel's arrays, built once.
-        columns = np.array([(s.amplitude, s.omega, s.phase) for s in self.components], dtype=float).reshape(-1, 3)
-        object.__setattr__(self, "_columns", tuple(np.ascontiguousarray(columns[:, k]) for k in range(3)))
+        table = np.array([(s.amplitude, s.omega, s.phase) for s in self.components], dtype=float).reshape(-1, 3)
+        amplitude, omega, phase = (np.ascontiguousarray(table[:, k]) for k in range(3))
+        object.__setattr__(self, "columns", (amplitude, omega, phase))
 
     def evaluate(self, t: float) -> tuple[float, float, float]:
-        amplitude, omega, phase = self._columns  # type: ignore[attr-defined]
+        amplitude, omega, phase = self.columns
         return sum_of_sinusoids(amplitude, omega, phase, float(t))
 
 
@@ -154,6 +170,14 @@ class ShipMotion:
 
     def __init__(self, y: AxisSignal, z: AxisSignal, psi: AxisSignal) -> None:
         self.signals = {"y": y, "z": z, "psi": psi}
+        # When every axis is a sum of sinusoids, their components concatenated for one kernel call per instant
+        # (the plant asks for the state at every Runge-Kutta stage).
+        self._sinusoids: tuple[FloatArray, FloatArray, FloatArray, NDArray[np.int64]] | None = None
+        sinusoids = [signal for signal in (y, z, psi) if isinstance(signal, SinusoidSignal)]
+        if len(sinusoids) == len(AXES):
+            amplitude, omega, phase = (np.concatenate([signal.columns[k] for signal in sinusoids]) for k in range(3))
+            starts = np.cumsum([0, *(len(signal.components) for signal in sinusoids)]).astype(np.int64)
+            self._sinusoids = (amplitude, omega, phase, starts)
 
     @classmethod
     def still(cls) -> ShipMotion:
@@ -241,12 +265,18 @@ class ShipMotion:
         t = float(t)
         if not math.isfinite(t):
             raise ValueError(f"time must be finite, got {t}")
-        (y, vy, ay), (z, vz, az), (psi, vpsi, apsi) = (self.signals[a].evaluate(t) for a in AXES)
+        if self._sinusoids is None:
+            values = np.array([self.signals[axis].evaluate(t) for axis in AXES])
+        else:
+            values = np.empty((3, 3))
+            sums_of_sinusoids(*self._sinusoids, t, values)
+        # rows y, z, psi; columns value, rate, acceleration
+        translation = values[:2].T.copy()
         return ShipState(
-            position=np.array([y, z]),
-            angle=psi,
-            velocity=np.array([vy, vz]),
-            angular_velocity=vpsi,
-            acceleration=np.array([ay, az]),
-            angular_acceleration=apsi,
+            position=translation[0],
+            angle=float(values[2, 0]),
+            velocity=translation[1],
+            angular_velocity=float(values[2, 1]),
+            acceleration=translation[2],
+            angular_acceleration=float(values[2, 2]),
         )

@@ -36,7 +36,7 @@ class Plant:
     def derivative(self, t: float, state: ArrayLike, tensions: ArrayLike) -> FloatArray:
         """Time derivative of ``state = [x, xdot]`` (m, rad, m/s, rad/s) under ``tensions`` (N)."""
         state = np.asarray(state, dtype=float)
-        n = self.robot.n_dof
+        n = self.robot.mass_diagonal.shape[0]
         if state.shape != (2 * n,):
             raise ValueError(f"state must be [x, xdot] of shape ({2 * n},), got {state.shape}")
         x, xdot = state[:n], state[n:]
