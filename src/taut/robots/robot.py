@@ -158,7 +158,10 @@ class CableRobot:
         ValueError
             ``x`` or ``xdot`` has the wrong length or holds NaN or inf.
         """
-        x, xdot = np.broadcast_arrays(self.layout.shaped("x", x), self.layout.shaped("xdot", xdot))
+        x, xdot = self.layout.shaped("x", x), self.layout.shaped("xdot", xdot)
+        if x.shape != xdot.shape:
+            shape = np.broadcast_shapes(x.shape, xdot.shape)
+            x, xdot = np.broadcast_to(x, shape), np.broadcast_to(xdot, shape)
         n = self.n_dof
         poses, velocities = x.reshape(-1, n), xdot.reshape(-1, n)
         out = np.empty(poses.shape)
