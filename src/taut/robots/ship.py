@@ -100,14 +100,14 @@ def sum_of_sinusoids(amplitude: FloatArray, omega: FloatArray, phase: FloatArray
 @kernel("f1 f1 f1 i1 f w2")
 def sums_of_sinusoids(amplitude: FloatArray, omega: FloatArray, phase: FloatArray, starts: NDArray[np.int64],
                       t: float, out: FloatArray) -> None:
-    """:func:`sum_of_sinusoids` of several axes at once into ``out`` (n_axes, 3): value, rate, acceleration.
+    """:func:`sum_of_sinusoids` of several axes at once into ``out`` (3, n_axes): rows value, rate, acceleration.
 
     Axis ``a`` is the sum over the components ``starts[a]`` to ``starts[a + 1] - 1``
     of the concatenated ``amplitude``, ``omega``, ``phase``.
     """
     for a in range(starts.shape[0] - 1):
         first, last = starts[a], starts[a + 1]
-        out[a, 0], out[a, 1], out[a, 2] = sum_of_sinusoids(amplitude[first:last], omega[first:last],
+        out[0, a], out[1, a], out[2, a] = sum_of_sinusoids(amplitude[first:last], omega[first:last],
                                                             phase[first:last], t)
 
 
@@ -265,18 +265,17 @@ class ShipMotion:
         t = float(t)
         if not math.isfinite(t):
             raise ValueError(f"time must be finite, got {t}")
+        # rows value, rate, acceleration; columns y, z, psi
         if self._sinusoids is None:
-            values = np.array([self.signals[axis].evaluate(t) for axis in AXES])
+            values = np.array([self.signals[axis].evaluate(t) for axis in AXES]).T.copy()
         else:
             values = np.empty((3, 3))
             sums_of_sinusoids(*self._sinusoids, t, values)
-        # rows y, z, psi; columns value, rate, acceleration
-        translation = values[:2].T.copy()
         return ShipState(
-            position=translation[0],
-            angle=float(values[2, 0]),
-            velocity=translation[1],
-            angular_velocity=float(values[2, 1]),
-            acceleration=translation[2],
+            position=values[0, :2],
+            angle=float(values[0, 2]),
+            velocity=values[1, :2],
+            angular_velocity=float(values[1, 2]),
+            acceleration=values[2, :2],
             angular_acceleration=float(values[2, 2]),
         )

@@ -46,6 +46,7 @@ from taut.allocation.nullspace import null_space_interval
 from taut.config import ScenarioConfig
 from taut.control import AllocationRequest
 from taut.errors import DivergenceError, RankDeficientError
+from taut.jit import kernel
 from taut.sim.integrators import integrate_reference
 from taut.sim.log import LogWriter, SimulationLog
 from taut.sim.plant import Plant, SpatialPlant
@@ -140,13 +141,25 @@ def _allocate(scenario: Scenario, request: AllocationRequest) -> TickOutcome:
                        float(m) if m is not None else math.nan)
 
 
+@kernel("f1 f1 f1 f1")
+def _first_outside(state: FloatArray, box: FloatArray, low: FloatArray, high: FloatArray) -> int:
+    """-2 if ``state`` is not finite, else the first index of ``box`` (the state's box coordinates) outside
+    ``[low, high]``, -1 when none is."""
+    for value in state:
+        if not math.isfinite(value):
+            return -2
+    for i in range(box.shape[0]):
+        if box[i] < low[i] or box[i] > high[i]:
+            return i
+    return -1
+
+
 def _check_state(scenario: Scenario, t: float, state: FloatArray) -> None:
-    if not np.isfinite(state).all():
-        raise DivergenceError(f"diverged at t = {t:.4f} s: the state is not finite")
     x = state[scenario.box]
-    outside = (x < scenario.workspace_min) | (x > scenario.workspace_max)
-    if outside.any():
-        i = int(np.flatnonzero(outside)[0])
+    i = _first_outside(state, x, scenario.workspace_min, scenario.workspace_max)
+    if i == -2:
+        raise DivergenceError(f"diverged at t = {t:.4f} s: the state is not finite")
+    if i >= 0:
         names = scenario.box_names
         raise DivergenceError(f"diverged at t = {t:.4f} s: {names[i]} = {x[i]:.4g} left the workspace box "
                          f"[{scenario.workspace_min[i]:.4g}, {scenario.workspace_max[i]:.4g}]")
