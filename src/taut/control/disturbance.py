@@ -244,7 +244,8 @@ def computed_bound_into(x: FloatArray, xdot: FloatArray, bodies: NDArray[np.int6
     gravity : (n_dof,) array
         Output of :func:`gravity_bound` (N).
     """
-    out[:] = gravity
+    for i in range(gravity.shape[0]):   # element by element: numba compiles a slice assignment for seconds
+        out[i] = gravity[i]
     for b in range(bodies.shape[0]):
         row_y, row_z, row_psi = bodies[b, 0], bodies[b, 1], bodies[b, 2]
         y, z = abs(x[row_y]), abs(x[row_z])

@@ -143,7 +143,9 @@ def pose_structure_matrix(x: np.ndarray, ends: np.ndarray, end_geometry: np.ndar
     int
         :data:`OK`, or ``SHORT_SEGMENT + j`` for the first segment that is too short.
     """
-    W[:, :] = 0.0
+    for i in range(W.shape[0]):
+        for j in range(W.shape[1]):
+            W[i, j] = 0.0
     k = ends.shape[0] // 2
     for j in range(k):
         size, uy, uz, ty, tz, hy, hz = segment(x, ends, end_geometry, j)
