@@ -127,11 +127,22 @@ def test_a_reply_that_comes_after_its_timeout_is_not_taken_for_the_next_one(clie
     """A cvxpy session's first solve compiles its problem (far more than 5 ms): the client gives up, and
     the late solve reply, which then waits in its socket, must not be returned for the following info."""
     # A generous time_limit: under load the compile must not turn the first tick into 'failed' on one side only.
-    session = client.open_session(backend="cvxpy", time_limit=60.0)
+    # The compile takes about 10 ms; a client descheduled for longer between its send and its poll finds the
+    # reply already there, so a fresh session (a fresh compile) is tried until one reply comes late.
+    for _ in range(5):
+        client.timeout = REPLY_S
+        session = client.open_session(backend="cvxpy", time_limit=60.0)
+        client.timeout = 0.002
+        try:
+            session.solve(FEASIBLE[3])
+        except ServiceUnavailable as error:
+            assert "no reply to solve within 0.002 s" in str(error)
+            break
+        client.timeout = REPLY_S
+        session.close()
+    else:
+        pytest.fail("five first solves of cvxpy sessions each replied within 2 ms")
     local = Allocator("cvxpy", time_limit=60.0)
-    client.timeout = 0.005
-    with pytest.raises(ServiceUnavailable, match="no reply to solve within 0.005 s"):
-        session.solve(FEASIBLE[3])
     client.timeout = REPLY_S
     time.sleep(0.5)
     info = client.info()
