@@ -18,7 +18,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.optimize import lsq_linear
 
 from taut.allocation.problem import FloatArray
 
@@ -69,6 +68,8 @@ def least_squares_tensions(W: FloatArray, w: FloatArray, t_lo: FloatArray, t_hi:
             k = int(free.sum())
             stacked = np.vstack((W[:, free], np.sqrt(eps) * np.eye(k)))
             target = np.concatenate((w - W[:, fixed] @ tensions[fixed], np.zeros(k)))
+            from scipy.optimize import lsq_linear  # scipy.optimize costs ~0.5 s to import: only when needed
+
             outcome = lsq_linear(stacked, target, bounds=(t_lo[free], t_hi[free]), method="bvls")
             if not np.all(np.isfinite(outcome.x)):
                 raise FloatingPointError("lsq_linear returned non-finite tensions")

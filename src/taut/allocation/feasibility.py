@@ -21,7 +21,6 @@ from typing import Literal
 
 import numpy as np
 from numpy.typing import ArrayLike
-from scipy.optimize import linprog
 
 from taut.allocation.problem import FloatArray
 from taut.allocation.verify import tension_scale
@@ -126,6 +125,8 @@ def feasible_tensions(W: ArrayLike, w: ArrayLike, t_lo: ArrayLike, t_hi: ArrayLi
     unit = _lp_scale(W, w, t_lo, t_hi)
     bounds = [(None if np.isinf(lo) else lo / unit, None if np.isinf(hi) else hi / unit)
               for lo, hi in zip(t_lo, t_hi)]
+    from scipy.optimize import linprog  # scipy.optimize costs ~0.5 s to import: only when needed
+
     outcome = linprog(np.zeros(W.shape[1]), A_eq=W, b_eq=w / unit, bounds=bounds, method="highs")
     if outcome.status == _LP_OPTIMAL:
         return FeasibilityVerdict(True, unit * np.asarray(outcome.x, dtype=float), outcome.message)
@@ -183,6 +184,8 @@ def tension_margin(W: ArrayLike, w: ArrayLike, t_lo: ArrayLike, t_hi: ArrayLike 
     cost = np.zeros(n + 1)
     cost[-1] = -1.0
     hard = [None if upper != "hard" or np.isinf(hi) else float(hi) for hi in t_hi]
+    from scipy.optimize import linprog
+
     outcome = linprog(cost, A_ub=np.vstack(rows), b_ub=np.concatenate(limits),
                       A_eq=np.hstack((W, np.zeros((m, 1)))), b_eq=w,
                       bounds=[(None, hi) for hi in hard] + [(None, None)], method="highs")
