@@ -90,7 +90,8 @@ def test_an_lp_that_gives_no_verdict_is_reported_as_such(monkeypatch: pytest.Mon
 
     import taut.allocation.feasibility as feasibility
 
-    monkeypatch.setattr(feasibility, "linprog", lambda *a, **k: SimpleNamespace(
+    # feasibility imports linprog when it runs an LP, so scipy's own name is the one to replace
+    monkeypatch.setattr("scipy.optimize.linprog", lambda *a, **k: SimpleNamespace(
         status=2, message="The problem is infeasible. (HiGHS Status 2: Model error)", x=None))
     with pytest.raises(RuntimeError, match="no verdict"):
         feasibility.feasible_tensions(W0, w0, 0.0, np.inf)
