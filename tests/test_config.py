@@ -2,10 +2,10 @@
 
 from __future__ import annotations
 
+import tomllib
 from pathlib import Path
 
 import pytest
-import tomllib
 
 from taut.config import load_config, packaged_scenarios, parse_config, scenario_path
 from taut.errors import ConfigError, UnsupportedProblemError

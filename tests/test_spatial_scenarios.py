@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import json
+import tomllib
 
 import numpy as np
 import pytest
@@ -12,7 +13,6 @@ from taut.cli import main
 from taut.config import load_config, parse_config, scenario_path
 from taut.errors import ConfigError
 from taut.robots.spatial_dynamics import SpatialDynamics
-from taut.settings import tomllib
 from taut.sim.closed_loop import build_scenario
 from taut.sim.log import load_log
 from taut.workspace import wrench_feasible

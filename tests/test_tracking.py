@@ -6,6 +6,7 @@ The paper's controller is unchanged: its scenarios give the logs they gave befor
 
 from __future__ import annotations
 
+import tomllib
 from pathlib import Path
 
 import numpy as np
@@ -16,7 +17,6 @@ from taut.config import load_config, parse_config
 from taut.robots import Pose, load_robot
 from taut.robots.spatial import RigidMotion
 from taut.robots.spatial_dynamics import SpatialDynamics
-from taut.settings import tomllib
 from taut.sim.closed_loop import build_scenario, run_closed_loop
 
 DATA = Path(__file__).parent / "data"

@@ -243,7 +243,7 @@ def _simulate(args: argparse.Namespace) -> int:
 def _parse_settings(settings: list[str]) -> tuple[dict[str, object], dict[str, str]]:
     """``["a.b=1", "c.d=\"x\""]`` -> ``{"a.b": 1, "c.d": "x"}`` and, per key, the flag that set it
     (the last one, for a key given twice); a value that is not TOML is a string."""
-    from taut.settings import tomllib
+    import tomllib
 
     values: dict[str, object] = {}
     labels: dict[str, str] = {}

@@ -12,7 +12,7 @@ message names the source, the key path and what was expected::
 from __future__ import annotations
 
 import re
-import sys
+import tomllib
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Annotated, Any, TypeVar, Union
@@ -21,12 +21,7 @@ from pydantic import BaseModel, ConfigDict, Discriminator, Tag, ValidationError
 
 from taut.errors import ConfigError
 
-if sys.version_info >= (3, 11):
-    import tomllib
-else:  # Python 3.10: the same parser from PyPI
-    import tomli as tomllib
-
-__all__ = ["SettingsTable", "format_validation_error", "read_toml", "tagged_union", "tomllib", "validate_table"]
+__all__ = ["SettingsTable", "format_validation_error", "read_toml", "tagged_union", "validate_table"]
 
 
 def read_toml(path: Path) -> dict[str, Any]:

@@ -191,7 +191,7 @@ def run_suite(suite: Suite, backends: list[str] | None = None, sets: list[str] |
         raise BenchSuiteError(f"unknown problem set(s) {unknown}; choose from {list(SET_NAMES)}")
     results: dict[str, Any] = {
         "schema_version": SCHEMA_VERSION,
-        "created": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
+        "created": _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds"),
         "command": command,
         "machine": machine_info(),
         "versions": package_versions(),

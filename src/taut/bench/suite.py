@@ -8,6 +8,7 @@ with pydantic; unknown keys are errors that name their key path.
 
 from __future__ import annotations
 
+import tomllib
 from importlib import resources
 from pathlib import Path
 from typing import Literal
@@ -15,7 +16,6 @@ from typing import Literal
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
 from taut.errors import BenchSuiteError
-from taut.settings import tomllib
 
 SET_NAMES = ("crane-trajectory", "paper-trajectory", "static-grid", "n+2", "random-dense", "spatial-8")
 

@@ -40,6 +40,7 @@ Unknown keys are errors that name their path (pydantic, ``extra="forbid"``).
 
 from __future__ import annotations
 
+import tomllib
 from importlib import resources
 from pathlib import Path
 from typing import Any, Literal, overload
@@ -52,7 +53,7 @@ from taut.robots.bodies import RigidBody
 from taut.robots.robot import CableRobot
 from taut.robots.routing import BodyPoint, CableRoute
 from taut.robots.spatial import STANDARD_GRAVITY, SpatialRobot
-from taut.settings import read_toml, tomllib
+from taut.settings import read_toml
 
 
 class _Strict(BaseModel):

@@ -23,13 +23,14 @@ types are errors that name the key path.
 from __future__ import annotations
 
 import ipaddress
+import tomllib
 from pathlib import Path
 from typing import Any
 
 from pydantic import Field, field_validator
 
 from taut.errors import ConfigError
-from taut.settings import SettingsTable, tomllib, validate_table
+from taut.settings import SettingsTable, validate_table
 
 #: Where ``taut serve`` listens without ``--bind``: loopback only.
 DEFAULT_BIND = "tcp://127.0.0.1:5757"

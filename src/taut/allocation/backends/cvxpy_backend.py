@@ -258,7 +258,7 @@ def parameter_values(handles: ProblemHandles, qp: QPData) -> list[FloatArray]:
     if handles.upper_index.size:
         values.append(qp.t_hi[handles.upper_index])
     if handles.objective == "2-norm":
-        values += [np.linalg.cholesky(qp.H).T, qp.f]
+        values += [np.asarray(np.linalg.cholesky(qp.H).T, dtype=np.float64), qp.f]
     elif handles.objective == "max-margin":
         if handles.margin_lower.size:
             values.append(qp.t_min[handles.margin_lower])

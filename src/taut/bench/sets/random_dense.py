@@ -32,7 +32,7 @@ def _infeasible_wrench(W: np.ndarray, t_lo: np.ndarray, t_hi: np.ndarray,
     ``h(d) = sum_i max(d.W_i t_lo_i, d.W_i t_hi_i)``; a wrench with
     ``d.w > h(d)`` cannot be reached.
     """
-    d = rng.normal(size=W.shape[0])
+    d = rng.normal(size=(W.shape[0],))
     d /= np.linalg.norm(d)
     projections = d @ W
     support = np.sum(np.maximum(projections * t_lo, projections * t_hi))
