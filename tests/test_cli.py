@@ -124,6 +124,11 @@ def test_backends_lists_the_names_and_packages(capsys):
     assert main(["backends"]) == 0
     text = capsys.readouterr().out
     assert "interval" in text and "qpsolvers:daqp" in text and "pip install osqp scipy" in text
+    # the kernels line says what this process really runs
+    from taut import jit
+
+    assert ("kernels: compiled (numba" in text) is jit.COMPILED
+    assert ("kernels: plain Python" in text) is not jit.COMPILED
 
 
 def test_set_overrides_a_setting_and_is_validated(tmp_path, capsys):

@@ -313,7 +313,24 @@ def _backends(args: argparse.Namespace) -> int:
     for family, packages, description, installed in rows:
         print(f"{family:<{width}}  {packages:<{pkg_width}}  {'yes' if installed else 'no ':<9}  {description}")
     print("\nusable names here: " + ", ".join(available_backends()))
+    print(_kernels_line())
     return 0
+
+
+def _kernels_line() -> str:
+    """Whether taut's kernels are compiled here (they run as plain Python, several times slower, if not)."""
+    import importlib.util
+
+    from taut import jit
+
+    if jit.COMPILED:
+        from importlib.metadata import version
+
+        return f"kernels: compiled (numba {version('numba')})"
+    if importlib.util.find_spec("numba") is not None:
+        return "kernels: plain Python (NUMBA_DISABLE_JIT is set)"
+    return 'kernels: plain Python, several times slower per tick (pip install "taut[fast]" compiles them)'
+
 
 
 def _add_bench(sub: argparse._SubParsersAction) -> None:
