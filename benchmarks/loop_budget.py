@@ -1,0 +1,79 @@
+"""Where the time of one closed-loop tick goes: each part of ``run_closed_loop`` timed call by call.
+
+The run is the ordinary one (:func:`taut.sim.closed_loop.run_closed_loop` on a packaged scenario); each part
+it calls is wrapped in a timer: the state check, the trajectory, the controller's request, the allocation
+(problem, solve, verification, LP and fallback), the log fields of the state, the log append, and the plant's
+advance over one period (RK4: four derivative calls).  "other" is the loop's own work (the finite checks of
+the request, the log's keyword arguments).  A short warm-up run goes first, so no figure holds an import.
+
+Printed as one JSON line: per part the median µs per call and the mean µs per tick (the mean holds the
+transient's infeasible ticks, each confirmed by an LP), the wall and CPU time per tick, the real-time factor
+and the load average.  Compare two checkouts by running this script with ``PYTHONPATH=<checkout>/src``,
+alternating the two from round to round (docs/performance.md, "Closed loop").
+
+Usage: ``python benchmarks/loop_budget.py [SCENARIO] [DURATION_S]`` (default ``crane-reduced 5``).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import sys
+import time
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+import taut.sim.closed_loop as closed_loop
+from taut.config import load_config
+from taut.sim.log import LogWriter
+from taut.sim.scenario import build_scenario
+
+
+def timed(times: dict[str, list[float]], label: str, function: Callable[..., Any]) -> Callable[..., Any]:
+    """``function`` with each call's duration (s) appended to ``times[label]``."""
+    bucket = times.setdefault(label, [])
+
+    def wrapper(*args: Any, **kwargs: Any) -> Any:
+        start = time.perf_counter()
+        result = function(*args, **kwargs)
+        bucket.append(time.perf_counter() - start)
+        return result
+
+    return wrapper
+
+
+def main(name: str, duration: float) -> dict[str, Any]:
+    """The budget of one run of scenario ``name`` lasting ``duration`` simulated seconds."""
+    closed_loop.run_closed_loop(build_scenario(load_config(name, {"simulation.duration": 0.05})))
+    scenario = build_scenario(load_config(name, {"simulation.duration": duration}))
+    times: dict[str, list[float]] = {}
+    scenario.controller.request_for_state = timed(times, "controller", scenario.controller.request_for_state)
+    scenario.plant.advance = timed(times, "plant", scenario.plant.advance)  # type: ignore[method-assign]
+    scenario.trajectory = timed(times, "trajectory", scenario.trajectory)
+    scenario.record = timed(times, "record", scenario.record)
+    original = closed_loop._allocate, closed_loop._check_state, LogWriter.append
+    closed_loop._allocate = timed(times, "allocation", closed_loop._allocate)
+    closed_loop._check_state = timed(times, "check_state", closed_loop._check_state)
+    LogWriter.append = timed(times, "log_append", LogWriter.append)  # type: ignore[method-assign]
+    try:
+        wall, cpu = time.perf_counter(), time.process_time()
+        result = closed_loop.run_closed_loop(scenario)
+        wall, cpu = time.perf_counter() - wall, time.process_time() - cpu
+    finally:
+        closed_loop._allocate, closed_loop._check_state, LogWriter.append = original
+    ticks = result.summary["n_ticks"]
+    out: dict[str, Any] = {"scenario": name, "ticks": ticks, "tick_wall_us": wall / ticks * 1e6,
+                           "tick_cpu_us": cpu / ticks * 1e6, "realtime_factor": duration / wall,
+                           "load_average": os.getloadavg()[0]}
+    for label, values in times.items():
+        micro = np.array(values) * 1e6
+        out[label] = {"median_us": float(np.median(micro)), "mean_us_per_tick": float(micro.sum() / ticks)}
+    out["other_us_per_tick"] = out["tick_wall_us"] - sum(out[label]["mean_us_per_tick"] for label in times)
+    return out
+
+
+if __name__ == "__main__":
+    print(json.dumps(main(sys.argv[1] if len(sys.argv) > 1 else "crane-reduced",
+                          float(sys.argv[2]) if len(sys.argv) > 2 else 5.0)))
