@@ -30,6 +30,8 @@ from __future__ import annotations
 # Light imports only: a Ctrl-C while this module is imported comes before main() can take it, so the fewer
 # milliseconds that takes the better (json, numpy and the rest come inside the handlers).
 import argparse
+import importlib
+import importlib.util
 import signal
 import sys
 from collections.abc import Sequence
@@ -319,8 +321,6 @@ def _backends(args: argparse.Namespace) -> int:
 
 def _kernels_line() -> str:
     """Whether taut's kernels are compiled here (they run as plain Python, several times slower, if not)."""
-    import importlib.util
-
     from taut import jit
 
     if jit.COMPILED:
@@ -333,32 +333,23 @@ def _kernels_line() -> str:
 
 
 
-def _add_bench(sub: argparse._SubParsersAction) -> None:
-    from taut.bench import command
-
-    parser = sub.add_parser("bench", help="benchmark the allocation back-ends (taut.bench)")
-    command.add_arguments(parser)
-    parser.set_defaults(handler=command.main)
-
-
-def _add_workspace(sub: argparse._SubParsersAction) -> None:
-    from taut.workspace import command
-
-    parser = sub.add_parser("workspace", help="wrench-feasible workspace of a spatial robot on a grid",
-                            description="Verdict and capacity margin on a grid of positions for one orientation "
-                                        "or a set; writes the table, summary.json (volume with its grid error) "
-                                        "and figures.")
-    command.add_arguments(parser)
-    parser.set_defaults(handler=command.main)
+#: Subcommands whose arguments and handler live in their package's ``command`` module: (help, description).
+_PACKAGE_COMMANDS = {
+    "bench": ("benchmark the allocation back-ends (taut.bench)", None),
+    "workspace": ("wrench-feasible workspace of a spatial robot on a grid",
+                  "Verdict and capacity margin on a grid of positions for one orientation or a set; writes the "
+                  "table, summary.json (volume with its grid error) and figures."),
+    "sweep": ("run a sweep file's cells on Dask into a Parquet table",
+              "Closed-loop runs (or workspace chunks) over a grid or a random sample of settings, on a local "
+              "Dask cluster or an existing one; one Parquet row per cell, resumable, and the sweep file's "
+              "figures."),
+}
 
 
-def _add_sweep(sub: argparse._SubParsersAction) -> None:
-    from taut.sweep import command
-
-    parser = sub.add_parser("sweep", help="run a sweep file's cells on Dask into a Parquet table",
-                            description="Closed-loop runs (or workspace chunks) over a grid or a random sample of "
-                                        "settings, on a local Dask cluster or an existing one; one Parquet row per "
-                                        "cell, resumable, and the sweep file's figures.")
+def _add_package_command(sub: argparse._SubParsersAction, name: str) -> None:
+    command = importlib.import_module(f"taut.{name}.command")
+    help_text, description = _PACKAGE_COMMANDS[name]
+    parser = sub.add_parser(name, help=help_text, description=description)
     command.add_arguments(parser)
     parser.set_defaults(handler=command.main)
 
@@ -430,10 +421,10 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True)
     _add_simulate(sub)
     _add_backends(sub)
-    _add_bench(sub)
-    _add_workspace(sub)
+    _add_package_command(sub, "bench")
+    _add_package_command(sub, "workspace")
     _add_serve(sub)
-    _add_sweep(sub)
+    _add_package_command(sub, "sweep")
     return parser
 
 
