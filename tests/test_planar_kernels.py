@@ -8,6 +8,9 @@ compiled here and as Python in ``test_kernels_as_python.py``.
 
 from __future__ import annotations
 
+import os
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -15,6 +18,7 @@ import pytest
 
 from taut.control.disturbance import ShipMotionBounds, body_coordinates, computed_bound, gravity_bound
 from taut.control.sliding_mode import SlidingModeLaw
+from taut.jit import COMPILED
 from taut.robots import CableRobot, ShipMotion, ShipState, dual_stage, load_robot
 from taut.robots.ship import SinusoidSignal, SplineSignal
 from taut.sim.plant import Plant
@@ -227,3 +231,61 @@ def test_computed_bound_bounds_the_disturbance_over_the_ship_motion():
         assert np.all(worst <= bound * (1 + 1e-12))
         ratios.append(worst / bound)
     assert np.max(ratios) > 0.97
+
+
+_EVALUATIONS = """
+import sys
+import numpy as np
+from taut.control.disturbance import ShipMotionBounds, body_coordinates, computed_bound, gravity_bound
+from taut.control.sliding_mode import SlidingModeLaw
+from taut.jit import COMPILED
+from taut.robots import ShipMotion, ShipState, dual_stage, load_robot
+
+rng = np.random.default_rng(26)
+out = {}
+ship = ShipMotion.sinusoids(y=[(0.3, 1.3, 0.2)], z=[(0.2, 1.7)], psi=[(0.15, 1.1, 0.5), (0.05, 2.9)])
+for label, robot, nominal in (("crane", dual_stage("crane"), np.array([0.35, 0.55, 0.0, 0.0, 1.6, 0.0])),
+                              ("chain", load_robot(sys.argv[2]), np.array([0.0, 0.5, 0.0, 0.8, 1.0, 0.0, 1.5, 0.0]))):
+    poses = nominal + 0.1 * rng.uniform(-1, 1, (40, robot.n_dof))
+    velocities = rng.normal(size=(40, robot.n_dof))
+    tensions = rng.uniform(10.0, 2000.0, (40, robot.n_cables))
+    states = [ship.state(t) for t in rng.uniform(0.0, 20.0, 40)]
+    out[label + "_W"] = robot.structure_matrix(poses)
+    out[label + "_lengths"] = robot.lengths(poses)
+    out[label + "_bias"] = np.array([robot.bias(x, v, s) for x, v, s in zip(poses, velocities, states)])
+    out[label + "_xddot"] = np.array([robot.accelerations(x, v, t, s)
+                                      for x, v, t, s in zip(poses, velocities, tensions, states)])
+    out[label + "_ship"] = np.array([np.r_[s.position, s.velocity, s.acceleration, s.angle, s.angular_velocity,
+                                           s.angular_acceleration] for s in states])
+robot = dual_stage("crane")
+bounds = ShipMotionBounds.from_components(ship.components)
+bodies = body_coordinates(robot.dof_names)
+gravity = gravity_bound(robot.bias(np.zeros(6), np.zeros(6)), bodies, bounds.angle, compensated=False)
+law = SlidingModeLaw(np.diag(robot.mass_diagonal), [0, 1, 3, 4, 5], 2.0, 0.5, 0.05)
+for k in range(20):
+    x, xdot, x_d, xdot_d, xddot_d = (rng.normal(size=6) for _ in range(5))
+    out[f"bound_{k}"] = computed_bound(x, xdot, bodies, robot.mass_diagonal, bounds, gravity)
+    result = law.evaluate(x, xdot, x_d, xdot_d, xddot_d, out[f"bound_{k}"])
+    out[f"law_{k}"] = np.concatenate([result.force, result.sliding, result.gains])
+np.savez(sys.argv[1], **out)
+"""
+
+
+@pytest.mark.skipif(not COMPILED, reason="compares the compiled kernels with themselves run as Python")
+def test_compiled_and_python_kernels_agree_to_the_bit(tmp_path):
+    """The same inputs through the compiled kernels and through the same code as Python (a subprocess with
+    NUMBA_DISABLE_JIT=1): W, lengths, D, accelerations, the ship's state, the computed bound and eq. 21 are
+    equal bit for bit (the C library's hypot and cos, BLAS's W T, in both)."""
+    script = tmp_path / "evaluate.py"
+    script.write_text(_EVALUATIONS)
+    results = {}
+    for mode, switch in (("compiled", "0"), ("python", "1")):
+        target = tmp_path / f"{mode}.npz"
+        done = subprocess.run([sys.executable, str(script), str(target), str(PULLEY_CHAIN)],
+                              env={**os.environ, "NUMBA_DISABLE_JIT": switch}, capture_output=True, text=True,
+                              timeout=300)
+        assert done.returncode == 0, done.stderr[-2000:]
+        results[mode] = np.load(target)
+    assert len(results["compiled"].files) == 50
+    for key in results["compiled"].files:
+        np.testing.assert_array_equal(results["compiled"][key], results["python"][key], err_msg=key)

@@ -85,7 +85,8 @@ def segment(x: np.ndarray, ends: np.ndarray, end_geometry: np.ndarray,
     tail_y, tail_z, tail_offset_y, tail_offset_z = end_position(x, ends[j], end_geometry[j])
     head_y, head_z, head_offset_y, head_offset_z = end_position(x, ends[k + j], end_geometry[k + j])
     delta_y, delta_z = head_y - tail_y, head_z - tail_z
-    length = math.hypot(delta_y, delta_z)
+    # numpy's hypot is the C library's, compiled or not; Python's math.hypot rounds differently in the last bit
+    length = np.hypot(delta_y, delta_z)
     if length == 0.0:
         return length, math.nan, math.nan, tail_offset_y, tail_offset_z, head_offset_y, head_offset_z
     return (length, delta_y / length, delta_z / length, tail_offset_y, tail_offset_z, head_offset_y,
