@@ -168,6 +168,9 @@ class Allocator:
         self._t_prev: FloatArray | None = None
         self._history_note = ""
         self._lock = threading.Lock()
+        # The infeasibility LP and the least-squares fallback use scipy.optimize (about 0.5 s to import):
+        # loaded with the allocator, so that no control tick pays for it, yet not by `from taut import ...`.
+        import scipy.optimize  # noqa: F401
 
     @classmethod
     def from_config(cls, table: Mapping[str, Any] | AllocatorConfig, path: str = "allocator") -> Allocator:

@@ -125,7 +125,7 @@ def feasible_tensions(W: ArrayLike, w: ArrayLike, t_lo: ArrayLike, t_hi: ArrayLi
     unit = _lp_scale(W, w, t_lo, t_hi)
     bounds = [(None if np.isinf(lo) else lo / unit, None if np.isinf(hi) else hi / unit)
               for lo, hi in zip(t_lo, t_hi)]
-    from scipy.optimize import linprog  # scipy.optimize costs ~0.5 s to import: only when needed
+    from scipy.optimize import linprog  # imported here: `from taut import Allocator` need not load scipy.optimize
 
     outcome = linprog(np.zeros(W.shape[1]), A_eq=W, b_eq=w / unit, bounds=bounds, method="highs")
     if outcome.status == _LP_OPTIMAL:
