@@ -1,0 +1,105 @@
+"""Every public function, method and class of taut has a numpydoc docstring whose parameters match its signature.
+
+numpydoc's own validator reads each docstring (the model: python-control's
+``control/tests/docstrings_test.py``, which walks the package the same way).
+Checked: a docstring exists (GL08), every parameter is documented (PR01), no
+documented parameter is missing from the signature (PR02).  Settings models
+(pydantic) document their fields with ``Field(description=...)`` instead: each
+field must have one.
+
+Public means: in a module none of whose dotted parts starts with ``_``, under a
+name that does not start with ``_``, and defined in that module (a name a
+module imports from another is checked once, where it is defined).  A class's
+public members are the functions, class and static methods and (cached)
+properties it defines itself; inherited ones are checked on the class that
+defines them.  The compiled kernels (numba dispatchers, see
+:mod:`taut.jit`) are functions too: their Python source carries the docstring.
+"""
+
+from __future__ import annotations
+
+import functools
+import importlib
+import inspect
+import pkgutil
+
+import pytest
+from numpydoc.validate import validate
+from pydantic import BaseModel
+
+import taut
+
+CHECKED = ("GL08", "PR01", "PR02")
+
+_MEMBER_KINDS = (classmethod, staticmethod, property, functools.cached_property)
+
+
+def _is_function(obj: object) -> bool:
+    # A numba dispatcher keeps the function it compiled as ``py_func``.
+    return inspect.isfunction(getattr(obj, "py_func", obj))
+
+
+def _public_objects() -> list[tuple[str, object]]:
+    found: dict[str, object] = {}
+    seen: set[int] = set()
+
+    def add(name: str, obj: object) -> None:
+        # An alias (``solve_many = solve``) is the same object under a second name: checked once.
+        key = id(getattr(obj, "__func__", obj))
+        if key not in seen:
+            seen.add(key)
+            found[name] = obj
+
+    for info in pkgutil.walk_packages(taut.__path__, "taut."):
+        if any(part.startswith("_") for part in info.name.split(".")):
+            continue
+        module = importlib.import_module(info.name)
+        for name, obj in vars(module).items():
+            if name.startswith("_") or getattr(obj, "__module__", None) != module.__name__:
+                continue
+            qualified = f"{module.__name__}.{name}"
+            if _is_function(obj):
+                add(qualified, obj)
+            elif inspect.isclass(obj):
+                add(qualified, obj)
+                for member, value in vars(obj).items():
+                    if not member.startswith("_") and (_is_function(value) or isinstance(value, _MEMBER_KINDS)):
+                        add(f"{qualified}.{member}", value)
+    return sorted(found.items())
+
+
+OBJECTS = _public_objects()
+
+
+def test_the_walk_sees_the_whole_package() -> None:
+    names = {name for name, _ in OBJECTS}
+    expected = {
+        "taut.allocation.allocator.Allocator",            # a class
+        "taut.allocation.allocator.Allocator.solve",      # a method
+        "taut.allocation.kernels.closed_form",            # a compiled kernel
+        "taut.robots.layout.PlanarStateLayout.n_dof",    # a cached property
+        "taut.errors.ConfigError",                        # an error class
+        "taut.config.load_config",
+        "taut.cli.main",
+    }
+    assert expected <= names, sorted(expected - names)
+    # Re-exports are not checked twice: the allocator is defined in one module only.
+    assert [name for name in names if name.endswith(".Allocator")] == ["taut.allocation.allocator.Allocator"]
+    assert not [name for name in names if any(part.startswith("_") for part in name.split("."))]
+    assert len(OBJECTS) > 700
+
+
+@pytest.mark.parametrize("name", [name for name, obj in OBJECTS
+                                  if not (inspect.isclass(obj) and issubclass(obj, BaseModel))])
+def test_docstring_matches_signature(name: str) -> None:
+    errors = [f"{code}: {message}" for code, message in validate(name)["errors"] if code in CHECKED]
+    assert not errors, f"{name}: " + "; ".join(errors)
+
+
+@pytest.mark.parametrize("name", [name for name, obj in OBJECTS
+                                  if inspect.isclass(obj) and issubclass(obj, BaseModel)])
+def test_settings_models_describe_every_field(name: str) -> None:
+    model = dict(OBJECTS)[name]
+    assert model.__doc__, f"{name} has no docstring"
+    undescribed = [field for field, info in model.model_fields.items() if not info.description]
+    assert not undescribed, f"{name}: fields without a description: {undescribed}"
