@@ -34,7 +34,7 @@ OPTIMAL, INFEASIBLE, INACCURATE, FAILED = (kernels.BATCH_OPTIMAL, kernels.BATCH_
 class BatchAllocation:
     """Results of :func:`allocate_batch` for K problems.
 
-    Attributes
+    Parameters
     ----------
     tensions : (K, n) array
         Optimal tensions in N where ``status == 0``; for infeasible problems the

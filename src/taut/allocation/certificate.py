@@ -40,7 +40,7 @@ RTOL_GAP = 1e-6
 class Certificate(NamedTuple):
     """The duality gap of one answer (units of the objective: N times the weights' unit; N for max-margin).
 
-    Attributes
+    Parameters
     ----------
     value : float
         The objective at the tensions, as minimised (``-margin`` for max-margin).

@@ -32,8 +32,15 @@ REGULARISATION = 1e-9
 class BestEffort:
     """Finite tensions within the bounds closest to the wanted wrench.
 
-    ``ok`` is False when lsq_linear itself failed and the tensions are only the
-    minimum-norm solution clipped to the bounds.
+    Parameters
+    ----------
+    tensions : ndarray
+        T (n), N, within ``[t_lo, t_hi]``.
+    ok : bool
+        False when lsq_linear itself failed and the tensions are only the
+        minimum-norm solution clipped to the bounds.
+    message : str
+        What lsq_linear said, or why it was not used.
     """
 
     tensions: FloatArray

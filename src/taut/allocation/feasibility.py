@@ -50,7 +50,7 @@ def _lp_scale(W: FloatArray, w: FloatArray, t_lo: FloatArray, t_hi: FloatArray) 
 class FeasibilityVerdict:
     """Whether some T has ``W T = w`` and ``t_lo <= T <= t_hi``.
 
-    Attributes
+    Parameters
     ----------
     feasible : bool
     tensions : (n,) array or None
@@ -77,6 +77,18 @@ class TensionMargin:
     ``upper="shrink"`` every ``y`` bounds the margin from above by
     ``(sum_i max(c_i t_lo,i, c_i t_hi,i) - y . w) / |c|_1`` with ``c = W^T y``,
     and the optimal one attains it (the dual half of a certificate).
+
+    Parameters
+    ----------
+    margin : float
+        s, N (see above).
+    tensions : ndarray or None
+        A T (n, N) achieving ``margin``; None when there is none (``-inf``,
+        ``inf``, or the LP failed).
+    message : str
+        HiGHS's words on the LP.
+    wrench_dual : ndarray or None
+        ``y`` (m), as above; None without an optimum.
     """
 
     margin: float

@@ -31,7 +31,7 @@ __all__ = ["FIXED_CABLE_RTOL", "NULL_COMPONENT_TOL", "NullSpaceInterval", "inter
 class NullSpaceInterval:
     """The r = 1 parametrisation ``T = t_particular + direction * m`` and its interval.
 
-    Attributes
+    Parameters
     ----------
     t_particular : (n,) array
         Minimum-norm solution ``W^+ w`` of ``W T = w`` in N (eq. 32).
@@ -54,7 +54,18 @@ class NullSpaceInterval:
         return self.m_lo > self.m_hi
 
     def tensions(self, m: float) -> FloatArray:
-        """``T = t_particular + direction * m`` in N."""
+        """``T = t_particular + direction * m`` in N.
+
+        Parameters
+        ----------
+        m : float
+            The null-space variable, N (``direction`` is a unit vector).
+
+        Returns
+        -------
+        ndarray
+            T (n), N.
+        """
         return self.t_particular + self.direction * m
 
 

@@ -29,7 +29,7 @@ LP_OBJECTIVES = frozenset({"1-norm", "inf-norm", "max-margin"})
 class Capabilities:
     """What a back-end can do, declared in the registry (not checked by name elsewhere).
 
-    Attributes
+    Parameters
     ----------
     min_redundancy, max_redundancy : int, int or None
         The redundancies ``r = n - m`` it solves (``max_redundancy=None``: any).
@@ -71,19 +71,50 @@ class Capabilities:
     raw_calls: tuple[str, ...] = ()
 
     def supports_redundancy(self, redundancy: int) -> bool:
-        """Whether a problem with ``r = redundancy`` is within this back-end's range."""
+        """Whether a problem with ``r = redundancy`` is within this back-end's range.
+
+        Parameters
+        ----------
+        redundancy : int
+            r = n - m of a problem.
+
+        Returns
+        -------
+        bool
+        """
         return redundancy >= self.min_redundancy and (self.max_redundancy is None
                                                       or redundancy <= self.max_redundancy)
 
     def takes(self, problem: Any) -> bool:
-        """Whether an :class:`~taut.allocation.problem.AllocationProblem` is within these capabilities:
-        its redundancy, its objective, and finite bounds where they are needed."""
+        """Whether a problem is within these capabilities.
+
+        Its redundancy, its objective, and finite bounds where they are needed.
+
+        Parameters
+        ----------
+        problem : AllocationProblem
+            The problem (anything with ``redundancy``, ``objective`` and ``bounded``).
+
+        Returns
+        -------
+        bool
+        """
         redundancy = problem.redundancy
         return (redundancy >= self.min_redundancy and (self.max_redundancy is None or redundancy <= self.max_redundancy)
                 and problem.objective in self.objectives and (not self.bounded or problem.bounded))
 
     def supports_objective(self, objective: str) -> bool:
-        """Whether a problem with this objective is among those it takes."""
+        """Whether a problem with this objective is among those it takes.
+
+        Parameters
+        ----------
+        objective : str
+            An objective name (``"2-norm"``, ``"1-norm"``, ...).
+
+        Returns
+        -------
+        bool
+        """
         return objective in self.objectives
 
     def describe_objectives(self) -> str:
@@ -105,18 +136,38 @@ class Capabilities:
 class BackendSpec:
     """How to build one family of back-ends, and what its members can do.
 
-    ``module`` is imported lazily and must define ``make_backend(variant,
-    options) -> Backend``; ``variant`` is the part of the name after ``:``
-    (or None).  ``packages`` are the import names the family needs and
-    ``extra`` the ``pip install "taut[extra]"`` that brings them.
-    ``variants`` lists the usable ``family:<variant>`` names; the bare family
-    name is a back-end of its own when the family has no variants or a
-    ``default_variant``.  ``capabilities`` applies to every member unless
-    ``variant_capabilities`` (a function of the variant) says otherwise.
-    ``bare`` says that a family with variants also has a back-end under the
-    bare family name that is not one of its variants (``closed-form`` beside
-    ``closed-form:pott``); ``variant_descriptions`` gives such variants their
-    own line (the family's ``description`` is the bare name's).
+    Parameters
+    ----------
+    family : str
+        The name before ``:`` (``"qpsolvers"``, ``"closed-form"``, ...).
+    module : str
+        Imported lazily; it must define ``make_backend(variant, options,
+        time_limit) -> Backend``, ``variant`` the part of the name after ``:``
+        (or None).
+    packages : tuple of str
+        The import names the family needs.
+    description : str
+        One line for ``taut backends``; the bare name's when the family has
+        ``variant_descriptions``.
+    capabilities : Capabilities
+        What every member can do, unless ``variant_capabilities`` says otherwise.
+    extra : str or None
+        The ``pip install "taut[extra]"`` that brings ``packages`` (None: they are
+        in the core).
+    variants : callable or None
+        Lists the usable ``family:<variant>`` names (None: no variants).  The
+        bare family name is a back-end of its own when the family has no
+        variants or a ``default_variant``.
+    default_variant : str or None
+        The variant the bare family name means.
+    variant_capabilities : callable or None
+        The capabilities of one variant, a function of its name.
+    bare : bool
+        A family with variants also has a back-end under the bare family name
+        that is not one of its variants (``closed-form`` beside
+        ``closed-form:pott``).
+    variant_descriptions : dict or None
+        Variant -> its own one-line description.
     """
 
     family: str
@@ -237,7 +288,20 @@ def _missing_packages(spec: BackendSpec) -> list[str]:
 
 
 def install_hint(spec: BackendSpec, missing: list[str] | None = None) -> str:
-    """How to install a family: ``pip install "taut[extra]"``, or its packages when it is in the core."""
+    """How to install a family: ``pip install "taut[extra]"``, or its packages when it is in the core.
+
+    Parameters
+    ----------
+    spec : BackendSpec
+        The family.
+    missing : list of str, optional
+        The packages found missing (default: all of ``spec.packages``).
+
+    Returns
+    -------
+    str
+        The ``pip install`` command.
+    """
     if spec.extra:
         return f'pip install "taut[{spec.extra}]"'
     return f"pip install {' '.join(missing or spec.packages)}"
@@ -245,6 +309,11 @@ def install_hint(spec: BackendSpec, missing: list[str] | None = None) -> str:
 
 def spec_of(name: str) -> BackendSpec:
     """The :class:`BackendSpec` of a back-end name.
+
+    Parameters
+    ----------
+    name : str
+        A back-end name; its family is the part before ``:``.
 
     Raises
     ------
@@ -283,6 +352,11 @@ def _checked_variant(name: str) -> tuple[BackendSpec, str | None]:
 def capabilities(name: str) -> Capabilities:
     """What the back-end called ``name`` can do (its registry entry).
 
+    Parameters
+    ----------
+    name : str
+        A back-end name (``"osqp"``, ``"qpsolvers:daqp"``, ...).
+
     Raises
     ------
     UnknownBackendError, BackendUnavailable
@@ -297,6 +371,11 @@ def capabilities(name: str) -> Capabilities:
 
 def description(name: str) -> str:
     """The one-line description of the back-end called ``name`` (its variant's, where it has its own).
+
+    Parameters
+    ----------
+    name : str
+        A back-end name.
 
     Raises
     ------

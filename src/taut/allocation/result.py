@@ -49,7 +49,7 @@ class Status(str, Enum):
 class BackendSolution:
     """A back-end's raw answer, before the allocator checks it.
 
-    Attributes
+    Parameters
     ----------
     tensions : (n,) array or None
         The back-end's tensions in N (None when it produced none).

@@ -47,7 +47,7 @@ _TINY = float(np.finfo(float).tiny)  # a Python float: numpy scalars are slow in
 class ProblemScale:
     """Per-problem magnitudes the tolerances are relative to.
 
-    Attributes
+    Parameters
     ----------
     wrench : float
         ``||w||_inf`` (N, N m).
@@ -103,7 +103,7 @@ def tension_scale(W: FloatArray, w: FloatArray, t_lo: FloatArray, t_hi: FloatArr
 class Check(NamedTuple):
     """Outcome of :func:`check_tensions` (all in the problem's units).
 
-    Attributes
+    Parameters
     ----------
     residual : float
         ``||W T - w||_inf``.

@@ -34,9 +34,26 @@ class Backend(Protocol):
 
     name: str
 
-    def solve(self, qp: QPData) -> BackendSolution: ...
+    def solve(self, qp: QPData) -> BackendSolution:
+        """Solve one problem.
 
-    def reset(self) -> None: ...
+        Parameters
+        ----------
+        qp : QPData
+            The problem: ``H``, ``f``, ``W``, ``w`` and the (rate-limited) bounds
+            ``t_lo``, ``t_hi`` in N.
+
+        Returns
+        -------
+        BackendSolution
+            The solver's claim (tensions in N, status, multipliers); the allocator
+            verifies it.
+        """
+        ...
+
+    def reset(self) -> None:
+        """Forget any state kept between calls (workspaces, compiled problems, warm starts)."""
+        ...
 
 
 #: Wall-time budget of one back-end call, s (``Allocator(time_limit=...)``).
@@ -79,7 +96,7 @@ class FixedWorkMethod:
 class SolverLimits:
     """How taut bounds one solver's work, through the solver's own options.
 
-    Attributes
+    Parameters
     ----------
     time_option : str or None
         The option that takes a wall-time limit in s (None: the solver has none;
@@ -161,7 +178,22 @@ def check_option_values(backend: str, options: dict[str, Any]) -> None:
 
 
 def check_options(backend: str, options: dict[str, Any], allowed: dict[str, type | tuple[type, ...]]) -> None:
-    """Raise :class:`BackendOptionError` for unknown or mistyped options."""
+    """Raise :class:`BackendOptionError` for unknown or mistyped options.
+
+    Parameters
+    ----------
+    backend : str
+        The back-end's name, for messages.
+    options : dict
+        The user's options.
+    allowed : dict
+        Option name -> the type (or tuple of types) its value must have.
+
+    Raises
+    ------
+    BackendOptionError
+        An option not in ``allowed`` or a value of another type.
+    """
     for key, value in options.items():
         if key not in allowed:
             raise BackendOptionError(

@@ -167,6 +167,14 @@ class _Structure:
 class ClarabelBackend:
     """Clarabel with one solver per problem structure, data updated in place.
 
+    Parameters
+    ----------
+    options : dict
+        Clarabel settings (``DefaultSettings`` attribute names); they override
+        taut's defaults and the time limit.
+    time_limit : float
+        Wall-time budget of one solve, s (Clarabel's ``time_limit``).
+
     Attributes
     ----------
     name : str
@@ -215,7 +223,18 @@ class ClarabelBackend:
         self.build_count += 1
 
     def solve(self, qp: QPData) -> BackendSolution:
-        """Overwrite the solver's values with ``qp`` (building it for a new structure) and solve."""
+        """Overwrite the solver's values with ``qp`` (building it for a new structure) and solve.
+
+        Parameters
+        ----------
+        qp : QPData
+            The problem (tensions in N).
+
+        Returns
+        -------
+        BackendSolution
+            Clarabel's tensions, status and multipliers in taut's convention.
+        """
         if qp.objective != TWO_NORM:
             return self._solve_conic(qp)
         try:

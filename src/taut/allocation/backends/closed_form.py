@@ -173,7 +173,18 @@ VARIANTS: dict[str, type[PottClosedForm] | type[ImprovedClosedForm]] = {"pott": 
 
 
 def variant_error(variant: str) -> BackendError:
-    """Why ``closed-form:<variant>`` does not exist."""
+    """Why ``closed-form:<variant>`` does not exist.
+
+    Parameters
+    ----------
+    variant : str
+        The name after ``closed-form:``.
+
+    Returns
+    -------
+    BackendError
+        An :class:`~taut.errors.UnknownBackendError` listing the variants.
+    """
     return UnknownBackendError(f"closed-form has no variant {variant!r}; its variants are {sorted(VARIANTS)} "
                                f"(and 'closed-form' itself, the exact optimum for r <= 1)")
 

@@ -46,7 +46,7 @@ from taut.allocation.verify import tension_scale
 class ConicForm:
     """``minimise cost'x`` with ``A_eq x = b_eq``, ``A_ub x <= b_ub``, ``lower <= x <= upper`` and power cones.
 
-    Attributes
+    Parameters
     ----------
     n, m : int
         Cables and wrench rows; ``x[:n]`` are the tensions divided by ``unit``.
@@ -78,7 +78,18 @@ class ConicForm:
     unbounded: bool
 
     def tensions(self, x: Any) -> FloatArray:
-        """The tensions (N) of a solution ``x``."""
+        """The tensions (N) of a solution ``x``.
+
+        Parameters
+        ----------
+        x : array_like
+            A solution of the programme, ``x[:n]`` the tensions divided by ``unit``.
+
+        Returns
+        -------
+        ndarray
+            ``unit * x[:n]``, N.
+        """
         return self.unit * np.asarray(x, dtype=float)[:self.n]
 
 
@@ -161,8 +172,28 @@ class ClarabelData:
 
     Rows: the equalities (zero cone; the first m are ``W T = w``), then the
     inequalities and the finite variable bounds (non-negative cone), then the
-    power cones.  ``lower_rows``/``upper_rows`` are the tension indices of
-    the bound rows, in order, so that the duals map back to taut's ``z``.
+    power cones.
+
+    Parameters
+    ----------
+    P : scipy.sparse.csc_matrix
+        The zero quadratic cost (all four objectives are linear in ``x``).
+    q : ndarray
+        The linear cost, ``ConicForm.cost``.
+    A : scipy.sparse.csc_matrix
+        The constraint rows, in the order above.
+    b : ndarray
+        Their right-hand sides.
+    cones : list
+        Clarabel's cones: one zero cone, one non-negative cone (if any such
+        row), then one power cone per cable for the p-norm.
+    bound_offset : int
+        Index of the first variable-bound row (after the equalities and
+        inequalities).
+    lower_index, upper_index : ndarray of int
+        The variables (indices into ``x``) whose finite lower, then upper,
+        bound rows follow ``bound_offset``, in order; those below n are
+        tensions, so that the duals map back to taut's ``z``.
     """
 
     P: Any
@@ -178,6 +209,23 @@ class ClarabelData:
         """``(y, z)`` in taut's convention from Clarabel's duals ``z`` (``q + A'z = 0``).
 
         A lower-bound row ``-T_i + s = -t_lo,i`` contributes ``-z`` to ``z_i``, an upper one ``+z``.
+
+        Parameters
+        ----------
+        z : ndarray
+            Clarabel's dual vector, one entry per row of ``A``.
+        m : int
+            Wrench rows (the first m equalities are ``W T = w``).
+        n : int
+            Cables.
+
+        Returns
+        -------
+        y : ndarray
+            Multipliers of ``W T = w`` (m).
+        z : ndarray
+            Bound multipliers per cable (n): positive at an active upper bound,
+            negative at an active lower one.
         """
         bounds = np.zeros(n)
         start = self.bound_offset

@@ -155,7 +155,30 @@ def qp_capable_solvers() -> list[str]:
 
 @dataclass
 class ProblemHandles:
-    """One compiled-once cvxpy problem, its parameters (in the order of :func:`parameter_values`) and constraints."""
+    """One compiled-once cvxpy problem, its parameters (in the order of :func:`parameter_values`) and constraints.
+
+    Parameters
+    ----------
+    problem : cvxpy.Problem
+        The DPP problem.
+    tensions : cvxpy.Variable
+        The tensions T (n), N.
+    parameters : list of cvxpy.Parameter
+        Every parameter, in the order :func:`parameter_values` fills them.
+    objective : str
+        The problem's objective (``"2-norm"``, ``"1-norm"``, ...).
+    lower_index, upper_index : ndarray of int
+        The cables whose lower, upper bound is finite (constrained); the others
+        have no bound constraint.
+    margin_lower, margin_upper : ndarray of int
+        For max-margin, the cables with a finite ``t_min``, ``t_max`` (the margin
+        constraints); empty otherwise.
+    equality : cvxpy.Constraint
+        ``W T == w``, whose dual is taut's ``y``.
+    lower_constraint, upper_constraint : cvxpy.Constraint or None
+        The bound constraints over ``lower_index``, ``upper_index`` (None when
+        no bound of that side is finite), whose duals give taut's ``z``.
+    """
 
     problem: Any
     tensions: Any
@@ -171,7 +194,18 @@ class ProblemHandles:
 
 
 def structure_key(qp: QPData) -> tuple[Any, ...]:
-    """What fixes a problem's compiled form: shape, finite bounds, objective (and p, and the margin's bounds)."""
+    """What fixes a problem's compiled form: shape, finite bounds, objective (and p, and the margin's bounds).
+
+    Parameters
+    ----------
+    qp : QPData
+        The problem.
+
+    Returns
+    -------
+    tuple
+        Equal for two problems exactly when one compiled problem serves both.
+    """
     margin = (np.isfinite(qp.t_min).tobytes(), np.isfinite(qp.t_max).tobytes()) \
         if qp.objective == "max-margin" else ()
     return (qp.m, qp.n, np.isfinite(qp.t_lo).tobytes(), np.isfinite(qp.t_hi).tobytes(), qp.objective, qp.p, *margin)
@@ -186,6 +220,16 @@ def build_problem(qp: QPData) -> ProblemHandles:
     ``max(c * |d|)``, ``pnorm(c^(1/p) * d, p)``, and for max-margin
     ``maximise s`` with ``T - s >= t_min``, ``T + s <= t_max`` over the finite
     bounds.
+
+    Parameters
+    ----------
+    qp : QPData
+        A problem of the structure to build (its values are not used).
+
+    Returns
+    -------
+    ProblemHandles
+        The problem, its parameters and constraints.
     """
     import cvxpy as cp
 
@@ -251,7 +295,20 @@ def build_problem(qp: QPData) -> ProblemHandles:
 
 def parameter_values(handles: ProblemHandles, qp: QPData) -> list[FloatArray]:
     """The values of ``handles.parameters`` for ``qp`` (``R`` the upper Cholesky factor of ``H`` for the 2-norm;
-    ``c^(1/p)`` as the p-norm's weights)."""
+    ``c^(1/p)`` as the p-norm's weights).
+
+    Parameters
+    ----------
+    handles : ProblemHandles
+        The compiled problem of ``qp``'s structure.
+    qp : QPData
+        The problem whose values to set.
+
+    Returns
+    -------
+    list of ndarray
+        One value per parameter, in the order of ``handles.parameters``.
+    """
     values = [qp.W, qp.w]
     if handles.lower_index.size:
         values.append(qp.t_lo[handles.lower_index])
@@ -296,6 +353,17 @@ def assign_and_solve(handles: ProblemHandles, values: list[FloatArray], solver: 
 class CvxpyBackend:
     """A cvxpy solver behind one DPP problem per structure.
 
+    Parameters
+    ----------
+    solver : str
+        cvxpy's solver name (``"CLARABEL"``, ``"OSQP"``, ...).
+    options : dict
+        Options passed to ``problem.solve``; they override taut's defaults and
+        the time limit.
+    time_limit : float
+        Wall-time budget of one solve, s (through the solver's own option, where
+        it has one).
+
     Attributes
     ----------
     name : str
@@ -337,7 +405,18 @@ class CvxpyBackend:
             ) from error
 
     def handles_for(self, qp: QPData) -> ProblemHandles:
-        """The problem for ``qp``'s structure (:func:`structure_key`), built on first use."""
+        """The problem for ``qp``'s structure (:func:`structure_key`), built on first use.
+
+        Parameters
+        ----------
+        qp : QPData
+            The problem.
+
+        Returns
+        -------
+        ProblemHandles
+            The compiled problem of ``qp``'s structure.
+        """
         key = structure_key(qp)
         handles = self._problems.get(key)
         if handles is None:
@@ -347,7 +426,18 @@ class CvxpyBackend:
         return handles
 
     def solve(self, qp: QPData) -> BackendSolution:
-        """Set the parameters from ``qp`` and re-solve the compiled problem of its structure."""
+        """Set the parameters from ``qp`` and re-solve the compiled problem of its structure.
+
+        Parameters
+        ----------
+        qp : QPData
+            The problem (tensions in N).
+
+        Returns
+        -------
+        BackendSolution
+            The solver's tensions, status and multipliers in taut's convention.
+        """
         handles = self.handles_for(qp)
         if qp.t_warm is not None and handles.tensions.value is None:
             handles.tensions.value = qp.t_warm
@@ -392,7 +482,18 @@ def _dual(constraint: Any, size: int) -> FloatArray:
 
 
 def variant_error(variant: str) -> BackendError:
-    """Why ``cvxpy:<variant>`` is not offered here: excluded by taut, LP-only, or not installed."""
+    """Why ``cvxpy:<variant>`` is not offered here: excluded by taut, LP-only, or not installed.
+
+    Parameters
+    ----------
+    variant : str
+        The name after ``cvxpy:``.
+
+    Returns
+    -------
+    BackendError
+        The error to raise, naming the reason and the variants offered.
+    """
     solver = variant.upper()
     if solver in EXCLUDED_SOLVERS:
         return UnknownBackendError(f"cvxpy solver {solver!r} is not offered by taut: {EXCLUDED_SOLVERS[solver]}")

@@ -99,7 +99,18 @@ class DaqpBackend:
         """Nothing to forget: DAQP keeps no workspace between calls here."""
 
     def solve(self, qp: QPData) -> BackendSolution:
-        """Solve ``qp`` with ``daqp.solve`` (its exceptions reach the allocator, which reports FAILED)."""
+        """Solve ``qp`` with ``daqp.solve`` (its exceptions reach the allocator, which reports FAILED).
+
+        Parameters
+        ----------
+        qp : QPData
+            The problem (tensions in N).
+
+        Returns
+        -------
+        BackendSolution
+            DAQP's tensions, status and multipliers in taut's convention.
+        """
         m, n = qp.W.shape
         sense = self._sense.get((m, n))
         if sense is None:

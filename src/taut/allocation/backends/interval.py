@@ -65,6 +65,20 @@ class IntervalBackend:
         """Nothing to forget: the rule is stateless."""
 
     def solve(self, qp: QPData) -> BackendSolution:
+        """Apply the rule: ``T = T_p + n m`` with m chosen in its feasible interval.
+
+        Parameters
+        ----------
+        qp : QPData
+            The problem; it must have redundancy r = n - m = 1.
+
+        Returns
+        -------
+        BackendSolution
+            ``feasible`` with the tensions (N) and ``info["m_interval"]``, the
+            interval ``(m_lo, m_hi)`` of the null-space variable; ``infeasible``
+            when the interval is empty; ``failed`` when r != 1.
+        """
         redundancy = qp.n - qp.m
         if redundancy != 1:
             return BackendSolution(None, Status.FAILED, f"interval needs r = 1, got r = {redundancy}")

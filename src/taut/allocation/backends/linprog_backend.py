@@ -51,7 +51,18 @@ _OPTIMAL, _ITERATION_LIMIT, _INFEASIBLE, _UNBOUNDED = 0, 1, 2, 3
 
 
 def bounds_of(form: ConicForm) -> list[tuple[float | None, float | None]]:
-    """``linprog``'s bounds of ``form``'s variables (None for an infinite one)."""
+    """``linprog``'s bounds of ``form``'s variables (None for an infinite one).
+
+    Parameters
+    ----------
+    form : ConicForm
+        The programme.
+
+    Returns
+    -------
+    list of tuple
+        ``(lower, upper)`` per variable of ``x``.
+    """
     return [(None if np.isinf(lo) else float(lo), None if np.isinf(hi) else float(hi))
             for lo, hi in zip(form.lower, form.upper)]
 
@@ -101,7 +112,18 @@ class LinprogBackend:
         """Nothing to forget: each call solves afresh (the simplex is not warm started through linprog)."""
 
     def solve(self, qp: QPData) -> BackendSolution:
-        """The LP of ``qp``'s objective; the tensions, scipy's words and the multipliers."""
+        """The LP of ``qp``'s objective; the tensions, scipy's words and the multipliers.
+
+        Parameters
+        ----------
+        qp : QPData
+            The problem (tensions in N).
+
+        Returns
+        -------
+        BackendSolution
+            The tensions, HiGHS's status and message, and the multipliers.
+        """
         form = conic_form(qp)
         outcome = solve_form(form, self.method, self.options, zero_cost=form.unbounded)
         if outcome.status == _UNBOUNDED or (form.unbounded and outcome.status == _OPTIMAL):
@@ -129,7 +151,22 @@ class LinprogBackend:
 
     @staticmethod
     def multipliers(form: ConicForm, outcome: Any) -> tuple[FloatArray, FloatArray]:
-        """taut's ``(y, z)`` from scipy's marginals (unit-free, see the module docstring)."""
+        """taut's ``(y, z)`` from scipy's marginals (unit-free, see the module docstring).
+
+        Parameters
+        ----------
+        form : ConicForm
+            The programme that was solved.
+        outcome : scipy.optimize.OptimizeResult
+            ``linprog``'s result (HiGHS marginals).
+
+        Returns
+        -------
+        y : ndarray
+            Multipliers of ``W T = w`` (m).
+        z : ndarray
+            Bound multipliers per cable (n), taut's sign convention.
+        """
         y = -np.asarray(outcome.eqlin.marginals, dtype=float)[:form.m]
         z = -(np.asarray(outcome.lower.marginals, dtype=float) + np.asarray(outcome.upper.marginals, dtype=float))
         return y, z[:form.n]

@@ -96,6 +96,13 @@ _STATUS = {
 class OsqpBackend:
     """OSQP with one persistent workspace per problem shape ``(m, n)``.
 
+    Parameters
+    ----------
+    options : dict
+        OSQP settings; they override taut's defaults and the time limit.
+    time_limit : float
+        Wall-time budget of one solve, s (OSQP's ``time_limit``).
+
     Attributes
     ----------
     name : str
@@ -148,7 +155,18 @@ class OsqpBackend:
         self._has_solution = False
 
     def solve(self, qp: QPData) -> BackendSolution:
-        """Update the workspace's values with ``qp`` (setting it up for a new shape) and solve."""
+        """Update the workspace's values with ``qp`` (setting it up for a new shape) and solve.
+
+        Parameters
+        ----------
+        qp : QPData
+            The problem (tensions in N).
+
+        Returns
+        -------
+        BackendSolution
+            OSQP's tensions, status and multipliers in taut's convention.
+        """
         try:
             if self._pattern is None or (self._pattern.m, self._pattern.n) != (qp.m, qp.n):
                 self._setup(qp)

@@ -225,6 +225,17 @@ class QpsolversBackend:
     Stateless apart from the options: qpsolvers builds the solver's data on
     every call (it has no persistent workspace); ``qp.t_warm`` is passed as
     ``initvals`` to the solvers in :data:`WARM_START_SOLVERS` only.
+
+    Parameters
+    ----------
+    solver : str
+        The qpsolvers solver name (``"daqp"``, ``"quadprog"``, ...).
+    options : dict
+        The solver's own options; they override taut's defaults and the time
+        limit.
+    time_limit : float
+        Wall-time budget of one solve, s (through the solver's own option, see
+        :data:`LIMITS`).
     """
 
     def __init__(self, solver: str, options: dict[str, Any], time_limit: float = DEFAULT_TIME_LIMIT) -> None:
@@ -287,7 +298,18 @@ class QpsolversBackend:
         return problem, np.stack([rows.astype(float), signs]) if rows.size else np.zeros((2, 0))
 
     def cost_scale(self, qp: QPData) -> float:
-        """What the objective of ``qp`` is divided by for this solver (1 unless :data:`COST_NORMALISED`)."""
+        """What the objective of ``qp`` is divided by for this solver (1 unless :data:`COST_NORMALISED`).
+
+        Parameters
+        ----------
+        qp : QPData
+            The problem.
+
+        Returns
+        -------
+        float
+            The divisor of ``H`` and ``f`` (the multipliers are scaled back by it).
+        """
         return cost_scale(qp) if self._normalise_cost else 1.0
 
     def _solve_problem(self, qp: QPData, scale: float = 1.0
@@ -305,7 +327,18 @@ class QpsolversBackend:
         return solution, caught, box_rows
 
     def solve(self, qp: QPData) -> BackendSolution:
-        """Solve ``qp`` through ``qpsolvers.solve_problem`` (exceptions reach the allocator: FAILED)."""
+        """Solve ``qp`` through ``qpsolvers.solve_problem`` (exceptions reach the allocator: FAILED).
+
+        Parameters
+        ----------
+        qp : QPData
+            The problem (tensions in N).
+
+        Returns
+        -------
+        BackendSolution
+            The solver's tensions, status and multipliers in taut's convention.
+        """
         scale = self.cost_scale(qp)
         solution, caught, box_rows = self._solve_problem(qp, scale)
         words = _solver_words(solution.extras, caught)
@@ -358,7 +391,18 @@ SOLVER_EXTRAS = {"quadprog": "quadprog", "proxqp": "proxqp", "piqp": "piqp", "hi
 
 
 def variant_error(variant: str) -> BackendError:
-    """Why ``qpsolvers:<variant>`` is not offered here: excluded by taut, not installed, or unknown."""
+    """Why ``qpsolvers:<variant>`` is not offered here: excluded by taut, not installed, or unknown.
+
+    Parameters
+    ----------
+    variant : str
+        The name after ``qpsolvers:``.
+
+    Returns
+    -------
+    BackendError
+        The error to raise, naming the reason and the solvers offered.
+    """
     solver = variant.lower()
     if solver in EXCLUDED_SOLVERS:
         return UnknownBackendError(f"qpsolvers solver {solver!r} is not offered by taut: {EXCLUDED_SOLVERS[solver]}")
