@@ -31,7 +31,22 @@ _NULL_TOL = 1e-9
 
 
 def square_margin(W: FloatArray, w: FloatArray, t_min: float) -> FloatArray:
-    """Margin ``min(W^-1 w) - t_min`` for square ``W`` (``(K, n, n)``); ``-inf`` where singular."""
+    """Margin ``min(W^-1 w) - t_min`` for square ``W`` (``(K, n, n)``); ``-inf`` where singular.
+
+    Parameters
+    ----------
+    W : ndarray
+        ``(K, n, n)`` structure matrices.
+    w : ndarray
+        ``(K, n)`` wrenches (N, N m).
+    t_min : float
+        Lower tension bound, N.
+
+    Returns
+    -------
+    ndarray
+        ``(K,)`` margins, N; ``-inf`` where ``W`` is singular.
+    """
     singular = np.linalg.cond(W) > 1e12
     safe = np.where(singular[:, None, None], np.eye(W.shape[-1]), W)
     tensions = np.linalg.solve(safe, w[..., None])[..., 0]
@@ -44,6 +59,22 @@ def one_redundancy_margin(W: FloatArray, w: FloatArray, t_min: float) -> FloatAr
     ``Tbar`` is the minimum-norm solution and ``n`` the null vector.  The
     maximum of the concave piecewise-linear function of ``m`` sits at a
     crossing of two of its lines unless all null components have one sign.
+
+    Parameters
+    ----------
+    W : ndarray
+        ``(K, n-1, n)`` structure matrices.
+    w : ndarray
+        ``(K, n-1)`` wrenches (N, N m).
+    t_min : float
+        Lower tension bound, N.
+
+    Returns
+    -------
+    ndarray
+        ``(K,)`` margins, N: ``inf`` when the null vector has one sign and no
+        zero component (m raises every tension), ``-inf`` where ``W`` is rank
+        deficient.
     """
     _, sigma, vt = np.linalg.svd(W)
     null = vt[:, -1, :]
@@ -66,7 +97,27 @@ def one_redundancy_margin(W: FloatArray, w: FloatArray, t_min: float) -> FloatAr
 
 def with_top_anchors(robot: CableRobot, y_positions: ArrayLike,
                      cables: tuple[str, ...] = ("4", "5", "6")) -> CableRobot:
-    """``robot`` with the anchors of ``cables`` moved to ``(y, 0)``, keeping their routes."""
+    """``robot`` with the anchors of ``cables`` moved to ``(y, 0)``, keeping their routes.
+
+    Parameters
+    ----------
+    robot : CableRobot
+        The robot to copy.
+    y_positions : array_like
+        New y of each cable's anchor, m (frame A), one per entry of ``cables``.
+    cables : tuple of str
+        Names of the cables whose anchors move.
+
+    Returns
+    -------
+    CableRobot
+        A copy named ``"crane"``.
+
+    Raises
+    ------
+    ValueError
+        ``y_positions`` and ``cables`` differ in length.
+    """
     y_positions = list(np.asarray(y_positions, dtype=float))
     if len(y_positions) != len(cables):
         raise ValueError(f"need one y position per cable {cables}, got {len(y_positions)}")
@@ -79,7 +130,21 @@ def with_top_anchors(robot: CableRobot, y_positions: ArrayLike,
 
 @dataclass(frozen=True)
 class AnchorScore:
-    """Minimum margins (N) along the trajectory for one choice of anchors."""
+    """Minimum margins (N) along the trajectory for one choice of anchors.
+
+    Parameters
+    ----------
+    anchors : tuple of float
+        y of the anchors of cables 4, 5 and 6 on ``z = 0``, m (frame A).
+    reduced_static, reduced_dynamic : float
+        Smallest margin above ``t_min`` of the reduced system (psi_b dropped,
+        eq. 30) under the static and the dynamic wrench, N.
+    full_static : float
+        Smallest margin of the full 6-DOF (square) system under the static
+        wrench, N; ``-inf`` if singular somewhere.
+    full_fraction_feasible : float
+        Share of the trajectory's samples where the full system is feasible.
+    """
 
     anchors: tuple[float, float, float]
     reduced_static: float
@@ -89,6 +154,7 @@ class AnchorScore:
 
     @property
     def reduced_worst(self) -> float:
+        """The worse of ``reduced_static`` and ``reduced_dynamic``, N."""
         return min(self.reduced_static, self.reduced_dynamic)
 
 
@@ -97,6 +163,18 @@ def trajectory_wrenches(robot: CableRobot, times: FloatArray) -> tuple[FloatArra
 
     ``static``: gravity only; ``dynamic``: ``M xdd_d + D(x_d, xdot_d, X_A)``
     with the paper's ship motion.
+
+    Parameters
+    ----------
+    robot : CableRobot
+        The dual-stage robot.
+    times : ndarray
+        Sample times, s.
+
+    Returns
+    -------
+    pose, static, dynamic : ndarray
+        ``(K, 6)`` each: the desired poses (m, rad) and the two wrenches (N, N m).
     """
     pose, velocity, acceleration = paper_desired_trajectory(times)
     ship = ShipMotion.paper()
@@ -106,7 +184,21 @@ def trajectory_wrenches(robot: CableRobot, times: FloatArray) -> tuple[FloatArra
 
 
 def score_anchors(robot: CableRobot, times: FloatArray, t_min: float) -> AnchorScore:
-    """Closed-form margins of ``robot`` along the desired trajectory sampled at ``times``."""
+    """Closed-form margins of ``robot`` along the desired trajectory sampled at ``times``.
+
+    Parameters
+    ----------
+    robot : CableRobot
+        The dual-stage robot with the anchors to score.
+    times : ndarray
+        Sample times of the paper's desired trajectory, s.
+    t_min : float
+        Lower tension bound, N.
+
+    Returns
+    -------
+    AnchorScore
+    """
     pose, static, dynamic = trajectory_wrenches(robot, times)
     W = robot.structure_matrix(pose)
     keep = [i for i in range(robot.n_dof) if i != robot.layout.dof_index(REDUCED_DROP)]
@@ -135,6 +227,22 @@ def search_crane_anchors(
     stay at their Table 1 places on ``z = 0``) are skipped, and only choices
     whose full 6-DOF system is infeasible somewhere along the trajectory are
     returned.  The score is the worst of the static and dynamic reduced margins.
+
+    Parameters
+    ----------
+    y_grid : array_like
+        Candidate y positions of the anchors, m.
+    t_min : float
+        Lower tension bound, N.
+    n_samples : int
+        Samples of the 20 s desired trajectory.
+    min_spacing : float
+        Smallest distance of a candidate to a1-a3, m.
+
+    Returns
+    -------
+    list of AnchorScore
+        Sorted by ``reduced_worst``, largest first.
     """
     base = dual_stage("paper")
     times = np.linspace(0.0, PAPER_DURATION, n_samples)

@@ -30,7 +30,7 @@ from taut.robots.ship import ShipState
 class FeasibilityReport:
     """Per-pose result of :func:`wrench_feasibility`.
 
-    Attributes
+    Parameters
     ----------
     feasible
         ``(K,)`` bool, ``margin >= 0``.
@@ -54,10 +54,12 @@ class FeasibilityReport:
 
     @property
     def fraction_feasible(self) -> float:
+        """Share of the poses that are feasible, in [0, 1]."""
         return float(np.mean(self.feasible))
 
     @property
     def min_margin(self) -> float:
+        """Smallest margin over the poses, N."""
         return float(np.min(self.margin))
 
 
@@ -71,6 +73,22 @@ def required_wrench(
     """Wrench ``W T`` must supply: ``M xdd + D(x, xdot, X_A)``, shape ``(K, n_dof)`` (N, N m).
 
     With only ``poses`` this is the static wrench (gravity, frame A fixed).
+
+    Parameters
+    ----------
+    robot : CableRobot
+        The planar robot.
+    poses : array_like
+        ``(K, n_dof)`` states x (m, rad; frame A).
+    velocities, accelerations : array_like, optional
+        ``(K, n_dof)`` xdot, xdd (m/s, rad/s; m/s^2, rad/s^2); zero by default.
+    ship_states : sequence of ShipState, optional
+        Motion of frame A per pose (default: frame A fixed).
+
+    Returns
+    -------
+    ndarray
+        ``(K, n_dof)`` wrenches, N and N m.
     """
     poses = robot.layout.check_state("poses", np.atleast_2d(poses))
     velocities = np.zeros_like(poses) if velocities is None else robot.layout.check_state("velocities", velocities)

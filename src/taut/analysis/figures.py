@@ -26,7 +26,19 @@ COLOURS = matplotlib.rcParams["axes.prop_cycle"].by_key()["color"]
 
 
 def draw_robot(ax: Axes, robot: CableRobot, x: np.ndarray, title: str) -> None:
-    """Anchors, bodies (their cable points joined), cables and C's desired path, z down."""
+    """Anchors, bodies (their cable points joined), cables and C's desired path, z down.
+
+    Parameters
+    ----------
+    ax : matplotlib.axes.Axes
+        Where to draw.
+    robot : CableRobot
+        The planar robot.
+    x : ndarray
+        Its state (n_dof): positions in m, angles in rad, frame A.
+    title : str
+        The axes' title.
+    """
     for j, (cable, points) in enumerate(zip(robot.cables, robot.route_points(x))):
         ax.plot(points[:, 0], points[:, 1], "-", color=COLOURS[j % len(COLOURS)], lw=1.4, label=f"cable {cable.name}")
         ax.plot(*points[0], "s", color=COLOURS[j % len(COLOURS)], ms=6)
@@ -50,6 +62,18 @@ def draw_robot(ax: Axes, robot: CableRobot, x: np.ndarray, title: str) -> None:
 
 
 def geometry_figure(out: Path) -> Path:
+    """Both scenarios' robots at the first desired pose, ``geometry.png``.
+
+    Parameters
+    ----------
+    out : Path
+        Folder to write into.
+
+    Returns
+    -------
+    Path
+        The figure's file.
+    """
     fig = Figure(figsize=(12, 5.5))
     axes = fig.subplots(1, 2)
     x0 = paper_desired_trajectory(np.array([0.0]))[0][0]
@@ -63,6 +87,21 @@ def geometry_figure(out: Path) -> Path:
 
 
 def margin_figure(out: Path) -> Path:
+    """Margins along the desired trajectory, both scenarios, ``margin_trajectory.png``.
+
+    The paper's panel marks the times where cable 5 runs straight through its
+    pulley (:func:`~taut.analysis.singularity.straight_through_crossings`).
+
+    Parameters
+    ----------
+    out : Path
+        Folder to write into.
+
+    Returns
+    -------
+    Path
+        The figure's file.
+    """
     fig = Figure(figsize=(10, 7))
     axes = fig.subplots(2, 1, sharex=True)
     for ax, scenario in zip(axes, SCENARIOS):
@@ -88,7 +127,20 @@ def margin_figure(out: Path) -> Path:
 
 
 def margin_map_figure(out: Path, n_grid: int = 31) -> Path:
-    """Static reduced and full margins over a grid of C positions, B at x_d(0), psi = 0."""
+    """Static reduced and full margins over a grid of C positions, B at x_d(0), psi = 0.
+
+    Parameters
+    ----------
+    out : Path
+        Folder to write into.
+    n_grid : int
+        Grid points per axis.
+
+    Returns
+    -------
+    Path
+        The figure's file.
+    """
     fig = Figure(figsize=(11, 9))
     axes = fig.subplots(2, 2)
     y = np.linspace(-0.6, 0.6, n_grid)
@@ -120,6 +172,18 @@ def margin_map_figure(out: Path, n_grid: int = 31) -> Path:
 
 
 def singular_value_figure(out: Path) -> Path:
+    """Smallest singular value of the full and the reduced ``W`` along the trajectory, ``singular_values.png``.
+
+    Parameters
+    ----------
+    out : Path
+        Folder to write into.
+
+    Returns
+    -------
+    Path
+        The figure's file.
+    """
     times = np.linspace(0.0, PAPER_DURATION, 2001)
     poses = paper_desired_trajectory(times)[0]
     fig = Figure(figsize=(10, 4))
@@ -145,6 +209,14 @@ def singular_value_figure(out: Path) -> Path:
 
 
 def main(argv: list[str] | None = None) -> None:
+    """Write every analysis figure into a folder (``docs/figures`` by default) and print their paths.
+
+    Parameters
+    ----------
+    argv : list of str, optional
+        The command-line arguments (default: ``sys.argv[1:]``); the first, if
+        any, is the folder.
+    """
     args = sys.argv[1:] if argv is None else argv
     out = Path(args[0]) if args else Path("docs/figures")
     out.mkdir(parents=True, exist_ok=True)

@@ -20,8 +20,18 @@ T_MIN = 50.0
 
 @dataclass(frozen=True)
 class TrajectoryFeasibility:
-    """Reports along the trajectory for one scenario: keys ``(system, load)``,
-    system in ``{"reduced", "full"}``, load in ``{"static", "dynamic"}``."""
+    """Feasibility reports along the trajectory for one scenario.
+
+    Parameters
+    ----------
+    scenario : str
+        ``"paper"`` or ``"crane"``.
+    times : ndarray
+        Sample times, s.
+    reports : dict
+        ``(system, load)`` -> :class:`FeasibilityReport`, system in
+        ``{"reduced", "full"}``, load in ``{"static", "dynamic"}``.
+    """
 
     scenario: str
     times: np.ndarray
@@ -35,6 +45,19 @@ def trajectory_feasibility(
 
     ``static``: gravity only; ``dynamic``: plus ``M xdd_d`` and every ship term
     of ``D`` with the paper's ship motion.
+
+    Parameters
+    ----------
+    scenario : str
+        ``"paper"`` or ``"crane"``.
+    n_samples : int
+        Samples of the trajectory.
+    t_min, t_max : float
+        Tension bounds, N.
+
+    Returns
+    -------
+    TrajectoryFeasibility
     """
     robot = dual_stage(scenario)
     times = np.linspace(0.0, PAPER_DURATION, n_samples)
@@ -47,6 +70,7 @@ def trajectory_feasibility(
 
 
 def main() -> None:
+    """Print the feasible share and the smallest margin of every scenario, system and load."""
     for scenario in SCENARIOS:
         result = trajectory_feasibility(scenario)
         for (system, load), report in result.reports.items():

@@ -29,6 +29,13 @@ class PulleyBend:
     ``sine = cross(u_in, u_out)``, ``cosine = u_in . u_out`` with ``u_in``,
     ``u_out`` the unit vectors from the pulley towards the previous and the
     next route point; straight through is ``sine = 0`` with ``cosine = -1``.
+
+    Parameters
+    ----------
+    cables : tuple of str
+        The cable of each pulley (one entry per pulley, in routing order).
+    sine, cosine : ndarray
+        ``(K, n_pulleys)``.
     """
 
     cables: tuple[str, ...]
@@ -37,7 +44,19 @@ class PulleyBend:
 
 
 def pulley_bends(robot: CableRobot, poses: FloatArray) -> PulleyBend:
-    """Bend of every pulley at poses ``(K, n_dof)``; arrays ``(K, n_pulleys)``."""
+    """Bend of every pulley at poses ``(K, n_dof)``; arrays ``(K, n_pulleys)``.
+
+    Parameters
+    ----------
+    robot : CableRobot
+        The planar robot.
+    poses : ndarray
+        ``(K, n_dof)`` states (m, rad; frame A).
+
+    Returns
+    -------
+    PulleyBend
+    """
     routing = robot.routing
     _, unit, _, _ = routing.segments(robot.layout.check_state("poses", np.atleast_2d(poses)))
     # a pulley sits between two consecutive segments of one cable (head of k = tail of k + 1)
@@ -54,7 +73,18 @@ def pulley_bends(robot: CableRobot, poses: FloatArray) -> PulleyBend:
 
 @dataclass(frozen=True)
 class StraightThrough:
-    """A time at which a cable runs straight through its pulley."""
+    """A time at which a cable runs straight through its pulley.
+
+    Parameters
+    ----------
+    cable : str
+        The cable's name.
+    time : float
+        When, s.
+    sigma_min_full, sigma_min_reduced : float
+        Smallest singular value of the full ``W`` and of ``W`` without the
+        dropped rows there.
+    """
 
     cable: str
     time: float
@@ -77,6 +107,24 @@ def straight_through_crossings(
     ``n_samples`` are refined by Brent's method; at each crossing the smallest
     singular values of the full ``W`` and of ``W`` without the ``drop`` rows are
     reported.
+
+    Parameters
+    ----------
+    robot : CableRobot
+        The planar robot.
+    trajectory : callable
+        Times (s) to poses, as above.
+    t_start, t_end : float
+        The time span, s.
+    n_samples : int
+        Grid points over the span.
+    drop : tuple of str
+        Coordinates (rows of ``W``) left out of the reduced system.
+
+    Returns
+    -------
+    list of StraightThrough
+        In time order.
     """
     times = np.linspace(t_start, t_end, n_samples)
     bends = pulley_bends(robot, trajectory(times))
