@@ -25,12 +25,32 @@ TEMPORARY_SUFFIX = ".tmp"
 
 
 def temporary_name(path: Path) -> Path:
-    """A fresh temporary name for ``path``, in the same folder (so that the rename stays on one file system)."""
+    """A fresh temporary name for ``path``, in the same folder (so that the rename stays on one file system).
+
+    Parameters
+    ----------
+    path : Path
+        The file to be written.
+
+    Returns
+    -------
+    Path
+    """
     return path.with_name(f".{path.name}.{os.getpid()}.{secrets.token_hex(4)}{TEMPORARY_SUFFIX}")
 
 
 def temporary_glob(name: str) -> str:
-    """Glob pattern of the temporary files :func:`atomic_write` makes for files named ``name`` (itself a pattern)."""
+    """Glob pattern of the temporary files :func:`atomic_write` makes for files named ``name`` (itself a pattern).
+
+    Parameters
+    ----------
+    name : str
+        A file name, or a glob pattern of names.
+
+    Returns
+    -------
+    str
+    """
     return f".{name}.*{TEMPORARY_SUFFIX}"
 
 
@@ -79,7 +99,13 @@ def atomic_write(path: str | Path, mode: str = "wb", durable: bool = True) -> It
 
 
 def fsync_folder(folder: Path) -> None:
-    """Make a rename or a removal in ``folder`` durable (POSIX; a no-op where folders cannot be opened)."""
+    """Make a rename or a removal in ``folder`` durable (POSIX; a no-op where folders cannot be opened).
+
+    Parameters
+    ----------
+    folder : Path
+        The folder whose entries changed.
+    """
     try:
         descriptor = os.open(folder, os.O_RDONLY)
     except OSError:
@@ -93,7 +119,20 @@ def fsync_folder(folder: Path) -> None:
 
 
 def write_text(path: str | Path, text: str) -> Path:
-    """Write ``text`` (UTF-8) to ``path`` atomically and durably."""
+    """Write ``text`` (UTF-8) to ``path`` atomically and durably.
+
+    Parameters
+    ----------
+    path : str or Path
+        The file.
+    text : str
+        Its whole content.
+
+    Returns
+    -------
+    Path
+        ``path``.
+    """
     with atomic_write(path, "w") as handle:
         handle.write(text)
     return Path(path)

@@ -98,7 +98,7 @@ class ShipConfig(SettingsTable):
     """
 
     y: list[Sinusoid] = Field(default_factory=list, description="[amplitude m, omega rad/s, phase rad] per sinusoid")
-    z: list[Sinusoid] = Field(default_factory=list)
+    z: list[Sinusoid] = Field(default_factory=list, description="[amplitude m, omega rad/s, phase rad] per sinusoid")
     psi: list[Sinusoid] = Field(default_factory=list, description="[amplitude rad, omega rad/s, phase rad]")
     csv: str | None = Field(None, description="recorded motion, relative to the scenario file")
     spectrum: Literal["jonswap", "pierson-moskowitz"] | None = Field(
@@ -154,18 +154,18 @@ class BaseConfig(SettingsTable):
     """
 
     x: list[Sinusoid] = Field(default_factory=list, description="[amplitude m, omega rad/s, phase rad] per sinusoid")
-    y: list[Sinusoid] = Field(default_factory=list)
-    z: list[Sinusoid] = Field(default_factory=list)
+    y: list[Sinusoid] = Field(default_factory=list, description="[amplitude m, omega rad/s, phase rad] per sinusoid")
+    z: list[Sinusoid] = Field(default_factory=list, description="[amplitude m, omega rad/s, phase rad] per sinusoid")
     roll: list[Sinusoid] = Field(default_factory=list, description="[amplitude rad, omega rad/s, phase rad]")
-    pitch: list[Sinusoid] = Field(default_factory=list)
-    yaw: list[Sinusoid] = Field(default_factory=list)
+    pitch: list[Sinusoid] = Field(default_factory=list, description="[amplitude rad, omega rad/s, phase rad]")
+    yaw: list[Sinusoid] = Field(default_factory=list, description="[amplitude rad, omega rad/s, phase rad]")
 
     _sinusoids = field_validator("x", "y", "z", "roll", "pitch", "yaw")(_check_sinusoids)
 
 class TrajectoryConfig(SettingsTable):
     """Desired x_d(t) = offset + amplitude sin(omega t + phase), one entry per state (planar robots)."""
 
-    kind: Literal["sinusoid"] = "sinusoid"
+    kind: Literal["sinusoid"] = Field("sinusoid", description="the trajectory's kind (this table's tag)")
     offset: list[float] = Field(description="m or rad per state")
     amplitude: list[float] = Field(description="m or rad per state")
     omega: list[float] = Field(description="rad/s per state")
@@ -182,7 +182,7 @@ class WaypointsConfig(SettingsTable):
     the geodesic of SO(3) between two waypoints.
     """
 
-    kind: Literal["waypoints"] = "waypoints"
+    kind: Literal["waypoints"] = Field("waypoints", description="the trajectory's kind (this table's tag)")
     times: list[float] = Field(min_length=2, description="s, increasing")
     points: list[list[float]] = Field(min_length=2, description="one per time")
 
@@ -204,7 +204,7 @@ class HelixConfig(SettingsTable):
     """A spatial robot's reference point climbing a helix about a vertical axis, rest to rest on one
     quintic profile from ``start`` to ``start + duration``; the orientation is held."""
 
-    kind: Literal["helix"] = "helix"
+    kind: Literal["helix"] = Field("helix", description="the trajectory's kind (this table's tag)")
     center: Vector3 = Field(description="axis point at the start height, m")
     radius: float = Field(gt=0.0, description="m")
     rise: float = Field(description="height climbed from start to end, m (negative: descends)")
@@ -295,17 +295,19 @@ class RunConfig(SettingsTable):
 class ScenarioConfig(SettingsTable):
     """One closed-loop scenario (the whole TOML file)."""
 
-    name: str = ""
-    description: str = ""
-    robot: RobotConfig
-    ship: ShipConfig = Field(default_factory=ShipConfig)
-    base: BaseConfig = Field(default_factory=BaseConfig)
-    trajectory: TrajectorySettings
-    initial: InitialConfig = Field(default_factory=InitialConfig)
-    payload: PayloadConfig | None = None
-    controller: ControllerSettings = Field(default_factory=ComputedTorqueConfig)
-    allocation: AllocationConfig = Field(default_factory=AllocationConfig)
-    simulation: RunConfig = Field(default_factory=RunConfig)
+    name: str = Field("", description="the scenario's name, in logs and summaries (default: the file's stem)")
+    description: str = Field("", description="one line on what the scenario shows")
+    robot: RobotConfig = Field(description="which robot")
+    ship: ShipConfig = Field(default_factory=ShipConfig, description="motion of a planar robot's frame A")
+    base: BaseConfig = Field(default_factory=BaseConfig, description="motion of a spatial robot's base frame")
+    trajectory: TrajectorySettings = Field(description="the desired trajectory (sinusoid, waypoints or helix)")
+    initial: InitialConfig = Field(default_factory=InitialConfig, description="initial state")
+    payload: PayloadConfig | None = Field(None, description="a payload a spatial platform picks and places")
+    controller: ControllerSettings = Field(default_factory=ComputedTorqueConfig,
+                                           description="the control law and its gains")
+    allocation: AllocationConfig = Field(default_factory=AllocationConfig,
+                                         description="the allocator's settings and the tension bounds")
+    simulation: RunConfig = Field(default_factory=RunConfig, description="time base, integrator, workspace box")
     source: str | None = Field(None, exclude=True, description="path the file was read from (set by load_config)")
 
     @model_validator(mode="after")
@@ -342,8 +344,21 @@ class ScenarioConfig(SettingsTable):
         return self
 
     def per_state(self, value: PerState) -> list[float]:
-        """A scalar-or-list setting as one value per coordinate of the trajectory (a sinusoid's states, a
-        waypoint's values, a helix's pose x, y, z, a, b, c)."""
+        """A scalar-or-list setting as one value per coordinate of the trajectory.
+
+        The coordinates are a sinusoid's states, a waypoint's values, or a helix's
+        pose x, y, z, a, b, c.
+
+        Parameters
+        ----------
+        value : float or list of float
+            The setting: a list is returned as it is, a scalar repeated once per
+            coordinate.
+
+        Returns
+        -------
+        list of float
+        """
         t = self.trajectory
         n = len(t.offset) if isinstance(t, TrajectoryConfig) else len(t.points[0]) if isinstance(
             t, WaypointsConfig) else 6
@@ -371,7 +386,18 @@ class ScenarioConfig(SettingsTable):
         return {f"controller.{names.get(name, name)}": getattr(self.controller, name) for name in fields}
 
     def resolve(self, relative: str) -> Path:
-        """A path from the file, relative to the file's folder."""
+        """A path from the file, relative to the file's folder.
+
+        Parameters
+        ----------
+        relative : str
+            A path from the file (absolute paths are returned as they are; so is
+            every path of a config not read from a file).
+
+        Returns
+        -------
+        Path
+        """
         path = Path(relative)
         if path.is_absolute() or self.source is None:
             return path
@@ -380,6 +406,17 @@ class ScenarioConfig(SettingsTable):
 
 def check_length(key: str, value: Any, n: int, what: str) -> None:
     """A list setting must have ``n`` values (a scalar or None passes).
+
+    Parameters
+    ----------
+    key : str
+        The setting's key path, for the message.
+    value : Any
+        The setting.
+    n : int
+        How many values a list must have.
+    what : str
+        What the values are per, for the message.
 
     Raises
     ------
@@ -392,6 +429,15 @@ def check_length(key: str, value: Any, n: int, what: str) -> None:
 
 def scenario_path(name_or_path: str | Path | None) -> Path:
     """A scenario file: a path, or the name of a packaged scenario (``crane-reduced``).
+
+    Parameters
+    ----------
+    name_or_path : str or Path or None
+        A path, or a packaged scenario's name (None: ``crane-reduced``).
+
+    Returns
+    -------
+    Path
 
     Raises
     ------
@@ -428,7 +474,18 @@ def packaged_or_path(name_or_path: str | Path, folder: str, what: str) -> Path:
 
 
 def packaged_files(folder: str) -> list[Path]:
-    """The TOML files shipped in ``taut/data/<folder>``."""
+    """The TOML files shipped in ``taut/data/<folder>``.
+
+    Parameters
+    ----------
+    folder : str
+        A folder of ``taut/data``: ``"configs"`` (scenarios) or ``"sweeps"``.
+
+    Returns
+    -------
+    list of Path
+        Sorted.
+    """
     directory = resources.files("taut") / "data" / folder
     return sorted(Path(str(p)) for p in directory.iterdir() if p.name.endswith(".toml"))
 
@@ -632,6 +689,18 @@ def read_scenario(name_or_path: str | Path | None = None) -> tuple[dict[str, Any
     ``parse_config(*read_scenario(name))`` is :func:`load_config`; the document
     is plain data (paths of its bases made absolute), so a sweep can send it to
     workers that need not see the file.
+
+    Parameters
+    ----------
+    name_or_path : str or Path, optional
+        A scenario file or a packaged scenario's name (default: ``crane-reduced``).
+
+    Returns
+    -------
+    document : dict
+        The merged document.
+    source : str
+        The path of the file read.
 
     Raises
     ------

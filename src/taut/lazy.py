@@ -8,9 +8,26 @@ from typing import Any
 
 
 def lazy_getattr(package: str, names: dict[str, str], namespace: dict[str, Any]) -> Callable[[str], Any]:
-    """A module-level ``__getattr__`` for ``package``: ``names`` maps each public name to the module
-    that defines it; the first look-up imports it and stores it in ``namespace`` (the package's
-    ``globals()``), so later look-ups do not come back here."""
+    """A module-level ``__getattr__`` for ``package`` that imports each public name on first use (PEP 562).
+
+    The first look-up of a name imports the module that defines it and stores
+    the object in ``namespace``, so later look-ups do not come back here.
+
+    Parameters
+    ----------
+    package : str
+        The package's name, for the error of an unknown attribute.
+    names : dict
+        Public name -> the module that defines it.
+    namespace : dict
+        The package's ``globals()``.
+
+    Returns
+    -------
+    callable
+        ``__getattr__(name)``; it raises AttributeError for a name not in
+        ``names``.
+    """
 
     def __getattr__(name: str) -> Any:
         module = names.get(name)

@@ -45,7 +45,20 @@ def _symlog_if_spiky(ax, values: np.ndarray) -> str:
 
 
 def plot_states(log: SimulationLog, path: str | Path) -> Path:
-    """States (solid) against the desired trajectory (dashed), one panel per state (Figs. 4 and 6)."""
+    """States (solid) against the desired trajectory (dashed), one panel per state (Figs. 4 and 6).
+
+    Parameters
+    ----------
+    log : SimulationLog
+        The run's log.
+    path : str or Path
+        The PNG file to write (atomically).
+
+    Returns
+    -------
+    Path
+        The file written.
+    """
     names = log.metadata["dof_names"]
     controlled = set(log.metadata.get("controlled", range(len(names))))
     units = _units(log)
@@ -73,7 +86,20 @@ def plot_states(log: SimulationLog, path: str | Path) -> Path:
 
 
 def plot_tensions(log: SimulationLog, path: str | Path) -> Path:
-    """Cable tensions with the T_min line (Figs. 5 and 7)."""
+    """Cable tensions with the T_min line (Figs. 5 and 7).
+
+    Parameters
+    ----------
+    log : SimulationLog
+        The run's log.
+    path : str or Path
+        The PNG file to write (atomically).
+
+    Returns
+    -------
+    Path
+        The file written.
+    """
     t = log["t"]
     fig = _figure(figsize=(8, 4))
     ax = fig.subplots()
@@ -98,6 +124,18 @@ def plot_null_space(log: SimulationLog, path: str | Path) -> Path | None:
     """Feasible interval [m_lo, m_hi] of the null-space variable over time with the chosen m (Fig. 8).
 
     Returns None when the run has no r = 1 interval (full actuation).
+
+    Parameters
+    ----------
+    log : SimulationLog
+        The run's log.
+    path : str or Path
+        The PNG file to write (atomically).
+
+    Returns
+    -------
+    Path or None
+        The file written, or None (see above).
     """
     interval = log["m_interval"]
     if not np.any(np.isfinite(interval)):
@@ -124,7 +162,20 @@ def plot_null_space(log: SimulationLog, path: str | Path) -> Path | None:
 
 
 def plot_psi_b(log: SimulationLog, path: str | Path) -> Path | None:
-    """The orientation psi_b of the upper stage, with the paper's +-20 degree band."""
+    """The orientation psi_b of the upper stage, with the paper's +-20 degree band.
+
+    Parameters
+    ----------
+    log : SimulationLog
+        The run's log.
+    path : str or Path
+        The PNG file to write (atomically).
+
+    Returns
+    -------
+    Path or None
+        The file written, or None when the run logs no psi_b (not a dual-stage robot).
+    """
     psi = log["psi_b"]
     if not np.any(np.isfinite(psi)):
         return None
@@ -144,6 +195,18 @@ def plot_tracking(log: SimulationLog, path: str | Path) -> Path | None:
     """The tracking error a run logs (a spatial platform: position error, orientation error angle).
 
     Returns None when the run logs none (a planar run: states.png shows x against x_d).
+
+    Parameters
+    ----------
+    log : SimulationLog
+        The run's log.
+    path : str or Path
+        The PNG file to write (atomically).
+
+    Returns
+    -------
+    Path or None
+        The file written, or None (see above).
     """
     if "tracking_error" not in log:
         return None
@@ -178,7 +241,20 @@ def _mark_payload(ax, log: SimulationLog) -> None:
 
 def plot_scene(log: SimulationLog, path: str | Path) -> Path | None:
     """3-D: frame anchors, cables and platform at the start, the end and the payload's pick, with the
-    reference point's path (actual and desired).  None for a planar run."""
+    reference point's path (actual and desired).  None for a planar run.
+
+    Parameters
+    ----------
+    log : SimulationLog
+        The run's log.
+    path : str or Path
+        The PNG file to write (atomically).
+
+    Returns
+    -------
+    Path or None
+        The file written, or None (see above).
+    """
     from mpl_toolkits.mplot3d.axes3d import Axes3D  # noqa: F401 (registers the 3-D projection)
 
     from taut.robots.spatial import Pose, SpatialRobot
@@ -208,7 +284,20 @@ def plot_scene(log: SimulationLog, path: str | Path) -> Path | None:
 
 def plot_run(log: SimulationLog, folder: str | Path) -> list[Path]:
     """All figures of a run into ``folder``: states.png, tensions.png, null_space.png and psi_b.png (when the
-    run has them), tracking.png and scene.png (a spatial run)."""
+    run has them), tracking.png and scene.png (a spatial run).
+
+    Parameters
+    ----------
+    log : SimulationLog
+        The run's log.
+    folder : str or Path
+        Where to write them.
+
+    Returns
+    -------
+    list of Path
+        The files written.
+    """
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     if len(log) == 0:

@@ -32,6 +32,16 @@ __all__ = ["SettingsTable", "format_validation_error", "read_toml", "tagged_unio
 def read_toml(path: Path) -> dict[str, Any]:
     """The document of a TOML file.
 
+    Parameters
+    ----------
+    path : Path
+        The file.
+
+    Returns
+    -------
+    dict
+        Its top-level table.
+
     Raises
     ------
     ConfigError
@@ -66,6 +76,20 @@ def tagged_union(key: str, default: str, *models: type[BaseModel]) -> Any:
     file only (the member, tagged ``key=value``, is left out of the path); a
     value of ``key`` that names no model is one problem at ``<table>.key``
     listing the values that do.
+
+    Parameters
+    ----------
+    key : str
+        The tag field (``"law"``, ``"kind"``, ...).
+    default : str
+        The tag of a table that does not give ``key``.
+    *models : type of BaseModel
+        The members.
+
+    Returns
+    -------
+    Any
+        An annotated type for a pydantic field.
     """
     tags = {str(model.model_fields[key].default): model for model in models}
     for tag, model in tags.items():
@@ -175,6 +199,22 @@ def format_validation_error(error: ValidationError, source: str = "", prefix: st
 
 def validate_table(model: type[Model], data: Mapping[str, Any], source: str = "", prefix: str = "") -> Model:
     """``data`` validated as ``model``.
+
+    Parameters
+    ----------
+    model : type of BaseModel
+        The settings model.
+    data : Mapping
+        The table.
+    source : str
+        The file or argument list it came from, for messages ("" for none).
+    prefix : str
+        Key path of the table inside its file (``allocation``), for messages.
+
+    Returns
+    -------
+    BaseModel
+        An instance of ``model``.
 
     Raises
     ------
