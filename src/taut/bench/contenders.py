@@ -28,9 +28,24 @@ class Contender(Protocol):
     name: str
     capabilities: Capabilities
 
-    def solve(self, problem: AllocationProblem) -> AllocationResult: ...
+    def solve(self, problem: AllocationProblem) -> AllocationResult:
+        """Allocate one problem.
 
-    def reset(self) -> None: ...
+        Parameters
+        ----------
+        problem : AllocationProblem
+            The problem (tensions in N).
+
+        Returns
+        -------
+        AllocationResult
+            The contender's verified answer.
+        """
+        ...
+
+    def reset(self) -> None:
+        """Forget the state of earlier calls (warm starts, workspaces): the next call is a cold start."""
+        ...
 
 
 class TautContender:

@@ -25,6 +25,21 @@ def run_isolated(work: Callable[[Callable[[Message], None]], None], timeout_s: f
     ``work`` may send ``("where", text)`` to say what it is doing (quoted when
     it has to be stopped).  Returns None when ``work`` finished, else why it
     did not: its exception, a crash of the worker, or the time budget.
+
+    Parameters
+    ----------
+    work : callable
+        ``work(send)``: the job; ``send`` passes one picklable message to this
+        process.
+    timeout_s : float
+        Wall-time budget, s; past it the worker is killed.
+    on_message : callable
+        Gets each message ``work`` sends, in order.
+
+    Returns
+    -------
+    str or None
+        None when ``work`` finished, else why it did not.
     """
     context = multiprocessing.get_context("fork")
     receiver, sender = context.Pipe(duplex=False)

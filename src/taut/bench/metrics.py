@@ -70,6 +70,15 @@ class Tolerances:
     problem's objective (``(J* - J) / ...`` for a maximised one, the margin),
     signed: an answer better than J* (within the residual and bound
     tolerances it may be a hair better) is never suboptimal.
+
+    Parameters
+    ----------
+    residual : float
+        Relative wrench residual threshold.
+    bounds : float
+        Relative bound violation threshold.
+    gap : float
+        Relative objective gap threshold.
     """
 
     residual: float = 1e-6
@@ -79,7 +88,22 @@ class Tolerances:
 
 @dataclass(frozen=True)
 class Score:
-    """The bench's verdict on one answer."""
+    """The bench's verdict on one answer.
+
+    Parameters
+    ----------
+    outcome : str
+        One of :data:`OUTCOMES` (their meaning: the module docstring).
+    residual, bound_violation : float
+        Relative wrench residual and bound violation (:func:`primal_residuals`).
+    objective : float
+        The answer's objective value, in the objective's units (N^2 for the
+        2-norm, N for the others); ``inf`` (``-inf`` for a maximised one) for
+        non-finite tensions.
+    gap : float or None
+        Signed relative gap to the reference J* (see :class:`Tolerances`); None
+        without a reference.
+    """
 
     outcome: str
     residual: float
@@ -89,7 +113,20 @@ class Score:
 
 
 def primal_residuals(problem: AllocationProblem, tensions: np.ndarray) -> tuple[float, float]:
-    """(relative wrench residual, relative bound violation) of ``tensions``; see :class:`Tolerances`."""
+    """(relative wrench residual, relative bound violation) of ``tensions``; see :class:`Tolerances`.
+
+    Parameters
+    ----------
+    problem : AllocationProblem
+        The problem answered.
+    tensions : ndarray
+        The answer (n), N.
+
+    Returns
+    -------
+    residual, violation : float
+        Both relative (dimensionless); ``inf`` for non-finite tensions.
+    """
     tensions = np.asarray(tensions, dtype=float)
     if tensions.shape != (problem.n,) or not np.all(np.isfinite(tensions)):
         return np.inf, np.inf
@@ -177,6 +214,17 @@ def score(problem: AllocationProblem, lp_feasible: bool, status: str, tensions: 
 def shifted_geometric_mean(values: Iterable[float], shift: float = TIME_SHIFT_US) -> float:
     """``(prod (v_i + shift))^(1/N) - shift``, as in qpbenchmark.
 
+    Parameters
+    ----------
+    values : iterable of float
+        The values (times in us, ...).
+    shift : float
+        The shift, in the values' unit.
+
+    Returns
+    -------
+    float
+
     Raises
     ------
     ValueError
@@ -191,7 +239,19 @@ def shifted_geometric_mean(values: Iterable[float], shift: float = TIME_SHIFT_US
 
 
 def time_summary(times_us: Iterable[float]) -> dict[str, float]:
-    """Median, p99, shifted geometric mean and max of per-call times (us)."""
+    """Median, p99, shifted geometric mean and max of per-call times (us).
+
+    Parameters
+    ----------
+    times_us : iterable of float
+        Per-call times, us.
+
+    Returns
+    -------
+    dict
+        ``median``, ``p99``, ``sgm`` (shifted geometric mean) and ``max``, us; NaN
+        for no times.
+    """
     array = np.asarray(list(times_us), dtype=float)
     if array.size == 0:
         return {"median": float("nan"), "p99": float("nan"), "sgm": float("nan"), "max": float("nan")}
@@ -204,7 +264,18 @@ def time_summary(times_us: Iterable[float]) -> dict[str, float]:
 
 
 def outcome_counts(outcomes: Iterable[str]) -> dict[str, int]:
-    """How many answers fell in each of :data:`OUTCOMES`."""
+    """How many answers fell in each of :data:`OUTCOMES`.
+
+    Parameters
+    ----------
+    outcomes : iterable of str
+        The answers' outcomes.
+
+    Returns
+    -------
+    dict
+        Outcome -> count, every one of :data:`OUTCOMES` present.
+    """
     counts = dict.fromkeys(OUTCOMES, 0)
     for outcome in outcomes:
         counts[outcome] += 1
@@ -212,7 +283,18 @@ def outcome_counts(outcomes: Iterable[str]) -> dict[str, int]:
 
 
 def largest_step(tensions: np.ndarray) -> float:
-    """``max_k ||T_k - T_(k-1)||_inf`` over a (K, n) sequence of tensions (N); 0 for K < 2."""
+    """``max_k ||T_k - T_(k-1)||_inf`` over a (K, n) sequence of tensions (N); 0 for K < 2.
+
+    Parameters
+    ----------
+    tensions : ndarray
+        ``(K, n)`` tensions of consecutive ticks, N.
+
+    Returns
+    -------
+    float
+        N.
+    """
     tensions = np.asarray(tensions, dtype=float)
     if tensions.shape[0] < 2:
         return 0.0
@@ -220,6 +302,17 @@ def largest_step(tensions: np.ndarray) -> float:
 
 
 def total_variation(tensions: np.ndarray) -> float:
-    """``sum_k ||T_k - T_(k-1)||_1`` over a (K, n) sequence of tensions (N): how far every cable travels."""
+    """``sum_k ||T_k - T_(k-1)||_1`` over a (K, n) sequence of tensions (N): how far every cable travels.
+
+    Parameters
+    ----------
+    tensions : ndarray
+        ``(K, n)`` tensions of consecutive ticks, N.
+
+    Returns
+    -------
+    float
+        N.
+    """
     tensions = np.asarray(tensions, dtype=float)
     return float(np.sum(np.abs(np.diff(tensions, axis=0)))) if tensions.shape[0] > 1 else 0.0

@@ -24,7 +24,15 @@ def _cold_runs(results: dict[str, Any]) -> list[dict[str, Any]]:
 
 
 def time_per_backend(results: dict[str, Any], path: Path) -> None:
-    """Median time per call (log scale) per back-end, one bar group per set."""
+    """Median time per call (log scale) per back-end, one bar group per set.
+
+    Parameters
+    ----------
+    results : dict
+        The bench's results (``results.json``).
+    path : Path
+        The PNG file to write.
+    """
     plt = _pyplot()
     runs = _cold_runs(results)
     sets = list(dict.fromkeys(run["set"] for run in runs))
@@ -48,7 +56,15 @@ def time_per_backend(results: dict[str, Any], path: Path) -> None:
 
 
 def time_vs_accuracy(results: dict[str, Any], path: Path) -> None:
-    """Median time against worst objective gap per (back-end, set)."""
+    """Median time against worst objective gap per (back-end, set).
+
+    Parameters
+    ----------
+    results : dict
+        The bench's results (``results.json``).
+    path : Path
+        The PNG file to write.
+    """
     plt = _pyplot()
     fig, ax = plt.subplots(figsize=(8.0, 6.0))
     markers = "osD^v<>ph*"
@@ -80,7 +96,15 @@ def time_vs_accuracy(results: dict[str, Any], path: Path) -> None:
 
 
 def success_rate(results: dict[str, Any], path: Path) -> None:
-    """Heat map of the success rate per back-end and set."""
+    """Heat map of the success rate per back-end and set.
+
+    Parameters
+    ----------
+    results : dict
+        The bench's results (``results.json``).
+    path : Path
+        The PNG file to write.
+    """
     plt = _pyplot()
     runs = _cold_runs(results)
     sets = list(dict.fromkeys(run["set"] for run in runs))
@@ -111,7 +135,15 @@ def success_rate(results: dict[str, Any], path: Path) -> None:
 
 
 def time_vs_cables(results: dict[str, Any], path: Path) -> None:
-    """Median time per call against the number of cables n on random-dense (LP-feasible), one line per back-end."""
+    """Median time per call against the number of cables n on random-dense (LP-feasible), one line per back-end.
+
+    Parameters
+    ----------
+    results : dict
+        The bench's results (``results.json``).
+    path : Path
+        The PNG file to write.
+    """
     plt = _pyplot()
     fig, ax = plt.subplots(figsize=(8.0, 5.5))
     runs = [run for run in _cold_runs(results) if run["set"] == "random-dense"]
@@ -135,7 +167,19 @@ def time_vs_cables(results: dict[str, Any], path: Path) -> None:
 
 
 def write_plots(results: dict[str, Any], folder: Path) -> list[Path]:
-    """All plots into ``folder``; returns their paths (none when there are no runs)."""
+    """All plots into ``folder``; returns their paths (none when there are no runs).
+
+    Parameters
+    ----------
+    results : dict
+        The bench's results (``results.json``).
+    folder : Path
+        Where to write them.
+
+    Returns
+    -------
+    list of Path
+    """
     if not results["runs"]:
         return []
     paths = [folder / "time_per_backend.png", folder / "time_vs_accuracy.png", folder / "success_rate.png",

@@ -22,7 +22,7 @@ from taut.allocation.problem import AllocationProblem
 class BenchProblem:
     """One allocation problem of a problem set.
 
-    Attributes
+    Parameters
     ----------
     problem : AllocationProblem
         What every back-end is asked to solve.
@@ -52,6 +52,21 @@ class ProblemSet:
     the bench runs them in order, warm started (and also cold), and reports
     the largest tension step between ticks.  ``note`` says what a reader of
     the results should know about the set (e.g. a recording that stopped early).
+
+    Parameters
+    ----------
+    name : str
+        The set's name (``"crane-trajectory"``, ...).
+    description : str
+        One line on what the set holds.
+    problems : tuple of BenchProblem
+        The problems, in order.
+    seed : int
+        The seed it was generated from.
+    sequence_groups : tuple of str
+        The groups that are sequences of ticks.
+    note : str
+        What a reader of the results should know ("" for nothing).
     """
 
     name: str
@@ -109,7 +124,23 @@ def lp_feasible(W: np.ndarray, w: np.ndarray, t_lo: npt.ArrayLike, t_hi: npt.Arr
 
 
 def bench_problem(problem: AllocationProblem, group: str, index: int, **meta: Any) -> BenchProblem:
-    """Wrap ``problem`` with its LP verdict."""
+    """Wrap ``problem`` with its LP verdict.
+
+    Parameters
+    ----------
+    problem : AllocationProblem
+        The problem.
+    group : str
+        Its group inside the set.
+    index : int
+        Its position inside the set.
+    **meta
+        Generator parameters worth keeping (JSON-serialisable).
+
+    Returns
+    -------
+    BenchProblem
+    """
     verdict = lp_feasible(problem.W, problem.w, problem.t_min, problem.t_max)
     return BenchProblem(problem=problem, lp_feasible=verdict, group=group, index=index, meta=dict(meta))
 

@@ -14,6 +14,21 @@ def top_functions(call: Callable[[], Any], calls: int = 1, top: int = 15) -> lis
 
     cProfile's own overhead inflates functions that are called often; the
     table says where the time goes, the direct timings say how much.
+
+    Parameters
+    ----------
+    call : callable
+        The call to profile (no arguments).
+    calls : int
+        How many times to run it.
+    top : int
+        How many functions to return.
+
+    Returns
+    -------
+    list of dict
+        ``function``, ``calls``, ``own_us_per_solve`` and
+        ``cumulative_us_per_solve`` (us per call of ``call``), by own time.
     """
     profiler = cProfile.Profile()
     profiler.enable()

@@ -40,13 +40,34 @@ class RawSolver(Protocol):
 
     name: str
 
-    def solve(self, qp: QPData) -> np.ndarray | None: ...
+    def solve(self, qp: QPData) -> np.ndarray | None:
+        """Solve one problem as the solver's own users call it.
 
-    def reset(self) -> None: ...
+        Parameters
+        ----------
+        qp : QPData
+            The problem (tensions in N).
+
+        Returns
+        -------
+        ndarray or None
+            The solver's tensions (n, N), unverified; None when it returned none.
+        """
+        ...
+
+    def reset(self) -> None:
+        """Forget the state of earlier calls (workspaces, warm starts)."""
+        ...
 
 
 class DaqpRaw:
-    """``daqp.solve`` with the bounds as simple bounds and ``W T = w`` as equality rows."""
+    """``daqp.solve`` with the bounds as simple bounds and ``W T = w`` as equality rows.
+
+    Parameters
+    ----------
+    options : dict, optional
+        Keyword arguments of ``daqp.solve`` (DAQP's settings).
+    """
 
     name = "daqp"
 
@@ -59,10 +80,32 @@ class DaqpRaw:
 
     @classmethod
     def for_backend(cls, variant: str | None) -> DaqpRaw:
-        """DAQP at its own defaults, as the ``daqp`` back-end calls it (``variant`` is not used)."""
+        """DAQP at its own defaults, as the ``daqp`` back-end calls it (``variant`` is not used).
+
+        Parameters
+        ----------
+        variant : str or None
+            The back-end's variant (not used).
+
+        Returns
+        -------
+        DaqpRaw
+        """
         return cls()
 
     def solve(self, qp: QPData) -> np.ndarray | None:
+        """One ``daqp.solve`` call.
+
+        Parameters
+        ----------
+        qp : QPData
+            The problem (tensions in N).
+
+        Returns
+        -------
+        ndarray or None
+            The solver's tensions (n, N), unverified; None when DAQP's exit flag is below 1 (not solved).
+        """
         m, n = qp.W.shape
         sense = self._sense.get((m, n))
         if sense is None:
@@ -73,11 +116,19 @@ class DaqpRaw:
         return np.asarray(x) if exitflag >= 1 else None
 
     def reset(self) -> None:
+        """Nothing to forget: each call is independent."""
         pass
 
 
 class QuadprogRaw:
-    """``quadprog.solve_qp`` (Goldfarb-Idnani): ``C' T >= b`` with the first m rows equalities."""
+    """``quadprog.solve_qp`` (Goldfarb-Idnani): ``C' T >= b`` with the first m rows equalities.
+
+    Parameters
+    ----------
+    options : dict, optional
+        Taken for a constructor like the other raw solvers' and not used:
+        quadprog has no settings.
+    """
 
     name = "quadprog"
 
@@ -88,10 +139,32 @@ class QuadprogRaw:
 
     @classmethod
     def for_backend(cls, variant: str | None) -> QuadprogRaw:
-        """quadprog has no settings (``variant`` is not used)."""
+        """quadprog has no settings (``variant`` is not used).
+
+        Parameters
+        ----------
+        variant : str or None
+            The back-end's variant (not used).
+
+        Returns
+        -------
+        QuadprogRaw
+        """
         return cls()
 
     def solve(self, qp: QPData) -> np.ndarray | None:
+        """One ``quadprog.solve_qp`` call (upper bounds only where finite).
+
+        Parameters
+        ----------
+        qp : QPData
+            The problem (tensions in N).
+
+        Returns
+        -------
+        ndarray or None
+            The solver's tensions (n, N), unverified; None when quadprog finds the constraints inconsistent.
+        """
         n = qp.n
         finite = np.isfinite(qp.t_hi)
         eye = np.eye(n)
@@ -103,11 +176,20 @@ class QuadprogRaw:
             return None
 
     def reset(self) -> None:
+        """Nothing to forget: each call is independent."""
         pass
 
 
 class QpsolversRaw:
-    """``qpsolvers.solve_qp(P, q, A=W, b=w, lb, ub, solver=...)``: one-shot, as qpsolvers users call it."""
+    """``qpsolvers.solve_qp(P, q, A=W, b=w, lb, ub, solver=...)``: one-shot, as qpsolvers users call it.
+
+    Parameters
+    ----------
+    solver : str
+        The qpsolvers solver name.
+    options : dict, optional
+        The solver's own options, passed to ``solve_qp``.
+    """
 
     def __init__(self, solver: str, options: dict[str, Any] | None = None) -> None:
         import qpsolvers
@@ -119,7 +201,22 @@ class QpsolversRaw:
 
     @classmethod
     def for_backend(cls, variant: str | None) -> QpsolversRaw:
-        """``solve_qp`` with the solver ``variant`` and the options of the ``qpsolvers:<variant>`` back-end."""
+        """``solve_qp`` with the solver ``variant`` and the options of the ``qpsolvers:<variant>`` back-end.
+
+        Parameters
+        ----------
+        variant : str or None
+            The solver name (required: the back-end's variant).
+
+        Returns
+        -------
+        QpsolversRaw
+
+        Raises
+        ------
+        ValueError
+            ``variant`` is None.
+        """
         from taut.allocation.backends.qpsolvers_backend import DEFAULT_OPTIONS
 
         if variant is None:
@@ -127,10 +224,23 @@ class QpsolversRaw:
         return cls(variant, DEFAULT_OPTIONS.get(variant, {}))
 
     def solve(self, qp: QPData) -> np.ndarray | None:
+        """One ``qpsolvers.solve_qp`` call.
+
+        Parameters
+        ----------
+        qp : QPData
+            The problem (tensions in N).
+
+        Returns
+        -------
+        ndarray or None
+            The solver's tensions (n, N), unverified; None when qpsolvers found no solution.
+        """
         return self._solve(qp.H, qp.f, A=qp.W, b=qp.w, lb=qp.t_lo, ub=qp.t_hi, solver=self._solver,
                            **self._options)
 
     def reset(self) -> None:
+        """Nothing to forget: each call is independent."""
         pass
 
 
@@ -167,6 +277,11 @@ class OsqpRaw:
 
     ``A = [W; I]``, ``l = [w; t_lo]``, ``u = [w; t_hi]``; pass the settings the
     taut ``osqp`` back-end uses so that both do the same work.
+
+    Parameters
+    ----------
+    settings : dict, optional
+        OSQP settings (``verbose`` is False unless given).
     """
 
     name = "osqp"
@@ -182,7 +297,17 @@ class OsqpRaw:
 
     @classmethod
     def for_backend(cls, variant: str | None) -> OsqpRaw:
-        """With the ``osqp`` back-end's default settings (``variant`` is not used)."""
+        """With the ``osqp`` back-end's default settings (``variant`` is not used).
+
+        Parameters
+        ----------
+        variant : str or None
+            The back-end's variant (not used).
+
+        Returns
+        -------
+        OsqpRaw
+        """
         from taut.allocation.backends.osqp_backend import DEFAULT_SETTINGS
 
         return cls(DEFAULT_SETTINGS)
@@ -194,6 +319,18 @@ class OsqpRaw:
             self._workspace.warm_start(x=np.zeros(n), y=np.zeros(m + n))
 
     def solve(self, qp: QPData) -> np.ndarray | None:
+        """Update the workspace (set it up for a new shape) and solve.
+
+        Parameters
+        ----------
+        qp : QPData
+            The problem (tensions in N).
+
+        Returns
+        -------
+        ndarray or None
+            The solver's tensions (n, N), unverified; None when OSQP did not solve the problem.
+        """
         lower = np.concatenate([qp.w, np.maximum(qp.t_lo, -SOLVER_INF)])
         upper = np.concatenate([qp.w, np.minimum(qp.t_hi, SOLVER_INF)])
         if self._workspace is None or self._shape != qp.W.shape:
@@ -214,6 +351,12 @@ class ClarabelRaw:
     (finite rows only) in the non-negative cone.  A new solver is built when
     the shape or the set of finite upper bounds changes, or when clarabel
     refuses the update (``is_data_update_allowed`` false, e.g. with presolve).
+
+    Parameters
+    ----------
+    settings : dict, optional
+        Clarabel settings (``DefaultSettings`` attributes; ``verbose`` is False
+        unless given).
     """
 
     name = "clarabel"
@@ -232,7 +375,17 @@ class ClarabelRaw:
 
     @classmethod
     def for_backend(cls, variant: str | None) -> ClarabelRaw:
-        """With the ``clarabel`` back-end's default settings (``verbose`` is the adapter's own)."""
+        """With the ``clarabel`` back-end's default settings (``verbose`` is the adapter's own).
+
+        Parameters
+        ----------
+        variant : str or None
+            The back-end's variant (not used).
+
+        Returns
+        -------
+        ClarabelRaw
+        """
         from taut.allocation.backends.clarabel_backend import DEFAULT_SETTINGS
 
         return cls({key: value for key, value in DEFAULT_SETTINGS.items() if key != "verbose"})
@@ -246,6 +399,21 @@ class ClarabelRaw:
         return np.vstack([qp.W, -eye, eye[finite]]), np.concatenate([qp.w, -qp.t_lo, qp.t_hi[finite]])
 
     def solve(self, qp: QPData) -> np.ndarray | None:
+        """Update the solver's data (build it when needed) and solve.
+
+        The objectives other than the 2-norm are solved as the ``clarabel``
+        back-end's conic form.
+
+        Parameters
+        ----------
+        qp : QPData
+            The problem (tensions in N).
+
+        Returns
+        -------
+        ndarray or None
+            The solver's tensions (n, N), unverified; None when Clarabel did not solve the problem.
+        """
         if qp.objective != "2-norm":
             return self._solve_conic(qp)
         finite = np.isfinite(qp.t_hi)
@@ -276,7 +444,13 @@ class ClarabelRaw:
 
 
 class LinprogRaw:
-    """``scipy.optimize.linprog`` (HiGHS) on the LP of a 1-norm, inf-norm or max-margin problem."""
+    """``scipy.optimize.linprog`` (HiGHS) on the LP of a 1-norm, inf-norm or max-margin problem.
+
+    Parameters
+    ----------
+    method : str
+        ``linprog``'s method (``"highs-ds"``, ``"highs-ipm"``, ``"highs"``).
+    """
 
     def __init__(self, method: str = "highs-ds") -> None:
         self.name = f"linprog:{method}"
@@ -284,10 +458,32 @@ class LinprogRaw:
 
     @classmethod
     def for_backend(cls, variant: str | None) -> LinprogRaw:
-        """HiGHS's dual simplex, as the ``linprog`` back-end calls it (``variant`` is not used)."""
+        """HiGHS's dual simplex, as the ``linprog`` back-end calls it (``variant`` is not used).
+
+        Parameters
+        ----------
+        variant : str or None
+            The back-end's variant (not used).
+
+        Returns
+        -------
+        LinprogRaw
+        """
         return cls()
 
     def solve(self, qp: QPData) -> np.ndarray | None:
+        """One ``linprog`` call on the problem's LP (the ``linprog`` back-end's form).
+
+        Parameters
+        ----------
+        qp : QPData
+            The problem (tensions in N).
+
+        Returns
+        -------
+        ndarray or None
+            The solver's tensions (n, N), unverified; None when HiGHS did not end optimal.
+        """
         from taut.allocation.backends.conic_forms import conic_form
         from taut.allocation.backends.linprog_backend import solve_form
 
@@ -296,6 +492,7 @@ class LinprogRaw:
         return form.tensions(outcome.x) if outcome.status == 0 else None
 
     def reset(self) -> None:
+        """Nothing to forget: each call is independent."""
         pass
 
 
@@ -305,6 +502,13 @@ class CvxpyRaw:
     The problem is the ``cvxpy`` back-end's (:func:`taut.allocation.backends.cvxpy_backend.build_problem`,
     one per objective and structure), so a new problem only sets parameter values and calls
     ``problem.solve`` (cvxpy's own fast path for parameterised problems): what a cvxpy user writes.
+
+    Parameters
+    ----------
+    solver : str
+        cvxpy's solver name (any case).
+    options : dict, optional
+        Options passed to ``problem.solve``.
     """
 
     def __init__(self, solver: str, options: dict[str, Any] | None = None) -> None:
@@ -315,7 +519,17 @@ class CvxpyRaw:
 
     @classmethod
     def for_backend(cls, variant: str | None) -> CvxpyRaw:
-        """cvxpy's solver ``variant`` (default: the ``cvxpy`` back-end's) with that back-end's options."""
+        """cvxpy's solver ``variant`` (default: the ``cvxpy`` back-end's) with that back-end's options.
+
+        Parameters
+        ----------
+        variant : str or None
+            cvxpy's solver name (None: the ``cvxpy`` back-end's default).
+
+        Returns
+        -------
+        CvxpyRaw
+        """
         from taut.allocation.backends.cvxpy_backend import DEFAULT_OPTIONS, DEFAULT_SOLVER
 
         solver = (variant or DEFAULT_SOLVER).upper()
@@ -325,6 +539,18 @@ class CvxpyRaw:
         """Nothing to forget beyond the solver's own warm start, which cvxpy keeps per problem."""
 
     def solve(self, qp: QPData) -> np.ndarray | None:
+        """Set the parameters of the compiled problem of ``qp``'s structure and re-solve it.
+
+        Parameters
+        ----------
+        qp : QPData
+            The problem (tensions in N).
+
+        Returns
+        -------
+        ndarray or None
+            The solver's tensions (n, N), unverified; None unless cvxpy's status is optimal or optimal_inaccurate.
+        """
         from taut.allocation.backends.cvxpy_backend import (
             assign_and_solve,
             build_problem,

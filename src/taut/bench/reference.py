@@ -36,7 +36,22 @@ from taut.errors import MissingDependencyError
 
 @dataclass(frozen=True)
 class Reference:
-    """J* (N^2) of one problem, who produced it, and how far the exact solvers were apart."""
+    """J* of one problem, who produced it, and how far the exact solvers were apart.
+
+    Parameters
+    ----------
+    objective : float or None
+        J*, in the units of the problem's objective (N^2 for the 2-norm with
+        unit weights, N for the others); None when no solver's answer passed
+        the checks.
+    tensions : ndarray or None
+        The tensions (n, N) achieving it.
+    source : str
+        The solver that produced it (``"none"`` without a reference).
+    spread : float
+        The largest relative gap of an accepted answer to J* (NaN without a
+        reference).
+    """
 
     objective: float | None
     tensions: np.ndarray | None

@@ -97,7 +97,18 @@ def _num_list(values: list[float] | None) -> str:
 
 
 def headline(results: dict[str, Any]) -> list[str]:
-    """Per back-end totals over every set (cold start) and the fast-path figures, in a few lines."""
+    """Per back-end totals over every set (cold start) and the fast-path figures, in a few lines.
+
+    Parameters
+    ----------
+    results : dict
+        The bench's results (``results.json``).
+
+    Returns
+    -------
+    list of str
+        The lines.
+    """
     totals: dict[tuple[str, str], dict[str, Any]] = {}
     for run in results["runs"]:
         if run["mode"] != "cold":

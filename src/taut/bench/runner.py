@@ -43,10 +43,50 @@ from taut.bench.reference import Reference
 class Run:
     """Per-problem figures of one back-end on one set in one mode, for one objective (columns of equal length).
 
-    ``optimizer`` is the back-end's capability (a method that does not
-    optimise is scored on feasibility); ``max_step`` and ``total_variation``
-    are per sequence group (N); ``skipped_problems`` counts the problems of
-    groups it ran whose bounds it does not take (infinite ones).
+    Parameters
+    ----------
+    set_name : str
+        The problem set.
+    backend : str
+        The back-end's registry name.
+    mode : {"cold", "warm"}
+        ``cold``: reset before every problem; ``warm``: sequence groups in order
+        without a reset.
+    raw_names : list of str
+        The raw solvers timed beside the back-end.
+    objective : str
+        The objective the problems were posed with.
+    optimizer : bool
+        The back-end's capability (a method that does not optimise is scored on
+        feasibility).
+    index, group, lp_feasible, status, outcome : list
+        Per problem: its index in the set, its group, the LP's verdict, the
+        status taut returned and the bench's outcome.
+    time_us : list of float
+        Per problem, the median time of a call, us.
+    raw_time_us : dict
+        Raw solver -> its median time per problem, us (None where it failed).
+    raw_difference : dict
+        Raw solver -> ``||T_raw - T_taut||_inf / max(1, ||T_taut||_inf)`` per
+        problem (None where it gave no answer).
+    residual, bound_violation : list of float
+        Per problem, relative (:func:`~taut.bench.metrics.primal_residuals`).
+    gap : list of float or None
+        Per problem, the signed relative objective gap to J*.
+    step : list of float or None
+        Per problem of a sequence, ``||T_k - T_(k-1)||_inf`` in N (None for the
+        first tick and outside sequences).
+    max_step, total_variation : dict
+        Per sequence group, N.
+    skipped_groups : list of str
+        The groups whose problems the back-end takes none of.
+    skipped_problems : int
+        The problems of groups it ran whose bounds it does not take (infinite
+        ones).
+    raw_failures : dict
+        Raw solver -> how many of its calls raised.
+    raw_errors : dict
+        Raw solver -> the first exception's text, or None.
     """
 
     set_name: str
@@ -105,7 +145,7 @@ def _raw_difference(raw_tensions: np.ndarray | None, tensions: np.ndarray) -> fl
 class GroupTiming:
     """What :func:`run_group` measured on a group of K problems with R passes and J raw solvers.
 
-    Attributes
+    Parameters
     ----------
     results : list of AllocationResult
         The contender's answers of the first pass.

@@ -44,7 +44,27 @@ LATE_S = 1e-3
 
 @dataclass(frozen=True)
 class ServiceBenchSettings:
-    """Sizes of one ``taut bench --service`` run (``--quick`` shrinks them)."""
+    """Sizes of one ``taut bench --service`` run (``--quick`` shrinks them).
+
+    Parameters
+    ----------
+    backend : str
+        The back-end every session and the in-process allocator use.
+    ticks : int
+        Crane problems taken from the closed loop.
+    rounds : int
+        Passes over the ticks in the interleaved round trips (part 1).
+    throughput_seconds : float
+        Duration of each throughput run, s (part 2).
+    client_counts : tuple of int
+        Client processes of the throughput runs.
+    paced_seconds : float
+        Duration of each paced run, s (part 3).
+    paced_clients : tuple of int
+        Client processes of the paced runs.
+    rate_hz : float
+        Request rate of each paced client, Hz.
+    """
 
     backend: str = "daqp"
     ticks: int = 150
@@ -57,12 +77,38 @@ class ServiceBenchSettings:
 
     @classmethod
     def quick(cls, backend: str = "daqp") -> ServiceBenchSettings:
+        """The ``--quick`` sizes: 40 ticks, 5 rounds, 1 s throughput runs of 1 and 4 clients, one 2 s paced client.
+
+        Parameters
+        ----------
+        backend : str
+            The back-end.
+
+        Returns
+        -------
+        ServiceBenchSettings
+        """
         return cls(backend=backend, ticks=40, rounds=5, throughput_seconds=1.0, client_counts=(1, 4),
                    paced_seconds=2.0, paced_clients=(1,))
 
 
 def crane_problems(ticks: int) -> list[AllocationProblem]:
-    """``ticks`` consecutive 5x6 problems of the crane closed loop from t = 0.5 s (the bench set)."""
+    """``ticks`` consecutive 5x6 problems of the crane closed loop from t = 0.5 s (the bench set).
+
+    Parameters
+    ----------
+    ticks : int
+        How many.
+
+    Returns
+    -------
+    list of AllocationProblem
+
+    Raises
+    ------
+    RuntimeError
+        The set cannot be built here (no closed loop).
+    """
     from taut.bench.sets.trajectory import build
 
     problems = [item.problem for item in build("crane-trajectory", ticks, 0.5, 0).problems]
@@ -72,13 +118,34 @@ def crane_problems(ticks: int) -> list[AllocationProblem]:
 
 
 def fresh_copy(problem: AllocationProblem) -> AllocationProblem:
-    """The same problem as a new object: nothing cached from an earlier solve."""
+    """The same problem as a new object: nothing cached from an earlier solve.
+
+    Parameters
+    ----------
+    problem : AllocationProblem
+        The problem to copy.
+
+    Returns
+    -------
+    AllocationProblem
+    """
     return AllocationProblem(W=problem.W, w=problem.w, t_min=problem.t_min, t_max=problem.t_max,
                              weights=problem.weights, t_ref=problem.t_ref, terms=problem.terms)
 
 
 def summary_us(seconds: list[float] | np.ndarray) -> dict[str, float]:
-    """Median, p99, p99.9 and max of durations in s, in µs."""
+    """Median, p99, p99.9 and max of durations in s, in µs.
+
+    Parameters
+    ----------
+    seconds : list of float or ndarray
+        The durations, s.
+
+    Returns
+    -------
+    dict
+        ``median_us``, ``p99_us``, ``p999_us``, ``max_us`` and ``count``.
+    """
     values = np.asarray(seconds) * 1e6
     return {"median_us": float(np.median(values)), "p99_us": float(np.percentile(values, 99)),
             "p999_us": float(np.percentile(values, 99.9)), "max_us": float(values.max()), "count": int(values.size)}
@@ -90,7 +157,16 @@ def load_average() -> list[float]:
 
 
 def echo_server(endpoint: str, lifetime: float) -> None:
-    """A bare ROUTER that sends every message back (the transport's floor); stops after ``lifetime`` s."""
+    """A bare ROUTER that sends every message back (the transport's floor); stops after ``lifetime`` s.
+
+    Parameters
+    ----------
+    endpoint : str
+        Where to bind (``ipc://`` or loopback ``tcp://``); the bound endpoint is
+        printed on the first line.
+    lifetime : float
+        How long it serves, s.
+    """
     import zmq
 
     socket: zmq.Socket[bytes] = zmq.Context.instance().socket(zmq.ROUTER)
@@ -121,7 +197,24 @@ def _build_and_solve(allocator: Allocator, problem: AllocationProblem) -> Any:
 
 def round_trips(problems: list[AllocationProblem], endpoints: dict[str, str], echo_endpoint: str,
                 settings: ServiceBenchSettings) -> dict[str, Any]:
-    """Part 1: interleaved round trips (in-process, each endpoint, the echo), with a correctness check."""
+    """Part 1: interleaved round trips (in-process, each endpoint, the echo), with a correctness check.
+
+    Parameters
+    ----------
+    problems : list of AllocationProblem
+        The crane problems (:func:`crane_problems`).
+    endpoints : dict
+        Transport name (``ipc``, ``tcp``) -> a ``taut serve`` endpoint.
+    echo_endpoint : str
+        The echo server's endpoint.
+    settings : ServiceBenchSettings
+        The run's sizes.
+
+    Returns
+    -------
+    dict
+        Per path, the round-trip summary (:func:`summary_us`) and the overhead.
+    """
     import zmq
 
     from taut.service import Client
@@ -196,7 +289,22 @@ def round_trips(problems: list[AllocationProblem], endpoints: dict[str, str], ec
 
 
 def breakdown(problems: list[AllocationProblem], backend: str, repeats: int = 2000) -> dict[str, float]:
-    """Median µs of each step of one round trip, timed alone in this process (no transport)."""
+    """Median µs of each step of one round trip, timed alone in this process (no transport).
+
+    Parameters
+    ----------
+    problems : list of AllocationProblem
+        The crane problems (:func:`crane_problems`).
+    backend : str
+        The back-end.
+    repeats : int
+        Timed repetitions of each step.
+
+    Returns
+    -------
+    dict
+        Step name -> median, us.
+    """
     from taut.service.config import LimitsConfig
     from taut.service.dispatch import Dispatcher
     from taut.service.protocol import (
@@ -312,7 +420,22 @@ def _client_process(endpoint: str, backend: str, encoded: list[dict[str, Any]], 
 
 
 def paced_echo(echo_endpoint: str, problems: list[AllocationProblem], settings: ServiceBenchSettings) -> dict:
-    """The paced run's floor: the same schedule against the bare echo server (one client, this process)."""
+    """The paced run's floor: the same schedule against the bare echo server (one client, this process).
+
+    Parameters
+    ----------
+    echo_endpoint : str
+        The echo server's endpoint.
+    problems : list of AllocationProblem
+        The crane problems (:func:`crane_problems`).
+    settings : ServiceBenchSettings
+        The run's sizes.
+
+    Returns
+    -------
+    dict
+        The row of the paced table.
+    """
     import zmq
 
     from taut.service.protocol import pack, problem_fields, request
@@ -334,7 +457,20 @@ def paced_echo(echo_endpoint: str, problems: list[AllocationProblem], settings: 
 
 
 def paced_in_process(problems: list[AllocationProblem], settings: ServiceBenchSettings) -> dict:
-    """The same schedule calling ``Allocator.solve`` in this process: what the machine gives a paced solve."""
+    """The same schedule calling ``Allocator.solve`` in this process: what the machine gives a paced solve.
+
+    Parameters
+    ----------
+    problems : list of AllocationProblem
+        The crane problems (:func:`crane_problems`).
+    settings : ServiceBenchSettings
+        The run's sizes.
+
+    Returns
+    -------
+    dict
+        The row of the paced table.
+    """
     local = Allocator(settings.backend)
     current: list[AllocationProblem] = []
 
@@ -380,7 +516,22 @@ def _run_clients(endpoint: str, settings: ServiceBenchSettings, problems: list[A
 
 
 def throughput(endpoint: str, settings: ServiceBenchSettings, problems: list[AllocationProblem]) -> list[dict]:
-    """Part 2: replies per second with 1, 4, 16 client processes solving back to back."""
+    """Part 2: replies per second with 1, 4, 16 client processes solving back to back.
+
+    Parameters
+    ----------
+    endpoint : str
+        The server's endpoint.
+    settings : ServiceBenchSettings
+        The run's sizes.
+    problems : list of AllocationProblem
+        The crane problems (:func:`crane_problems`).
+
+    Returns
+    -------
+    list of dict
+        One row per client count.
+    """
     rows = []
     for count in settings.client_counts:
         load_before = load_average()
@@ -396,7 +547,22 @@ def throughput(endpoint: str, settings: ServiceBenchSettings, problems: list[All
 
 
 def paced(endpoint: str, settings: ServiceBenchSettings, problems: list[AllocationProblem]) -> list[dict]:
-    """Part 3: client processes paced at ``rate_hz``; replies later than 1 ms counted per run."""
+    """Part 3: client processes paced at ``rate_hz``; replies later than 1 ms counted per run.
+
+    Parameters
+    ----------
+    endpoint : str
+        The server's endpoint.
+    settings : ServiceBenchSettings
+        The run's sizes.
+    problems : list of AllocationProblem
+        The crane problems (:func:`crane_problems`).
+
+    Returns
+    -------
+    list of dict
+        One row per client count.
+    """
     rows = []
     for count in settings.paced_clients:
         load_before = load_average()
@@ -406,7 +572,19 @@ def paced(endpoint: str, settings: ServiceBenchSettings, problems: list[Allocati
 
 
 def run(settings: ServiceBenchSettings, log: Callable[[str], None] = print) -> dict[str, Any]:
-    """All three parts; returns the results (JSON-serialisable)."""
+    """All three parts; returns the results (JSON-serialisable).
+
+    Parameters
+    ----------
+    settings : ServiceBenchSettings
+        The run's sizes.
+    log : callable
+        Gets one line of progress at a time.
+
+    Returns
+    -------
+    dict
+    """
     from taut.service.process import ServerProcess
 
     problems = crane_problems(settings.ticks)
@@ -446,7 +624,17 @@ def run(settings: ServiceBenchSettings, log: Callable[[str], None] = print) -> d
 
 
 def report(results: dict[str, Any]) -> str:
-    """The results as Markdown tables."""
+    """The results as Markdown tables.
+
+    Parameters
+    ----------
+    results : dict
+        What :func:`run` returned.
+
+    Returns
+    -------
+    str
+    """
     trips = results["round_trips"]
     lines = [f"# taut serve benchmark ({results['backend']}, {results['problems']})", "",
              f"Machine: {results['machine']['cpu']}, {results['machine']['cores']} cores; load average "
@@ -493,7 +681,20 @@ def report(results: dict[str, Any]) -> str:
 
 
 def main(out: Path, settings: ServiceBenchSettings) -> int:
-    """Run, print the report, write ``service.json`` and ``service.md`` into ``out``."""
+    """Run, print the report, write ``service.json`` and ``service.md`` into ``out``.
+
+    Parameters
+    ----------
+    out : Path
+        The folder to write into.
+    settings : ServiceBenchSettings
+        The run's sizes.
+
+    Returns
+    -------
+    int
+        The exit status, 0.
+    """
     results = run(settings, log=lambda text: print(f"taut bench --service: {text}", file=sys.stderr))
     text = report(results)
     out.mkdir(parents=True, exist_ok=True)

@@ -25,10 +25,14 @@ class _Table(BaseModel):
 
 
 class RandomDenseSize(_Table):
+    """Size of the ``random-dense`` set."""
+
     per_shape: int = Field(ge=1, description="problems per (m, n) shape")
 
 
 class RedundancyTwoSize(_Table):
+    """Size of the ``n+2`` set (redundancy two)."""
+
     per_group: int = Field(ge=2, description="problems per group (trajectory ticks / random poses)")
 
 
@@ -38,48 +42,62 @@ _RATING = ("finite rating (N) replacing the scenario's t_max = inf, so that the 
 
 
 class TrajectorySize(_Table):
+    """Size of a recorded closed-loop set (``crane-trajectory``, ``paper-trajectory``)."""
+
     ticks: int = Field(ge=2, description="consecutive control ticks recorded")
     skip: float = Field(0.0, ge=0.0, description="s of closed loop run before recording starts")
     t_max: float | None = Field(None, gt=0.0, description=_RATING)
 
 
 class StaticGridSize(_Table):
+    """Size of the ``static-grid`` set: the reduced static problems over a grid of C positions."""
+
     grid: tuple[int, int] = Field(description="C positions along y_c and z_c (per-call set)")
     t_max: float | None = Field(None, gt=0.0, description=_RATING)
 
 
 class SpatialSize(_Table):
+    """Size of the ``spatial-8`` set (the 8-cable spatial robots along their paths)."""
+
     ticks: int = Field(ge=2, description="consecutive 10 ms ticks per robot along its path")
 
 
 class SetSizes(_Table):
-    random_dense: RandomDenseSize = Field(alias="random-dense")
-    n_plus_2: RedundancyTwoSize = Field(alias="n+2")
-    crane_trajectory: TrajectorySize = Field(alias="crane-trajectory")
-    paper_trajectory: TrajectorySize = Field(alias="paper-trajectory")
-    static_grid: StaticGridSize = Field(alias="static-grid")
-    spatial_8: SpatialSize = Field(alias="spatial-8")
+    """The ``[sets]`` table: the size of every problem set (keys are the sets' names)."""
+
+    random_dense: RandomDenseSize = Field(alias="random-dense", description="random dense problems per shape")
+    n_plus_2: RedundancyTwoSize = Field(alias="n+2", description="redundancy-two problems")
+    crane_trajectory: TrajectorySize = Field(alias="crane-trajectory", description="ticks of the crane's closed loop")
+    paper_trajectory: TrajectorySize = Field(alias="paper-trajectory", description="ticks of the paper robot's loop")
+    static_grid: StaticGridSize = Field(alias="static-grid", description="static problems over a grid of poses")
+    spatial_8: SpatialSize = Field(alias="spatial-8", description="ticks of the 8-cable spatial robots")
 
 
 class FastPath(_Table):
+    """The ``[fast_path]`` table: the allocator's per-call overhead and ``allocate_batch``."""
+
     repeats: int = Field(ge=1, description="passes over the trajectory set for the fast-path ratios")
     batch_size: int = Field(ge=1, description="problems per allocate_batch call")
     batch_repeats: int = Field(ge=1, description="timed allocate_batch calls (median reported)")
-    profile: bool = True
+    profile: bool = Field(True, description="also profile the fast path with cProfile (where the time goes)")
 
 
 class ClosedLoop(_Table):
+    """The ``[closed_loop]`` table: whole closed-loop runs per back-end."""
+
     scenario: str = Field(description="packaged scenario name, e.g. crane-reduced")
     duration: float = Field(gt=0.0, description="simulated s per back-end")
     backends: list[str] = Field(min_length=1, description="back-ends run in the loop (those chosen for the run)")
 
 
 class Suite(_Table):
-    name: str
-    description: str
-    seed: int
+    """One suite file: the sets, their sizes, the back-ends and objectives, repeats and budgets."""
+
+    name: str = Field(description="the suite's name (quick, full, ...), in the results")
+    description: str = Field(description="one line on what the suite is for")
+    seed: int = Field(description="seed of every generated set, so that a run is reproducible")
     repeats: int = Field(ge=1, description="passes per problem (median time kept)")
-    backends: list[str] | Literal["all"]
+    backends: list[str] | Literal["all"] = Field(description='back-end names, or "all" those installed')
     exclude: dict[str, str] = Field(default_factory=dict, description="back-end -> reason (with 'all')")
     repeats_override: dict[str, int] = Field(default_factory=dict, description="fewer passes for slow back-ends")
     backend_timeout_s: float = Field(gt=0.0, description="wall-time budget of one back-end over all sets, s")
@@ -87,9 +105,9 @@ class Suite(_Table):
                                   description="objectives each optimiser runs (those it declares); the sets' "
                                               "problems carry the 2-norm and are converted")
     p: float = Field(4.0, gt=1.0, description="exponent of the p-norm objective")
-    sets: SetSizes
-    fast_path: FastPath
-    closed_loop: ClosedLoop
+    sets: SetSizes = Field(description="the problem sets and their sizes")
+    fast_path: FastPath = Field(description="the fast-path measurements")
+    closed_loop: ClosedLoop = Field(description="the closed-loop runs")
 
     @field_validator("objectives")
     @classmethod

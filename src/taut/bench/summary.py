@@ -80,7 +80,18 @@ def summarize_run(run: Run) -> dict[str, Any]:
 
 
 def rounded(value: Any) -> Any:
-    """Floats to 5 significant digits (keeps results.json small), recursively; non-finite -> None."""
+    """Floats to 5 significant digits (keeps results.json small), recursively; non-finite -> None.
+
+    Parameters
+    ----------
+    value : Any
+        A float, or a dict, list or tuple of them (anything else is returned
+        as it is).
+
+    Returns
+    -------
+    Any
+    """
     if isinstance(value, float):
         return float(f"{value:.5g}") if math.isfinite(value) else None
     if isinstance(value, dict):
@@ -91,7 +102,17 @@ def rounded(value: Any) -> Any:
 
 
 def run_to_json(run: Run) -> dict[str, Any]:
-    """The run's summary and its per-problem columns (``group`` as an index into ``groups``), JSON-ready."""
+    """The run's summary and its per-problem columns (``group`` as an index into ``groups``), JSON-ready.
+
+    Parameters
+    ----------
+    run : Run
+        One back-end on one set in one mode.
+
+    Returns
+    -------
+    dict
+    """
     columns = asdict(run)
     header = {key: columns.pop(key) for key in ("set_name", "backend", "mode", "raw_names", "max_step",
                                                   "skipped_groups", "objective", "optimizer", "total_variation",

@@ -75,6 +75,17 @@ def _one_problem(m: int, n: int, feasible: bool, with_terms: bool,
 def build(per_shape: int, seed: int) -> ProblemSet:
     """``per_shape`` problems for each of :data:`SHAPES`, reproducible from ``seed``.
 
+    Parameters
+    ----------
+    per_shape : int
+        Problems per (m, n) shape.
+    seed : int
+        Seed of the generator.
+
+    Returns
+    -------
+    ProblemSet
+
     Raises
     ------
     RuntimeError

@@ -112,7 +112,19 @@ def _spatial(count: int, rng: np.random.Generator, start: int) -> list[BenchProb
 
 
 def build(per_group: int, seed: int) -> ProblemSet:
-    """``per_group`` problems in each of the four groups, reproducible from ``seed``."""
+    """``per_group`` problems in each of the four groups, reproducible from ``seed``.
+
+    Parameters
+    ----------
+    per_group : int
+        Problems per group.
+    seed : int
+        Seed of the generator.
+
+    Returns
+    -------
+    ProblemSet
+    """
     rng = np.random.default_rng(seed)
     planar = _planar(per_group, rng, 0)
     spatial = _spatial(per_group, rng, len(planar))

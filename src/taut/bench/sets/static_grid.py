@@ -29,7 +29,26 @@ Y_SPAN, Z_SPAN = (-1.0, 1.0), (-0.6, 0.6)   # m around the nominal C position
 
 @dataclass(frozen=True)
 class GridArrays:
-    """K stacked reduced static problems: ``W`` (K, 5, 6), ``w`` (K, 5), term rows ``a`` (K, 6), ``b`` (K,)."""
+    """K stacked reduced static problems of the crane over a grid of C positions.
+
+    Parameters
+    ----------
+    positions : ndarray
+        ``(K, 2)`` ``(y_c, z_c)`` of C, m (frame A).
+    W : ndarray
+        ``(K, 5, 6)`` reduced structure matrices (the psi_b row dropped, eq. 30).
+    w : ndarray
+        ``(K, 5)`` static wrenches (gravity), N and N m.
+    a : ndarray
+        ``(K, 6)`` the dropped psi_b rows of the full structure matrix: the
+        term rows.
+    b : ndarray
+        ``(K,)`` their targets, the psi_b components of the static wrench, N m.
+    rho : float
+        Weight of the psi_b term (the controller's ``rho``; 0: no term).
+    t_min, t_max : float
+        Tension bounds, N.
+    """
 
     positions: np.ndarray
     W: np.ndarray
@@ -41,7 +60,17 @@ class GridArrays:
     t_max: float
 
     def problem(self, k: int) -> AllocationProblem:
-        """Problem k as an :class:`AllocationProblem`."""
+        """Problem k as an :class:`AllocationProblem`.
+
+        Parameters
+        ----------
+        k : int
+            Index of the grid point.
+
+        Returns
+        -------
+        AllocationProblem
+        """
         terms = (QuadraticTerm(self.a[k], float(self.b[k]), self.rho),) if self.rho > 0.0 else ()
         return AllocationProblem(W=self.W[k], w=self.w[k], t_min=self.t_min, t_max=self.t_max, terms=terms)
 
