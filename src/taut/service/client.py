@@ -127,6 +127,13 @@ class Client:
     def request(self, op: str, **fields: Any) -> dict[str, Any]:
         """Send one request and wait for its reply; returns the reply's map.
 
+        Parameters
+        ----------
+        op : str
+            The operation (``open``, ``solve``, ``reset``, ``close``, ``info``, ...).
+        **fields
+            The operation's fields (:mod:`taut.service.protocol`).
+
         Raises
         ------
         ServiceUnavailable
@@ -201,6 +208,15 @@ class RemoteSession:
     """A session on the server: solve, reset, close, reopen.
 
     Use :meth:`Client.open_session` to make one.
+
+    Parameters
+    ----------
+    client : Client
+        The connection its requests go through.
+    settings : dict
+        The allocator settings it is opened with (``backend``, ...).
+    n, m : int or None
+        Cables and wrench rows declared at open (None: any size).
     """
 
     def __init__(self, client: Client, settings: dict[str, Any], n: int | None, m: int | None) -> None:
@@ -226,6 +242,16 @@ class RemoteSession:
 
     def solve(self, problem: AllocationProblem) -> AllocationResult:
         """Allocate on the server, as ``Allocator.solve(problem)`` does in-process.
+
+        Parameters
+        ----------
+        problem : AllocationProblem
+            The problem (tensions in N).
+
+        Returns
+        -------
+        AllocationResult
+            The server's verified result, as in-process.
 
         Raises
         ------

@@ -56,8 +56,8 @@ class ServerConfig(SettingsTable):
     """The whole ``server.toml``."""
 
     bind: str = Field(DEFAULT_BIND, description="ZeroMQ endpoint: ipc://PATH or tcp://HOST:PORT")
-    limits: LimitsConfig = Field(default_factory=LimitsConfig)
-    curve: CurveConfig | None = None
+    limits: LimitsConfig = Field(default_factory=LimitsConfig, description="what one server accepts")
+    curve: CurveConfig | None = Field(None, description="CURVE keys (required off loopback unless --insecure)")
 
     @field_validator("bind")
     @classmethod
@@ -68,6 +68,15 @@ class ServerConfig(SettingsTable):
 
 def endpoint_host(endpoint: str) -> str | None:
     """The host of a ``tcp://HOST:PORT`` endpoint, None for ``ipc://``.
+
+    Parameters
+    ----------
+    endpoint : str
+        A ZeroMQ endpoint.
+
+    Returns
+    -------
+    str or None
 
     Raises
     ------
@@ -85,7 +94,17 @@ def endpoint_host(endpoint: str) -> str | None:
 
 
 def is_loopback(endpoint: str) -> bool:
-    """True for ``ipc://`` and for tcp on 127.0.0.0/8, ::1 or ``localhost``; False for ``*`` or any other host."""
+    """True for ``ipc://`` and for tcp on 127.0.0.0/8, ::1 or ``localhost``; False for ``*`` or any other host.
+
+    Parameters
+    ----------
+    endpoint : str
+        A ZeroMQ endpoint.
+
+    Returns
+    -------
+    bool
+    """
     host = endpoint_host(endpoint)
     if host is None:
         return True
@@ -102,6 +121,19 @@ def parse_server_config(data: dict[str, Any], source: str = "<server config>",
                         folder: Path | None = None) -> ServerConfig:
     """Validate a parsed ``server.toml``; relative key paths are taken from ``folder``.
 
+    Parameters
+    ----------
+    data : dict
+        The parsed document.
+    source : str
+        Where it came from, for messages.
+    folder : Path, optional
+        The folder relative key paths are taken from (None: as given).
+
+    Returns
+    -------
+    ServerConfig
+
     Raises
     ------
     ConfigError
@@ -117,6 +149,15 @@ def parse_server_config(data: dict[str, Any], source: str = "<server config>",
 
 def load_server_config(path: str | Path | None) -> ServerConfig:
     """Read ``server.toml`` (the defaults without a path).
+
+    Parameters
+    ----------
+    path : str or Path or None
+        The file; relative key paths in it are taken from its folder.
+
+    Returns
+    -------
+    ServerConfig
 
     Raises
     ------

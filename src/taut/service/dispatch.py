@@ -43,7 +43,18 @@ class Dispatcher:
         }
 
     def handle(self, payload: bytes) -> bytes:
-        """The reply to one request payload (never raises)."""
+        """The reply to one request payload (never raises).
+
+        Parameters
+        ----------
+        payload : bytes
+            One MessagePack request.
+
+        Returns
+        -------
+        bytes
+            The MessagePack reply (an error reply for a bad request).
+        """
         self._received = time.perf_counter()
         request_id = None
         try:

@@ -28,6 +28,11 @@ def generate_keys(folder: str | Path) -> dict[str, Path]:
     ``client.key_secret`` and ``authorized_clients/client.key``; the secret
     files are readable by their owner only.
 
+    Parameters
+    ----------
+    folder : str or Path
+        Where to write them.
+
     Returns
     -------
     dict
@@ -63,6 +68,20 @@ def generate_keys(folder: str | Path) -> dict[str, Path]:
 def load_key_pair(path: str | Path, field: str, secret: bool) -> tuple[bytes, bytes | None]:
     """(public, secret) keys of a certificate file; ``secret`` demands the secret half.
 
+    Parameters
+    ----------
+    path : str or Path
+        The certificate file.
+    field : str
+        The config key that named it, for messages.
+    secret : bool
+        Whether the secret key is required.
+
+    Returns
+    -------
+    public, secret : bytes
+        ``secret`` is None when the file has none and none is required.
+
     Raises
     ------
     ConfigError
@@ -83,6 +102,21 @@ def secure_server_socket(context: zmq.Context, socket: zmq.Socket, server_secret
     """Make ``socket`` a CURVE server that admits only the clients in ``authorized_clients``.
 
     Returns the running authenticator (stop it when the socket closes).
+
+    Parameters
+    ----------
+    context : zmq.Context
+        The socket's context (the authenticator runs in it).
+    socket : zmq.Socket
+        The server socket, not yet bound.
+    server_secret_key : Path
+        The server's secret certificate file.
+    authorized_clients : Path
+        The folder of the admitted clients' public ``*.key`` files.
+
+    Returns
+    -------
+    zmq.auth.thread.ThreadAuthenticator
 
     Raises
     ------

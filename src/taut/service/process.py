@@ -44,6 +44,16 @@ class ServerProcess:
     def start(self, timeout: float = 30.0) -> ServerProcess:
         """Start the server and wait until it listens; sets :attr:`endpoint`.
 
+        Parameters
+        ----------
+        timeout : float
+            How long to wait for it to listen, s.
+
+        Returns
+        -------
+        ServerProcess
+            Itself.
+
         Raises
         ------
         RuntimeError
@@ -71,7 +81,20 @@ class ServerProcess:
         return self.log_path.read_text(errors="replace")
 
     def stop(self, sig: int = signal.SIGTERM, timeout: float = 20.0) -> int:
-        """Send ``sig`` and return the exit code (killed if it does not exit within ``timeout`` s)."""
+        """Send ``sig`` and return the exit code (killed if it does not exit within ``timeout`` s).
+
+        Parameters
+        ----------
+        sig : int
+            The signal to send (SIGTERM: a clean stop).
+        timeout : float
+            How long to wait before killing it, s.
+
+        Returns
+        -------
+        int
+            The server's exit code.
+        """
         if self.process is None:
             raise RuntimeError("the server was never started")
         if self.process.poll() is None:

@@ -65,7 +65,19 @@ _FLOAT64_LE = np.dtype("<f8")
 
 
 def refuse(code: str, message: str) -> RequestRefused:
-    """The exception for an error reply (``code`` must be one of :data:`ERROR_CODES`)."""
+    """The exception for an error reply (``code`` must be one of :data:`ERROR_CODES`).
+
+    Parameters
+    ----------
+    code : str
+        One of :data:`ERROR_CODES`.
+    message : str
+        One line for the client.
+
+    Returns
+    -------
+    RequestRefused
+    """
     assert code in ERROR_CODES, code
     return RequestRefused(code, " ".join(message.split()))  # one line, whatever the cause said
 
@@ -80,6 +92,15 @@ def _numpy_scalar(value: Any) -> Any:
 def pack(message: Mapping[str, Any]) -> bytes:
     """MessagePack bytes of a message (floats as float64, text as str, bytes as bin, numpy scalars as numbers).
 
+    Parameters
+    ----------
+    message : Mapping
+        The message (text keys).
+
+    Returns
+    -------
+    bytes
+
     Raises
     ------
     TypeError
@@ -90,6 +111,17 @@ def pack(message: Mapping[str, Any]) -> bytes:
 
 def unpack(payload: bytes, max_bytes: int) -> dict[str, Any]:
     """Decode one payload frame into a map with text keys.
+
+    Parameters
+    ----------
+    payload : bytes
+        The frame.
+    max_bytes : int
+        The largest payload accepted.
+
+    Returns
+    -------
+    dict
 
     Raises
     ------
@@ -134,7 +166,17 @@ def _kind(value: Any) -> str:
 
 
 def request_id(message: Mapping[str, Any]) -> int | str | None:
-    """The ``id`` a reply echoes: an int, a text of at most 64 characters, or nil (else nil)."""
+    """The ``id`` a reply echoes: an int, a text of at most 64 characters, or nil (else nil).
+
+    Parameters
+    ----------
+    message : Mapping
+        The decoded request.
+
+    Returns
+    -------
+    int or str or None
+    """
     value = message.get("id")
     if isinstance(value, bool):
         return None
@@ -145,6 +187,15 @@ def request_id(message: Mapping[str, Any]) -> int | str | None:
 
 def operation(message: Mapping[str, Any]) -> str:
     """Check ``v``, ``id`` and ``op`` of a request; return ``op``.
+
+    Parameters
+    ----------
+    message : Mapping
+        The decoded request.
+
+    Returns
+    -------
+    str
 
     Raises
     ------
@@ -165,7 +216,22 @@ def operation(message: Mapping[str, Any]) -> str:
 
 
 def check_keys(message: Mapping[str, Any], op: str, allowed: tuple[str, ...]) -> None:
-    """Refuse (``bad-field``) any key of the request besides v, op, id and ``allowed``."""
+    """Refuse (``bad-field``) any key of the request besides v, op, id and ``allowed``.
+
+    Parameters
+    ----------
+    message : Mapping
+        The decoded request.
+    op : str
+        Its operation, for the message.
+    allowed : tuple of str
+        The operation's own fields.
+
+    Raises
+    ------
+    RequestRefused
+        ``bad-field``, naming the key.
+    """
     for key in message:
         if key not in _ENVELOPE and key not in allowed:
             raise refuse("bad-field", f"{op}.{key}: unknown key (a {op} request takes "
@@ -173,7 +239,24 @@ def check_keys(message: Mapping[str, Any], op: str, allowed: tuple[str, ...]) ->
 
 
 def session_field(message: Mapping[str, Any], op: str) -> str:
-    """The ``session`` id of a reset/close/solve request."""
+    """The ``session`` id of a reset/close/solve request.
+
+    Parameters
+    ----------
+    message : Mapping
+        The decoded request.
+    op : str
+        Its operation, for the message.
+
+    Returns
+    -------
+    str
+
+    Raises
+    ------
+    RequestRefused
+        ``bad-field`` when there is no text ``session``.
+    """
     if op != "solve":
         check_keys(message, op, ("session",))
     value = message.get("session")
@@ -184,7 +267,25 @@ def session_field(message: Mapping[str, Any], op: str) -> str:
 
 
 def open_fields(message: Mapping[str, Any], limits: LimitsConfig) -> tuple[dict[str, Any], int | None, int | None]:
-    """``settings`` (validated later by the Allocator's own model), ``n`` and ``m`` of an open request."""
+    """``settings`` (validated later by the Allocator's own model), ``n`` and ``m`` of an open request.
+
+    Parameters
+    ----------
+    message : Mapping
+        The decoded request.
+    limits : LimitsConfig
+        The server's limits (sizes ``n``, ``m``).
+
+    Returns
+    -------
+    settings : dict
+    n, m : int or None
+
+    Raises
+    ------
+    RequestRefused
+        ``bad-field`` or ``too-large``.
+    """
     check_keys(message, "open", ("settings", "n", "m"))
     settings = message.get("settings", {})
     if not isinstance(settings, dict):
@@ -205,13 +306,39 @@ def open_fields(message: Mapping[str, Any], limits: LimitsConfig) -> tuple[dict[
 
 
 def encode_array(array: np.ndarray) -> dict[str, Any]:
-    """The protocol map of a float array: shape and raw little-endian float64 bytes, row-major."""
+    """The protocol map of a float array: shape and raw little-endian float64 bytes, row-major.
+
+    Parameters
+    ----------
+    array : ndarray
+        Any float array.
+
+    Returns
+    -------
+    dict
+        ``{"shape": [...], "data": bytes}``.
+    """
     values = np.ascontiguousarray(array, dtype=_FLOAT64_LE)
     return {"shape": list(values.shape), "data": values.tobytes()}
 
 
 def decode_array(value: Any, field: str, ndim: int, largest: tuple[float, ...]) -> FloatArray:
     """A float64 array from its protocol map, checked against ``ndim`` and the largest size per axis.
+
+    Parameters
+    ----------
+    value : Any
+        The array map (``shape``, ``data``).
+    field : str
+        The field's name, for messages.
+    ndim : int
+        The dimensions it must have.
+    largest : tuple of float
+        The largest size per axis (``inf``: no limit).
+
+    Returns
+    -------
+    ndarray
 
     Raises
     ------
@@ -262,6 +389,17 @@ def _number_or_vector(value: Any, field: str, largest: int) -> float | FloatArra
 
 def solve_problem(message: Mapping[str, Any], limits: LimitsConfig) -> AllocationProblem:
     """The :class:`AllocationProblem` of a solve request.
+
+    Parameters
+    ----------
+    message : Mapping
+        The decoded request.
+    limits : LimitsConfig
+        The server's size limits.
+
+    Returns
+    -------
+    AllocationProblem
 
     Raises
     ------
@@ -319,7 +457,17 @@ def _number_or_array(value: Any) -> float | dict[str, Any]:
 
 def problem_fields(problem: AllocationProblem) -> dict[str, Any]:
     """The solve request fields of a problem (the inverse of :func:`solve_problem`; the objective only when it
-    is not the default 2-norm, so that a 2-norm request is what it always was)."""
+    is not the default 2-norm, so that a 2-norm request is what it always was).
+
+    Parameters
+    ----------
+    problem : AllocationProblem
+        The problem.
+
+    Returns
+    -------
+    dict
+    """
     fields: dict[str, Any] = {
         "W": encode_array(problem.W),
         "w": encode_array(problem.w),
@@ -370,13 +518,32 @@ RESULT_FIELDS = tuple(name for name in inspect.signature(AllocationResult).param
 
 
 def result_fields(result: AllocationResult) -> dict[str, Any]:
-    """The solve reply fields of an :class:`AllocationResult` (arrays as array maps, status as text)."""
+    """The solve reply fields of an :class:`AllocationResult` (arrays as array maps, status as text).
+
+    Parameters
+    ----------
+    result : AllocationResult
+        A verified result.
+
+    Returns
+    -------
+    dict
+    """
     return {name: result.status.value if name == "status" else _plain(getattr(result, name))
             for name in RESULT_FIELDS}
 
 
 def result_from_reply(reply: Mapping[str, Any]) -> AllocationResult:
     """The :class:`AllocationResult` of a solve reply (client side; fields it does not know are ignored).
+
+    Parameters
+    ----------
+    reply : Mapping
+        The decoded solve reply.
+
+    Returns
+    -------
+    AllocationResult
 
     Raises
     ------
@@ -389,16 +556,54 @@ def result_from_reply(reply: Mapping[str, Any]) -> AllocationResult:
 
 
 def request(op: str, request_id: int | str | None = None, **fields: Any) -> dict[str, Any]:
-    """A request map: ``v``, ``op``, ``id`` and the operation's fields."""
+    """A request map: ``v``, ``op``, ``id`` and the operation's fields.
+
+    Parameters
+    ----------
+    op : str
+        The operation.
+    request_id : int or str or None
+        The id the reply echoes.
+    **fields
+        The operation's fields.
+
+    Returns
+    -------
+    dict
+    """
     return {"v": PROTOCOL_VERSION, "op": op, "id": request_id, **fields}
 
 
 def reply(request_id: int | str | None, **fields: Any) -> bytes:
-    """A successful reply's bytes."""
+    """A successful reply's bytes.
+
+    Parameters
+    ----------
+    request_id : int or str or None
+        The request's id, echoed.
+    **fields
+        The reply's fields.
+
+    Returns
+    -------
+    bytes
+    """
     return pack({"v": PROTOCOL_VERSION, "id": request_id, "ok": True, **fields})
 
 
 def error_reply(request_id: int | str | None, error: RequestRefused) -> bytes:
-    """An error reply's bytes: ``ok`` false, ``code`` and a one-line ``message``."""
+    """An error reply's bytes: ``ok`` false, ``code`` and a one-line ``message``.
+
+    Parameters
+    ----------
+    request_id : int or str or None
+        The request's id, echoed.
+    error : RequestRefused
+        The refusal (its ``code`` and message).
+
+    Returns
+    -------
+    bytes
+    """
     return pack({"v": PROTOCOL_VERSION, "id": request_id, "ok": False, "code": error.code,
                  "message": error.message})

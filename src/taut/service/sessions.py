@@ -35,17 +35,20 @@ FORGOTTEN_IDS = 4096
 class Session:
     """One client's allocator and what the server knows about it.
 
-    Attributes
+    Parameters
     ----------
     id : str
         Random 128-bit id in hex (what the client sends with every request).
     allocator : Allocator
+        The session's own allocator (its warm start and rate limit state).
     settings : dict
         The settings it was opened with (for ``info`` and the log).
     n, m : int or None
         Cables and wrench rows declared at open; problems of other sizes are refused.
     last_used : float
         ``time.monotonic()`` of its last request, s.
+    solves : int
+        Solve requests it has answered.
     """
 
     id: str
@@ -84,6 +87,17 @@ class SessionTable:
     def open(self, settings: dict[str, Any], n: int | None, m: int | None) -> Session:
         """Build an Allocator from ``settings`` and register it.
 
+        Parameters
+        ----------
+        settings : dict
+            Allocator settings (``backend``, ...).
+        n, m : int or None
+            Cables and wrench rows the session will take (None: any).
+
+        Returns
+        -------
+        Session
+
         Raises
         ------
         RequestRefused
@@ -114,6 +128,15 @@ class SessionTable:
     def get(self, session_id: str) -> Session:
         """The open session of that id, marked as used now.
 
+        Parameters
+        ----------
+        session_id : str
+            The session's id.
+
+        Returns
+        -------
+        Session
+
         Raises
         ------
         RequestRefused
@@ -129,7 +152,15 @@ class SessionTable:
         return session
 
     def close(self, session_id: str, reason: str = "closed by its client") -> None:
-        """Close one session (``unknown-session`` if there is none of that id)."""
+        """Close one session (``unknown-session`` if there is none of that id).
+
+        Parameters
+        ----------
+        session_id : str
+            The session's id.
+        reason : str
+            For the log and for later requests of that id.
+        """
         session = self.get(session_id)
         self._drop(session, reason)
 
@@ -150,6 +181,12 @@ class SessionTable:
         return len(idle)
 
     def close_all(self, reason: str) -> None:
-        """Close every session (server shutdown)."""
+        """Close every session (server shutdown).
+
+        Parameters
+        ----------
+        reason : str
+            For the log.
+        """
         for session in list(self._sessions.values()):
             self._drop(session, reason)

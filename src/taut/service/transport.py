@@ -55,6 +55,13 @@ SWEEP_S = 1.0
 def check_security(config: ServerConfig, insecure: bool) -> None:
     """Refuse a non-loopback endpoint without CURVE keys unless ``insecure``.
 
+    Parameters
+    ----------
+    config : ServerConfig
+        The server's settings.
+    insecure : bool
+        ``--insecure``: allow it.
+
     Raises
     ------
     ConfigError
@@ -66,7 +73,18 @@ def check_security(config: ServerConfig, insecure: bool) -> None:
 
 
 def envelope_and_payload(frames: list[bytes]) -> tuple[list[bytes], bytes | None]:
-    """Split a ROUTER message into the envelope to answer to and the payload (None if malformed)."""
+    """Split a ROUTER message into the envelope to answer to and the payload (None if malformed).
+
+    Parameters
+    ----------
+    frames : list of bytes
+        The frames received.
+
+    Returns
+    -------
+    envelope : list of bytes
+    payload : bytes or None
+    """
     if len(frames) == 2:
         return frames[:1], frames[1]
     if len(frames) == 3 and frames[1] == b"":
@@ -100,7 +118,13 @@ class Server:
         self._stop_reason: str | None = None
 
     def stop(self, reason: str = "stop requested") -> None:
-        """Ask the loop to stop after the request in hand (safe from a signal handler or another thread)."""
+        """Ask the loop to stop after the request in hand (safe from a signal handler or another thread).
+
+        Parameters
+        ----------
+        reason : str
+            For the log.
+        """
         self._stop_reason = self._stop_reason or reason
 
     def _on_signal(self, number: int, frame: FrameType | None) -> None:
@@ -177,6 +201,15 @@ class Server:
 
 def serve(config: ServerConfig, insecure: bool = False, stop_after: float | None = None) -> int:
     """Run a server until SIGINT/SIGTERM (or ``stop_after`` s); returns the exit code.
+
+    Parameters
+    ----------
+    config : ServerConfig
+        The server's settings.
+    insecure : bool
+        Allow a non-loopback endpoint without CURVE keys.
+    stop_after : float, optional
+        Stop by itself after this many s.
 
     Raises
     ------
