@@ -36,7 +36,7 @@ from taut.sweep.spec import RandomTable, SweepFile, WorkspaceSettings
 class Cell:
     """One cell: its index in the sweep, its axis values, and (workspace) the poses it covers.
 
-    Attributes
+    Parameters
     ----------
     index : int
         Position in the sweep's cell list (the part file ``cell-<index>.parquet``).
@@ -61,7 +61,7 @@ class Cell:
 class Plan:
     """A validated sweep: its cells and what every worker needs to run them.
 
-    Attributes
+    Parameters
     ----------
     sweep : SweepFile
     cells : list of Cell
@@ -78,7 +78,17 @@ class Plan:
 
 
 def sample(table: RandomTable) -> list[dict[str, Any]]:
-    """The sample's points, axis key -> value, in the order drawn (same seed, same points)."""
+    """The sample's points, axis key -> value, in the order drawn (same seed, same points).
+
+    Parameters
+    ----------
+    table : RandomTable
+        The ``[random]`` table.
+
+    Returns
+    -------
+    list of dict
+    """
     keys = list(table.axes)
     if table.method == "latin-hypercube":
         from scipy.stats import qmc
@@ -90,7 +100,18 @@ def sample(table: RandomTable) -> list[dict[str, Any]]:
 
 
 def parameter_points(sweep: SweepFile) -> list[dict[str, Any]]:
-    """Axis values of every parameter point: the grid's combinations, each crossed with the sample."""
+    """Axis values of every parameter point: the grid's combinations, each crossed with the sample.
+
+    Parameters
+    ----------
+    sweep : SweepFile
+        The validated sweep file.
+
+    Returns
+    -------
+    list of dict
+        Dotted key -> value, one map per point.
+    """
     grid = [dict(zip(sweep.grid, combination)) for combination in itertools.product(*sweep.grid.values())]
     if sweep.random is None:
         return grid
@@ -112,7 +133,17 @@ def _describe(values: Mapping[str, Any]) -> str:
 
 
 def scenario_location(sweep: SweepFile) -> str:
-    """The base scenario: a file next to the sweep file, else what :func:`taut.config.scenario_path` finds."""
+    """The base scenario: a file next to the sweep file, else what :func:`taut.config.scenario_path` finds.
+
+    Parameters
+    ----------
+    sweep : SweepFile
+        The validated sweep file.
+
+    Returns
+    -------
+    str
+    """
     assert sweep.scenario is not None  # SweepFile requires it for closed-loop sweeps
     beside = sweep.base_folder() / sweep.scenario
     return str(beside) if beside.is_file() else sweep.scenario
@@ -120,6 +151,19 @@ def scenario_location(sweep: SweepFile) -> str:
 
 def cell_config(plan: Plan, cell: Cell, labels: Mapping[str, str] | None = None) -> ScenarioConfig:
     """The validated scenario of a closed-loop cell (what ``taut simulate --set`` would run).
+
+    Parameters
+    ----------
+    plan : Plan
+        The sweep's plan (its base scenario).
+    cell : Cell
+        The cell.
+    labels : Mapping, optional
+        Dotted key -> where it was set (``<file> [grid]``, ...), for messages.
+
+    Returns
+    -------
+    ScenarioConfig
 
     Raises
     ------
@@ -131,6 +175,15 @@ def cell_config(plan: Plan, cell: Cell, labels: Mapping[str, str] | None = None)
 
 def plan(sweep: SweepFile) -> Plan:
     """Every cell of ``sweep``, each one's settings validated.
+
+    Parameters
+    ----------
+    sweep : SweepFile
+        The validated sweep file.
+
+    Returns
+    -------
+    Plan
 
     Raises
     ------
@@ -164,6 +217,21 @@ def _overrides(sweep: SweepFile, values: Mapping[str, Any]) -> dict[str, Any]:
 def workspace_settings(base: Mapping[str, Any], overrides: Mapping[str, Any], source: str = "<sweep>",
                        labels: Mapping[str, str] | None = None) -> WorkspaceSettings:
     """The ``[workspace]`` table with a cell's overrides, validated.
+
+    Parameters
+    ----------
+    base : Mapping
+        The sweep's ``[workspace]`` table.
+    overrides : Mapping
+        The cell's keys (top-level keys of ``[workspace]`` only).
+    source : str
+        The sweep file, for messages.
+    labels : Mapping, optional
+        Dotted key -> where it was set (``<file> [grid]``, ...), for messages.
+
+    Returns
+    -------
+    WorkspaceSettings
 
     Raises
     ------

@@ -37,7 +37,13 @@ def _count(text: str) -> int:
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    """Options of ``taut sweep``."""
+    """Options of ``taut sweep``.
+
+    Parameters
+    ----------
+    parser : argparse.ArgumentParser
+        The ``sweep`` sub-command's parser.
+    """
     parser.add_argument("sweep", help="sweep file (TOML), or a packaged sweep: sea-states")
     parser.add_argument("--out", default=None, help="sweep folder: part files, sweep.parquet, figures "
                                                     "(default: runs/<sweep name>)")
@@ -53,7 +59,18 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def main(args: argparse.Namespace) -> int:
-    """Run the sweep; see the module docstring for the exit codes."""
+    """Run the sweep; see the module docstring for the exit codes.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed options.
+
+    Returns
+    -------
+    int
+        The exit code.
+    """
     def fail(message: str) -> int:
         print(f"taut sweep: error: {message}".replace("\n", " "), file=sys.stderr)
         return EXIT_USAGE

@@ -54,7 +54,7 @@ WORKER_WAIT = 120.0
 class SweepRun:
     """What one call of :func:`run_sweep` did.
 
-    Attributes
+    Parameters
     ----------
     total : int
         Cells of the sweep.
@@ -82,7 +82,19 @@ class SweepRun:
 
 
 def task_of(plan: Plan, cell: Cell) -> ClosedLoopTask | WorkspaceTask:
-    """What a worker needs to run ``cell``: plain data, no file it has to find (but those the scenario names)."""
+    """What a worker needs to run ``cell``: plain data, no file it has to find (but those the scenario names).
+
+    Parameters
+    ----------
+    plan : Plan
+        The sweep's plan.
+    cell : Cell
+        The cell.
+
+    Returns
+    -------
+    ClosedLoopTask or WorkspaceTask
+    """
     if plan.sweep.kind == "closed-loop":
         return ClosedLoopTask(cell.index, plan.document, plan.source, cell.overrides)
     assert plan.sweep.workspace is not None  # SweepFile requires it for workspace sweeps
@@ -116,6 +128,19 @@ def _taut_version() -> str:
 
 def start_client(workers: int | None = None, scheduler: str | None = None) -> tuple[Client, LocalCluster | None]:
     """A Dask client: on a new local cluster (``workers`` processes, default one per core) or on ``scheduler``.
+
+    Parameters
+    ----------
+    workers : int, optional
+        Worker processes of a local cluster (default: one per core).
+    scheduler : str, optional
+        The address of a running scheduler instead of a local cluster.
+
+    Returns
+    -------
+    client : distributed.Client
+    cluster : distributed.LocalCluster or None
+        The local cluster, to close with the client (None with ``scheduler``).
 
     Raises
     ------

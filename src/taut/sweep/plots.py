@@ -37,6 +37,17 @@ MAX_LEVELS = 24
 def figure_values(table: pa.Table, plot: PlotSpec) -> np.ndarray:
     """One number per row of ``table``: the column ``plot.figure``, or its list columns reduced.
 
+    Parameters
+    ----------
+    table : pyarrow.Table
+        The sweep's table.
+    plot : PlotSpec
+        The plot's settings.
+
+    Returns
+    -------
+    ndarray
+
     Raises
     ------
     ConfigError
@@ -96,7 +107,17 @@ def _title(plot: PlotSpec) -> str:
 
 
 def file_name(plot: PlotSpec) -> str:
-    """The PNG's name: the plot's ``file``, or one made of its kind, figure and axes."""
+    """The PNG's name: the plot's ``file``, or one made of its kind, figure and axes.
+
+    Parameters
+    ----------
+    plot : PlotSpec
+        The plot's settings.
+
+    Returns
+    -------
+    str
+    """
     if plot.file:
         return plot.file if plot.file.endswith(".png") else f"{plot.file}.png"
     stem = "-".join([plot.kind, plot.figure, *([plot.reduce] if plot.reduce else []), plot.x, plot.y])
@@ -106,6 +127,13 @@ def file_name(plot: PlotSpec) -> str:
 def heatmap_grid(table: pa.Table, plot: PlotSpec) -> tuple[list[str], list[str], np.ndarray, np.ndarray]:
     """The numbers of a heat map: x labels, y labels, the statistic per square (NaN without a completed
     cell; rows y, columns x) and the count of failed cells per square.
+
+    Parameters
+    ----------
+    table : pyarrow.Table
+        The sweep's table.
+    plot : PlotSpec
+        The plot's settings.
 
     Raises
     ------
@@ -128,7 +156,21 @@ def heatmap_grid(table: pa.Table, plot: PlotSpec) -> tuple[list[str], list[str],
 
 
 def heatmap(table: pa.Table, plot: PlotSpec, path: Path) -> Path:
-    """A heat map of ``plot.statistic`` of the figure over the completed cells of each (x, y) square."""
+    """A heat map of ``plot.statistic`` of the figure over the completed cells of each (x, y) square.
+
+    Parameters
+    ----------
+    table : pyarrow.Table
+        The sweep's table.
+    plot : PlotSpec
+        The plot's settings.
+    path : Path
+        The PNG file to write.
+
+    Returns
+    -------
+    Path
+    """
     import matplotlib
 
     matplotlib.use("Agg")
@@ -160,7 +202,21 @@ def heatmap(table: pa.Table, plot: PlotSpec, path: Path) -> Path:
 
 
 def quantile_bands(table: pa.Table, plot: PlotSpec, path: Path) -> Path:
-    """Along ``plot.x``: the middle quantile of the figure and a band between the outer two, one per y value."""
+    """Along ``plot.x``: the middle quantile of the figure and a band between the outer two, one per y value.
+
+    Parameters
+    ----------
+    table : pyarrow.Table
+        The sweep's table.
+    plot : PlotSpec
+        The plot's settings.
+    path : Path
+        The PNG file to write.
+
+    Returns
+    -------
+    Path
+    """
     import matplotlib
 
     matplotlib.use("Agg")
@@ -199,6 +255,19 @@ def quantile_bands(table: pa.Table, plot: PlotSpec, path: Path) -> Path:
 
 def plot_sweep(table: pa.Table, sweep: SweepFile, folder: Path) -> list[Path]:
     """Every figure the sweep file asks for, written to ``folder``.
+
+    Parameters
+    ----------
+    table : pyarrow.Table
+        The sweep's table.
+    sweep : SweepFile
+        The sweep file (its ``plots``).
+    folder : Path
+        Where to write them.
+
+    Returns
+    -------
+    list of Path
 
     Raises
     ------

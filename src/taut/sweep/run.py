@@ -32,7 +32,19 @@ COMPLETED, FAILED = "completed", "failed"
 
 @dataclass(frozen=True)
 class ClosedLoopTask:
-    """A closed-loop cell as sent to a worker: the base scenario as data, and the cell's overrides."""
+    """A closed-loop cell as sent to a worker: the base scenario as data, and the cell's overrides.
+
+    Parameters
+    ----------
+    index : int
+        The cell's index.
+    document : dict
+        The base scenario, ``extends`` resolved.
+    source : str
+        The scenario file it came from (relative paths in it are from there).
+    overrides : dict
+        Dotted key -> value, the cell's settings.
+    """
 
     index: int
     document: dict[str, Any]
@@ -42,7 +54,17 @@ class ClosedLoopTask:
 
 @dataclass(frozen=True)
 class WorkspaceTask:
-    """A workspace cell as sent to a worker: validated settings (as data) and the flat pose range."""
+    """A workspace cell as sent to a worker: validated settings (as data) and the flat pose range.
+
+    Parameters
+    ----------
+    index : int
+        The cell's index.
+    settings : dict
+        The cell's :class:`~taut.sweep.spec.WorkspaceSettings` as data.
+    poses : tuple of int
+        ``(start, stop)`` of the cell's poses in the flat grid.
+    """
 
     index: int
     settings: dict[str, Any]
@@ -53,7 +75,7 @@ class WorkspaceTask:
 class CellOutcome:
     """What a worker sends back for one cell.
 
-    Attributes
+    Parameters
     ----------
     index : int
     status : str
@@ -84,7 +106,19 @@ class CellOutcome:
 
 
 def flatten(summary: dict[str, Any], prefix: str = "") -> dict[str, Any]:
-    """A summary as scalar columns: ``{"a": [1, 2], "b": {"c": 3}}`` -> ``{"a[0]": 1, "a[1]": 2, "b.c": 3}``."""
+    """A summary as scalar columns: ``{"a": [1, 2], "b": {"c": 3}}`` -> ``{"a[0]": 1, "a[1]": 2, "b.c": 3}``.
+
+    Parameters
+    ----------
+    summary : dict
+        A run's summary.
+    prefix : str
+        Prefix of the column names.
+
+    Returns
+    -------
+    dict
+    """
     out: dict[str, Any] = {}
     for key, value in summary.items():
         name = f"{prefix}{key}"
@@ -136,6 +170,16 @@ def _closed_loop(task: ClosedLoopTask) -> tuple[dict[str, Any], str]:
 def workspace_grid(settings: Any) -> tuple[Any, Any]:
     """The robot and the grid of positions of a workspace cell's :class:`~taut.sweep.spec.WorkspaceSettings`.
 
+    Parameters
+    ----------
+    settings : WorkspaceSettings
+        The cell's settings.
+
+    Returns
+    -------
+    robot : SpatialRobot
+    grid : PositionGrid
+
     Raises
     ------
     RobotModelError, WorkspaceError, FileNotFoundError
@@ -153,7 +197,17 @@ def workspace_grid(settings: Any) -> tuple[Any, Any]:
 
 
 def euler_rotations(rotation: list[float] | list[list[float]]) -> np.ndarray:
-    """Euler XYZ angles in degrees (one triple or a list) as a (K, 3, 3) orientation set."""
+    """Euler XYZ angles in degrees (one triple or a list) as a (K, 3, 3) orientation set.
+
+    Parameters
+    ----------
+    rotation : list of float or list of list of float
+        ``[a, b, c]`` or a list of them, deg (``R = Rx(a) Ry(b) Rz(c)``).
+
+    Returns
+    -------
+    ndarray
+    """
     from scipy.spatial.transform import Rotation
 
     angles = np.array(rotation if rotation and isinstance(rotation[0], list) else [rotation], dtype=float)

@@ -85,7 +85,18 @@ class RandomAxis(SettingsTable):
         return self
 
     def value(self, u: float) -> Any:
-        """The axis value at ``u`` in [0, 1) (a quantile of the axis' distribution)."""
+        """The axis value at ``u`` in [0, 1) (a quantile of the axis' distribution).
+
+        Parameters
+        ----------
+        u : float
+            In [0, 1).
+
+        Returns
+        -------
+        Any
+            A choice, an int, or a float in ``[low, high]``.
+        """
         if self.choices is not None:
             return self.choices[min(int(u * len(self.choices)), len(self.choices) - 1)]
         assert self.low is not None and self.high is not None  # checked by _range
@@ -101,7 +112,8 @@ class RandomTable(SettingsTable):
     """``samples`` points drawn over ``axes`` by Latin hypercube (scipy.stats.qmc) or plain uniform sampling."""
 
     samples: int = Field(ge=1, description="points in the sample")
-    method: Literal["latin-hypercube", "uniform"] = Field("latin-hypercube")
+    method: Literal["latin-hypercube", "uniform"] = Field(
+        "latin-hypercube", description="latin-hypercube (scipy.stats.qmc, stratified) or uniform (independent draws)")
     seed: int = Field(0, ge=0, description="seed of the sample (the same seed gives the same points)")
     axes: dict[str, RandomAxis] = Field(description="dotted key -> range or choices")
 
@@ -162,7 +174,8 @@ class WorkspaceSettings(SettingsTable):
     wrench_box: list[float] | None = Field(None, description="half-widths of a wrench box, N and N m")
     t_min: float | None = Field(None, description="lower tension limit of every cable, N (default: the robot's)")
     t_max: float | None = Field(None, description="upper tension limit, N (default: the robot's)")
-    method: Literal["auto", "exact", "lp"] = Field("auto")
+    method: Literal["auto", "exact", "lp"] = Field(
+        "auto", description="exact (the compiled kernel, r <= 2), lp (HiGHS per pose), or auto: exact where it applies")
 
     @field_validator("bounds")
     @classmethod
@@ -206,7 +219,7 @@ class SweepFile(SettingsTable):
     """The whole sweep file (module docstring)."""
 
     name: str = Field("", description="default: the file's stem")
-    description: str = ""
+    description: str = Field("", description="one line on what the sweep studies")
     kind: Literal["closed-loop", "workspace"] = Field("closed-loop",
                                                        description="closed-loop runs, or workspace chunks")
     scenario: str | None = Field(None, description="closed-loop: packaged scenario or scenario file")
@@ -214,8 +227,8 @@ class SweepFile(SettingsTable):
     chunk: int = Field(50_000, ge=1, description="workspace: poses per cell")
     fixed: dict[str, Any] = Field(default_factory=dict, alias="set", description="dotted key -> fixed value")
     grid: dict[str, list[Any]] = Field(default_factory=dict, description="dotted key -> values")
-    random: RandomTable | None = None
-    plots: list[PlotSpec] = Field(default_factory=list)
+    random: RandomTable | None = Field(None, description="a random sample of axes, crossed with the grid")
+    plots: list[PlotSpec] = Field(default_factory=list, description="figures drawn from the table")
     source: str = Field("<sweep>", exclude=True, description="the file it was read from")
 
     @model_validator(mode="before")
@@ -276,7 +289,20 @@ class SweepFile(SettingsTable):
         return Path(self.source).parent if self.source != "<sweep>" else Path(".")
 
     def absolute(self, key: str, value: Any) -> Any:
-        """``value`` of ``key`` with a relative path made relative to the sweep file (path keys only)."""
+        """``value`` of ``key`` with a relative path made relative to the sweep file (path keys only).
+
+        Parameters
+        ----------
+        key : str
+            The dotted key (path keys: ``robot.file``, ``ship.csv``, ``ship.rao`` of a closed-loop sweep;
+            ``robot``, ``cables`` of a workspace sweep, made relative only where that file exists).
+        value : Any
+            Its value.
+
+        Returns
+        -------
+        Any
+        """
         if self.kind == "closed-loop":
             path_keys = {".".join(parts) for parts in PATH_KEYS}
         else:
@@ -316,6 +342,15 @@ def _flatten(table: Mapping[str, Any], prefix: str, leaf_is_list: bool) -> dict[
 def sweep_path(name_or_path: str | Path) -> Path:
     """A sweep file: a path, or the name of a packaged sweep (``sea-states``).
 
+    Parameters
+    ----------
+    name_or_path : str or Path
+        A path or a packaged sweep's name.
+
+    Returns
+    -------
+    Path
+
     Raises
     ------
     ConfigError
@@ -325,7 +360,16 @@ def sweep_path(name_or_path: str | Path) -> Path:
 
 
 def load_sweep(name_or_path: str | Path) -> SweepFile:
-    """Read and validate a sweep file (its cells are validated by :func:`taut.sweep.cells.sweep_cells`).
+    """Read and validate a sweep file (its cells are validated by :func:`taut.sweep.cells.plan`).
+
+    Parameters
+    ----------
+    name_or_path : str or Path
+        A sweep file, or a packaged sweep's name.
+
+    Returns
+    -------
+    SweepFile
 
     Raises
     ------

@@ -37,7 +37,24 @@ scenario = "crane-reduced"
 
 
 def measure(workers: int, cells: int, duration: float, folder: Path) -> dict[str, Any]:
-    """One sweep of ``cells`` cells of ``duration`` s on a new local cluster of ``workers`` processes."""
+    """One sweep of ``cells`` cells of ``duration`` s on a new local cluster of ``workers`` processes.
+
+    Parameters
+    ----------
+    workers : int
+        Worker processes.
+    cells : int
+        Closed-loop cells.
+    duration : float
+        Simulated time per cell, s.
+    folder : Path
+        Where to write the sweep file and its output.
+
+    Returns
+    -------
+    dict
+        Workers, cells, simulated and wall time of the sweep.
+    """
     from taut.sweep.cells import plan
     from taut.sweep.engine import run_sweep, start_client
     from taut.sweep.spec import load_sweep
@@ -74,7 +91,18 @@ def measure(workers: int, cells: int, duration: float, folder: Path) -> dict[str
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Run the benchmark; see the module docstring."""
+    """Run the benchmark; see the module docstring.
+
+    Parameters
+    ----------
+    argv : list of str, optional
+        The arguments (default: ``sys.argv[1:]``).
+
+    Returns
+    -------
+    int
+        The exit code.
+    """
     parser = argparse.ArgumentParser(prog="python -m taut.sweep.speed", description=__doc__.split("\n\n")[0])
     parser.add_argument("--cells", type=int, default=64)
     parser.add_argument("--duration", type=float, default=5.0, help="simulated seconds per cell")

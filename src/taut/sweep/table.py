@@ -57,7 +57,17 @@ _PART = re.compile(r"^cell-(\d{6,})\.parquet$")
 
 
 def part_name(index: int) -> str:
-    """File name of a cell's part file."""
+    """File name of a cell's part file.
+
+    Parameters
+    ----------
+    index : int
+        The cell's index.
+
+    Returns
+    -------
+    str
+    """
     return f"cell-{index:06d}.parquet"
 
 
@@ -69,7 +79,19 @@ def _column_value(value: Any) -> Any:
 
 
 def row(cell: Cell, outcome: CellOutcome) -> dict[str, Any]:
-    """The table row of a cell (module docstring for the columns)."""
+    """The table row of a cell (module docstring for the columns).
+
+    Parameters
+    ----------
+    cell : Cell
+        The cell.
+    outcome : CellOutcome
+        What its run gave.
+
+    Returns
+    -------
+    dict
+    """
     out: dict[str, Any] = {"cell": cell.index}
     out.update({key: _column_value(value) for key, value in cell.values.items()})
     if cell.chunk is not None:
@@ -81,7 +103,17 @@ def row(cell: Cell, outcome: CellOutcome) -> dict[str, Any]:
 
 
 def identity(plan: Plan) -> dict[str, Any]:
-    """What makes a sweep the same sweep for ``--resume`` (plots, name and description may change)."""
+    """What makes a sweep the same sweep for ``--resume`` (plots, name and description may change).
+
+    Parameters
+    ----------
+    plan : Plan
+        The sweep.
+
+    Returns
+    -------
+    dict
+    """
     from taut import __version__
 
     settings = plan.sweep.model_dump(mode="json", by_alias=True, exclude={"plots", "name", "description"})
@@ -115,6 +147,17 @@ class SweepStore:
         """Prepare the folder for ``plan`` and return the cells already done (empty unless ``resume``).
 
         A folder whose sweep recorded no cell yet is taken as empty.
+
+        Parameters
+        ----------
+        plan : Plan
+            The sweep to run.
+        resume : bool
+            ``--resume``: keep the cells already done.
+
+        Returns
+        -------
+        set of int
 
         Raises
         ------
@@ -159,7 +202,20 @@ class SweepStore:
         return done
 
     def record(self, cell: Cell, outcome: CellOutcome) -> Path:
-        """Write a finished cell's row (and its poses), each file atomically; the row last."""
+        """Write a finished cell's row (and its poses), each file atomically; the row last.
+
+        Parameters
+        ----------
+        cell : Cell
+            The cell.
+        outcome : CellOutcome
+            What its run gave.
+
+        Returns
+        -------
+        Path
+            The row's part file.
+        """
         import pyarrow as pa
         import pyarrow.parquet as pq
 
@@ -186,7 +242,17 @@ class SweepStore:
 
 
 def concatenate(paths: Iterable[Path]) -> pa.Table:
-    """Part files as one table; a column missing from a file is null there, integers meet floats as floats."""
+    """Part files as one table; a column missing from a file is null there, integers meet floats as floats.
+
+    Parameters
+    ----------
+    paths : iterable of Path
+        Parquet part files.
+
+    Returns
+    -------
+    pyarrow.Table
+    """
     import pyarrow as pa
     import pyarrow.parquet as pq
 
@@ -197,7 +263,17 @@ def concatenate(paths: Iterable[Path]) -> pa.Table:
 
 
 def read_table(folder: str | Path) -> pa.Table:
-    """The table of a sweep folder, from its part files (complete for an interrupted sweep too)."""
+    """The table of a sweep folder, from its part files (complete for an interrupted sweep too).
+
+    Parameters
+    ----------
+    folder : str or Path
+        A sweep's output folder.
+
+    Returns
+    -------
+    pyarrow.Table
+    """
     return SweepStore(folder).read()
 
 
