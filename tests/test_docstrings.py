@@ -14,10 +14,16 @@ public members are the functions, class and static methods and (cached)
 properties it defines itself; inherited ones are checked on the class that
 defines them.  The compiled kernels (numba dispatchers, see
 :mod:`taut.jit`) are functions too: their Python source carries the docstring.
+
+An enumeration or a protocol class has no constructor of its own: the
+signature numpydoc sees is ``Enum``'s functional API or typing's placeholder
+``(*args, **kwargs)``, so only its docstring is required (its members are
+documented there, its methods are checked like any other).
 """
 
 from __future__ import annotations
 
+import enum
 import functools
 import importlib
 import inspect
@@ -69,6 +75,7 @@ def _public_objects() -> list[tuple[str, object]]:
 
 
 OBJECTS = _public_objects()
+BY_NAME = dict(OBJECTS)
 
 
 def test_the_walk_sees_the_whole_package() -> None:
@@ -92,14 +99,17 @@ def test_the_walk_sees_the_whole_package() -> None:
 @pytest.mark.parametrize("name", [name for name, obj in OBJECTS
                                   if not (inspect.isclass(obj) and issubclass(obj, BaseModel))])
 def test_docstring_matches_signature(name: str) -> None:
-    errors = [f"{code}: {message}" for code, message in validate(name)["errors"] if code in CHECKED]
+    obj = BY_NAME[name]
+    borrowed_signature = inspect.isclass(obj) and (issubclass(obj, enum.Enum) or getattr(obj, "_is_protocol", False))
+    checked = ("GL08",) if borrowed_signature else CHECKED
+    errors = [f"{code}: {message}" for code, message in validate(name)["errors"] if code in checked]
     assert not errors, f"{name}: " + "; ".join(errors)
 
 
 @pytest.mark.parametrize("name", [name for name, obj in OBJECTS
                                   if inspect.isclass(obj) and issubclass(obj, BaseModel)])
 def test_settings_models_describe_every_field(name: str) -> None:
-    model = dict(OBJECTS)[name]
+    model = BY_NAME[name]
     assert model.__doc__, f"{name} has no docstring"
     undescribed = [field for field, info in model.model_fields.items() if not info.description]
     assert not undescribed, f"{name}: fields without a description: {undescribed}"
