@@ -53,7 +53,8 @@ def measure(workers: int, cells: int, duration: float, folder: Path) -> dict[str
     Returns
     -------
     dict
-        Workers, cells, simulated and wall time of the sweep.
+        Wall time, cells per minute, simulated s per wall s, failed cells, load and the
+        workers' busy shares.
     """
     from taut.sweep.cells import plan
     from taut.sweep.engine import run_sweep, start_client
