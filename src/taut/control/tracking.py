@@ -62,7 +62,7 @@ SPATIAL_COORDINATES = ("x", "y", "z", "rx", "ry", "rz")
 class TrackingPoint:
     """The robot at one tick as a tracking law sees it.
 
-    Attributes
+    Parameters
     ----------
     error, error_rate, feedforward : (n,) arrays
         ``e`` (m, rad), ``e'`` (m/s, rad/s), the feed-forward acceleration (m/s^2, rad/s^2).

@@ -220,7 +220,7 @@ def discretise(spectrum: WaveSpectrum, n_components: int,
 class ResponseTable:
     """Response amplitude operators of frame A's sway, heave and roll, per unit wave amplitude.
 
-    Attributes
+    Parameters
     ----------
     omega : (K,) array
         Wave frequencies, rad/s, strictly increasing.

@@ -251,7 +251,7 @@ class RigidMotion:
     """A frame's pose and its first two time derivatives at one instant: a spatial platform's reference
     (in the base frame), or the base frame's own motion (in the inertial frame).
 
-    Attributes
+    Parameters
     ----------
     time : float
         s.

@@ -358,7 +358,7 @@ class SpatialDynamics:
 class Payload:
     """A point mass the platform carries from ``pick`` to ``place`` (s).
 
-    Attributes
+    Parameters
     ----------
     mass : float
         kg, >= 0.

@@ -67,7 +67,7 @@ INTERRUPTED = "interrupted"
 class RunResult:
     """Outcome of :func:`run_closed_loop`.
 
-    Attributes
+    Parameters
     ----------
     log : SimulationLog
     summary : dict

@@ -67,7 +67,7 @@ _READ_ERRORS = (OSError, EOFError, ValueError, KeyError, zipfile.BadZipFile, zli
 class SimulationLog:
     """Arrays of a run (one row per tick) and its metadata.
 
-    Attributes
+    Parameters
     ----------
     arrays : mapping of str -> array
         Per-tick fields (see the module docstring).  A log read from

@@ -76,7 +76,7 @@ DEFAULT_CHUNK = 8192
 class FeasibilityResult:
     """Per-pose outcome of :func:`wrench_feasible`.
 
-    Attributes
+    Parameters
     ----------
     feasible : (N,) bool
         ``margin >= 0``: some tensions within the limits produce the wrench

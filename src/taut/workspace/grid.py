@@ -100,7 +100,7 @@ class PositionGrid:
 class GridWorkspace:
     """The wrench-feasible workspace of a robot on a :class:`PositionGrid`.
 
-    Attributes
+    Parameters
     ----------
     robot : SpatialRobot
     grid : PositionGrid
