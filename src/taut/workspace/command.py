@@ -26,7 +26,13 @@ FORMATS = ("csv", "parquet")            # taut.workspace.export.FORMATS
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    """Options of ``taut workspace``."""
+    """Options of ``taut workspace``.
+
+    Parameters
+    ----------
+    parser : argparse.ArgumentParser
+        The ``workspace`` sub-command's parser.
+    """
     parser.add_argument("robot", help="packaged spatial robot (cogiro, ipanema3, caroca, cable_robot_simulator), "
                                       "a robot TOML file, or a CASPR *_bodies.xml (with --cables)")
     parser.add_argument("--cables", type=Path, default=None, help="CASPR *_cables.xml (when ROBOT is a bodies file)")
@@ -78,7 +84,18 @@ def _numbers(option: str, tokens: list[str] | None, count: int) -> np.ndarray | 
 
 
 def main(args: argparse.Namespace) -> int:
-    """Run the analysis; see the module docstring for the exit codes."""
+    """Run the analysis; see the module docstring for the exit codes.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed options.
+
+    Returns
+    -------
+    int
+        The exit code.
+    """
     import numpy as np
     from scipy.spatial.transform import Rotation
     from tqdm import tqdm

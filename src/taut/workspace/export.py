@@ -22,8 +22,21 @@ FORMATS = ("csv", "parquet")
 
 
 def plain(value: Any) -> Any:
-    """``value`` with numpy scalars/arrays as Python data and non-finite floats as ``"inf"``,
-    ``"-inf"`` or ``None`` (NaN), so that it is strict JSON."""
+    """``value`` as strict JSON data.
+
+    Numpy scalars and arrays become Python data, non-finite floats ``"inf"``,
+    ``"-inf"`` or ``None`` (NaN); dicts, lists and tuples are converted
+    recursively.
+
+    Parameters
+    ----------
+    value : Any
+        A summary value.
+
+    Returns
+    -------
+    Any
+    """
     if isinstance(value, dict):
         return {str(k): plain(v) for k, v in value.items()}
     if isinstance(value, (list, tuple)):
@@ -45,15 +58,45 @@ def plain(value: Any) -> Any:
 
 
 def write_summary(summary: dict[str, Any], path: Path) -> Path:
-    """Write ``summary`` as indented strict JSON (see :func:`plain`)."""
+    """Write ``summary`` as indented strict JSON (see :func:`plain`).
+
+    Parameters
+    ----------
+    summary : dict
+        The summary.
+    path : Path
+        The JSON file.
+
+    Returns
+    -------
+    Path
+    """
     path.write_text(json.dumps(plain(summary), indent=2, allow_nan=False) + "\n")
     return path
 
 
 def write_table(columns: dict[str, np.ndarray], path: Path, fmt: str = "csv",
                 summary: dict[str, Any] | None = None) -> Path:
-    """Write equal-length columns to ``path`` as CSV (header row; booleans ``true``/``false``,
-    floats in shortest round-trip form, ``inf``/``-inf``) or Parquet.
+    """Write equal-length columns to ``path`` as CSV or Parquet.
+
+    CSV: a header row; booleans ``true``/``false``, floats in shortest
+    round-trip form, ``inf``/``-inf``.
+
+    Parameters
+    ----------
+    columns : dict
+        Column name -> (N,) array.
+    path : Path
+        The file.
+    fmt : {"csv", "parquet"}
+        The format.
+    summary : dict, optional
+        Stored as JSON under the Parquet schema's metadata key ``taut.summary``
+        (not written to a CSV file).
+
+    Returns
+    -------
+    Path
 
     Raises
     ------

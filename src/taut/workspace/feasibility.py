@@ -108,6 +108,7 @@ class FeasibilityResult:
 
     @property
     def fraction_feasible(self) -> float:
+        """Share of the poses that are feasible, in [0, 1] (NaN for no poses)."""
         return float(np.mean(self.feasible)) if self.feasible.size else float("nan")
 
 

@@ -40,7 +40,17 @@ DEFAULT_CELLS = 100_000
 
 @dataclass(frozen=True, eq=False)
 class PositionGrid:
-    """Cubic cells of edge ``step`` (m) from ``lower`` (m, base frame), ``shape`` cells per axis."""
+    """Cubic cells of edge ``step`` from ``lower``, ``shape`` cells per axis.
+
+    Parameters
+    ----------
+    lower : ndarray
+        (3,) lower corner of the grid, m (base frame).
+    step : float
+        Cell edge, m.
+    shape : tuple of int
+        Cells along x, y, z.
+    """
 
     lower: FloatArray
     step: float
@@ -48,9 +58,21 @@ class PositionGrid:
 
     @classmethod
     def covering(cls, lower: ArrayLike, upper: ArrayLike, step: float | None = None) -> PositionGrid:
-        """The cells of edge ``step`` that cover the box ``[lower, upper]`` (its upper side rounded up
-        to whole cells); ``step=None``: about ``DEFAULT_CELLS`` cells, the step rounded to two
-        significant digits.
+        """The cells of edge ``step`` that cover the box ``[lower, upper]``.
+
+        The box's upper side is rounded up to whole cells; ``step=None`` gives
+        about ``DEFAULT_CELLS`` cells, the step rounded to two significant digits.
+
+        Parameters
+        ----------
+        lower, upper : array_like
+            (3,) corners of the box, m (base frame).
+        step : float, optional
+            Cell edge, m.
+
+        Returns
+        -------
+        PositionGrid
 
         Raises
         ------
@@ -73,14 +95,17 @@ class PositionGrid:
 
     @property
     def upper(self) -> FloatArray:
+        """(3,) upper corner of the grid, m (base frame)."""
         return self.lower + self.step * np.array(self.shape)
 
     @property
     def size(self) -> int:
+        """Number of cells."""
         return int(np.prod(self.shape))
 
     @property
     def cell_volume(self) -> float:
+        """Volume of one cell, m^3."""
         return self.step ** 3
 
     def axes(self) -> tuple[FloatArray, FloatArray, FloatArray]:
@@ -89,8 +114,20 @@ class PositionGrid:
         return x, y, z
 
     def positions(self, start: int = 0, stop: int | None = None) -> FloatArray:
-        """Cell centres ``start..stop`` (default: all), (count, 3), x slowest and z fastest (the order of
-        ``reshape(shape)``)."""
+        """Cell centres ``start..stop``, x slowest and z fastest (the order of ``reshape(shape)``).
+
+        Parameters
+        ----------
+        start : int
+            First flat cell index.
+        stop : int, optional
+            One past the last (default: all cells).
+
+        Returns
+        -------
+        ndarray
+            (count, 3), m (base frame).
+        """
         index = np.arange(start, self.size if stop is None else min(stop, self.size))
         cells = np.stack(np.unravel_index(index, self.shape), axis=1)
         return self.lower + self.step * (cells + 0.5)
@@ -187,7 +224,18 @@ class GridWorkspace:
 
 
 def default_bounds(robot: SpatialRobot) -> tuple[FloatArray, FloatArray]:
-    """The frame anchors' bounding box, extended down to the floor ``z = 0`` (m)."""
+    """The frame anchors' bounding box, extended down to the floor ``z = 0`` (m).
+
+    Parameters
+    ----------
+    robot : SpatialRobot
+        The robot.
+
+    Returns
+    -------
+    lower, upper : ndarray
+        (3,) each, m (base frame).
+    """
     lower = robot.frame_anchors.min(axis=0)
     upper = robot.frame_anchors.max(axis=0)
     lower[2] = min(lower[2], 0.0)
@@ -248,6 +296,15 @@ def grid_workspace(robot: SpatialRobot, grid: PositionGrid, rotations: ArrayLike
 
 def orientation_array(rotations: ArrayLike | None) -> FloatArray:
     """An orientation set as a (K, 3, 3) array of rotations (default: the identity alone).
+
+    Parameters
+    ----------
+    rotations : array_like or None
+        One (3, 3) rotation or a (K, 3, 3) stack (platform frame to base frame).
+
+    Returns
+    -------
+    ndarray
 
     Raises
     ------

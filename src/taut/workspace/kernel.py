@@ -274,8 +274,27 @@ def _pose_margin(W, w, t_lo, t_hi, tensions, multipliers, particular, basis, a, 
 
 @njit(cache=True)
 def capacity_margins(W, w, t_lo, t_hi, margin, tensions, multipliers, status):
-    """Fill ``margin`` (P,), ``tensions`` (P, n), ``multipliers`` (P, n), ``status`` (P,) for
-    structure matrices ``W`` (P, m, n) with n - m <= 2, wrenches ``w`` (P, m), bounds (n,)."""
+    """Exact capacity margins of P poses with redundancy n - m <= 2, written into the output arrays.
+
+    Parameters
+    ----------
+    W : ndarray
+        (P, m, n) structure matrices.
+    w : ndarray
+        (P, m) wrenches, N and N m.
+    t_lo, t_hi : ndarray
+        (n,) tension bounds, N (finite).
+    margin : ndarray
+        (P,) output: the largest ``s`` (N) with ``t_lo + s <= T <= t_hi - s``.
+    tensions : ndarray
+        (P, n) output: the tensions at the optimum, N.
+    multipliers : ndarray
+        (P, n) output: the active constraints' multipliers as a cable-space
+        vector ``z`` (module docstring).
+    status : ndarray
+        (P,) integer output: ``SOLVED``, ``UNBOUNDED``, ``SINGULAR`` or
+        ``NO_VERTEX`` per pose.
+    """
     m, n = W.shape[1], W.shape[2]
     r = n - m
     particular, basis = np.empty(n), np.empty((n, r))

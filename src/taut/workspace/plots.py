@@ -23,6 +23,17 @@ def draw_robot(ax: Axes3D, robot: SpatialRobot, pose: Pose, label_cable: int | N
     """Frame anchors, cables and the platform (the hull of its anchors) at ``pose`` on a 3-D axis.
 
     ``label_cable`` (index) annotates that cable's ``a_i``, ``b_i`` and ``u_i``.
+
+    Parameters
+    ----------
+    ax : Axes3D
+        Where to draw.
+    robot : SpatialRobot
+        The robot.
+    pose : Pose
+        The platform's pose (base frame).
+    label_cable : int, optional
+        Index of the cable to annotate.
     """
     platform = robot.anchor_points(pose)
     frame = robot.frame_anchors
@@ -52,7 +63,15 @@ def _frame_axes(ax: Axes3D, origin: np.ndarray, rotation: np.ndarray, length: fl
 
 
 def equal_box(ax: Axes3D, points: np.ndarray) -> None:
-    """Axis limits around ``points`` with equal scales, labelled in m."""
+    """Axis limits around ``points`` with equal scales, labelled in m.
+
+    Parameters
+    ----------
+    ax : Axes3D
+        The axis.
+    points : ndarray
+        (K, 3) points to show, m.
+    """
     low, high = points.min(axis=0), points.max(axis=0)
     ax.set_box_aspect(tuple(np.maximum(high - low, 1e-3)))
     ax.set_xlim(low[0], high[0])
@@ -64,7 +83,21 @@ def equal_box(ax: Axes3D, points: np.ndarray) -> None:
 
 
 def conventions_figure(robot: SpatialRobot, pose: Pose, path: Path) -> Path:
-    """The robot at ``pose`` with the base and platform frames and one cable's vectors labelled."""
+    """The robot at ``pose`` with the base and platform frames and one cable's vectors labelled.
+
+    Parameters
+    ----------
+    robot : SpatialRobot
+        The robot.
+    pose : Pose
+        Its pose.
+    path : Path
+        The PNG file to write.
+
+    Returns
+    -------
+    Path
+    """
     fig = Figure(figsize=(11, 5))
     ax = fig.add_subplot(1, 2, 1, projection="3d")
     draw_robot(ax, robot, pose, label_cable=0)
@@ -93,7 +126,21 @@ def conventions_figure(robot: SpatialRobot, pose: Pose, path: Path) -> Path:
 
 
 def slices_figure(workspace: GridWorkspace, path: Path, count: int = 4) -> Path:
-    """Horizontal slices of the capacity margin (infeasible cells grey) at ``count`` heights."""
+    """Horizontal slices of the capacity margin (infeasible cells grey) at ``count`` heights.
+
+    Parameters
+    ----------
+    workspace : GridWorkspace
+        The computed workspace.
+    path : Path
+        The PNG file to write.
+    count : int
+        How many heights.
+
+    Returns
+    -------
+    Path
+    """
     grid = workspace.grid
     z = grid.axes()[2]
     levels = sorted({int(k) for k in np.linspace(0, grid.shape[2] - 1, count + 2)[1:-1].round()})
@@ -122,7 +169,21 @@ def slices_figure(workspace: GridWorkspace, path: Path, count: int = 4) -> Path:
 
 
 def view_3d_figure(workspace: GridWorkspace, path: Path, max_points: int = 20000) -> Path:
-    """The workspace's boundary cells in 3-D (coloured by height) with the robot at the feasible centroid."""
+    """The workspace's boundary cells in 3-D (coloured by height) with the robot at the feasible centroid.
+
+    Parameters
+    ----------
+    workspace : GridWorkspace
+        The computed workspace.
+    path : Path
+        The PNG file to write.
+    max_points : int
+        At most this many boundary cells are drawn (a seeded random subset).
+
+    Returns
+    -------
+    Path
+    """
     feasible = workspace.feasible
     boundary = feasible & ~ndimage.binary_erosion(feasible, border_value=0)
     points = workspace.grid.positions()[boundary.ravel()]
@@ -144,7 +205,18 @@ def view_3d_figure(workspace: GridWorkspace, path: Path, max_points: int = 20000
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Redraw the docs figures (CoGiRo's conventions and its workspace at the home orientation)."""
+    """Redraw the docs figures (CoGiRo's conventions and its workspace at the home orientation).
+
+    Parameters
+    ----------
+    argv : list of str, optional
+        The arguments (default: ``sys.argv[1:]``).
+
+    Returns
+    -------
+    int
+        The exit code.
+    """
     from taut.robots.loader import load_robot
     from taut.workspace.grid import PositionGrid, default_bounds, grid_workspace
 

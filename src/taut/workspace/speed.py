@@ -44,7 +44,26 @@ def _positions(robot: SpatialRobot, count: int, order: str) -> np.ndarray:
 
 
 def measure(robot: SpatialRobot, positions: np.ndarray, lp_count: int, rounds: int, lp_all: bool) -> dict[str, Any]:
-    """Interleaved timings and verdict agreement (module docstring)."""
+    """Interleaved timings and verdict agreement (module docstring).
+
+    Parameters
+    ----------
+    robot : SpatialRobot
+        The robot.
+    positions : ndarray
+        (N, 3) positions of the platform, m (base frame).
+    lp_count : int
+        Poses the LP is timed on per round.
+    rounds : int
+        Rounds (they alternate which method goes first).
+    lp_all : bool
+        Also one LP pass over every pose.
+
+    Returns
+    -------
+    dict
+        Timings (s, poses per second) and the verdicts' agreement.
+    """
     rotation = np.eye(3)
     wrench = robot.static_wrench(Pose(positions, rotation))
     subset = np.linspace(0, len(positions) - 1, lp_count).round().astype(int)
@@ -85,6 +104,18 @@ def measure(robot: SpatialRobot, positions: np.ndarray, lp_count: int, rounds: i
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Run the measurement with the options of the module docstring and print (or write) the result as JSON.
+
+    Parameters
+    ----------
+    argv : list of str, optional
+        The arguments (default: ``sys.argv[1:]``).
+
+    Returns
+    -------
+    int
+        The exit code, 0.
+    """
     parser = argparse.ArgumentParser(prog="python -m taut.workspace.speed", description=__doc__.split("\n\n")[0])
     parser.add_argument("--robot", default="cogiro")
     parser.add_argument("--poses", type=int, default=100_000)
