@@ -104,7 +104,7 @@ def measure(robot: SpatialRobot, positions: np.ndarray, lp_count: int, rounds: i
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Run the measurement with the options of the module docstring and print (or write) the result as JSON.
+    """Run the measurement with the options of the module docstring, print a summary, and write the JSON to ``--out``.
 
     Parameters
     ----------
