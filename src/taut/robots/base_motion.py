@@ -26,6 +26,17 @@ class BaseMotion:
 
     Use :meth:`still` or :meth:`sinusoids`, or pass signals (e.g. the recorded
     splines of :mod:`taut.robots.ship`) per axis; a missing axis is motionless.
+
+    Parameters
+    ----------
+    **signals : AxisSignal
+        One per axis named ``x``, ``y``, ``z`` (m) or ``roll``, ``pitch``,
+        ``yaw`` (rad); a missing axis is motionless.
+
+    Raises
+    ------
+    ValueError
+        An axis of another name.
     """
 
     def __init__(self, **signals: AxisSignal) -> None:
@@ -41,7 +52,17 @@ class BaseMotion:
 
     @classmethod
     def sinusoids(cls, **axes: Sequence[Sequence[float]]) -> BaseMotion:
-        """Sums of sinusoids per axis, each ``(amplitude, omega[, phase])`` (m or rad, rad/s, rad)."""
+        """Sums of sinusoids per axis, each ``(amplitude, omega[, phase])`` (m or rad, rad/s, rad).
+
+        Parameters
+        ----------
+        **axes : sequence of sequence of float
+            Axis name -> its sinusoids.
+
+        Returns
+        -------
+        BaseMotion
+        """
         return cls(**{axis: sinusoid_signal(f"base axis {axis}", parts) for axis, parts in axes.items()})
 
     @property
@@ -50,8 +71,20 @@ class BaseMotion:
         return all(isinstance(s, SinusoidSignal) and not s.components for s in self.signals.values())
 
     def state(self, t: float) -> RigidMotion:
-        """Position and rotation of B in N and their derivatives at time ``t`` (s); every vector in N
-        coordinates, the rotation ``Q`` N <- B."""
+        """Position and rotation of B in N and their derivatives at time ``t``.
+
+        Every vector is in N coordinates, the rotation ``Q`` is N <- B
+        (``Rx(roll) Ry(pitch) Rz(yaw)``).
+
+        Parameters
+        ----------
+        t : float
+            Time, s.
+
+        Returns
+        -------
+        RigidMotion
+        """
         t = float(t)
         if not math.isfinite(t):
             raise ValueError(f"time must be finite, got {t}")

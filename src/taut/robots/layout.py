@@ -26,14 +26,36 @@ SKEW = np.array([[0.0, -1.0], [1.0, 0.0]])
 
 
 def rotation(angle: ArrayLike) -> FloatArray:
-    """Rotation matrices ``R(psi) = [[cos, -sin], [sin, cos]]``, shape ``(..., 2, 2)``."""
+    """Rotation matrices ``R(psi) = [[cos, -sin], [sin, cos]]``, shape ``(..., 2, 2)``.
+
+    Parameters
+    ----------
+    angle : array_like
+        psi, rad.
+
+    Returns
+    -------
+    ndarray
+    """
     angle = np.asarray(angle, dtype=float)
     c, s = np.cos(angle), np.sin(angle)
     return np.stack([np.stack([c, -s], axis=-1), np.stack([s, c], axis=-1)], axis=-2)
 
 
 def rotate(angle: ArrayLike, vector: ArrayLike) -> FloatArray:
-    """``R(angle) @ vector`` broadcast over leading axes (vector shape ``(..., 2)``)."""
+    """``R(angle) @ vector`` broadcast over leading axes (vector shape ``(..., 2)``).
+
+    Parameters
+    ----------
+    angle : array_like
+        rad.
+    vector : array_like
+        ``(..., 2)``.
+
+    Returns
+    -------
+    ndarray
+    """
     angle = np.asarray(angle, dtype=float)
     vector = np.asarray(vector, dtype=float)
     c, s = np.cos(angle), np.sin(angle)
@@ -41,14 +63,35 @@ def rotate(angle: ArrayLike, vector: ArrayLike) -> FloatArray:
 
 
 def cross2(a: ArrayLike, b: ArrayLike) -> FloatArray:
-    """Out-of-plane component of ``a x b`` for in-plane vectors: ``a_y b_z - a_z b_y``."""
+    """Out-of-plane component of ``a x b`` for in-plane vectors: ``a_y b_z - a_z b_y``.
+
+    Parameters
+    ----------
+    a, b : array_like
+        In-plane vectors ``(..., 2)``, ``(y, z)``.
+
+    Returns
+    -------
+    ndarray
+        ``(...)``.
+    """
     a = np.asarray(a, dtype=float)
     b = np.asarray(b, dtype=float)
     return a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
 
 
 def perp(vector: ArrayLike) -> FloatArray:
-    """``S @ vector``: the vector turned by +90 degrees (``(y, z) -> (-z, y)``)."""
+    """``S @ vector``: the vector turned by +90 degrees (``(y, z) -> (-z, y)``).
+
+    Parameters
+    ----------
+    vector : array_like
+        ``(..., 2)``.
+
+    Returns
+    -------
+    ndarray
+    """
     vector = np.asarray(vector, dtype=float)
     return np.stack([-vector[..., 1], vector[..., 0]], axis=-1)
 
@@ -84,10 +127,12 @@ class PlanarStateLayout:
 
     @property
     def n_bodies(self) -> int:
+        """Number of bodies."""
         return len(self.body_names)
 
     @cached_property   # read on every state check
     def n_dof(self) -> int:
+        """Number of coordinates of ``x``: 3 per rotating body, 2 per point mass."""
         return sum(3 if r else 2 for r in self.rotates)
 
     @property
@@ -118,21 +163,65 @@ class PlanarStateLayout:
         return units
 
     def body_index(self, name: str) -> int:
-        """Index of the body called ``name``; ``KeyError`` naming the known bodies."""
+        """Index of the body called ``name``; ``KeyError`` naming the known bodies.
+
+        Parameters
+        ----------
+        name : str
+            A body's name.
+
+        Returns
+        -------
+        int
+
+        Raises
+        ------
+        KeyError
+            Naming the known bodies.
+        """
         try:
             return self.body_names.index(name)
         except ValueError:
             raise KeyError(f"unknown body {name!r}; bodies are {list(self.body_names)}") from None
 
     def dof_index(self, name: str) -> int:
-        """Index of the coordinate called ``name`` (e.g. ``"psi_b"``) in ``x``."""
+        """Index of the coordinate called ``name`` (e.g. ``"psi_b"``) in ``x``.
+
+        Parameters
+        ----------
+        name : str
+            A coordinate's name (:attr:`dof_names`).
+
+        Returns
+        -------
+        int
+        """
         names = self.dof_names
         if name not in names:
             raise KeyError(f"unknown coordinate {name!r}; coordinates are {names}")
         return names.index(name)
 
     def check_state(self, name: str, x: ArrayLike) -> FloatArray:
-        """``x`` as a float array of shape ``(..., n_dof)``; clear errors on bad shape or NaN."""
+        """``x`` as a float array of shape ``(..., n_dof)``; clear errors on bad shape or NaN.
+
+        Parameters
+        ----------
+        name : str
+            The argument's name, for messages.
+        x : array_like
+            The states.
+
+        Returns
+        -------
+        ndarray
+
+        Raises
+        ------
+        TypeError
+            Not numeric.
+        ValueError
+            The last axis is not ``n_dof`` long, or an entry is NaN or inf.
+        """
         try:
             array = np.asarray(x, dtype=float)
         except (TypeError, ValueError) as error:
@@ -147,11 +236,31 @@ class PlanarStateLayout:
         return array
 
     def positions(self, x: FloatArray) -> FloatArray:
-        """Body centres in frame A, shape ``(..., n_bodies, 2)`` (m)."""
+        """Body centres in frame A, shape ``(..., n_bodies, 2)`` (m).
+
+        Parameters
+        ----------
+        x : ndarray
+            States ``(..., n_dof)``: positions in m, angles in rad, frame A.
+
+        Returns
+        -------
+        ndarray
+        """
         return x[..., self.position_index]
 
     def angles(self, x: FloatArray) -> FloatArray:
-        """Body orientations relative to A, shape ``(..., n_bodies)`` (rad; 0 for point masses)."""
+        """Body orientations relative to A, shape ``(..., n_bodies)`` (rad; 0 for point masses).
+
+        Parameters
+        ----------
+        x : ndarray
+            States ``(..., n_dof)``: positions in m, angles in rad, frame A.
+
+        Returns
+        -------
+        ndarray
+        """
         out = np.zeros(x.shape[:-1] + (self.n_bodies,))
         for k, index in enumerate(self.angle_index):
             if index is not None:

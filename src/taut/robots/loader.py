@@ -60,58 +60,73 @@ class _Strict(BaseModel):
 
 
 class BodyPointSpec(_Strict):
-    body: str
-    point: tuple[float, float] = (0.0, 0.0)
+    """A point of a cable's route on a body (planar schema)."""
+
+    body: str = Field(description="the body's name")
+    point: tuple[float, float] = Field((0.0, 0.0), description="(y, z) in the body's own frame, m")
 
 
 class BodySpec(_Strict):
-    name: str
-    mass: float
-    inertia: float | None = None
+    """One ``[[bodies]]`` entry of a planar robot."""
+
+    name: str = Field(description="the body's name (its coordinates: y_<name>, z_<name>, psi_<name>, lower case)")
+    mass: float = Field(description="kg")
+    inertia: float | None = Field(None, description="about the centre, kg m^2; omit for a point mass (no psi)")
 
 
 class CableSpec(_Strict):
-    name: str
-    anchor: tuple[float, float]
-    end: BodyPointSpec
-    pulleys: list[BodyPointSpec] = Field(default_factory=list)
+    """One ``[[cables]]`` entry of a planar robot: anchor on frame A, pulleys in route order, end."""
+
+    name: str = Field(description="the cable's name")
+    anchor: tuple[float, float] = Field(description="(y, z) of its exit on frame A, m")
+    end: BodyPointSpec = Field(description="where it is attached")
+    pulleys: list[BodyPointSpec] = Field(default_factory=list, description="pulleys it runs over, in route order")
 
 
 class RobotSpec(_Strict):
-    kind: Literal["planar"] = "planar"
-    name: str = "robot"
-    description: str = ""
-    gravity: tuple[float, float] = (0.0, 9.81)
-    bodies: list[BodySpec]
-    cables: list[CableSpec]
+    """A planar robot file (module docstring)."""
+
+    kind: Literal["planar"] = Field("planar", description="the schema (this one: planar)")
+    name: str = Field("robot", description="the robot's name")
+    description: str = Field("", description="one line on the robot and its source")
+    gravity: tuple[float, float] = Field((0.0, 9.81), description="(g_y, g_z) in frame N, m/s^2 (z down)")
+    bodies: list[BodySpec] = Field(description="the moving bodies")
+    cables: list[CableSpec] = Field(description="the cables")
 
 
 Vector3 = tuple[float, float, float]
 
 
 class PlatformSpec(_Strict):
-    mass: float
-    center_of_mass: Vector3 = (0.0, 0.0, 0.0)
-    inertia: tuple[Vector3, Vector3, Vector3] | None = None
+    """The ``[platform]`` table of a spatial robot."""
+
+    mass: float = Field(description="kg")
+    center_of_mass: Vector3 = Field((0.0, 0.0, 0.0), description="platform frame, m")
+    inertia: tuple[Vector3, Vector3, Vector3] | None = Field(
+        None, description="3x3 about the centre of mass, platform axes, kg m^2 (needed for dynamics)")
 
 
 class SpatialCableSpec(_Strict):
-    name: str
-    frame_anchor: Vector3
-    platform_anchor: Vector3
-    t_min: float | None = None
-    t_max: float | None = None
+    """One ``[[cables]]`` entry of a spatial robot."""
+
+    name: str = Field(description="the cable's name")
+    frame_anchor: Vector3 = Field(description="its exit point a_i, base frame, m")
+    platform_anchor: Vector3 = Field(description="its attachment b_i, platform frame, m")
+    t_min: float | None = Field(None, description="its lower tension limit, N (default: the robot's)")
+    t_max: float | None = Field(None, description="its upper tension limit, N (default: the robot's)")
 
 
 class SpatialRobotSpec(_Strict):
-    kind: Literal["spatial"]
-    name: str = "robot"
-    description: str = ""
-    gravity: Vector3 = STANDARD_GRAVITY
-    t_min: float = 0.0
-    t_max: float = float("inf")
-    platform: PlatformSpec
-    cables: list[SpatialCableSpec]
+    """A spatial robot file (module docstring)."""
+
+    kind: Literal["spatial"] = Field(description="the schema (this one: spatial)")
+    name: str = Field("robot", description="the robot's name")
+    description: str = Field("", description="one line on the robot and its source")
+    gravity: Vector3 = Field(STANDARD_GRAVITY, description="base frame, m/s^2")
+    t_min: float = Field(0.0, description="lower tension limit of every cable, N")
+    t_max: float = Field(float("inf"), description="upper tension limit of every cable, N")
+    platform: PlatformSpec = Field(description="the platform's mass properties")
+    cables: list[SpatialCableSpec] = Field(description="the cables")
 
 
 def _format_validation_error(source: str, error: ValidationError) -> str:
@@ -124,6 +139,17 @@ def _format_validation_error(source: str, error: ValidationError) -> str:
 
 def robot_from_dict(data: dict[str, Any], source: str = "robot") -> CableRobot | SpatialRobot:
     """Build a robot from a dict with one of the TOML schemas above (``kind`` picks it).
+
+    Parameters
+    ----------
+    data : dict
+        The document.
+    source : str
+        Where it came from, for messages.
+
+    Returns
+    -------
+    CableRobot or SpatialRobot
 
     Raises
     ------
@@ -185,6 +211,17 @@ def load_robot(path: str | Path, kind: Literal["planar", "spatial"] | None = Non
 
     ``kind`` (``"planar"`` or ``"spatial"``) requires that kind of robot.
 
+    Parameters
+    ----------
+    path : str or Path
+        A TOML file, or the stem of a shipped one.
+    kind : {"planar", "spatial"}, optional
+        The kind required (None: either).
+
+    Returns
+    -------
+    CableRobot or SpatialRobot
+
     Raises
     ------
     RobotModelError
@@ -243,7 +280,17 @@ def load_spatial_robot(robot: str | Path, cables: str | Path | None = None,
 
 
 def data_text(filename: str) -> str:
-    """Text of a file shipped in ``taut/data``; ``FileNotFoundError`` lists what exists."""
+    """Text of a file shipped in ``taut/data``; ``FileNotFoundError`` lists what exists.
+
+    Parameters
+    ----------
+    filename : str
+        The file's name in ``taut/data``.
+
+    Returns
+    -------
+    str
+    """
     folder = resources.files("taut") / "data"
     target = folder / filename
     if not target.is_file():

@@ -126,7 +126,19 @@ class WaveSpectrum:
 
     @classmethod
     def pierson_moskowitz(cls, hs: float, tp: float) -> WaveSpectrum:
-        """The Pierson-Moskowitz spectrum (fully developed sea), JONSWAP with ``gamma = 1``."""
+        """The Pierson-Moskowitz spectrum (fully developed sea), JONSWAP with ``gamma = 1``.
+
+        Parameters
+        ----------
+        hs : float
+            Significant wave height, m.
+        tp : float
+            Peak period, s.
+
+        Returns
+        -------
+        WaveSpectrum
+        """
         return cls(hs, tp, 1.0)
 
     @property
@@ -163,7 +175,17 @@ class WaveSpectrum:
         return float(sum(parts) + (1.0 - math.exp(-c * (3.0 * wp) ** -4)) / (4.0 * c))
 
     def density(self, omega: ArrayLike) -> FloatArray:
-        """``S(omega)``, m^2 s/rad, normalised so that its integral is ``(H_s / 4)^2`` exactly."""
+        """``S(omega)``, m^2 s/rad, normalised so that its integral is ``(H_s / 4)^2`` exactly.
+
+        Parameters
+        ----------
+        omega : array_like
+            Wave frequencies, rad/s.
+
+        Returns
+        -------
+        ndarray
+        """
         return self.m0 * self._shape(np.asarray(omega, dtype=float)) / self._integral_of_shape
 
     @cached_property
@@ -176,12 +198,32 @@ class WaveSpectrum:
         return omega, energy / (energy[-1] + tail)
 
     def cumulative(self, omega: ArrayLike) -> FloatArray:
-        """Share of ``m0`` below ``omega`` (0 to 1)."""
+        """Share of ``m0`` below ``omega`` (0 to 1).
+
+        Parameters
+        ----------
+        omega : array_like
+            Wave frequencies, rad/s.
+
+        Returns
+        -------
+        ndarray
+        """
         table_omega, table_share = self._cumulative_table
         return np.interp(np.asarray(omega, dtype=float), table_omega, table_share, left=0.0, right=1.0)
 
     def quantile(self, share: ArrayLike) -> FloatArray:
-        """The frequency (rad/s) below which ``share`` of ``m0`` lies, for ``0 < share < 1``."""
+        """The frequency (rad/s) below which ``share`` of ``m0`` lies, for ``0 < share < 1``.
+
+        Parameters
+        ----------
+        share : array_like
+            Shares of ``m0``, in (0, 1).
+
+        Returns
+        -------
+        ndarray
+        """
         share = np.asarray(share, dtype=float)
         if np.any((share <= 0.0) | (share >= 1.0)):
             raise ValueError("energy shares must lie strictly between 0 and 1")
@@ -197,6 +239,20 @@ def discretise(spectrum: WaveSpectrum, n_components: int,
     """Frequencies (rad/s) and amplitudes (m) of ``n_components`` sinusoids standing for ``spectrum``.
 
     See the module docstring for the two binnings.
+
+    Parameters
+    ----------
+    spectrum : WaveSpectrum
+        The spectrum.
+    n_components : int
+        Sinusoids, >= 1.
+    bins : {"equal-energy", "equal-spacing"}
+        The binning.
+
+    Returns
+    -------
+    omega, amplitude : ndarray
+        (n_components,) each, rad/s and m.
 
     Raises
     ------
@@ -247,6 +303,15 @@ class ResponseTable:
     def from_csv(cls, path: str | Path) -> ResponseTable:
         """A table with the header :data:`RAO_COLUMNS` (any order; lines starting with ``#`` are comments).
 
+        Parameters
+        ----------
+        path : str or Path
+            The CSV file (degrees and per-m amplitudes, as the column names say).
+
+        Returns
+        -------
+        ResponseTable
+
         Raises
         ------
         ValueError
@@ -285,6 +350,21 @@ class ResponseTable:
                     source: str = "RAO table") -> ResponseTable:
         """A table from arrays in SI units (rad/s; m/m, m/m, rad/m; phases in rad).
 
+        Parameters
+        ----------
+        omega : array_like
+            (K,) frequencies, rad/s, strictly increasing and > 0.
+        amplitude : dict
+            Axis (``y``, ``z``, ``psi``) -> (K,) ``|H|``, m/m or rad/m.
+        phase : dict
+            Axis -> (K,) ``arg H``, rad.
+        source : str
+            Where the table came from, for messages.
+
+        Returns
+        -------
+        ResponseTable
+
         Raises
         ------
         ValueError
@@ -310,6 +390,16 @@ class ResponseTable:
 
     def response(self, omega: ArrayLike) -> dict[str, tuple[FloatArray, FloatArray]]:
         """``(|H|, arg H)`` per axis at ``omega`` (rad/s), interpolated linearly.
+
+        Parameters
+        ----------
+        omega : array_like
+            Wave frequencies, rad/s.
+
+        Returns
+        -------
+        dict
+            Axis -> ``(amplitude, phase)``, m/m or rad/m and rad.
 
         Raises
         ------
@@ -360,13 +450,32 @@ class SeaState:
         return omega.copy(), amplitude.copy(), phase.copy()
 
     def elevation(self, t: ArrayLike) -> FloatArray:
-        """Wave elevation at frame A's origin (m, up) at the times ``t`` (s)."""
+        """Wave elevation at frame A's origin (m, up) at the times ``t`` (s).
+
+        Parameters
+        ----------
+        t : array_like
+            Times, s.
+
+        Returns
+        -------
+        ndarray
+        """
         t = np.asarray(t, dtype=float)
         omega, amplitude, phase = self._components
         return np.cos(np.multiply.outer(t, omega) + phase) @ amplitude
 
     def ship_motion(self, rao: ResponseTable | None = None) -> ShipMotion:
         """Frame A's motion: every wave component through the RAO of each axis (default: the packaged table).
+
+        Parameters
+        ----------
+        rao : ResponseTable, optional
+            The ship's response (default: the packaged illustrative beam-seas table).
+
+        Returns
+        -------
+        ShipMotion
 
         Raises
         ------

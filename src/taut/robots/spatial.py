@@ -70,7 +70,20 @@ def _finite_array(name: str, value: ArrayLike, shape: tuple[int, ...] | None = N
 
 def steiner_term(mass: float, offset: ArrayLike) -> FloatArray:
     """``m (|d|^2 I - d d^T)`` (kg m^2): what the parallel-axis theorem adds to the inertia
-    about the centre of mass to give the inertia about the point at ``d`` (m) from it."""
+    about the centre of mass to give the inertia about the point at ``d`` (m) from it.
+
+    Parameters
+    ----------
+    mass : float
+        kg.
+    offset : array_like
+        (3,) ``d``, m.
+
+    Returns
+    -------
+    ndarray
+        (3, 3).
+    """
     d = np.asarray(offset, dtype=float)
     return mass * (float(d @ d) * np.eye(3) - np.outer(d, d))
 
@@ -79,6 +92,25 @@ def with_point_mass(mass: float, center_of_mass: FloatArray, extra: ArrayLike, p
                     names: tuple[str, str] = ("payload", "payload_point")) -> tuple[float, FloatArray, FloatArray]:
     """A body (kg, centre of mass m) with a point mass ``extra`` (kg) at ``point`` (default the centre of mass):
     ``(total mass, joint centre of mass, the point)``.
+
+    Parameters
+    ----------
+    mass : float
+        The body's mass, kg.
+    center_of_mass : ndarray
+        (3,) its centre of mass, m.
+    extra : array_like
+        The point mass, kg.
+    point : array_like or None
+        (3,) where it sits, m (same frame as ``center_of_mass``).
+    names : tuple of str
+        The names of ``extra`` and ``point``, for messages.
+
+    Returns
+    -------
+    mass : float
+    center_of_mass : ndarray
+    point : ndarray
 
     Raises
     ------
@@ -96,6 +128,18 @@ def with_point_mass(mass: float, center_of_mass: FloatArray, extra: ArrayLike, p
 def check_inertia(name: str, inertia: ArrayLike) -> FloatArray:
     """A 3x3 rigid-body inertia tensor (kg m^2): symmetric, positive definite, and its
     principal moments obey the triangle inequality ``I_1 + I_2 >= I_3`` (every rigid body does).
+
+    Parameters
+    ----------
+    name : str
+        The setting's name, for messages.
+    inertia : array_like
+        The tensor.
+
+    Returns
+    -------
+    ndarray
+        (3, 3).
 
     Raises
     ------
@@ -120,6 +164,20 @@ def tension_limits(t_min: ArrayLike, t_max: ArrayLike, cable_names: Sequence[str
                    error: type[ValueError] = RobotModelError) -> tuple[FloatArray, FloatArray]:
     """Per-cable limits (N) from scalars or sequences: ``0 <= t_min <= t_max``, ``t_min`` finite, ``t_max``
     may be inf.
+
+    Parameters
+    ----------
+    t_min, t_max : array_like
+        A scalar for every cable or one value per cable, N.
+    cable_names : sequence of str
+        For the length and for messages.
+    error : type
+        The exception class to raise.
+
+    Returns
+    -------
+    t_min, t_max : ndarray
+        (n,) each, N.
 
     Raises
     ------
@@ -155,6 +213,13 @@ class Pose:
     ``Pose(position, rotation)`` with ``position`` (3,) m and ``rotation`` (3, 3)
     is one pose; ``position`` (N, 3) with ``rotation`` (N, 3, 3) — or one (3, 3)
     shared by all — is a batch of N poses.
+
+    Parameters
+    ----------
+    position : array_like
+        (3,) or (N, 3): ``p``, m (base frame).
+    rotation : array_like
+        (3, 3) or (N, 3, 3): ``R``, base <- platform.
 
     Raises
     ------
@@ -197,7 +262,19 @@ class Pose:
 
     @classmethod
     def from_rotation(cls, position: ArrayLike, rotation: Rotation) -> Pose:
-        """From a :class:`scipy.spatial.transform.Rotation` (single or stacked)."""
+        """From a :class:`scipy.spatial.transform.Rotation` (single or stacked).
+
+        Parameters
+        ----------
+        position : array_like
+            (3,) or (N, 3), m (base frame).
+        rotation : scipy.spatial.transform.Rotation
+            Base <- platform.
+
+        Returns
+        -------
+        Pose
+        """
         return cls(position, rotation.as_matrix())
 
     @classmethod
@@ -208,6 +285,19 @@ class Pose:
         Scalars give one pose, equal-length arrays a batch.  Angles in rad
         (``degrees=True``: degrees).  ``R = Rx(a) Ry(b) Rz(c)`` is scipy's
         intrinsic ``"XYZ"`` sequence.
+
+        Parameters
+        ----------
+        x, y, z : array_like
+            Position of ``P``, m (base frame).
+        a, b, c : array_like
+            The Euler angles, rad (or degrees).
+        degrees : bool
+            Angles in degrees.
+
+        Returns
+        -------
+        Pose
         """
         position = np.stack(np.broadcast_arrays(*(np.asarray(v, dtype=float) for v in (x, y, z))), axis=-1)
         angles = np.stack(np.broadcast_arrays(*(np.asarray(v, dtype=float) for v in (a, b, c))), axis=-1)
@@ -219,6 +309,24 @@ class Pose:
         """From unit quaternion(s) ``(x, y, z, w)`` (``scalar_first=True``: ``(w, x, y, z)``).
 
         The quaternion is normalised (as scipy does); a zero, NaN or inf one is an error.
+
+        Parameters
+        ----------
+        position : array_like
+            (3,) or (N, 3), m (base frame).
+        quaternion : array_like
+            (4,) or (N, 4), the rotation base <- platform.
+        scalar_first : bool
+            The scalar part comes first.
+
+        Returns
+        -------
+        Pose
+
+        Raises
+        ------
+        RobotModelError
+            A zero or non-finite quaternion.
         """
         q = _finite_array("quaternion", quaternion)
         if q.shape[-1:] != (4,) or q.ndim not in (1, 2):
@@ -229,6 +337,7 @@ class Pose:
 
     @property
     def is_batch(self) -> bool:
+        """Whether this is a batch of poses (``position`` of shape (N, 3))."""
         return self.position.ndim == 2
 
     def __len__(self) -> int:
@@ -273,7 +382,17 @@ class RigidMotion:
 
     @classmethod
     def still(cls, time: float = 0.0) -> RigidMotion:
-        """At the origin, not turned, at rest."""
+        """At the origin, not turned, at rest.
+
+        Parameters
+        ----------
+        time : float
+            s.
+
+        Returns
+        -------
+        RigidMotion
+        """
         zero = np.zeros(3)
         return cls(time, zero, np.eye(3), zero, zero, zero, zero)
 
@@ -415,10 +534,12 @@ class SpatialRobot:
 
     @property
     def n_cables(self) -> int:
+        """Number of cables n."""
         return int(self.frame_anchors.shape[0])
 
     @property
     def n_dof(self) -> int:
+        """Degrees of freedom of the platform, 6."""
         return 6
 
     @property
@@ -450,7 +571,17 @@ class SpatialRobot:
         return pose
 
     def lengths(self, pose: Pose) -> FloatArray:
-        """Cable lengths ``|a_i - p - R b_i|`` in m: (n,) for one pose, (N, n) for a batch."""
+        """Cable lengths ``|a_i - p - R b_i|`` in m: (n,) for one pose, (N, n) for a batch.
+
+        Parameters
+        ----------
+        pose : Pose
+            One pose or a batch (base frame).
+
+        Returns
+        -------
+        ndarray
+        """
         pose = self._pose(pose)
         length = self._cables(pose.position, pose.rotation, pose.is_batch)[2]
         return length if pose.is_batch else length[0]
@@ -460,6 +591,15 @@ class SpatialRobot:
 
         Force rows in N per N of tension, moment rows (about ``P``) in N m per
         N, base-frame coordinates; ``W = -(dl/dxi)^T`` (module docstring).
+
+        Parameters
+        ----------
+        pose : Pose
+            One pose or a batch (base frame).
+
+        Returns
+        -------
+        ndarray
 
         Raises
         ------
@@ -482,7 +622,17 @@ class SpatialRobot:
         return W
 
     def anchor_points(self, pose: Pose) -> FloatArray:
-        """Platform anchors in the base frame, ``p + R b_i`` (m): (n, 3) or (N, n, 3)."""
+        """Platform anchors in the base frame, ``p + R b_i`` (m): (n, 3) or (N, n, 3).
+
+        Parameters
+        ----------
+        pose : Pose
+            One pose or a batch (base frame).
+
+        Returns
+        -------
+        ndarray
+        """
         points = np.einsum("...ij,nj->...ni", pose.rotation, self.platform_anchors) + pose.position[..., None, :]
         return points
 
@@ -494,6 +644,19 @@ class SpatialRobot:
         the platform mass plus ``payload`` (kg, a point mass at
         ``payload_point`` in the platform frame, default the centre of mass)
         and ``c`` their joint centre of mass.
+
+        Parameters
+        ----------
+        pose : Pose
+            One pose or a batch (base frame).
+        payload : float
+            Extra mass, kg.
+        payload_point : array_like, optional
+            Where it sits, platform frame, m.
+
+        Returns
+        -------
+        ndarray
 
         Raises
         ------

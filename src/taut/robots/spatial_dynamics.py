@@ -67,6 +67,15 @@ STATE_SIZE = 13
 class MassProperties:
     """Mass (kg), centre of mass (platform frame, m) and inertia about it (platform axes, kg m^2).
 
+    Parameters
+    ----------
+    mass : float
+        kg.
+    center_of_mass : ndarray
+        (3,), platform frame, m.
+    inertia : ndarray
+        (3, 3) about the centre of mass, platform axes, kg m^2.
+
     Raises
     ------
     RobotModelError
@@ -94,6 +103,15 @@ class MassProperties:
     def of(cls, robot: SpatialRobot) -> MassProperties:
         """The platform's own mass properties.
 
+        Parameters
+        ----------
+        robot : SpatialRobot
+            The robot.
+
+        Returns
+        -------
+        MassProperties
+
         Raises
         ------
         RobotModelError
@@ -110,6 +128,17 @@ class MassProperties:
         The inertia about the joint centre of mass ``c'`` is
         ``I_G + m (|c - c'|^2 1 - (c - c')(c - c')^T) + m_p (|b - c'|^2 1 - ...)``
         (parallel-axis theorem for both parts).
+
+        Parameters
+        ----------
+        mass : float
+            kg.
+        point : array_like, optional
+            (3,), platform frame, m.
+
+        Returns
+        -------
+        MassProperties
 
         Raises
         ------
@@ -128,7 +157,17 @@ _ZERO.setflags(write=False)
 
 @kernel("f1 f1")
 def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """``a x b`` of two 3-vectors (componentwise: numpy's cross costs tens of microseconds at this size)."""
+    """``a x b`` of two 3-vectors (componentwise: numpy's cross costs tens of microseconds at this size).
+
+    Parameters
+    ----------
+    a, b : ndarray
+        (3,) each.
+
+    Returns
+    -------
+    ndarray
+    """
     out = np.empty(3)
     out[0] = a[1] * b[2] - a[2] * b[1]
     out[1] = a[2] * b[0] - a[0] * b[2]
@@ -213,9 +252,30 @@ def forward_dynamics(position: np.ndarray, rotation: np.ndarray, twist: np.ndarr
                      base_angular_acceleration: np.ndarray, acceleration: np.ndarray) -> None:
     """``(a, alpha) = M^-1 (W T - b)`` into ``acceleration`` (6,): m/s^2 of ``P`` and rad/s^2, base coordinates.
 
-    Parameters are those of :func:`bias_wrench`, plus ``wrench`` (6,), the cable
-    wrench ``W T`` (N, N m about ``P``), and ``inertia_inverse``, ``I_G^-1``
-    (platform axes).
+    Parameters
+    ----------
+    position : (3,) array
+        ``p``, m.
+    rotation : (3, 3) array
+        ``R``, base <- platform.
+    twist : (6,) array
+        ``(v, omega)``, m/s and rad/s.
+    wrench : (6,) array
+        The cable wrench ``W T``, N and N m about ``P``.
+    mass : float
+        kg.
+    center_of_mass : (3,) array
+        ``c``, platform frame, m.
+    inertia : (3, 3) array
+        ``I_G``, platform axes, kg m^2.
+    inertia_inverse : (3, 3) array
+        ``I_G^-1``, platform axes.
+    gravity : (3,) array
+        ``g_B``, m/s^2.
+    base_acceleration, base_angular_velocity, base_angular_acceleration : (3,) arrays
+        ``a_B``, ``Omega``, ``Omega'`` (zeros on a fixed base).
+    acceleration : (6,) array
+        Overwritten.
     """
     bias = np.empty(6)
     bias_wrench(position, rotation, twist, mass, center_of_mass, inertia, gravity, base_acceleration,
@@ -235,9 +295,30 @@ def inverse_dynamics(position: np.ndarray, rotation: np.ndarray, twist: np.ndarr
                      mass: float, center_of_mass: np.ndarray, inertia: np.ndarray, gravity: np.ndarray,
                      base_acceleration: np.ndarray, base_angular_velocity: np.ndarray,
                      base_angular_acceleration: np.ndarray, wrench: np.ndarray) -> None:
-    """``W T = M (a, alpha) + b`` into ``wrench`` (6,): the cable wrench that gives ``acceleration`` (6,).
+    """``W T = M (a, alpha) + b`` into ``wrench`` (6,): the cable wrench that gives ``acceleration``.
 
-    Parameters are those of :func:`bias_wrench`, plus ``acceleration``, ``(a, alpha)``.
+    Parameters
+    ----------
+    position : (3,) array
+        ``p``, m.
+    rotation : (3, 3) array
+        ``R``, base <- platform.
+    twist : (6,) array
+        ``(v, omega)``, m/s and rad/s.
+    acceleration : (6,) array
+        ``(a, alpha)``, m/s^2 of ``P`` and rad/s^2.
+    mass : float
+        kg.
+    center_of_mass : (3,) array
+        ``c``, platform frame, m.
+    inertia : (3, 3) array
+        ``I_G``, platform axes, kg m^2.
+    gravity : (3,) array
+        ``g_B``, m/s^2.
+    base_acceleration, base_angular_velocity, base_angular_acceleration : (3,) arrays
+        ``a_B``, ``Omega``, ``Omega'`` (zeros on a fixed base).
+    wrench : (6,) array
+        Overwritten: N and N m about ``P``, base coordinates.
     """
     bias_wrench(position, rotation, twist, mass, center_of_mass, inertia, gravity, base_acceleration,
                 base_angular_velocity, base_angular_acceleration, wrench)
@@ -272,7 +353,17 @@ class SpatialDynamics:
         self._inertia_inverse = np.linalg.inv(self.body.inertia)
 
     def with_body(self, mass_properties: MassProperties) -> SpatialDynamics:
-        """The same robot moving another body (e.g. after picking a payload)."""
+        """The same robot moving another body (e.g. after picking a payload).
+
+        Parameters
+        ----------
+        mass_properties : MassProperties
+            The body that moves.
+
+        Returns
+        -------
+        SpatialDynamics
+        """
         return SpatialDynamics(self.robot, mass_properties)
 
     def _base(self, base: RigidMotion | None) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
@@ -285,14 +376,40 @@ class SpatialDynamics:
 
     def bias(self, position: ArrayLike, rotation: ArrayLike, twist: ArrayLike,
              base: RigidMotion | None = None) -> FloatArray:
-        """``b``: gravity, centrifugal, Coriolis, gyroscopic and base-motion terms (6,), N and N m about ``P``."""
+        """``b``: gravity, centrifugal, Coriolis, gyroscopic and base-motion terms (6,), N and N m about ``P``.
+
+        Parameters
+        ----------
+        position : array_like
+            (3,) ``p``, m (base frame).
+        rotation : array_like
+            (3, 3) ``R``, base <- platform.
+        twist : array_like
+            (6,) ``(v, omega)``, m/s and rad/s (base coordinates).
+        base : RigidMotion, optional
+            The base frame's motion in the inertial frame (None: fixed).
+
+        Returns
+        -------
+        ndarray
+        """
         out = np.empty(6)
         bias_wrench(np.asarray(position, float), np.asarray(rotation, float), np.asarray(twist, float),
                     self.body.mass, self.body.center_of_mass, self.body.inertia, *self._base(base), out)
         return out
 
     def mass_matrix(self, rotation: ArrayLike) -> FloatArray:
-        """``M(R)`` (6, 6): the spatial inertia about ``P`` in base coordinates (kg, kg m, kg m^2)."""
+        """``M(R)`` (6, 6): the spatial inertia about ``P`` in base coordinates (kg, kg m, kg m^2).
+
+        Parameters
+        ----------
+        rotation : array_like
+            (3, 3) ``R``, base <- platform.
+
+        Returns
+        -------
+        ndarray
+        """
         rotation = np.asarray(rotation, dtype=float)
         r = rotation @ self.body.center_of_mass
         cross = np.array([[0.0, -r[2], r[1]], [r[2], 0.0, -r[0]], [-r[1], r[0], 0.0]])
@@ -306,7 +423,25 @@ class SpatialDynamics:
 
     def accelerations(self, position: ArrayLike, rotation: ArrayLike, twist: ArrayLike, wrench: ArrayLike,
                       base: RigidMotion | None = None) -> FloatArray:
-        """``(a, alpha)`` (6,) under the cable wrench ``wrench`` (6,) = ``W T``; m/s^2 of ``P``, rad/s^2."""
+        """``(a, alpha)`` (6,) under the cable wrench ``wrench`` (6,) = ``W T``; m/s^2 of ``P``, rad/s^2.
+
+        Parameters
+        ----------
+        position : array_like
+            (3,) ``p``, m (base frame).
+        rotation : array_like
+            (3, 3) ``R``, base <- platform.
+        twist : array_like
+            (6,) ``(v, omega)``, m/s and rad/s (base coordinates).
+        wrench : array_like
+            (6,) N and N m about ``P``.
+        base : RigidMotion, optional
+            The base frame's motion in the inertial frame (None: fixed).
+
+        Returns
+        -------
+        ndarray
+        """
         out = np.empty(6)
         forward_dynamics(np.asarray(position, float), np.asarray(rotation, float), np.asarray(twist, float),
                          np.asarray(wrench, float), self.body.mass, self.body.center_of_mass, self.body.inertia,
@@ -315,7 +450,25 @@ class SpatialDynamics:
 
     def wrench(self, position: ArrayLike, rotation: ArrayLike, twist: ArrayLike, acceleration: ArrayLike,
                base: RigidMotion | None = None) -> FloatArray:
-        """The cable wrench ``W T`` (6,) that gives ``acceleration`` = ``(a, alpha)``: inverse dynamics."""
+        """The cable wrench ``W T`` (6,) that gives ``acceleration`` = ``(a, alpha)``: inverse dynamics.
+
+        Parameters
+        ----------
+        position : array_like
+            (3,) ``p``, m (base frame).
+        rotation : array_like
+            (3, 3) ``R``, base <- platform.
+        twist : array_like
+            (6,) ``(v, omega)``, m/s and rad/s (base coordinates).
+        acceleration : array_like
+            (6,) ``(a, alpha)``, m/s^2 and rad/s^2.
+        base : RigidMotion, optional
+            The base frame's motion in the inertial frame (None: fixed).
+
+        Returns
+        -------
+        ndarray
+        """
         out = np.empty(6)
         inverse_dynamics(np.asarray(position, float), np.asarray(rotation, float), np.asarray(twist, float),
                          np.asarray(acceleration, float), self.body.mass, self.body.center_of_mass,
@@ -324,6 +477,19 @@ class SpatialDynamics:
 
     def cable_wrench(self, position: FloatArray, rotation: FloatArray, tensions: FloatArray) -> FloatArray:
         """``W(p, R) T`` (6,): the wrench the cables apply (N, N m about ``P``, base coordinates).
+
+        Parameters
+        ----------
+        position : ndarray
+            (3,) ``p``, m (base frame).
+        rotation : ndarray
+            (3, 3) ``R``, base <- platform.
+        tensions : ndarray
+            (n,) N.
+
+        Returns
+        -------
+        ndarray
 
         Raises
         ------
@@ -339,6 +505,20 @@ class SpatialDynamics:
         For integrators that work in R^13 (the ``solve_ivp`` reference); ``q`` is
         normalised to give ``R`` but not in the state, which such an integrator
         moves off the unit sphere by its own error.
+
+        Parameters
+        ----------
+        state : array_like
+            (13,) ``[p, q, v, omega]``: m, the unit quaternion base <- platform
+            (scalar last, scipy's order), m/s, rad/s.
+        tensions : array_like
+            (n,) N.
+        base : RigidMotion, optional
+            The base frame's motion in the inertial frame (None: fixed).
+
+        Returns
+        -------
+        ndarray
         """
         state = np.asarray(state, dtype=float)
         position, quaternion, twist = state[POSITION], state[QUATERNION], state[TWIST]
@@ -374,9 +554,29 @@ class Payload:
     place: float = float("inf")
 
     def carried(self, t: float) -> bool:
-        """Whether the payload is on the platform at time ``t`` (s)."""
+        """Whether the payload is on the platform at time ``t`` (s).
+
+        Parameters
+        ----------
+        t : float
+            s.
+
+        Returns
+        -------
+        bool
+        """
         return self.pick <= t < self.place
 
     def body(self, platform: MassProperties) -> MassProperties:
-        """The platform with the payload."""
+        """The platform with the payload.
+
+        Parameters
+        ----------
+        platform : MassProperties
+            The platform's own mass properties.
+
+        Returns
+        -------
+        MassProperties
+        """
         return platform.with_point_mass(self.mass, self.point)
