@@ -97,7 +97,28 @@ class RunResult:
 
 @dataclass(frozen=True)
 class TickOutcome:
-    """Tensions of one tick and what produced them."""
+    """Tensions of one tick and what produced them.
+
+    Parameters
+    ----------
+    request : AllocationRequest
+        What the controller asked for.
+    tensions : ndarray
+        (n,) the tensions applied, N.
+    status : str
+        The allocation's status, or ``"singular"`` at a rank-deficient pose
+        (least-squares tensions clipped to the bounds).
+    solve_time : float
+        The back-end call, s.
+    allocation_time : float
+        The whole allocation of the tick (problem, solve, checks, fallback), s.
+    wrench_residual : float
+        ``||W T - w||_inf``, N or N m.
+    m_interval : tuple of float
+        ``(m_lo, m_hi)`` of the null-space variable for r = 1, N (NaN otherwise).
+    m : float
+        The chosen m, N (NaN when r != 1).
+    """
 
     request: AllocationRequest
     tensions: FloatArray

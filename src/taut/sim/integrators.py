@@ -48,7 +48,23 @@ def _check_step(name: str, value: float) -> float:
 
 
 def rk4_step(fun: Derivative, t: float, y: ArrayLike, h: float) -> FloatArray:
-    """One classical fourth-order Runge-Kutta step of size ``h`` (s) from ``(t, y)``."""
+    """One classical fourth-order Runge-Kutta step of size ``h`` (s) from ``(t, y)``.
+
+    Parameters
+    ----------
+    fun : callable
+        ``fun(t, y)``.
+    t : float
+        Time, s.
+    y : array_like
+        The state.
+    h : float
+        Step, s.
+
+    Returns
+    -------
+    ndarray
+    """
     y = np.asarray(y, dtype=float)
     k1 = np.asarray(fun(t, y), dtype=float)
     k2 = np.asarray(fun(t + h / 2, y + h / 2 * k1), dtype=float)
@@ -61,6 +77,26 @@ def advance_rk4(
     fun: ControlledDerivative, t: float, y: ArrayLike, u: ArrayLike, period: float, substeps: int = 1
 ) -> FloatArray:
     """Advance one control period with the input ``u`` held, in ``substeps`` RK4 steps.
+
+    Parameters
+    ----------
+    fun : callable
+        ``fun(t, y, u)``: the time derivative.
+    t : float
+        Start time, s.
+    y : array_like
+        The state.
+    u : array_like
+        The input, held over the period.
+    period : float
+        The control period, s.
+    substeps : int
+        Steps per period.
+
+    Returns
+    -------
+    ndarray
+        The state after ``period``.
 
     Raises
     ------
@@ -101,6 +137,21 @@ def rigid_body_rk4_step(acceleration: RigidBodyAcceleration, t: float, position:
     and classical RK4's weights for ``p`` and ``xi``.  ``rotation`` is a (3, 3) matrix; the
     exponentials are scipy's, their products matrix products (each a rotation to round-off).
 
+    Parameters
+    ----------
+    acceleration : callable
+        ``acceleration(t, p, R, xi)``: ``(a, alpha)`` (6,).
+    t : float
+        Time, s.
+    position : ndarray
+        (3,) ``p``, m.
+    rotation : ndarray
+        (3, 3) ``R``, base <- platform.
+    twist : ndarray
+        (6,) ``xi = (v, omega)``, m/s and rad/s.
+    h : float
+        Step, s.
+
     Returns
     -------
     (position, rotation, twist) after the step.
@@ -131,6 +182,24 @@ def advance_rigid_body(acceleration: RigidBodyAcceleration, t: float, state: Arr
                        substeps: int = 1) -> FloatArray:
     """Advance ``state = [p, q, v, omega]`` (13,) by one control period in ``substeps`` steps of
     :func:`rigid_body_rk4_step` (inputs held by the caller inside ``acceleration``).
+
+    Parameters
+    ----------
+    acceleration : callable
+        ``acceleration(t, p, R, xi)``: ``(a, alpha)`` (6,), inputs held.
+    t : float
+        Start time, s.
+    state : array_like
+        (13,) ``[p, q, v, omega]``: m, unit quaternion (scalar last), m/s, rad/s.
+    period : float
+        The control period, s.
+    substeps : int
+        Steps per period.
+
+    Returns
+    -------
+    ndarray
+        The state after ``period``.
 
     Raises
     ------
@@ -167,6 +236,23 @@ def integrate_rk4(
 ) -> tuple[FloatArray, FloatArray, FloatArray]:
     """Run ``n_periods`` control periods of RK4 with a zero-order-hold input.
 
+    Parameters
+    ----------
+    fun : callable
+        ``fun(t, y, u)``: the time derivative.
+    control : callable
+        ``control(t, y)``: the input of the period starting at ``(t, y)``.
+    t0 : float
+        Start time, s.
+    y0 : array_like
+        The state at ``t0``.
+    period : float
+        The control period, s.
+    n_periods : int
+        How many periods.
+    substeps : int
+        RK4 steps per period.
+
     Returns
     -------
     (times, states, inputs)
@@ -198,6 +284,19 @@ def integrate_reference(
     atol: float = 1e-12,
 ) -> tuple[FloatArray, FloatArray]:
     """Accurate reference solution of ``y' = fun(t, y)`` by ``solve_ivp`` (DOP853).
+
+    Parameters
+    ----------
+    fun : callable
+        ``fun(t, y)``.
+    t_span : tuple of float
+        ``(t0, t1)``, s.
+    y0 : array_like
+        The state at ``t0``.
+    t_eval : array_like, optional
+        Times to report (default: the solver's steps).
+    rtol, atol : float
+        The solver's tolerances.
 
     Returns
     -------

@@ -93,7 +93,17 @@ class SimulationLog:
         return 0 if "t" not in self.arrays else int(self.arrays["t"].shape[0])
 
     def save(self, path: str | Path) -> Path:
-        """Write ``path`` (an ``.npz``) with the arrays and the metadata, atomically."""
+        """Write ``path`` (an ``.npz``) with the arrays and the metadata, atomically.
+
+        Parameters
+        ----------
+        path : str or Path
+            The file.
+
+        Returns
+        -------
+        Path
+        """
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
         _write_npz(path, dict(self.arrays), self.metadata)
@@ -395,7 +405,13 @@ class LogWriter:
                 stale.unlink(missing_ok=True)
 
     def append(self, **fields: Any) -> None:
-        """Add one tick; every tick must give the same fields."""
+        """Add one tick; every tick must give the same fields.
+
+        Parameters
+        ----------
+        **fields
+            Field name -> this tick's value (a number or an array).
+        """
         if self.closed:
             raise RuntimeError("log writer is closed")
         if self._buffer and set(fields) != set(self._buffer):

@@ -57,10 +57,50 @@ SPATIAL_TRACKING_UNITS = ["m", "m", "m", "rad"]
 class Scenario:
     """The objects a closed-loop run is made of (built from a config by :func:`build_scenario`).
 
-    ``record(state, reference)`` gives the per-tick log fields of the state and the
-    reference; ``box`` selects the state's coordinates that must stay within
-    ``[workspace_min, workspace_max]`` (named ``box_names``); ``psi_index`` is the
-    state index of the paper's psi_b (None for other robots).
+    Parameters
+    ----------
+    robot : CableRobot or SpatialRobot
+        The robot.
+    plant : Plant or SpatialPlant
+        Its dynamics under the base motion.
+    trajectory : Trajectory
+        The desired trajectory.
+    controller : CableController or TrackingController
+        The control law.
+    allocator : Allocator
+        The tension allocator.
+    initial_state : ndarray
+        The plant's state at t = 0.
+    t_min, t_max : float or ndarray
+        Tension bounds, N (one for all cables or one per cable).
+    duration : float
+        Simulated time, s.
+    control_rate : float
+        Control ticks per s, Hz.
+    substeps : int
+        RK4 steps per control period.
+    integrator : {"rk4", "continuous"}
+        ``rk4``: sampled controller; ``continuous``: evaluated inside ``solve_ivp``.
+    workspace_min, workspace_max : ndarray
+        The box the state's ``box`` coordinates must stay within (m, rad); a run
+        that leaves it stops as diverged.
+    box : slice
+        The coordinates of the state the box applies to.
+    box_names : list of str
+        Their names, for messages.
+    record : callable
+        ``record(state, reference)``: the per-tick log fields of the state and
+        the reference.
+    psi_index : int or None
+        The state index of the paper's psi_b (None for other robots).
+    transient : float
+        The time excluded from the tracking and tension statistics, s.
+    flush_every : int
+        Ticks per log chunk.
+    backend : str
+        The allocator's back-end name.
+    metadata : dict
+        The run description stored with its log.
     """
 
     robot: CableRobot | SpatialRobot

@@ -78,6 +78,17 @@ def summarize(log: SimulationLog, wall_time: float | None = None) -> dict[str, A
     ``backend``, ``completed``, ``stop_reason``, ``duration_s``, ``wall_time_s``, ``n_ticks``
 
     Non-finite values (a run that blew up) are reported as None.
+
+    Parameters
+    ----------
+    log : SimulationLog
+        The run's log.
+    wall_time : float, optional
+        The run's wall time, s (for ``realtime_factor``).
+
+    Returns
+    -------
+    dict
     """
     summary = RunSummary(log.metadata)
     n_ticks = len(log)
@@ -153,7 +164,13 @@ class RunSummary:
         self.times: dict[str, list[NDArray[Any]]] = {"allocation_time": [], "solve_time": []}
 
     def add(self, chunk: Mapping[str, NDArray[Any]]) -> None:
-        """Take the next ticks (field -> array, the fields of :attr:`fields`)."""
+        """Take the next ticks (field -> array, the fields of :attr:`fields`).
+
+        Parameters
+        ----------
+        chunk : Mapping
+            Field -> array of the chunk's ticks.
+        """
         t = np.asarray(chunk["t"])
         if not t.size:
             return
@@ -180,7 +197,19 @@ class RunSummary:
             values.append(np.asarray(chunk[key])[allocated])
 
     def result(self, metadata: Mapping[str, Any], wall_time: float | None = None) -> dict[str, Any]:
-        """The summary (the keys of :func:`summarize`); ``metadata`` gives ``completed`` and ``stop_reason``."""
+        """The summary (the keys of :func:`summarize`); ``metadata`` gives ``completed`` and ``stop_reason``.
+
+        Parameters
+        ----------
+        metadata : Mapping
+            The run's final metadata.
+        wall_time : float, optional
+            The run's wall time, s (for ``realtime_factor``).
+
+        Returns
+        -------
+        dict
+        """
         with np.errstate(over="ignore", invalid="ignore"):
             return _strict_json(self._result(metadata, wall_time))
 
