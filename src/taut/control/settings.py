@@ -33,6 +33,21 @@ PerCoordinateNonNegative = _NonNegative | list[_NonNegative]
 def per_state(value: PerState, n: int, key: str, names: Sequence[str] | None = None) -> NDArray[np.float64]:
     """``value`` as ``n`` values (a scalar repeated).
 
+    Parameters
+    ----------
+    value : float or list of float
+        The setting.
+    n : int
+        Coordinates.
+    key : str
+        The setting's key path, for messages.
+    names : sequence of str, optional
+        The coordinates' names, for messages.
+
+    Returns
+    -------
+    ndarray
+
     Raises
     ------
     ValueError
@@ -73,7 +88,7 @@ class ComputedTorqueConfig(SettingsTable):
     """Computed torque: ``xi'* = xi'_d - K_d e' - K_p e`` through the robot's inverse dynamics
     (:class:`taut.control.tracking.TrackingController`)."""
 
-    law: Literal["computed-torque"] = "computed-torque"
+    law: Literal["computed-torque"] = Field("computed-torque", description="the control law (this table's tag)")
     kp: PerCoordinatePositive = Field(100.0, description="K_p, 1/s^2 (100: 10 rad/s, with kd = 20 critically damped)")
     kd: PerCoordinatePositive = Field(20.0, description="K_d, 1/s")
 
@@ -82,7 +97,7 @@ class SlidingModeConfig(SettingsTable):
     """Sliding mode with a boundary layer on the same error: ``s = e' + Lambda e``,
     ``xi'* = xi'_d - Lambda e' - k sat(s / Phi)``, ``k = |M^-1| Dbar + eta`` (eq. 19 of the paper)."""
 
-    law: Literal["sliding-mode"] = "sliding-mode"
+    law: Literal["sliding-mode"] = Field("sliding-mode", description="the control law (this table's tag)")
     lam: PerCoordinatePositive = Field(10.0, alias="lambda", description="Lambda, 1/s")
     eta: PerCoordinateNonNegative = Field(1.0, description="reaching margin, m/s^2 or rad/s^2")
     boundary_layer: PerCoordinatePositive = Field(0.05, description="Phi, m/s or rad/s")

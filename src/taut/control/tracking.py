@@ -85,7 +85,13 @@ class TrackingPoint:
 class PlanarModel:
     """A planar :class:`~taut.robots.CableRobot` for the tracking laws: state ``[x, xdot]``, reference
     ``(x_d, xdot_d, xddot_d)``, inverse dynamics ``M xdd + D(x, xdot)`` with frame A at rest (the
-    ship's motion is not known to the controller)."""
+    ship's motion is not known to the controller).
+
+    Parameters
+    ----------
+    robot : CableRobot
+        The planar robot.
+    """
 
     def __init__(self, robot: CableRobot) -> None:
         self.robot = robot
@@ -94,7 +100,19 @@ class PlanarModel:
         self._mass = robot.mass_matrix()
 
     def point(self, state: FloatArray, reference: tuple[FloatArray, FloatArray, FloatArray]) -> TrackingPoint:
-        """The :class:`TrackingPoint` of ``state`` (2 n,) against ``reference``."""
+        """The :class:`TrackingPoint` of ``state`` (2 n,) against ``reference``.
+
+        Parameters
+        ----------
+        state : ndarray
+            ``[x, xdot]`` (2 n_dof,): m, rad, m/s, rad/s in frame A.
+        reference : tuple of ndarray
+            ``(x_d, xdot_d, xddot_d)``, (n_dof,) each.
+
+        Returns
+        -------
+        TrackingPoint
+        """
         n = self.n_dof
         x, xdot = state[:n], state[n:]
         x_d, xdot_d, xddot_d = reference
@@ -124,13 +142,36 @@ class SpatialModel:
         self.coordinates = SPATIAL_COORDINATES
 
     def model_at(self, t: float) -> SpatialDynamics:
-        """The controller's model at time ``t`` (s): with the payload while it is carried and known."""
+        """The controller's model at time ``t`` (s): with the payload while it is carried and known.
+
+        Parameters
+        ----------
+        t : float
+            s.
+
+        Returns
+        -------
+        SpatialDynamics
+        """
         if self.loaded is not None and self.payload is not None and self.payload.carried(t):
             return self.loaded
         return self.dynamics
 
     def point(self, state: FloatArray, reference: RigidMotion) -> TrackingPoint:
-        """The :class:`TrackingPoint` of ``state`` (13,) against ``reference``."""
+        """The :class:`TrackingPoint` of ``state`` (13,) against ``reference``.
+
+        Parameters
+        ----------
+        state : ndarray
+            ``[p, q, v, omega]`` (13,): m, unit quaternion base <- platform (scalar
+            last), m/s, rad/s.
+        reference : RigidMotion
+            The desired motion of the platform's reference point (base frame).
+
+        Returns
+        -------
+        TrackingPoint
+        """
         position, twist = state[0:3], state[7:13]
         rotation = Rotation.from_quat(state[3:7]).as_matrix()
         error_rotation = rotation @ reference.rotation.T                      # E = R R_d^T
@@ -183,12 +224,28 @@ class TrackingController:
 
     @property
     def law(self) -> str:
+        """The law's name: ``"computed-torque"`` or ``"sliding-mode"``."""
         return self.settings.law
 
     def request_for_state(self, state: FloatArray, reference: tuple[FloatArray, FloatArray, FloatArray]
                           | RigidMotion) -> AllocationRequest:
-        """The allocation request of one tick: the wrench ``W T`` must produce (r = n - n_dof redundancy left
-        to the allocator), the sliding variable and gains (NaN for computed torque)."""
+        """The allocation request of one tick.
+
+        The wrench ``W T`` must produce (r = n - n_dof redundancy left to the
+        allocator), the sliding variable and gains (NaN for computed torque).
+
+        Parameters
+        ----------
+        state : ndarray
+            The plant's state (planar ``[x, xdot]``, spatial ``[p, q, v, omega]``).
+        reference : tuple of ndarray or RigidMotion
+            The trajectory's value at this tick, as :meth:`PlanarModel.point` or
+            :meth:`SpatialModel.point` takes it.
+
+        Returns
+        -------
+        AllocationRequest
+        """
         point = self.model.point(state, reference)  # type: ignore[arg-type]
         if self.boundary_layer is None:
             acceleration = point.feedforward - self.kd * point.error_rate - self.kp * point.error

@@ -68,13 +68,42 @@ class SinusoidTrajectory:
     @classmethod
     def from_arrays(cls, offset: ArrayLike, amplitude: ArrayLike, omega: ArrayLike,
                     phase: ArrayLike) -> SinusoidTrajectory:
+        """A trajectory from array-likes (lists from a config).
+
+        The constructor converts them as well; this names the arguments for the
+        scenario builder.
+
+        Parameters
+        ----------
+        offset, amplitude : array_like
+            (n,) m or rad per state.
+        omega : array_like
+            (n,) rad/s.
+        phase : array_like
+            (n,) rad.
+
+        Returns
+        -------
+        SinusoidTrajectory
+        """
         return cls(np.asarray(offset, float), np.asarray(amplitude, float), np.asarray(omega, float),
                    np.asarray(phase, float))
 
 
 def quintic(tau: ArrayLike) -> tuple[FloatArray, FloatArray, FloatArray]:
     """The rest-to-rest profile ``s = 10 tau^3 - 15 tau^4 + 6 tau^5`` on ``[0, 1]`` (clamped outside),
-    with ``ds/dtau`` and ``d2s/dtau2``; zero velocity and acceleration at both ends."""
+    with ``ds/dtau`` and ``d2s/dtau2``; zero velocity and acceleration at both ends.
+
+    Parameters
+    ----------
+    tau : array_like
+        Normalised time.
+
+    Returns
+    -------
+    s, ds, dds : ndarray
+        The profile and its first two derivatives with respect to ``tau``.
+    """
     u = np.clip(np.asarray(tau, dtype=float), 0.0, 1.0)
     return (u ** 3 * (10.0 + u * (-15.0 + 6.0 * u)),
             30.0 * u ** 2 * (1.0 - u) ** 2,
@@ -164,7 +193,19 @@ class PoseWaypoints:
 
     @classmethod
     def from_euler_xyz(cls, times: ArrayLike, points: ArrayLike) -> PoseWaypoints:
-        """From rows ``[x, y, z, a, b, c]`` (m; ``R = Rx(a) Ry(b) Rz(c)``, rad)."""
+        """From rows ``[x, y, z, a, b, c]`` (m; ``R = Rx(a) Ry(b) Rz(c)``, rad).
+
+        Parameters
+        ----------
+        times : array_like
+            (K,) s, increasing.
+        points : array_like
+            (K, 6) poses.
+
+        Returns
+        -------
+        PoseWaypoints
+        """
         points = np.asarray(points, dtype=float)
         if points.ndim != 2 or points.shape[1] != 6:
             raise ValueError(f"pose waypoints are rows [x, y, z, a, b, c], got shape {points.shape}")
