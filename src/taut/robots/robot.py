@@ -124,7 +124,17 @@ class CableRobot:
 
     # ------------------------------------------------------------ kinematics
     def lengths(self, x: ArrayLike) -> FloatArray:
-        """Cable lengths ``l(x)`` (m), shape ``(..., n_cables)``, for poses ``(..., n_dof)``."""
+        """Cable lengths ``l(x)`` (m), shape ``(..., n_cables)``, for poses ``(..., n_dof)``.
+
+        Parameters
+        ----------
+        x : array_like
+            Poses ``(..., n_dof)``: positions in m, angles in rad, frame A.
+
+        Returns
+        -------
+        ndarray
+        """
         return self.routing.lengths(self.layout.check_state("x", x))
 
     def structure_matrix(self, x: ArrayLike) -> FloatArray:
@@ -133,6 +143,15 @@ class CableRobot:
         Force rows in N per N of tension (frame A), moment rows in N m per N.
         For the paper's robot this is ``J(x)`` of eq. 14, derived from the
         routes (it differs from the printed ``J_c`` of eq. 13, see docs/model.md).
+
+        Parameters
+        ----------
+        x : array_like
+            Poses ``(..., n_dof)``: positions in m, angles in rad, frame A.
+
+        Returns
+        -------
+        ndarray
         """
         return self.routing.structure_matrix(self.layout.check_state("x", x))
 
@@ -185,6 +204,27 @@ class CableRobot:
         """``xdd = M^-1 (W(x) T - D(x, xdot, X_A))`` for one pose, ``(n_dof,)``.
 
         ``tensions`` (N) must have shape ``(n_cables,)`` and be finite.
+
+        Parameters
+        ----------
+        x : array_like
+            One pose ``(n_dof,)``: m, rad, frame A.
+        xdot : array_like
+            Its rates ``(n_dof,)``: m/s, rad/s.
+        tensions : array_like
+            ``(n_cables,)`` N.
+        ship_state : ShipState, optional
+            The motion of frame A relative to N (default: at rest).
+
+        Returns
+        -------
+        ndarray
+            ``xdd`` ``(n_dof,)``: m/s^2, rad/s^2, relative to frame A.
+
+        Raises
+        ------
+        ValueError
+            A wrong shape, or non-finite tensions.
         """
         tensions = np.asarray(tensions, dtype=float)
         if tensions.shape != (self.n_cables,):
@@ -204,7 +244,18 @@ class CableRobot:
         return np.array([c.anchor for c in self.cables], dtype=float)
 
     def route_points(self, x: ArrayLike) -> list[FloatArray]:
-        """Per cable, the polyline anchor -> pulleys -> end in frame A at pose ``x`` (for drawing)."""
+        """Per cable, the polyline anchor -> pulleys -> end in frame A at pose ``x`` (for drawing).
+
+        Parameters
+        ----------
+        x : array_like
+            One pose ``(n_dof,)``: m, rad, frame A.
+
+        Returns
+        -------
+        list of ndarray
+            Per cable, ``(k, 2)`` points (y, z) in m.
+        """
         x = self.layout.check_state("x", x)
         if x.ndim != 1:
             raise ValueError("route_points takes a single pose")
@@ -219,5 +270,15 @@ class CableRobot:
         return out
 
     def dof_index(self, names: Sequence[str]) -> list[int]:
-        """Indices in ``x`` of the named coordinates."""
+        """Indices in ``x`` of the named coordinates.
+
+        Parameters
+        ----------
+        names : sequence of str
+            Coordinate names (``"y_c"``, ``"psi_b"``, ...).
+
+        Returns
+        -------
+        list of int
+        """
         return [self.layout.dof_index(name) for name in names]

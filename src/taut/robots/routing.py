@@ -37,7 +37,15 @@ def _point(name: str, value: ArrayLike) -> FloatArray:
 
 @dataclass(frozen=True)
 class BodyPoint:
-    """A point fixed on a body, given in the body's own frame (m)."""
+    """A point fixed on a body, given in the body's own frame (m).
+
+    Parameters
+    ----------
+    body : str
+        The body's name.
+    point : tuple of float
+        ``(y, z)`` in the body's frame, m.
+    """
 
     body: str
     point: tuple[float, float]
@@ -108,6 +116,19 @@ class CompiledRouting:
         ``psi`` row);
     ``segment_cable`` ``(k, n_cables)``
         which cable each segment belongs to (0 or 1), for the length sums.
+
+    Parameters
+    ----------
+    layout : PlanarStateLayout
+        The bodies and the coordinates of ``x``.
+    cable_names : tuple of str
+        One per cable.
+    cable : ndarray of int
+        ``(k,)`` the cable of each segment.
+    tail_body, head_body : ndarray of int
+        ``(k,)`` the body of each segment's tail and head (:data:`BASE`: frame A).
+    tail_point, head_point : ndarray
+        ``(k, 2)`` their points: in the body's frame, or the anchor on frame A, m.
     """
 
     layout: PlanarStateLayout
@@ -165,7 +186,24 @@ class CompiledRouting:
 
     @classmethod
     def build(cls, layout: PlanarStateLayout, routes: tuple[CableRoute, ...]) -> CompiledRouting:
-        """Check the routes against the bodies and flatten them."""
+        """Check the routes against the bodies and flatten them.
+
+        Parameters
+        ----------
+        layout : PlanarStateLayout
+            The bodies.
+        routes : tuple of CableRoute
+            One per cable.
+
+        Returns
+        -------
+        CompiledRouting
+
+        Raises
+        ------
+        ValueError
+            No cable, cable names not unique, or a route names an unknown body.
+        """
         names = [route.name for route in routes]
         if len(set(names)) != len(names):
             raise ValueError(f"cable names must be unique, got {names}")
@@ -202,10 +240,12 @@ class CompiledRouting:
 
     @property
     def n_cables(self) -> int:
+        """Number of cables."""
         return len(self.cable_names)
 
     @property
     def n_segments(self) -> int:
+        """Number of segments k over all cables."""
         return len(self.cable)
 
     def segment_geometry(self, x: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
@@ -216,6 +256,11 @@ class CompiledRouting:
         ``(..., k, 2)`` and the offsets ``R(psi) rho`` of the ``2 k`` ends (tails,
         then heads) from their body centres ``(..., 2 k, 2)`` in m, zero for ends
         on frame A; all in frame A.
+
+        Parameters
+        ----------
+        x : ndarray
+            Validated poses ``(..., n_dof)``: m, rad, frame A.
 
         Raises
         ------
@@ -243,13 +288,32 @@ class CompiledRouting:
         """:meth:`segment_geometry` with the end offsets split: ``(length, unit, tail_offset, head_offset)``.
 
         ``tail_offset`` and ``head_offset`` are ``(..., k, 2)`` in m, frame A.
+
+        Parameters
+        ----------
+        x : ndarray
+            Validated poses ``(..., n_dof)``: m, rad, frame A.
+
+        Returns
+        -------
+        length, unit, tail_offset, head_offset : ndarray
         """
         length, unit, end_offset = self.segment_geometry(x)
         k = self.n_segments
         return length, unit, end_offset[..., :k, :], end_offset[..., k:, :]
 
     def lengths(self, x: FloatArray) -> FloatArray:
-        """Cable lengths ``(..., n_cables)`` in m (eqs. 6-7 for the paper's robot)."""
+        """Cable lengths ``(..., n_cables)`` in m (eqs. 6-7 for the paper's robot).
+
+        Parameters
+        ----------
+        x : ndarray
+            Validated poses ``(..., n_dof)``: m, rad, frame A.
+
+        Returns
+        -------
+        ndarray
+        """
         return self.segment_geometry(x)[0] @ self.segment_cable
 
     def structure_matrix(self, x: FloatArray) -> FloatArray:
@@ -258,6 +322,15 @@ class CompiledRouting:
         Column ``j`` holds, for every body the cable touches, the force (frame A,
         N/N) and the moment about the body's centre (N m/N) of a unit tension
         in cable ``j``.  Equals ``-(dl/dx)^T``.
+
+        Parameters
+        ----------
+        x : ndarray
+            Validated poses ``(..., n_dof)``: m, rad, frame A.
+
+        Returns
+        -------
+        ndarray
         """
         _, unit, end_offset = self.segment_geometry(x)
         k, poses = self.n_segments, x.shape[:-1]

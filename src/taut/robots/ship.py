@@ -32,16 +32,20 @@ AXES = ("y", "z", "psi")
 class ShipState:
     """Kinematic state of frame A relative to N at one instant.
 
-    Attributes
+    Parameters
     ----------
-    position
+    position : ndarray
         ``(y_A, z_A)`` of the origin of A in N, m.
-    angle
+    angle : float
         ``psi_A``, rad.
-    velocity, acceleration
-        Time derivatives of ``position`` in N, m/s and m/s^2.
-    angular_velocity, angular_acceleration
-        ``dpsi_A/dt`` (rad/s) and ``d2psi_A/dt2`` (rad/s^2).
+    velocity : ndarray
+        Time derivative of ``position`` in N, m/s.
+    angular_velocity : float
+        ``dpsi_A/dt``, rad/s.
+    acceleration : ndarray
+        Second time derivative of ``position`` in N, m/s^2.
+    angular_acceleration : float
+        ``d2psi_A/dt2``, rad/s^2.
     """
 
     position: FloatArray
@@ -61,12 +65,40 @@ class ShipState:
 class AxisSignal(Protocol):
     """One axis of the ship motion: value and first two derivatives at time ``t``."""
 
-    def evaluate(self, t: float) -> tuple[float, float, float]: ...
+    def evaluate(self, t: float) -> tuple[float, float, float]:
+        """Value and first two time derivatives at time ``t``.
+
+        Parameters
+        ----------
+        t : float
+            s.
+
+        Returns
+        -------
+        value, rate, acceleration : float
+            m, m/s, m/s^2 (rad, rad/s, rad/s^2 for ``psi``).
+        """
+        ...
 
 
 @dataclass(frozen=True)
 class Sinusoid:
-    """``amplitude * sin(omega * t + phase)`` (amplitude in m or rad, omega in rad/s)."""
+    """``amplitude * sin(omega * t + phase)``.
+
+    Parameters
+    ----------
+    amplitude : float
+        m or rad.
+    omega : float
+        rad/s.
+    phase : float
+        rad.
+
+    Raises
+    ------
+    ValueError
+        A value that is not a finite number.
+    """
 
     amplitude: float
     omega: float
@@ -86,6 +118,21 @@ def sum_of_sinusoids(amplitude: FloatArray, omega: FloatArray, phase: FloatArray
 
     A compiled kernel: a sea state is tens of sinusoids per axis, evaluated
     at every Runge-Kutta stage of every tick.
+
+    Parameters
+    ----------
+    amplitude : ndarray
+        (J,) m or rad.
+    omega : ndarray
+        (J,) rad/s.
+    phase : ndarray
+        (J,) rad.
+    t : float
+        s.
+
+    Returns
+    -------
+    value, rate, acceleration : float
     """
     value = velocity = acceleration = 0.0
     for j in range(amplitude.shape[0]):
@@ -99,7 +146,13 @@ def sum_of_sinusoids(amplitude: FloatArray, omega: FloatArray, phase: FloatArray
 
 @dataclass(frozen=True)
 class SinusoidSignal:
-    """A sum of sinusoids (an empty sum is a motionless axis)."""
+    """A sum of sinusoids (an empty sum is a motionless axis).
+
+    Parameters
+    ----------
+    components : tuple of Sinusoid
+        The terms.
+    """
 
     components: tuple[Sinusoid, ...] = ()
 
@@ -109,12 +162,41 @@ class SinusoidSignal:
         object.__setattr__(self, "_columns", tuple(np.ascontiguousarray(columns[:, k]) for k in range(3)))
 
     def evaluate(self, t: float) -> tuple[float, float, float]:
+        """The sum and its first two time derivatives at time ``t``.
+
+        Parameters
+        ----------
+        t : float
+            s.
+
+        Returns
+        -------
+        value, rate, acceleration : float
+            m, m/s, m/s^2 (rad, rad/s, rad/s^2 for ``psi``).
+        """
         amplitude, omega, phase = self._columns  # type: ignore[attr-defined]
         return sum_of_sinusoids(amplitude, omega, phase, float(t))
 
 
 def sinusoid_signal(name: str, parts: Sequence[Sequence[float]]) -> SinusoidSignal:
-    """The sum of the sinusoids ``parts``, each ``(amplitude, omega[, phase])``; errors name ``name``."""
+    """The sum of the sinusoids ``parts``, each ``(amplitude, omega[, phase])``; errors name ``name``.
+
+    Parameters
+    ----------
+    name : str
+        The axis' name, for messages.
+    parts : sequence of sequence of float
+        ``(amplitude, omega[, phase])`` each: m or rad, rad/s, rad.
+
+    Returns
+    -------
+    SinusoidSignal
+
+    Raises
+    ------
+    ValueError
+        A part of another length, or a value that is not finite.
+    """
     components = []
     for part in parts:
         if len(part) not in (2, 3):
@@ -124,7 +206,23 @@ def sinusoid_signal(name: str, parts: Sequence[Sequence[float]]) -> SinusoidSign
 
 
 class SplineSignal:
-    """A recorded axis, interpolated by a C2 cubic spline; outside the record it errs."""
+    """A recorded axis, interpolated by a C2 cubic spline (natural ends); outside the record it errs.
+
+    Parameters
+    ----------
+    times : array_like
+        (K,) s, strictly increasing, K >= 4.
+    values : array_like
+        (K,) m or rad.
+    name : str
+        The axis' name, for messages.
+
+    Raises
+    ------
+    ValueError
+        Shapes that do not match, fewer than 4 samples, non-finite values, or
+        times not strictly increasing.
+    """
 
     def __init__(self, times: ArrayLike, values: ArrayLike, name: str = "signal") -> None:
         times = np.asarray(times, dtype=float)
@@ -140,6 +238,23 @@ class SplineSignal:
         self._spline = CubicSpline(times, values, bc_type="natural")
 
     def evaluate(self, t: float) -> tuple[float, float, float]:
+        """The spline and its first two time derivatives at time ``t``.
+
+        Parameters
+        ----------
+        t : float
+            s.
+
+        Returns
+        -------
+        value, rate, acceleration : float
+            m, m/s, m/s^2 (rad, rad/s, rad/s^2 for ``psi``).
+
+        Raises
+        ------
+        ValueError
+            ``t`` outside the record.
+        """
         if not self.t_start <= t <= self.t_end:
             raise ValueError(f"{self.name}: t = {t} s is outside the record [{self.t_start}, {self.t_end}] s")
         return float(self._spline(t)), float(self._spline(t, 1)), float(self._spline(t, 2))
@@ -150,6 +265,13 @@ class ShipMotion:
 
     Use the constructors: :meth:`paper`, :meth:`sinusoids`, :meth:`from_csv`,
     :meth:`from_samples`, :meth:`still`.
+
+    Parameters
+    ----------
+    y, z : AxisSignal
+        Position of the origin of A in N, m.
+    psi : AxisSignal
+        Orientation of A, rad.
     """
 
     def __init__(self, y: AxisSignal, z: AxisSignal, psi: AxisSignal) -> None:
@@ -162,7 +284,19 @@ class ShipMotion:
 
     @classmethod
     def paper(cls, amplitude: float = 0.05, omega: float = 0.5 * math.pi) -> ShipMotion:
-        """The paper's ``X_A = 0.05 sin(0.5 pi t) [1, 1, 1]`` (m, m, rad), section 4."""
+        """The paper's ``X_A = 0.05 sin(0.5 pi t) [1, 1, 1]`` (m, m, rad), section 4.
+
+        Parameters
+        ----------
+        amplitude : float
+            m on ``y`` and ``z``, rad on ``psi``.
+        omega : float
+            rad/s.
+
+        Returns
+        -------
+        ShipMotion
+        """
         return cls.sinusoids(y=[(amplitude, omega)], z=[(amplitude, omega)], psi=[(amplitude, omega)])
 
     @classmethod
@@ -172,17 +306,50 @@ class ShipMotion:
         z: Sequence[Sequence[float]] = (),
         psi: Sequence[Sequence[float]] = (),
     ) -> ShipMotion:
-        """Sums of sinusoids per axis, each ``(amplitude, omega[, phase])`` (m or rad, rad/s, rad)."""
+        """Sums of sinusoids per axis, each ``(amplitude, omega[, phase])`` (m or rad, rad/s, rad).
+
+        Parameters
+        ----------
+        y, z, psi : sequence of sequence of float
+            The sinusoids of each axis.
+
+        Returns
+        -------
+        ShipMotion
+        """
         return cls(*(sinusoid_signal(f"ship axis {axis}", parts) for axis, parts in zip(AXES, (y, z, psi))))
 
     @classmethod
     def from_samples(cls, times: ArrayLike, y: ArrayLike, z: ArrayLike, psi: ArrayLike) -> ShipMotion:
-        """A recorded motion (s; m, m, rad), interpolated by cubic splines."""
+        """A recorded motion (s; m, m, rad), interpolated by cubic splines.
+
+        Parameters
+        ----------
+        times : array_like
+            (K,) s.
+        y, z : array_like
+            (K,) m.
+        psi : array_like
+            (K,) rad.
+
+        Returns
+        -------
+        ShipMotion
+        """
         return cls(*(SplineSignal(times, values, f"ship axis {axis}") for axis, values in zip(AXES, (y, z, psi))))
 
     @classmethod
     def from_csv(cls, path: str | Path) -> ShipMotion:
         """A recorded motion from a CSV file with header ``t,y,z,psi`` (s; m, m, rad), UTF-8.
+
+        Parameters
+        ----------
+        path : str or Path
+            The file.
+
+        Returns
+        -------
+        ShipMotion
 
         Raises
         ------
@@ -237,7 +404,22 @@ class ShipMotion:
         return out
 
     def state(self, t: float) -> ShipState:
-        """Position, velocity and acceleration of frame A at time ``t`` (s)."""
+        """Position, velocity and acceleration of frame A at time ``t`` (s).
+
+        Parameters
+        ----------
+        t : float
+            s.
+
+        Returns
+        -------
+        ShipState
+
+        Raises
+        ------
+        ValueError
+            ``t`` is not finite, or outside a recorded signal.
+        """
         t = float(t)
         if not math.isfinite(t):
             raise ValueError(f"time must be finite, got {t}")
