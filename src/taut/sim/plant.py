@@ -34,7 +34,21 @@ class Plant:
         self._last_ship_state: tuple[ShipMotion, float, ShipState] | None = None
 
     def derivative(self, t: float, state: ArrayLike, tensions: ArrayLike) -> FloatArray:
-        """Time derivative of ``state = [x, xdot]`` (m, rad, m/s, rad/s) under ``tensions`` (N)."""
+        """Time derivative of ``state = [x, xdot]`` (m, rad, m/s, rad/s) under ``tensions`` (N).
+
+        Parameters
+        ----------
+        t : float
+            s.
+        state : array_like
+            ``[x, xdot]`` (2 n_dof,): m, rad, m/s, rad/s, relative to frame A.
+        tensions : array_like
+            (n,) N.
+
+        Returns
+        -------
+        ndarray
+        """
         state = np.asarray(state, dtype=float)
         n = self.robot.n_dof
         if state.shape != (2 * n,):
@@ -44,11 +58,39 @@ class Plant:
         return np.concatenate([xdot, xddot])
 
     def advance(self, t: float, state: FloatArray, tensions: FloatArray, period: float, substeps: int) -> FloatArray:
-        """``state`` one control period later, ``tensions`` held, by ``substeps`` RK4 steps."""
+        """``state`` one control period later, ``tensions`` held, by ``substeps`` RK4 steps.
+
+        Parameters
+        ----------
+        t : float
+            Start of the period, s.
+        state : ndarray
+            ``[x, xdot]`` (2 n_dof,): m, rad, m/s, rad/s, relative to frame A.
+        tensions : ndarray
+            (n,) N, held over the period.
+        period : float
+            The control period, s.
+        substeps : int
+            Integration steps per period.
+
+        Returns
+        -------
+        ndarray
+        """
         return advance_rk4(self.derivative, t, state, tensions, period, substeps)
 
     def ship_state(self, t: float) -> ShipState:
-        """``self.ship.state(t)``, remembered for the last ``t`` asked."""
+        """``self.ship.state(t)``, remembered for the last ``t`` asked.
+
+        Parameters
+        ----------
+        t : float
+            s.
+
+        Returns
+        -------
+        ShipState
+        """
         last = self._last_ship_state
         if last is None or last[0] is not self.ship or last[1] != t:
             last = (self.ship, t, self.ship.state(t))
@@ -86,13 +128,33 @@ class SpatialPlant:
         self._last_base_state: tuple[float, RigidMotion] | None = None
 
     def dynamics_at(self, t: float) -> SpatialDynamics:
-        """The model of the body that moves at time ``t`` (s): the platform, or the platform with its payload."""
+        """The model of the body that moves at time ``t`` (s): the platform, or the platform with its payload.
+
+        Parameters
+        ----------
+        t : float
+            s.
+
+        Returns
+        -------
+        SpatialDynamics
+        """
         if self.loaded is not None and self.payload is not None and self.payload.carried(t):
             return self.loaded
         return self.dynamics
 
     def base_state(self, t: float) -> RigidMotion | None:
-        """``self.base.state(t)`` (None for a fixed base), remembered for the last ``t`` asked."""
+        """``self.base.state(t)`` (None for a fixed base), remembered for the last ``t`` asked.
+
+        Parameters
+        ----------
+        t : float
+            s.
+
+        Returns
+        -------
+        RigidMotion or None
+        """
         if self._still:
             return None
         last = self._last_base_state
@@ -102,12 +164,44 @@ class SpatialPlant:
         return last[1]
 
     def derivative(self, t: float, state: ArrayLike, tensions: ArrayLike) -> FloatArray:
-        """``d/dt [p, q, v, omega]`` (13,) under ``tensions`` (N) at time ``t`` (for ``solve_ivp``)."""
+        """``d/dt [p, q, v, omega]`` (13,) under ``tensions`` (N) at time ``t`` (for ``solve_ivp``).
+
+        Parameters
+        ----------
+        t : float
+            s.
+        state : array_like
+            ``[p, q, v, omega]`` (13,): m, unit quaternion (scalar last), m/s, rad/s, relative to the base.
+        tensions : array_like
+            (n,) N.
+
+        Returns
+        -------
+        ndarray
+        """
         return self.dynamics_at(t).state_derivative(state, tensions, self.base_state(t))
 
     def advance(self, t: float, state: FloatArray, tensions: FloatArray, period: float, substeps: int) -> FloatArray:
         """``state`` one control period later, ``tensions`` (N) and the body held, on SO(3)
-        (:func:`~taut.sim.integrators.advance_rigid_body`)."""
+        (:func:`~taut.sim.integrators.advance_rigid_body`).
+
+        Parameters
+        ----------
+        t : float
+            Start of the period, s.
+        state : ndarray
+            ``[p, q, v, omega]`` (13,): m, unit quaternion (scalar last), m/s, rad/s, relative to the base.
+        tensions : ndarray
+            (n,) N, held over the period.
+        period : float
+            The control period, s.
+        substeps : int
+            Integration steps per period.
+
+        Returns
+        -------
+        ndarray
+        """
         dynamics = self.dynamics_at(t)
         tensions = np.asarray(tensions, dtype=float)
 
