@@ -53,7 +53,7 @@ FloatArray = NDArray[np.float64]
 class AllocationRequest:
     """What the controller asks the allocator for at one tick, and why.
 
-    Attributes
+    Parameters
     ----------
     W : (m, n) array
         Structure matrix rows of the controlled states.
@@ -88,11 +88,20 @@ class AllocationRequest:
     def problem(self, t_min: float | FloatArray, t_max: float | FloatArray) -> AllocationProblem:
         """The :class:`~taut.allocation.AllocationProblem` of this request.
 
+        Parameters
+        ----------
+        t_min, t_max : float or ndarray
+            Tension bounds, N (one for all cables or one per cable).
+
+        Returns
+        -------
+        AllocationProblem
+
         Raises
         ------
-        ValueError
-            From the problem's own checks, e.g. a rank-deficient W (a
-            singular pose).
+        ProblemError
+            From the problem's own checks (a ValueError); a rank-deficient W (a
+            singular pose) raises its subclass RankDeficientError.
         """
         terms = () if self.term_a is None else (QuadraticTerm(self.term_a, self.term_b, self.rho),)
         return AllocationProblem(W=self.W, w=self.w, t_min=t_min, t_max=t_max, terms=terms)
@@ -160,7 +169,20 @@ class CableController:
         self.g = g
 
     def disturbance_bound(self, x: FloatArray, xdot: FloatArray) -> FloatArray:
-        """Dbar(x, xdot) of the configured kind (N, N m)."""
+        """Dbar(x, xdot) of the configured kind (N, N m).
+
+        Parameters
+        ----------
+        x : ndarray
+            The pose ``(n_dof,)``: m, rad, frame A.
+        xdot : ndarray
+            Its rates ``(n_dof,)``: m/s, rad/s.
+
+        Returns
+        -------
+        ndarray
+            ``(n_dof,)``.
+        """
         kind = self.settings.bound
         if kind == "computed":
             return computed_bound(x, xdot, self.bodies, self.masses, self.ship_bounds, self._gravity_bound)
@@ -172,13 +194,39 @@ class CableController:
     def request_for_state(self, state: FloatArray,
                           reference: tuple[FloatArray, FloatArray, FloatArray]) -> AllocationRequest:
         """:meth:`request` for the plant state ``[x, xdot]`` and the reference ``(x_d, xdot_d, xddot_d)``
-        (the call the closed loop makes on every controller)."""
+        (the call the closed loop makes on every controller).
+
+        Parameters
+        ----------
+        state : ndarray
+            ``[x, xdot]`` (2 n_dof,).
+        reference : tuple of ndarray
+            ``(x_d, xdot_d, xddot_d)``.
+
+        Returns
+        -------
+        AllocationRequest
+        """
         n = self.masses.size
         return self.request(state[:n], state[n:], *reference)
 
     def request(self, x: FloatArray, xdot: FloatArray, x_d: FloatArray, xdot_d: FloatArray,
                 xddot_d: FloatArray) -> AllocationRequest:
-        """The allocation request of one tick (eqs. 21, 32 and 35)."""
+        """The allocation request of one tick (eqs. 21, 32 and 35).
+
+        Parameters
+        ----------
+        x : ndarray
+            The pose ``(n_dof,)``: m, rad, frame A.
+        xdot : ndarray
+            Its rates ``(n_dof,)``: m/s, rad/s.
+        x_d, xdot_d, xddot_d : ndarray
+            The desired pose and its first two time derivatives ``(n_dof,)`` each.
+
+        Returns
+        -------
+        AllocationRequest
+        """
         bound = self.disturbance_bound(x, xdot)
         law = self.law.evaluate(x, xdot, x_d, xdot_d, xddot_d, bound)
         W = np.asarray(self.robot.structure_matrix(x), dtype=float)

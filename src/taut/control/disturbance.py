@@ -45,8 +45,15 @@ SHIP_AXES = ("y", "z", "psi")
 
 @dataclass(frozen=True)
 class BodyCoordinates:
-    """Indices of one body's coordinates in the state: ``y``, ``z`` and ``psi``
-    (None for a point mass)."""
+    """Indices of one body's coordinates in the state: ``y``, ``z`` and ``psi`` (None for a point mass).
+
+    Parameters
+    ----------
+    y, z : int
+        Indices of the body's position in ``x``.
+    psi : int or None
+        Index of its angle, None for a point mass.
+    """
 
     y: int
     z: int
@@ -55,6 +62,16 @@ class BodyCoordinates:
 
 def body_coordinates(dof_names: Sequence[str]) -> list[BodyCoordinates]:
     """Group state names ``y_<body>``, ``z_<body>``, ``psi_<body>`` by body.
+
+    Parameters
+    ----------
+    dof_names : sequence of str
+        The state's coordinate names.
+
+    Returns
+    -------
+    list of BodyCoordinates
+        One per body, in the order of first appearance.
 
     Raises
     ------
@@ -79,7 +96,7 @@ def body_coordinates(dof_names: Sequence[str]) -> list[BodyCoordinates]:
 class ShipMotionBounds:
     """Time-uniform bounds of the frame-A motion (paper eqs. 23-28).
 
-    Attributes
+    Parameters
     ----------
     accel_y, accel_z : float
         Bounds of ``|ydd_A|`` and ``|zdd_A|`` in m/s^2 (frame N).

@@ -23,7 +23,17 @@ FloatArray = NDArray[np.float64]
 
 
 def saturation(value: FloatArray) -> FloatArray:
-    """``sat(v) = v`` for ``|v| <= 1`` and ``sgn(v)`` otherwise (eq. 20)."""
+    """``sat(v) = v`` for ``|v| <= 1`` and ``sgn(v)`` otherwise (eq. 20).
+
+    Parameters
+    ----------
+    value : ndarray
+        ``s / Phi`` (dimensionless).
+
+    Returns
+    -------
+    ndarray
+    """
     return np.clip(value, -1.0, 1.0)
 
 
@@ -31,6 +41,21 @@ def sliding_mode_acceleration(error: FloatArray, error_rate: FloatArray, feedfor
                               gains: FloatArray, boundary_layer: FloatArray) -> tuple[FloatArray, FloatArray]:
     """The acceleration ``xdd_d - Lambda e' - K sat(s / Phi)`` of eq. 21 and the sliding variable
     ``s = e' + Lambda e`` of eq. 15, for any error ``e`` with rate ``e'`` and feed-forward acceleration.
+
+    Parameters
+    ----------
+    error : ndarray
+        ``e = x - x_d`` (m, rad).
+    error_rate : ndarray
+        ``e'`` (m/s, rad/s).
+    feedforward : ndarray
+        ``xdd_d`` (m/s^2, rad/s^2).
+    lam : ndarray
+        Lambda, the diagonal of the sliding surface (1/s).
+    gains : ndarray
+        K, the switching gains (m/s^2, rad/s^2), eq. 19.
+    boundary_layer : ndarray
+        Phi, the boundary layer's width on s (m/s, rad/s).
 
     Returns
     -------
@@ -63,7 +88,7 @@ def switching_gains(mass_matrix: FloatArray, disturbance_bound: FloatArray, eta:
 class SlidingModeOutput:
     """What the law computed at one sample (all on the controlled states).
 
-    Attributes
+    Parameters
     ----------
     force : (m,) array
         Requested generalised force u (N, N m), eq. 21.
