@@ -30,6 +30,8 @@ from __future__ import annotations
 # Light imports only: a Ctrl-C while this module is imported comes before main() can take it, so the fewer
 # milliseconds that takes the better (json, numpy and the rest come inside the handlers).
 import argparse
+import importlib
+import importlib.util
 import signal
 import sys
 from collections.abc import Sequence
@@ -243,7 +245,7 @@ def _simulate(args: argparse.Namespace) -> int:
 def _parse_settings(settings: list[str]) -> tuple[dict[str, object], dict[str, str]]:
     """``["a.b=1", "c.d=\"x\""]`` -> ``{"a.b": 1, "c.d": "x"}`` and, per key, the flag that set it
     (the last one, for a key given twice); a value that is not TOML is a string."""
-    from taut.settings import tomllib
+    import tomllib
 
     values: dict[str, object] = {}
     labels: dict[str, str] = {}
@@ -313,35 +315,41 @@ def _backends(args: argparse.Namespace) -> int:
     for family, packages, description, installed in rows:
         print(f"{family:<{width}}  {packages:<{pkg_width}}  {'yes' if installed else 'no ':<9}  {description}")
     print("\nusable names here: " + ", ".join(available_backends()))
+    print(_kernels_line())
     return 0
 
 
-def _add_bench(sub: argparse._SubParsersAction) -> None:
-    from taut.bench import command
+def _kernels_line() -> str:
+    """Whether taut's kernels are compiled here (they run as plain Python, several times slower, if not)."""
+    from taut import jit
 
-    parser = sub.add_parser("bench", help="benchmark the allocation back-ends (taut.bench)")
-    command.add_arguments(parser)
-    parser.set_defaults(handler=command.main)
+    if jit.COMPILED:
+        from importlib.metadata import version
 
-
-def _add_workspace(sub: argparse._SubParsersAction) -> None:
-    from taut.workspace import command
-
-    parser = sub.add_parser("workspace", help="wrench-feasible workspace of a spatial robot on a grid",
-                            description="Verdict and capacity margin on a grid of positions for one orientation "
-                                        "or a set; writes the table, summary.json (volume with its grid error) "
-                                        "and figures.")
-    command.add_arguments(parser)
-    parser.set_defaults(handler=command.main)
+        return f"kernels: compiled (numba {version('numba')})"
+    if importlib.util.find_spec("numba") is not None:
+        return "kernels: plain Python (NUMBA_DISABLE_JIT is set)"
+    return 'kernels: plain Python, several times slower per tick (pip install "taut[fast]" compiles them)'
 
 
-def _add_sweep(sub: argparse._SubParsersAction) -> None:
-    from taut.sweep import command
 
-    parser = sub.add_parser("sweep", help="run a sweep file's cells on Dask into a Parquet table",
-                            description="Closed-loop runs (or workspace chunks) over a grid or a random sample of "
-                                        "settings, on a local Dask cluster or an existing one; one Parquet row per "
-                                        "cell, resumable, and the sweep file's figures.")
+#: Subcommands whose arguments and handler live in their package's ``command`` module: (help, description).
+_PACKAGE_COMMANDS = {
+    "bench": ("benchmark the allocation back-ends (taut.bench)", None),
+    "workspace": ("wrench-feasible workspace of a spatial robot on a grid",
+                  "Verdict and capacity margin on a grid of positions for one orientation or a set; writes the "
+                  "table, summary.json (volume with its grid error) and figures."),
+    "sweep": ("run a sweep file's cells on Dask into a Parquet table",
+              "Closed-loop runs (or workspace chunks) over a grid or a random sample of settings, on a local "
+              "Dask cluster or an existing one; one Parquet row per cell, resumable, and the sweep file's "
+              "figures."),
+}
+
+
+def _add_package_command(sub: argparse._SubParsersAction, name: str) -> None:
+    command = importlib.import_module(f"taut.{name}.command")
+    help_text, description = _PACKAGE_COMMANDS[name]
+    parser = sub.add_parser(name, help=help_text, description=description)
     command.add_arguments(parser)
     parser.set_defaults(handler=command.main)
 
@@ -413,10 +421,10 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True)
     _add_simulate(sub)
     _add_backends(sub)
-    _add_bench(sub)
-    _add_workspace(sub)
+    _add_package_command(sub, "bench")
+    _add_package_command(sub, "workspace")
     _add_serve(sub)
-    _add_sweep(sub)
+    _add_package_command(sub, "sweep")
     return parser
 
 
