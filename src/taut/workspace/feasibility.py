@@ -76,7 +76,7 @@ DEFAULT_CHUNK = 8192
 class FeasibilityResult:
     """Per-pose outcome of :func:`wrench_feasible`.
 
-    Attributes
+    Parameters
     ----------
     feasible : (N,) bool
         ``margin >= 0``: some tensions within the limits produce the wrench
@@ -108,6 +108,7 @@ class FeasibilityResult:
 
     @property
     def fraction_feasible(self) -> float:
+        """Share of the poses that are feasible, in [0, 1] (NaN for no poses)."""
         return float(np.mean(self.feasible)) if self.feasible.size else float("nan")
 
 
