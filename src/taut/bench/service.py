@@ -36,6 +36,7 @@ import numpy as np
 
 from taut.allocation.allocator import Allocator
 from taut.allocation.problem import AllocationProblem
+from taut.atomic import atomic_write
 from taut.bench.machine import machine_info
 
 #: A reply later than this after its request is late for a 1 kHz loop, s.
@@ -107,13 +108,13 @@ def crane_problems(ticks: int) -> list[AllocationProblem]:
     Raises
     ------
     RuntimeError
-        The set cannot be built here (no closed loop).
+        The set holds no problem (its closed loop logged no tick).
     """
     from taut.bench.sets.trajectory import build
 
     problems = [item.problem for item in build("crane-trajectory", ticks, 0.5, 0).problems]
     if not problems:
-        raise RuntimeError("the crane-trajectory set is pending here (no closed loop)")
+        raise RuntimeError("the crane-trajectory set built no problems (its closed loop logged no tick)")
     return problems
 
 
@@ -698,8 +699,9 @@ def main(out: Path, settings: ServiceBenchSettings) -> int:
     results = run(settings, log=lambda text: print(f"taut bench --service: {text}", file=sys.stderr))
     text = report(results)
     out.mkdir(parents=True, exist_ok=True)
-    (out / "service.json").write_text(json.dumps(results, indent=1) + "\n")
-    (out / "service.md").write_text(text)
+    for name, content in (("service.json", json.dumps(results, indent=1) + "\n"), ("service.md", text)):
+        with atomic_write(out / name, "w") as handle:
+            handle.write(content)
     print(text)
     print(f"taut bench --service: wrote {out / 'service.json'} and {out / 'service.md'} "
           f"({results['wall_time_s']:.0f} s)", file=sys.stderr)

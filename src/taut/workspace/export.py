@@ -15,6 +15,7 @@ from typing import Any
 
 import numpy as np
 
+from taut.atomic import atomic_write
 from taut.errors import WorkspaceError
 from taut.optional import require
 
@@ -58,7 +59,7 @@ def plain(value: Any) -> Any:
 
 
 def write_summary(summary: dict[str, Any], path: Path) -> Path:
-    """Write ``summary`` as indented strict JSON (see :func:`plain`).
+    """Write ``summary`` as indented strict JSON (see :func:`plain`), whole or not at all (atomic rename).
 
     Parameters
     ----------
@@ -71,7 +72,8 @@ def write_summary(summary: dict[str, Any], path: Path) -> Path:
     -------
     Path
     """
-    path.write_text(json.dumps(plain(summary), indent=2, allow_nan=False) + "\n")
+    with atomic_write(path, "w") as handle:
+        handle.write(json.dumps(plain(summary), indent=2, allow_nan=False) + "\n")
     return path
 
 
