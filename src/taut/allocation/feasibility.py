@@ -49,7 +49,7 @@ def _lp_scale(W: FloatArray, w: FloatArray, t_lo: FloatArray, t_hi: FloatArray) 
 class FeasibilityVerdict:
     """Whether some T has ``W T = w`` and ``t_lo <= T <= t_hi``.
 
-    Attributes
+    Parameters
     ----------
     feasible : bool
     tensions : (n,) array or None
@@ -76,6 +76,18 @@ class TensionMargin:
     ``upper="shrink"`` every ``y`` bounds the margin from above by
     ``(sum_i max(c_i t_lo,i, c_i t_hi,i) - y . w) / |c|_1`` with ``c = W^T y``,
     and the optimal one attains it (the dual half of a certificate).
+
+    Parameters
+    ----------
+    margin : float
+        s, N (see above).
+    tensions : ndarray or None
+        A T (n, N) achieving ``margin``; None when there is none (``-inf``,
+        ``inf``, or the LP failed).
+    message : str
+        HiGHS's words on the LP.
+    wrench_dual : ndarray or None
+        ``y`` (m), as above; None without an optimum.
     """
 
     margin: float
@@ -125,7 +137,7 @@ def feasible_tensions(W: ArrayLike, w: ArrayLike, t_lo: ArrayLike, t_hi: ArrayLi
     unit = _lp_scale(W, w, t_lo, t_hi)
     bounds = [(None if np.isinf(lo) else lo / unit, None if np.isinf(hi) else hi / unit)
               for lo, hi in zip(t_lo, t_hi)]
-    from scipy.optimize import linprog  # scipy.optimize costs ~0.5 s to import: only when needed
+    from scipy.optimize import linprog  # imported here: `from taut import Allocator` need not load scipy.optimize
 
     outcome = linprog(np.zeros(W.shape[1]), A_eq=W, b_eq=w / unit, bounds=bounds, method="highs")
     if outcome.status == _LP_OPTIMAL:

@@ -47,8 +47,15 @@ SHIP_AXES = ("y", "z", "psi")
 
 @dataclass(frozen=True)
 class BodyCoordinates:
-    """Indices of one body's coordinates in the state: ``y``, ``z`` and ``psi``
-    (None for a point mass)."""
+    """Indices of one body's coordinates in the state: ``y``, ``z`` and ``psi`` (None for a point mass).
+
+    Parameters
+    ----------
+    y, z : int
+        Indices of the body's position in ``x``.
+    psi : int or None
+        Index of its angle, None for a point mass.
+    """
 
     y: int
     z: int
@@ -57,6 +64,16 @@ class BodyCoordinates:
 
 def body_coordinates(dof_names: Sequence[str]) -> list[BodyCoordinates]:
     """Group state names ``y_<body>``, ``z_<body>``, ``psi_<body>`` by body.
+
+    Parameters
+    ----------
+    dof_names : sequence of str
+        The state's coordinate names.
+
+    Returns
+    -------
+    list of BodyCoordinates
+        One per body, in the order of first appearance.
 
     Raises
     ------
@@ -81,7 +98,7 @@ def body_coordinates(dof_names: Sequence[str]) -> list[BodyCoordinates]:
 class ShipMotionBounds:
     """Time-uniform bounds of the frame-A motion (paper eqs. 23-28).
 
-    Attributes
+    Parameters
     ----------
     accel_y, accel_z : float
         Bounds of ``|ydd_A|`` and ``|zdd_A|`` in m/s^2 (frame N).
@@ -218,7 +235,18 @@ def computed_bound(x: FloatArray, xdot: FloatArray, bodies: Sequence[BodyCoordin
 
 
 def body_table(bodies: Sequence[BodyCoordinates]) -> NDArray[np.int64]:
-    """The kernels' form of ``bodies``: rows ``(y, z, psi)`` of state indices, ``psi`` -1 for a point mass."""
+    """The kernels' form of ``bodies``: rows ``(y, z, psi)`` of state indices, ``psi`` -1 for a point mass.
+
+    Parameters
+    ----------
+    bodies : sequence of BodyCoordinates
+        From :func:`body_coordinates`.
+
+    Returns
+    -------
+    ndarray of int
+        ``(n_bodies, 3)``.
+    """
     return np.array([(body.y, body.z, -1 if body.psi is None else body.psi) for body in bodies],
                     dtype=np.int64).reshape(-1, 3)
 
@@ -243,6 +271,8 @@ def computed_bound_into(x: FloatArray, xdot: FloatArray, bodies: NDArray[np.int6
         ``a_psi`` (rad/s^2) and ``w_psi`` (rad/s).
     gravity : (n_dof,) array
         Output of :func:`gravity_bound` (N).
+    out : (n_dof,) array
+        Overwritten with the bound (N, N m).
     """
     for i in range(gravity.shape[0]):   # element by element: numba compiles a slice assignment for seconds
         out[i] = gravity[i]

@@ -25,7 +25,17 @@ FloatArray = NDArray[np.float64]
 
 
 def saturation(value: FloatArray) -> FloatArray:
-    """``sat(v) = v`` for ``|v| <= 1`` and ``sgn(v)`` otherwise (eq. 20)."""
+    """``sat(v) = v`` for ``|v| <= 1`` and ``sgn(v)`` otherwise (eq. 20).
+
+    Parameters
+    ----------
+    value : ndarray
+        ``s / Phi`` (dimensionless).
+
+    Returns
+    -------
+    ndarray
+    """
     return np.clip(value, -1.0, 1.0)
 
 
@@ -33,7 +43,27 @@ def saturation(value: FloatArray) -> FloatArray:
 def sliding_mode_into(error: FloatArray, error_rate: FloatArray, feedforward: FloatArray, lam: FloatArray,
                       gains: FloatArray, boundary_layer: FloatArray, acceleration: FloatArray,
                       sliding: FloatArray) -> None:
-    """:func:`sliding_mode_acceleration` into ``acceleration`` and ``sliding`` (the kernel every law calls)."""
+    """:func:`sliding_mode_acceleration` into ``acceleration`` and ``sliding`` (the kernel every law calls).
+
+    Parameters
+    ----------
+    error : (m,) array
+        ``e = x - x_d`` (m, rad).
+    error_rate : (m,) array
+        ``e'`` (m/s, rad/s).
+    feedforward : (m,) array
+        ``xdd_d`` (m/s^2, rad/s^2).
+    lam : (m,) array
+        Lambda (1/s).
+    gains : (m,) array
+        K of eq. 19 (m/s^2, rad/s^2).
+    boundary_layer : (m,) array
+        Phi (m/s, rad/s).
+    acceleration : (m,) array
+        Overwritten with eq. 21's acceleration (m/s^2, rad/s^2).
+    sliding : (m,) array
+        Overwritten with s of eq. 15 (m/s, rad/s).
+    """
     for i in range(error.shape[0]):
         s = error_rate[i] + lam[i] * error[i]
         sliding[i] = s
@@ -48,10 +78,18 @@ def sliding_mode_acceleration(error: FloatArray, error_rate: FloatArray, feedfor
 
     Parameters
     ----------
-    error, error_rate, feedforward : (m,) arrays
-        ``e`` (m, rad), ``e'`` (m/s, rad/s), the feed-forward acceleration (m/s^2, rad/s^2).
-    lam, gains, boundary_layer : (m,) arrays
-        Lambda (1/s), k (m/s^2, rad/s^2), Phi (m/s, rad/s).
+    error : ndarray
+        ``e = x - x_d`` (m, rad).
+    error_rate : ndarray
+        ``e'`` (m/s, rad/s).
+    feedforward : ndarray
+        ``xdd_d`` (m/s^2, rad/s^2).
+    lam : ndarray
+        Lambda, the diagonal of the sliding surface (1/s).
+    gains : ndarray
+        K, the switching gains (m/s^2, rad/s^2), eq. 19.
+    boundary_layer : ndarray
+        Phi, the boundary layer's width on s (m/s, rad/s).
 
     Returns
     -------
@@ -87,7 +125,7 @@ def switching_gains(mass_matrix: FloatArray, disturbance_bound: FloatArray, eta:
 class SlidingModeOutput:
     """What the law computed at one sample (all on the controlled states).
 
-    Attributes
+    Parameters
     ----------
     force : (m,) array
         Requested generalised force u (N, N m), eq. 21.

@@ -75,6 +75,15 @@ def segment(x: np.ndarray, ends: np.ndarray, end_geometry: np.ndarray,
             j: int) -> tuple[float, float, float, float, float, float, float]:
     """Length (m), unit vector tail -> head and the two end offsets (m) of segment ``j`` at pose ``x``.
 
+    Parameters
+    ----------
+    x : (n_dof,) array
+        Pose, m and rad.
+    ends, end_geometry : arrays
+        The routing tables (module docstring).
+    j : int
+        The segment.
+
     Returns
     -------
     (length, unit_y, unit_z, tail_offset_y, tail_offset_z, head_offset_y, head_offset_z)
@@ -139,6 +148,15 @@ def pose_structure_matrix(x: np.ndarray, ends: np.ndarray, end_geometry: np.ndar
     ``+-u`` (N/N), moment rows ``+-(rho_e x u)`` about the body's centre
     (N m/N), with ``rho_e`` the end's offset ``R(psi) rho``.
 
+    Parameters
+    ----------
+    x : (n_dof,) array
+        A finite pose, m and rad.
+    ends, end_geometry : arrays
+        The routing tables (module docstring).
+    W : (n_dof, n_cables) array
+        Overwritten.
+
     Returns
     -------
     int
@@ -170,6 +188,15 @@ def pose_structure_matrix(x: np.ndarray, ends: np.ndarray, end_geometry: np.ndar
 @kernel("f2 i2 f2 w3")
 def structure_matrices(poses: np.ndarray, ends: np.ndarray, end_geometry: np.ndarray, W: np.ndarray) -> int:
     """:func:`pose_structure_matrix` of every pose of ``poses`` (K, n_dof) into ``W`` (K, n_dof, n_cables).
+
+    Parameters
+    ----------
+    poses : (K, n_dof) array
+        Poses, m and rad.
+    ends, end_geometry : arrays
+        The routing tables (module docstring).
+    W : (K, n_dof, n_cables) array
+        Overwritten.
 
     Returns
     -------
@@ -281,6 +308,21 @@ def biases(poses: np.ndarray, velocities: np.ndarray, bodies: np.ndarray, body_m
            angular_velocity: float, angular_acceleration: float, acceleration_y: float, acceleration_z: float,
            gravity_y: float, gravity_z: float, bias: np.ndarray) -> int:
     """:func:`pose_bias` of every state: ``poses`` and ``velocities`` (K, n_dof) into ``bias`` (K, n_dof).
+
+    Parameters
+    ----------
+    poses, velocities : (K, n_dof) arrays
+        Poses and velocities relative to frame A (m, rad; m/s, rad/s).
+    bodies, body_mass : arrays
+        The body tables (module docstring).
+    angle, angular_velocity, angular_acceleration : float
+        ``psi_A`` (rad), ``psi_A'`` (rad/s), ``psi_A''`` (rad/s^2) of frame A in N.
+    acceleration_y, acceleration_z : float
+        ``p_A''`` in N, m/s^2.
+    gravity_y, gravity_z : float
+        ``g_N``, m/s^2.
+    bias : (K, n_dof) array
+        Overwritten with ``D`` (N, N m).
 
     Returns
     -------

@@ -36,7 +36,15 @@ def _point(name: str, value: ArrayLike) -> FloatArray:
 
 @dataclass(frozen=True)
 class BodyPoint:
-    """A point fixed on a body, given in the body's own frame (m)."""
+    """A point fixed on a body, given in the body's own frame (m).
+
+    Parameters
+    ----------
+    body : str
+        The body's name.
+    point : tuple of float
+        ``(y, z)`` in the body's frame, m.
+    """
 
     body: str
     point: tuple[float, float]
@@ -92,6 +100,19 @@ class CompiledRouting:
     ``end_geometry`` ``(2 k, 4)``
         ``rho`` of the end on its body (zero on frame A) and its anchor on
         frame A (zero on a body), m.
+
+    Parameters
+    ----------
+    layout : PlanarStateLayout
+        The bodies and the coordinates of ``x``.
+    cable_names : tuple of str
+        One per cable.
+    cable : ndarray of int
+        ``(k,)`` the cable of each segment.
+    tail_body, head_body : ndarray of int
+        ``(k,)`` the body of each segment's tail and head (:data:`BASE`: frame A).
+    tail_point, head_point : ndarray
+        ``(k, 2)`` their points: in the body's frame, or the anchor on frame A, m.
     """
 
     layout: PlanarStateLayout
@@ -124,7 +145,24 @@ class CompiledRouting:
 
     @classmethod
     def build(cls, layout: PlanarStateLayout, routes: tuple[CableRoute, ...]) -> CompiledRouting:
-        """Check the routes against the bodies and flatten them."""
+        """Check the routes against the bodies and flatten them.
+
+        Parameters
+        ----------
+        layout : PlanarStateLayout
+            The bodies.
+        routes : tuple of CableRoute
+            One per cable.
+
+        Returns
+        -------
+        CompiledRouting
+
+        Raises
+        ------
+        ValueError
+            No cable, cable names not unique, or a route names an unknown body.
+        """
         names = [route.name for route in routes]
         if len(set(names)) != len(names):
             raise ValueError(f"cable names must be unique, got {names}")
@@ -161,10 +199,12 @@ class CompiledRouting:
 
     @property
     def n_cables(self) -> int:
+        """Number of cables."""
         return len(self.cable_names)
 
     @property
     def n_segments(self) -> int:
+        """Number of segments k over all cables."""
         return len(self.cable)
 
     def segment_geometry(self, x: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
@@ -175,6 +215,11 @@ class CompiledRouting:
         ``(..., k, 2)`` and the offsets ``R(psi) rho`` of the ``2 k`` ends (tails,
         then heads) from their body centres ``(..., 2 k, 2)`` in m, zero for ends
         on frame A; all in frame A.
+
+        Parameters
+        ----------
+        x : ndarray
+            Validated poses ``(..., n_dof)``: m, rad, frame A.
 
         Raises
         ------
@@ -193,13 +238,32 @@ class CompiledRouting:
         """:meth:`segment_geometry` with the end offsets split: ``(length, unit, tail_offset, head_offset)``.
 
         ``tail_offset`` and ``head_offset`` are ``(..., k, 2)`` in m, frame A.
+
+        Parameters
+        ----------
+        x : ndarray
+            Validated poses ``(..., n_dof)``: m, rad, frame A.
+
+        Returns
+        -------
+        length, unit, tail_offset, head_offset : ndarray
         """
         length, unit, end_offset = self.segment_geometry(x)
         k = self.n_segments
         return length, unit, end_offset[..., :k, :], end_offset[..., k:, :]
 
     def lengths(self, x: FloatArray) -> FloatArray:
-        """Cable lengths ``(..., n_cables)`` in m (eqs. 6-7 for the paper's robot): sums of segment lengths."""
+        """Cable lengths ``(..., n_cables)`` in m (eqs. 6-7 for the paper's robot): sums of segment lengths.
+
+        Parameters
+        ----------
+        x : ndarray
+            Validated poses ``(..., n_dof)``: m, rad, frame A.
+
+        Returns
+        -------
+        ndarray
+        """
         length = self.segment_geometry(x)[0]
         out = np.zeros(length.shape[:-1] + (self.n_cables,))
         for j, cable in enumerate(self.cable):
@@ -211,8 +275,16 @@ class CompiledRouting:
 
         Column ``j`` holds, for every body the cable touches, the force (frame A,
         N/N) and the moment about the body's centre (N m/N) of a unit tension
-        in cable ``j``.  Equals ``-(dl/dx)^T``.  ``x`` is ``(..., n_dof)``; a pose
-        that is not finite is refused by the kernel.
+        in cable ``j``.  Equals ``-(dl/dx)^T``.
+
+        Parameters
+        ----------
+        x : ndarray
+            Poses ``(..., n_dof)``: m, rad, frame A (a pose that is not finite is refused by the kernel).
+
+        Returns
+        -------
+        ndarray
 
         Raises
         ------
@@ -228,6 +300,15 @@ class CompiledRouting:
     def raise_for(self, code: int, x: FloatArray | None = None, name: str = "x") -> None:
         """The error of a kernel's status ``code`` (:mod:`taut.robots.planar_kernels`), naming the argument
         ``name`` (the pose ``x``) or the cable; nothing for :data:`~taut.robots.planar_kernels.OK`.
+
+        Parameters
+        ----------
+        code : int
+            A kernel's status.
+        x : ndarray, optional
+            The argument the code is about (shown in the message).
+        name : str
+            Its name.
 
         Raises
         ------
