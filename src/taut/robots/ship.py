@@ -14,12 +14,12 @@ from __future__ import annotations
 import csv
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Protocol
 
 import numpy as np
-from numpy.typing import ArrayLike
+from numpy.typing import ArrayLike, NDArray
 from scipy.interpolate import CubicSpline
 
 from taut.jit import kernel
@@ -144,6 +144,31 @@ def sum_of_sinusoids(amplitude: FloatArray, omega: FloatArray, phase: FloatArray
     return value, velocity, acceleration
 
 
+@kernel("f1 f1 f1 i1 f w2")
+def sums_of_sinusoids(amplitude: FloatArray, omega: FloatArray, phase: FloatArray, starts: NDArray[np.int64],
+                      t: float, out: FloatArray) -> None:
+    """:func:`sum_of_sinusoids` of several axes at once into ``out`` (3, n_axes): rows value, rate, acceleration.
+
+    Axis ``a`` is the sum over the components ``starts[a]`` to ``starts[a + 1] - 1``
+    of the concatenated ``amplitude``, ``omega``, ``phase``.
+
+    Parameters
+    ----------
+    amplitude, omega, phase : (n_components,) arrays
+        Of every axis's sinusoids, axis after axis (m or rad, rad/s, rad).
+    starts : (n_axes + 1,) integer array
+        Where each axis's components start, and their total.
+    t : float
+        s.
+    out : (3, n_axes) array
+        Overwritten.
+    """
+    for a in range(starts.shape[0] - 1):
+        first, last = starts[a], starts[a + 1]
+        out[0, a], out[1, a], out[2, a] = sum_of_sinusoids(amplitude[first:last], omega[first:last],
+                                                            phase[first:last], t)
+
+
 @dataclass(frozen=True)
 class SinusoidSignal:
     """A sum of sinusoids (an empty sum is a motionless axis).
@@ -155,11 +180,13 @@ class SinusoidSignal:
     """
 
     components: tuple[Sinusoid, ...] = ()
+    #: The components as the kernel's arrays (amplitudes, omegas, phases), built once.
+    columns: tuple[FloatArray, FloatArray, FloatArray] = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
-        # The components as the kernel's arrays, built once.
-        columns = np.array([(s.amplitude, s.omega, s.phase) for s in self.components], dtype=float).reshape(-1, 3)
-        object.__setattr__(self, "_columns", tuple(np.ascontiguousarray(columns[:, k]) for k in range(3)))
+        table = np.array([(s.amplitude, s.omega, s.phase) for s in self.components], dtype=float).reshape(-1, 3)
+        amplitude, omega, phase = (np.ascontiguousarray(table[:, k]) for k in range(3))
+        object.__setattr__(self, "columns", (amplitude, omega, phase))
 
     def evaluate(self, t: float) -> tuple[float, float, float]:
         """The sum and its first two time derivatives at time ``t``.
@@ -174,7 +201,7 @@ class SinusoidSignal:
         value, rate, acceleration : float
             m, m/s, m/s^2 (rad, rad/s, rad/s^2 for ``psi``).
         """
-        amplitude, omega, phase = self._columns  # type: ignore[attr-defined]
+        amplitude, omega, phase = self.columns
         return sum_of_sinusoids(amplitude, omega, phase, float(t))
 
 
@@ -276,6 +303,14 @@ class ShipMotion:
 
     def __init__(self, y: AxisSignal, z: AxisSignal, psi: AxisSignal) -> None:
         self.signals = {"y": y, "z": z, "psi": psi}
+        # When every axis is a sum of sinusoids, their components concatenated for one kernel call per instant
+        # (the plant asks for the state at every Runge-Kutta stage).
+        self._sinusoids: tuple[FloatArray, FloatArray, FloatArray, NDArray[np.int64]] | None = None
+        sinusoids = [signal for signal in (y, z, psi) if isinstance(signal, SinusoidSignal)]
+        if len(sinusoids) == len(AXES):
+            amplitude, omega, phase = (np.concatenate([signal.columns[k] for signal in sinusoids]) for k in range(3))
+            starts = np.cumsum([0, *(len(signal.components) for signal in sinusoids)]).astype(np.int64)
+            self._sinusoids = (amplitude, omega, phase, starts)
 
     @classmethod
     def still(cls) -> ShipMotion:
@@ -423,12 +458,17 @@ class ShipMotion:
         t = float(t)
         if not math.isfinite(t):
             raise ValueError(f"time must be finite, got {t}")
-        (y, vy, ay), (z, vz, az), (psi, vpsi, apsi) = (self.signals[a].evaluate(t) for a in AXES)
+        # rows value, rate, acceleration; columns y, z, psi
+        if self._sinusoids is None:
+            values = np.array([self.signals[axis].evaluate(t) for axis in AXES]).T.copy()
+        else:
+            values = np.empty((3, 3))
+            sums_of_sinusoids(*self._sinusoids, t, values)
         return ShipState(
-            position=np.array([y, z]),
-            angle=psi,
-            velocity=np.array([vy, vz]),
-            angular_velocity=vpsi,
-            acceleration=np.array([ay, az]),
-            angular_acceleration=apsi,
+            position=values[0, :2],
+            angle=float(values[0, 2]),
+            velocity=values[1, :2],
+            angular_velocity=float(values[1, 2]),
+            acceleration=values[2, :2],
+            angular_acceleration=float(values[2, 2]),
         )
