@@ -7,11 +7,11 @@ from pathlib import Path
 from taut.bench.report import write_report
 from taut.bench.results import load
 
-RESULTS = Path(__file__).resolve().parents[1] / "benchmarks" / "results" / "2026-12-12-full"
+RESULTS = Path(__file__).resolve().parents[1] / "benchmarks" / "results" / "2026-12-15-full"
 
 
 def test_committed_report_is_rendered_from_the_committed_results():
-    # results.json.gz was written with schema 1; load() upgrades it and validates it against the current schema
+    # load() brings a results file of an older schema to the current one and validates it against the schema
     assert write_report(load(RESULTS / "results.json.gz")) == (RESULTS / "report.md").read_text()
 
 
