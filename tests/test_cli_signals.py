@@ -230,7 +230,12 @@ def test_commands_that_do_not_poll_get_keyboard_interrupt_back(monkeypatch):
         return table()
 
     monkeypatch.setattr(registry, "backend_table", spy)
-    assert main(["backends"]) == 0
-    assert seen == {"handler": signal.default_int_handler, "blocked": False}
-    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
-    assert signal.SIGINT not in signal.pthread_sigmask(signal.SIG_BLOCK, [])
+    # Python's own handler to start from, whatever this process inherited (a background job ignores SIGINT)
+    inherited = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        assert main(["backends"]) == 0
+        assert seen == {"handler": signal.default_int_handler, "blocked": False}
+        assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+        assert signal.SIGINT not in signal.pthread_sigmask(signal.SIG_BLOCK, [])
+    finally:
+        signal.signal(signal.SIGINT, inherited)

@@ -128,13 +128,19 @@ def test_a_worker_killed_mid_sweep_changes_nothing(cluster, reference, small, tm
     assert _rows(pq.read_table(tmp_path / TABLE)) == _rows(reference)
 
 
+def _sigint_at_default() -> None:
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def test_interrupted_sweep_resumes_without_running_a_finished_cell(cluster, reference, small, tmp_path):
     out = tmp_path / "out"
     command = [sys.executable, "-m", "taut.cli", "sweep", str(small), "--out", str(out), "--workers", "2",
                "--quiet", "--no-plots"]
-    # its own session: Ctrl-C goes to the whole group (client and workers), as from a terminal
+    # its own session: Ctrl-C goes to the whole group (client and workers), as from a terminal; SIGINT at its
+    # default in the child, as in a terminal's foreground job (a background job, as a CI runner may start
+    # this suite, inherits SIGINT ignored, and then taut sweep rightly ignores it too)
     process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                               start_new_session=True)
+                               start_new_session=True, preexec_fn=_sigint_at_default)
     try:
         deadline = time.monotonic() + 120
         while time.monotonic() < deadline and len(list((out / CELLS).glob("cell-*.parquet"))) < 2:
