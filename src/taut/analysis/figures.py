@@ -6,7 +6,7 @@ all from the data files (matplotlib, Agg back-end).
 
 from __future__ import annotations
 
-import sys
+import argparse
 from pathlib import Path
 
 import matplotlib
@@ -217,8 +217,10 @@ def main(argv: list[str] | None = None) -> None:
         The command-line arguments (default: ``sys.argv[1:]``); the first, if
         any, is the folder.
     """
-    args = sys.argv[1:] if argv is None else argv
-    out = Path(args[0]) if args else Path("docs/figures")
+    parser = argparse.ArgumentParser(prog="python -m taut.analysis.figures",
+                                     description="Write every analysis figure into a folder and print their paths.")
+    parser.add_argument("out", nargs="?", type=Path, default=Path("docs/figures"), help="the folder to write into")
+    out = parser.parse_args(argv).out
     out.mkdir(parents=True, exist_ok=True)
     for make in (geometry_figure, margin_figure, margin_map_figure, singular_value_figure):
         print(make(out))
