@@ -98,6 +98,29 @@ def atomic_write(path: str | Path, mode: str = "wb", durable: bool = True) -> It
         fsync_folder(path.parent)
 
 
+def save_figure(figure: Any, path: str | Path, dpi: int) -> Path:
+    """Write a matplotlib figure whole or not at all: under a temporary name, then renamed.
+
+    Parameters
+    ----------
+    figure : matplotlib.figure.Figure
+        The figure (anything with matplotlib's ``savefig``).
+    path : str or Path
+        The image file; its suffix names the format (``.png``).
+    dpi : int
+        Dots per inch.
+
+    Returns
+    -------
+    Path
+        ``path``.
+    """
+    path = Path(path)
+    with atomic_write(path, durable=False) as handle:
+        figure.savefig(handle, dpi=dpi, format=path.suffix.lstrip(".") or "png")
+    return path
+
+
 def fsync_folder(folder: Path) -> None:
     """Make a rename or a removal in ``folder`` durable (POSIX; a no-op where folders cannot be opened).
 

@@ -12,7 +12,7 @@ from typing import Any
 
 import numpy as np
 
-from taut.atomic import atomic_write
+from taut.atomic import save_figure
 from taut.sim.log import SimulationLog
 
 #: The figures of a run, by file name (what :func:`plot_run` writes; a run has those it has data for).
@@ -310,8 +310,5 @@ def plot_run(log: SimulationLog, folder: str | Path) -> list[Path]:
 
 def _save(fig, path: str | Path) -> Path:
     """PNG under a temporary name, renamed into place: a figure on disk is whole or absent."""
-    path = Path(path)
     fig.tight_layout()
-    with atomic_write(path, durable=False) as handle:
-        fig.savefig(handle, dpi=110, format="png")
-    return path
+    return save_figure(fig, path, dpi=110)

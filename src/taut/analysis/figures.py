@@ -18,6 +18,7 @@ from taut.analysis.feasibility import required_wrench, wrench_feasibility
 from taut.analysis.report import T_MIN, trajectory_feasibility
 from taut.analysis.singularity import straight_through_crossings
 from taut.analysis.trajectory import PAPER_DURATION, paper_desired_trajectory
+from taut.atomic import save_figure
 from taut.robots.dual_stage import REDUCED_DROP, SCENARIOS, dual_stage
 from taut.robots.layout import rotate
 from taut.robots.robot import CableRobot
@@ -82,7 +83,7 @@ def geometry_figure(out: Path) -> Path:
     axes[1].legend(loc="lower right", fontsize=7)
     fig.tight_layout()
     path = out / "geometry.png"
-    fig.savefig(path, dpi=120)
+    save_figure(fig, path, dpi=120)
     return path
 
 
@@ -122,7 +123,7 @@ def margin_figure(out: Path) -> Path:
     axes[-1].set_xlabel("t (s)")
     fig.tight_layout()
     path = out / "margin_trajectory.png"
-    fig.savefig(path, dpi=120)
+    save_figure(fig, path, dpi=120)
     return path
 
 
@@ -167,7 +168,7 @@ def margin_map_figure(out: Path, n_grid: int = 31) -> Path:
             fig.colorbar(image, ax=ax, label=f"static margin above {T_MIN:.0f} N (N, clipped)")
     fig.tight_layout()
     out_path = out / "margin_map.png"
-    fig.savefig(out_path, dpi=110)
+    save_figure(fig, out_path, dpi=110)
     return out_path
 
 
@@ -204,7 +205,7 @@ def singular_value_figure(out: Path) -> Path:
     ax.legend(fontsize=8)
     fig.tight_layout()
     path = out / "singular_values.png"
-    fig.savefig(path, dpi=120)
+    save_figure(fig, path, dpi=120)
     return path
 
 

@@ -7,6 +7,7 @@ from typing import Any
 
 import numpy as np
 
+from taut.atomic import save_figure
 from taut.bench.summary import run_label
 
 
@@ -51,7 +52,7 @@ def time_per_backend(results: dict[str, Any], path: Path) -> None:
     ax.set_title("Allocation time per back-end and problem set (cold start)")
     ax.legend(fontsize=8)
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
+    save_figure(fig, path, dpi=120)
     plt.close(fig)
 
 
@@ -91,7 +92,7 @@ def time_vs_accuracy(results: dict[str, Any], path: Path) -> None:
     ax.set_title("Time against accuracy (answers claimed optimal)")
     ax.legend(fontsize=8)
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
+    save_figure(fig, path, dpi=120)
     plt.close(fig)
 
 
@@ -130,7 +131,7 @@ def success_rate(results: dict[str, Any], path: Path) -> None:
     fig.colorbar(image, ax=ax, label="verified optimal, % of LP-feasible problems")
     ax.set_title("Success rate (cold start)")
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
+    save_figure(fig, path, dpi=120)
     plt.close(fig)
 
 
@@ -162,7 +163,7 @@ def time_vs_cables(results: dict[str, Any], path: Path) -> None:
     if runs:
         ax.legend(fontsize=7, ncol=2)
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
+    save_figure(fig, path, dpi=120)
     plt.close(fig)
 
 

@@ -23,6 +23,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from taut.atomic import save_figure
 from taut.errors import ConfigError
 from taut.sweep.run import COMPLETED
 from taut.sweep.spec import PlotSpec, SweepFile
@@ -196,7 +197,7 @@ def heatmap(table: pa.Table, plot: PlotSpec, path: Path) -> Path:
                           color="black" if grid[i, j] > middle else "white")
     axes.set_title(f"{plot.statistic} over the completed cells of each square", fontsize=9)
     figure.tight_layout()
-    figure.savefig(path, dpi=120)
+    save_figure(figure, path, dpi=120)
     plt.close(figure)
     return path
 
@@ -248,7 +249,7 @@ def quantile_bands(table: pa.Table, plot: PlotSpec, path: Path) -> Path:
     axes.grid(alpha=0.3)
     axes.legend(fontsize=8)
     figure.tight_layout()
-    figure.savefig(path, dpi=120)
+    save_figure(figure, path, dpi=120)
     plt.close(figure)
     return path
 

@@ -15,6 +15,7 @@ from mpl_toolkits.mplot3d.axes3d import Axes3D
 from scipy import ndimage
 from scipy.spatial import ConvexHull
 
+from taut.atomic import save_figure
 from taut.robots.spatial import Pose, SpatialRobot
 from taut.workspace.grid import GridWorkspace
 
@@ -121,7 +122,7 @@ def conventions_figure(robot: SpatialRobot, pose: Pose, path: Path) -> Path:
     equal_box(close, np.vstack([points, com, [[0.0, 0.0, 0.0]]]))
     close.set_title("platform frame: anchors b_i, reference point P")
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
+    save_figure(fig, path, dpi=120)
     return path
 
 
@@ -164,7 +165,7 @@ def slices_figure(workspace: GridWorkspace, path: Path, count: int = 4) -> Path:
         fig.colorbar(image, ax=list(axes), shrink=0.8, label="capacity margin (N); grey: infeasible")
     fig.suptitle(f"{workspace.robot.name}: wrench-feasible workspace, step {grid.step:g} m, "
                  f"V = {workspace.volume:.1f} ± {workspace.volume_error:.1f} m³")
-    fig.savefig(path, dpi=110)
+    save_figure(fig, path, dpi=110)
     return path
 
 
@@ -200,7 +201,7 @@ def view_3d_figure(workspace: GridWorkspace, path: Path, max_points: int = 20000
     equal_box(ax, np.vstack([workspace.robot.frame_anchors, workspace.grid.lower, workspace.grid.upper]))
     ax.set_title(f"{workspace.robot.name}: workspace boundary (step {workspace.grid.step:g} m), "
                  f"V = {workspace.volume:.1f} m³")
-    fig.savefig(path, dpi=110)
+    save_figure(fig, path, dpi=110)
     return path
 
 
