@@ -31,7 +31,6 @@ from __future__ import annotations
 # milliseconds that takes the better (json, numpy and the rest come inside the handlers).
 import argparse
 import importlib
-import importlib.util
 import signal
 import sys
 from collections.abc import Sequence
@@ -327,7 +326,7 @@ def _kernels_line() -> str:
         from importlib.metadata import version
 
         return f"kernels: compiled (numba {version('numba')})"
-    if importlib.util.find_spec("numba") is not None:
+    if jit.NUMBA_INSTALLED:
         return "kernels: plain Python (NUMBA_DISABLE_JIT is set)"
     return 'kernels: plain Python, several times slower per tick (pip install "taut[fast]" compiles them)'
 

@@ -29,8 +29,10 @@ from typing import Any, TypeVar, cast
 
 F = TypeVar("F", bound=Callable[..., Any])
 
+#: True when numba is installed (``pip install "taut[fast]"``).
+NUMBA_INSTALLED = importlib.util.find_spec("numba") is not None
 #: True when the kernels are compiled (numba installed and not disabled).
-COMPILED = importlib.util.find_spec("numba") is not None and os.environ.get("NUMBA_DISABLE_JIT", "0") in ("", "0")
+COMPILED = NUMBA_INSTALLED and os.environ.get("NUMBA_DISABLE_JIT", "0") in ("", "0")
 
 
 def _numba_type(code: str) -> Any:
