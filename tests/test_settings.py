@@ -1,9 +1,9 @@
 """Settings files and the files taut writes: one strict reading, one message per problem, one JSON policy.
 
-Every settings table (scenarios, robots, sweeps, suites, ``server.toml``, the service bench's sizes) is
-strict: a text or a boolean where a number belongs is refused, naming the file and the key path.  A
-problem is told once, with what was expected and the closest known key or name.  Every JSON file taut
-writes is standard JSON in which a non-finite number keeps its value and its sign.
+Every settings table (scenarios, robots, sweeps, ``server.toml``; the bench's suites and sizes in
+benchmarks/tests/test_bench_settings.py) is strict: a text or a boolean where a number belongs is refused,
+naming the file and the key path.  A problem is told once, with what was expected and the closest known
+key or name.  Every JSON file taut writes is standard JSON in which a non-finite number keeps its value and its sign.
 """
 
 from __future__ import annotations
@@ -16,7 +16,7 @@ import pytest
 
 from taut.cli import main
 from taut.config import load_config
-from taut.errors import BenchSuiteError, ConfigError, RobotModelError, UnknownBackendError
+from taut.errors import ConfigError, RobotModelError, UnknownBackendError
 from taut.io import NON_FINITE, dumps_json, loads_json, packaged_path, read_json, toml_value
 from taut.layering import MAX_EXTENDS_DEPTH
 from taut.robots import load_robot
@@ -84,13 +84,6 @@ def test_the_workspace_summary_gives_an_infinite_limit_back_as_a_number(tmp_path
     _strict_json((out / "summary.json").read_text())
     summary = read_json(out / "summary.json")
     assert summary["arguments"]["t_max"] == math.inf and summary["completed"] is True
-
-
-def test_bench_figures_keep_an_infinity_and_mark_a_missing_figure_null():
-    from taut.bench.summary import rounded
-
-    assert rounded({"residual": [math.inf, 1.234567], "median": math.nan}) == {"residual": [math.inf, 1.2346],
-                                                                                 "median": None}
 
 
 # ------------------------------------------------------------------ strict numbers in robot files
@@ -173,10 +166,6 @@ def test_names_of_scenarios_suites_and_back_ends_close_to_known_ones_are_named(c
     with pytest.raises(ConfigError, match=r"crane-reducd: no such file, and not a packaged scenario, did you mean "
                                           r"'crane-reduced'\?"):
         load_config("crane-reducd")
-    from taut.bench.suite import load_suite
-
-    with pytest.raises(BenchSuiteError, match=r"did you mean 'quick'\?"):
-        load_suite("quik")
     from taut.allocation.registry import make_backend
 
     with pytest.raises(UnknownBackendError, match=r"unknown back-end 'osqpp', did you mean 'osqp'\?"):
@@ -237,36 +226,6 @@ def test_an_extends_chain_past_its_depth_is_one_line_not_a_recursion_error(tmp_p
 
 
 # ------------------------------------------------------------------ the other settings tables
-
-@pytest.mark.parametrize("old, new, message", [
-    ("repeats = ", 'repeats = "3" #', r"repeats: expected an integer \(got '3'\)"),
-    ("per_shape = 2", "per_shape = true", r"sets.random-dense.per_shape: expected an integer \(got True\)"),
-    ("per_shape = 2", "per_shap = 2", r"sets.random-dense.per_shap: unknown key, did you mean 'per_shape'\?"),
-])
-def test_suite_files_are_strict_tables(tmp_path, old, new, message):
-    """Before: a suite's tables coerced (``repeats = "3"`` was 3) and its errors were pydantic's own words."""
-    from taut.bench.suite import load_suite, suite_path
-
-    bad = tmp_path / "bad.toml"
-    text = suite_path("quick").read_text()
-    assert old in text
-    bad.write_text(text.replace(old, new, 1))
-    with pytest.raises(BenchSuiteError, match=rf"^{bad}: {message}$"):
-        load_suite(bad)
-
-
-def test_the_service_bench_sizes_are_a_strict_table():
-    """Before: a plain dataclass that took ``ticks="5"`` and ``rounds=0``."""
-    from taut.bench.service import ServiceBenchSettings
-    from taut.settings import validate_table
-
-    with pytest.raises(ConfigError, match=r"ticks: expected an integer \(got '5'\)"):
-        validate_table(ServiceBenchSettings, {"ticks": "5"})
-    with pytest.raises(ConfigError, match=r"rounds: must be >= 1 \(got 0\)"):
-        validate_table(ServiceBenchSettings, {"rounds": 0})
-    with pytest.raises(ConfigError, match=r"paced_seconds: must be > 0 s \(got -1.0\)"):
-        validate_table(ServiceBenchSettings, {"paced_seconds": -1.0})
-
 
 def test_a_server_toml_that_is_not_utf8_is_one_line_naming_the_file(tmp_path):
     """Before: a UnicodeDecodeError traceback."""
