@@ -8,7 +8,11 @@ Three parts, all on the 5x6 crane problems of the ``crane-trajectory`` set
    ``Allocator.solve`` in-process, to a session over ``ipc://`` and one over
    ``tcp://127.0.0.1``, and its bytes to a bare ZeroMQ echo server (the
    transport's own floor in Python).  Overhead = round trip minus in-process
-   solve.  A breakdown times each step of a round trip on its own.
+   solve.  Then the same again as each path's hot loop (``hot_burst`` ticks
+   back to back per path, the paths rotated from block to block), and the
+   targets: the server's part within 15 us of the in-process solve, the ipc
+   round trip within 40 us of the echo (medians).  A breakdown times each step
+   of a round trip on its own.
 2. **Throughput** with 1, 4 and 16 client processes solving as fast as they can.
 3. **Paced clients**: 1 and 4 client processes at 1 kHz for ``paced_seconds``
    each, counting replies later than 1 ms.
@@ -50,6 +54,7 @@ class ServiceBenchSettings(SettingsTable):
     backend: str = Field("daqp", description="the back-end every session and the in-process allocator use")
     ticks: int = Field(150, ge=1, description="crane problems taken from the closed loop")
     rounds: int = Field(40, ge=1, description="passes over the ticks in the interleaved round trips (part 1)")
+    hot_burst: int = Field(50, ge=2, description="ticks each path solves back to back in the hot loop of part 1")
     throughput_seconds: float = Field(5.0, gt=0.0, description="duration of each throughput run (part 2), s")
     client_counts: tuple[int, ...] = Field((1, 4, 16), min_length=1,
                                            description="client processes of the throughput runs")
@@ -70,7 +75,7 @@ class ServiceBenchSettings(SettingsTable):
         -------
         ServiceBenchSettings
         """
-        return cls(backend=backend, ticks=40, rounds=5, throughput_seconds=1.0, client_counts=(1, 4),
+        return cls(backend=backend, ticks=40, rounds=5, hot_burst=20, throughput_seconds=1.0, client_counts=(1, 4),
                    paced_seconds=2.0, paced_clients=(1,))
 
 
@@ -160,8 +165,13 @@ def _build_and_solve(allocator: Allocator, problem: AllocationProblem) -> Any:
 
 
 def round_trips(problems: list[AllocationProblem], endpoints: dict[str, str], echo_endpoint: str,
-                settings: ServiceBenchSettings) -> dict[str, Any]:
+                settings: ServiceBenchSettings, burst: int = 1) -> dict[str, Any]:
     """Part 1: interleaved round trips (in-process, each endpoint, the echo), with a correctness check.
+
+    The ticks are taken ``burst`` at a time: each path solves the block's ticks back to back, the paths in
+    rotating order from block to block.  ``burst = 1`` interleaves tick by tick (every call finds the code
+    cold: the other paths ran in between); a larger ``burst`` is each path's hot loop, still side by side
+    with the others in the same run.
 
     Parameters
     ----------
@@ -173,6 +183,8 @@ def round_trips(problems: list[AllocationProblem], endpoints: dict[str, str], ec
         The echo server's endpoint.
     settings : ServiceBenchSettings
         The run's sizes.
+    burst : int
+        Consecutive ticks a path solves before the next path's turn.
 
     Returns
     -------
@@ -195,11 +207,9 @@ def round_trips(problems: list[AllocationProblem], endpoints: dict[str, str], ec
     echo.send(payloads[0])
     echo.recv()
 
-    def echo_call(k: int) -> Callable[[], Any]:
-        def call() -> Any:
-            echo.send(payloads[k])
-            return echo.recv()
-        return call
+    def echo_call(k: int) -> Any:
+        echo.send(payloads[k])
+        return echo.recv()
 
     paths = ["in-process", "in-process incl. building the problem", *endpoints, "zmq echo (ipc)"]
     samples: dict[str, list[float]] = {path: [] for path in paths}
@@ -207,31 +217,34 @@ def round_trips(problems: list[AllocationProblem], endpoints: dict[str, str], ec
     worst_difference = 0.0
     status_mismatches = 0
     position = 0
-    for _ in range(settings.rounds):
-        for k, problem in enumerate(problems):
-            copies = {path: fresh_copy(problem) for path in paths}
-            calls: dict[str, Callable[[], Any]] = {
-                "in-process": partial(local.solve, copies["in-process"]),
-                "in-process incl. building the problem": partial(_build_and_solve, built, problem),
-                "zmq echo (ipc)": echo_call(k),
-            }
+    ticks = [k for _ in range(settings.rounds) for k in range(len(problems))]
+    for first in range(0, len(ticks), burst):
+        block = ticks[first:first + burst]
+        calls: dict[str, list[Callable[[], Any]]] = {path: [] for path in paths}
+        for k in block:
+            problem = problems[k]
+            calls["in-process"].append(partial(local.solve, fresh_copy(problem)))
+            calls["in-process incl. building the problem"].append(partial(_build_and_solve, built, problem))
+            calls["zmq echo (ipc)"].append(partial(echo_call, k))
             for name, session in sessions.items():
-                calls[name] = partial(session.solve, copies[name])
-            results = {}
-            order = paths[position % len(paths):] + paths[:position % len(paths)]
-            position += 1
-            for path in order:
+                calls[name].append(partial(session.solve, fresh_copy(problem)))
+        results: dict[str, list[Any]] = {path: [] for path in paths}
+        order = paths[position % len(paths):] + paths[:position % len(paths)]
+        position += 1
+        for path in order:
+            for call in calls[path]:
                 start = time.perf_counter()
-                results[path] = calls[path]()
+                results[path].append(call())
                 samples[path].append(time.perf_counter() - start)
                 if path in sessions:
                     server_time = sessions[path].server_time
                     assert server_time is not None, "every solve reply carries server_time"
                     server_times[path].append(server_time)
-            for name in sessions:
+        for name in sessions:
+            for remote, local_result in zip(results[name], results["in-process"], strict=True):
                 worst_difference = max(worst_difference, float(np.max(np.abs(
-                    results[name].tensions - results["in-process"].tensions))))
-                status_mismatches += results[name].status is not results["in-process"].status
+                    remote.tensions - local_result.tensions))))
+                status_mismatches += remote.status is not local_result.status
     for client in clients.values():
         client.close()
     echo.close()
@@ -246,7 +259,7 @@ def round_trips(problems: list[AllocationProblem], endpoints: dict[str, str], ec
             "paired_median_us": float(np.median(trips - solve) * 1e6),
             "paired_p99_us": float(np.percentile(trips - solve, 99) * 1e6),
         }
-    return {"table": table, "overhead": overhead,
+    return {"burst": burst, "table": table, "overhead": overhead,
             "server_time": {name: _summary(values) for name, values in server_times.items()},
             "max_tension_difference_N": worst_difference,
             "status_mismatches": status_mismatches, "samples_per_path": len(solve)}
@@ -535,6 +548,38 @@ def paced(endpoint: str, settings: ServiceBenchSettings, problems: list[Allocati
     return rows
 
 
+def targets(results: dict[str, Any]) -> list[dict[str, Any]]:
+    """The latency targets of ``taut serve`` against this run's medians (ipc), cold and hot.
+
+    The server's own part (``server_time``) may exceed the in-process ``Allocator.solve`` by 15 us, the ipc
+    round trip the bare ZeroMQ echo by 40 us (medians, measured side by side in the same loop).
+
+    Parameters
+    ----------
+    results : dict
+        What :func:`run` collected (``round_trips`` and ``hot_round_trips``).
+
+    Returns
+    -------
+    list of dict
+        One row per target and loop: the two medians, their difference, the allowance and whether it holds.
+    """
+    rows = []
+    for part, loop in (("round_trips", "interleaved tick by tick"), ("hot_round_trips", "hot loop")):
+        if part not in results or "ipc" not in results[part]["table"]:
+            continue
+        trips = results[part]
+        pairs = (("server's part (server_time) − in-process Allocator.solve",
+                  trips["server_time"]["ipc"]["median"], trips["table"]["in-process"]["median"], 15.0),
+                 ("ipc round trip − bare ZeroMQ echo", trips["table"]["ipc"]["median"],
+                  trips["table"]["zmq echo (ipc)"]["median"], 40.0))
+        for name, measured, floor, allowance in pairs:
+            rows.append({"target": name, "loop": loop, "median_us": measured, "floor_median_us": floor,
+                         "difference_us": measured - floor, "allowance_us": allowance,
+                         "met": measured - floor <= allowance})
+    return rows
+
+
 def run(settings: ServiceBenchSettings, log: Callable[[str], None] = print) -> dict[str, Any]:
     """All three parts; returns the results (JSON-serialisable).
 
@@ -566,10 +611,12 @@ def run(settings: ServiceBenchSettings, log: Callable[[str], None] = print) -> d
             results: dict[str, Any] = {"machine": machine_info(), "backend": settings.backend,
                                        "problems": f"{len(problems)} ticks of crane-trajectory (5x6, psi_b term)",
                                        "endpoints": endpoints}
-            log(f"round trips: {settings.rounds} rounds x {len(problems)} ticks, interleaved")
-            load_before = load_average()
-            results["round_trips"] = round_trips(problems, endpoints, echo_endpoint, settings)
-            results["round_trips"].update(load_before=load_before, load_after=load_average())
+            for part, burst in (("round_trips", 1), ("hot_round_trips", settings.hot_burst)):
+                log(f"round trips: {settings.rounds} rounds x {len(problems)} ticks, {burst} at a time per path")
+                load_before = load_average()
+                results[part] = round_trips(problems, endpoints, echo_endpoint, settings, burst)
+                results[part].update(load_before=load_before, load_after=load_average())
+            results["targets"] = targets(results)
             log("breakdown of one round trip")
             results["breakdown_us"] = breakdown(problems, settings.backend)
             log(f"throughput with {settings.client_counts} clients over ipc")
@@ -587,23 +634,9 @@ def run(settings: ServiceBenchSettings, log: Callable[[str], None] = print) -> d
     return results
 
 
-def report(results: dict[str, Any]) -> str:
-    """The results as Markdown tables.
-
-    Parameters
-    ----------
-    results : dict
-        What :func:`run` returned.
-
-    Returns
-    -------
-    str
-    """
-    trips = results["round_trips"]
-    lines = [f"# taut serve benchmark ({results['backend']}, {results['problems']})", "",
-             f"Machine: {results['machine']['cpu']}, {results['machine']['cores']} cores; load average "
-             f"{trips['load_before']} before the round trips, {trips['load_after']} after.", "",
-             "## Round trip of one solve (interleaved)", "",
+def _round_trip_lines(trips: dict[str, Any], title: str) -> list[str]:
+    """One round-trip part of the report: per path, then the overhead and the server's part."""
+    lines = [f"## {title}", "", f"Load average {trips['load_before']} before, {trips['load_after']} after.", "",
              "| path | median µs | p99 µs | p99.9 µs | max µs |", "| --- | ---: | ---: | ---: | ---: |"]
     for path, row in trips["table"].items():
         lines.append(f"| {path} | {row['median']:.1f} | {row['p99']:.1f} | {row['p999']:.1f} | "
@@ -617,8 +650,35 @@ def report(results: dict[str, Any]) -> str:
         server = trips["server_time"][name]
         lines.append(f"| {name} | {row['median_us']:.1f} | {row['p99_us']:.1f} | {row['paired_median_us']:.1f} | "
                      f"{row['paired_p99_us']:.1f} | {server['median']:.1f} | {server['p99']:.1f} |")
-    lines += ["", "The server's part: its reply's server_time, from the request's arrival in the server's thread "
-                  "to the reply's encoding; the rest of a round trip is the transport and the client."]
+    return lines + [""]
+
+
+def report(results: dict[str, Any]) -> str:
+    """The results as Markdown tables.
+
+    Parameters
+    ----------
+    results : dict
+        What :func:`run` returned.
+
+    Returns
+    -------
+    str
+    """
+    lines = [f"# taut serve benchmark ({results['backend']}, {results['problems']})", "",
+             f"Machine: {results['machine']['cpu']}, {results['machine']['cores']} cores.", "",
+             *_round_trip_lines(results["round_trips"], "Round trip of one solve, interleaved tick by tick"),
+             *_round_trip_lines(results["hot_round_trips"],
+                                f"Round trip of one solve, hot loop ({results['hot_round_trips']['burst']} ticks "
+                                "per path back to back, paths rotated)"),
+             "The server's part: its reply's server_time, from the request's arrival in the server's thread "
+             "to the reply's encoding; the rest of a round trip is the transport and the client.", "",
+             "## Targets (ipc, medians side by side)", "",
+             "| target | loop | measured µs | floor µs | difference µs | allowed µs | met |",
+             "| --- | --- | ---: | ---: | ---: | ---: | --- |"]
+    lines += [f"| {row['target']} | {row['loop']} | {row['median_us']:.1f} | {row['floor_median_us']:.1f} | "
+              f"{row['difference_us']:.1f} | {row['allowance_us']:.0f} | {'yes' if row['met'] else 'no'} |"
+              for row in results["targets"]]
     lines += ["", "## Where a round trip's time goes (each step alone, median µs)", "", "| step | µs |",
               "| --- | ---: |"]
     lines += [f"| {name} | {value:.1f} |" for name, value in results["breakdown_us"].items()]
