@@ -334,11 +334,14 @@ def _drive(call: Callable[[int], bool], seconds: float, rate_hz: float | None,
     ``call`` returns whether its answer was a verified optimum; ``prepare(k)``,
     if given, runs before tick ``k`` outside the timed part.  Returns the
     latencies in s, the wall time, how many ticks could not start on time (the
-    previous reply came more than a period late) and how many answers were not optimal.
+    previous reply came more than a period late), how many answers were not optimal and, paced, how many
+    ticks were never sent because the ``seconds`` were over (a server slower than the rate: each of them
+    counts as a reply later than 1 ms).
     """
     latencies: list[float] = []
     late_start = 0
     not_optimal = 0
+    unsent = 0
     start = time.perf_counter()
     if rate_hz is None:
         stop = start + seconds
@@ -349,7 +352,11 @@ def _drive(call: Callable[[int], bool], seconds: float, rate_hz: float | None,
             not_optimal += not ok
     else:
         period = 1.0 / rate_hz
-        for k in range(round(seconds * rate_hz)):
+        planned = round(seconds * rate_hz)
+        for k in range(planned):
+            if time.perf_counter() - start > seconds:
+                unsent = planned - k
+                break
             if prepare is not None:
                 prepare(k)
             tick = start + k * period
@@ -362,7 +369,7 @@ def _drive(call: Callable[[int], bool], seconds: float, rate_hz: float | None,
             latencies.append(time.perf_counter() - sent)
             not_optimal += not ok
     return {"latencies": latencies, "wall_s": time.perf_counter() - start, "late_start": late_start,
-            "not_optimal": not_optimal}
+            "not_optimal": not_optimal, "unsent": unsent}
 
 
 def _client_process(endpoint: str, backend: str, encoded: list[dict[str, Any]], ready: Any, go: Any,
@@ -462,11 +469,13 @@ def paced_in_process(problems: list[AllocationProblem], settings: ServiceBenchSe
 def _paced_row(name: str, count: int, collected: list[dict[str, Any]], settings: ServiceBenchSettings,
                load_before: list[float] | None) -> dict[str, Any]:
     latencies = np.concatenate([np.asarray(item["latencies"]) for item in collected])
-    late = int(np.sum(latencies > LATE_S))
+    unsent = sum(item["unsent"] for item in collected)
+    late = int(np.sum(latencies > LATE_S)) + unsent
+    ticks = int(latencies.size) + unsent
     server = [value for item in collected for value in item.get("server_times", [])]
     return {"name": name, "clients": count, "rate_hz": settings.rate_hz, "seconds": settings.paced_seconds,
-            "server_time": _summary(server) if server else None,
-            "ticks": int(latencies.size), "late_replies": late, "late_fraction": late / latencies.size,
+            "server_time": _summary(server) if server else None, "unsent": unsent,
+            "ticks": ticks, "late_replies": late, "late_fraction": late / ticks,
             "ticks_started_late": sum(item["late_start"] for item in collected),
             "not_optimal": sum(item["not_optimal"] for item in collected),
             "latency": _summary(latencies), "load_before": load_before, "load_after": load_average()}
@@ -690,8 +699,8 @@ def report(results: dict[str, Any]) -> str:
                      f"{row['latency']['p99']:.0f} | {row['server_time']['median']:.0f} | "
                      f"{row['load_before']} → {row['load_after']} |")
     lines += ["", "## Paced clients over ipc", "",
-              "| server | clients × rate | ticks | replies > 1 ms | share | ticks started late | median µs | "
-              "p99 µs | p99.9 µs | max µs | server's part median µs | load before → after |",
+              "| server | clients × rate | ticks | replies > 1 ms (or never sent) | share | ticks started late | "
+              "median µs | p99 µs | p99.9 µs | max µs | server's part median µs | load before → after |",
               "| --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | --- |"]
     for row in results["paced"]:
         lat = row["latency"]
