@@ -189,6 +189,13 @@ def test_a_back_end_the_policy_does_not_list_or_an_option_out_of_range_is_refuse
     refused = refusal(client, backend="daqp", options={"iter_limit": 10**9})
     assert refused.code == "bad-settings"
     assert refused.message == "open.settings.options.iter_limit: must be an integer in [1, 10000], got 1000000000"
+    # Iteration counts that held a server without deadlines for 40 s (osqp) and over 90 s (piqp, at open).
+    for backend, top in (("osqp", 100000), ("qpsolvers:piqp", 250)):
+        if backend in client.info()["backends"]:
+            refused = refusal(client, backend=backend, options={"max_iter": 10**9})
+            assert refused.code == "bad-settings"
+            assert refused.message == (f"open.settings.options.max_iter: must be an integer in [1, {top}], "
+                                       "got 1000000000")
     refused = refusal(client, backend="daqp", options={"primal_tol": True})
     assert refused.code == "bad-settings" and "open.settings.options.primal_tol:" in refused.message
     refused = refusal(client, backend="qpsolvers:DAQP")
@@ -404,6 +411,32 @@ def test_a_signal_stops_the_server_within_two_seconds_while_a_worker_hangs(tmp_p
     time.sleep(0.2)
     assert not alive(hung)
     assert f"stopping ({signal.Signals(sig).name})" in process.log() and process.log().rstrip().endswith("stopped")
+
+
+def test_stop_after_ends_the_server_within_two_seconds_while_a_worker_hangs(tmp_path):
+    """--stop-after, like a signal, is obeyed while a worker is stuck in a C solver (deadline 60 s): without
+    the deadline a hang made it do nothing."""
+    lifetime = 6.0
+    process = ServerProcess(tmp_path, f"ipc://{tmp_path / 'stuck.ipc'}",
+                            WIDE_POLICY.replace('[policy.backends.clarabel]\nisolation = "worker"\n',
+                                                '[policy.backends.clarabel]\nisolation = "worker"\n'
+                                                'deadline = 60.0\n'), lifetime=lifetime).start()
+    listening = time.monotonic()  # the server's clock for --stop-after started before this
+    client = Client(process.endpoint, timeout=0.3)
+    try:
+        session = client.open_session(backend="clarabel", options={"equilibrate_max_iter": 2**31 - 1})
+        hung = worker_pids(process)[-1]
+        with pytest.raises(ServiceUnavailable):
+            session.solve(FEASIBLE[0])
+        assert alive(hung)
+        assert process.process is not None
+        assert process.process.wait(max(0.1, listening + lifetime + 2.0 - time.monotonic())) == 0
+    finally:
+        client.close()
+        process.kill()
+    time.sleep(0.2)
+    assert not alive(hung)
+    assert process.log().rstrip().endswith("stopped")
 
 
 @pytest.mark.parametrize("busy", [False, True], ids=["idle", "in-a-solve"])
