@@ -296,7 +296,9 @@ def breakdown(problems: list[AllocationProblem], backend: str, repeats: int = 20
     )
 
     dispatcher = Dispatcher(LimitsConfig())
-    session = unpack(dispatcher.handle(pack(request("open", 1, settings={"backend": backend}))), 1 << 20)["session"]
+    opened = dispatcher.handle(pack(request("open", 1, settings={"backend": backend})))
+    assert opened is not None, "a dispatcher without a worker pool answers every request itself"
+    session = unpack(opened, 1 << 20)["session"]
     local = Allocator(backend)
     problem = problems[len(problems) // 2]
     payload = pack(request("solve", 2, session=session, **problem_fields(problem)))
