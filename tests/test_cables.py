@@ -364,3 +364,57 @@ def test_brentq_agrees_with_the_secant_for_one_cable() -> None:
     a, b = ANCHORS[0], ENDS[0]
     tension = brentq(lambda t: float(cable.sag(a, b, t)) - 0.01, 50.0, 5000.0, xtol=1e-12, rtol=1e-14)
     np.testing.assert_allclose(cable.minimum_tension(a, b, 0.01), tension, rtol=1e-10)
+
+
+def test_models_broadcast_over_poses_and_cables_as_one_call_per_cable() -> None:
+    """One call on (poses, cables) arrays gives each cable's own scalar solve (no index mixed up in a batch)."""
+    rng = np.random.default_rng(9)
+    ends = ENDS[None] + rng.normal(scale=0.3, size=(5, 4, 3))
+    tensions = TENSIONS * rng.uniform(0.5, 1.5, (5, 4))
+    for cable in (SaggingCable(WEIGHT, EA), ElasticCable(EA)):
+        lengths = cable.unstrained_length(ANCHORS, ends, tensions)
+        on_b, on_a = cable.end_forces(ANCHORS, ends, lengths)
+        stiffness = cable.end_stiffness(ANCHORS, ends, lengths)
+        assert lengths.shape == (5, 4) and on_b.shape == (5, 4, 3) and stiffness.shape == (5, 4, 3, 3)
+        np.testing.assert_allclose(np.linalg.norm(on_b, axis=-1), tensions, rtol=1e-10)
+        for p in range(5):
+            for i in range(4):
+                length = cable.unstrained_length(ANCHORS[i], ends[p, i], tensions[p, i])
+                np.testing.assert_allclose(lengths[p, i], length, rtol=1e-13)
+                single_b, single_a = cable.end_forces(ANCHORS[i], ends[p, i], length)
+                np.testing.assert_allclose(on_b[p, i], single_b, rtol=1e-11, atol=1e-9)
+                np.testing.assert_allclose(on_a[p, i], single_a, rtol=1e-11, atol=1e-9)
+                np.testing.assert_allclose(stiffness[p, i], cable.end_stiffness(ANCHORS[i], ends[p, i], length),
+                                           rtol=1e-10, atol=1e-6)
+
+
+@pytest.mark.parametrize(("model", "size"), [("elastic", 5.0), ("sagging", 0.05)])
+def test_smallest_stiffness_is_the_weakest_direction_of_the_loaded_equilibrium(model: str, size: float) -> None:
+    """A force ``f`` at the reference point with the rotation free moves it by ``S^-1 f`` to first order, ``S``
+    the translational stiffness with the rotation free; so the compliance ``d . u / |f|`` along a unit
+    direction ``d`` is largest, ``1 / smallest``, along :attr:`smallest_direction`, and there ``u`` is parallel
+    to ``d``.  Checked on the nonlinear equilibrium (:func:`deflection`), independent of ``K``'s formula.  The
+    error is second order in the load: measured 4e-5 of the first-order term for the elastic cables (5 N, 70 um)
+    and 7e-6 for the sagging ones (0.05 N, 0.8 um; 7e-5 at 0.5 N, so it scales with the load as a second-order
+    term does).  The equilibrium solve accepts a wrench residual of 1e-8 of the platform's weight (~1e-5 N),
+    at most 2e-4 of the 0.05 N load.  1e-3 is asserted."""
+    robot = load_robot("cogiro").with_cable_model(model)
+    pose = home()
+    statics = statics_at(robot, pose)
+    stiffness = platform_stiffness(robot, pose, statics.tensions)
+    symmetric = 0.5 * (stiffness.matrix + stiffness.matrix.T)
+    np.testing.assert_allclose(symmetric @ stiffness.eigenvectors, stiffness.eigenvectors * stiffness.eigenvalues,
+                               rtol=0, atol=1e-9 * np.abs(symmetric).max())
+    weakest = stiffness.smallest_direction
+    rng = np.random.default_rng(4)
+    others = rng.normal(size=(6, 3))
+    compliance = []
+    for direction in (weakest, *(others / np.linalg.norm(others, axis=1)[:, None])):
+        moved = deflection(robot, pose, statics.tensions, size * direction, [0.0, 0.0, 0.0])
+        compliance.append(moved.displacement @ direction / size)
+        if direction is weakest:
+            along = moved.displacement @ direction
+            assert np.linalg.norm(moved.displacement - along * direction) <= 1e-3 * abs(along)
+    np.testing.assert_allclose(compliance[0], 1.0 / stiffness.smallest, rtol=1e-3)
+    assert max(compliance[1:]) < compliance[0]
+    assert 1e3 < stiffness.smallest < stiffness.translational[-1]

@@ -99,34 +99,62 @@ def hull_samples(polytope: Polytope, count: int) -> np.ndarray:
             + v[None, :, None] * (tri[:, None, 2] - tri[:, None, 0])).reshape(-1, 3)
 
 
+def sampled_distances(robot: SpatialRobot, pose: Pose, k: int = 401, steps: int = 25) -> tuple[np.ndarray,
+                                                                                           np.ndarray]:
+    """Brute-force cable distances at one pose: the least distance between ``k`` points of each straight cable
+    and ``k`` of every other (off the diagonal), and between a cable's points and points of the boundary of the
+    platform's hull without that cable's anchor on a barycentric grid of ``steps`` per edge (the diagonal).
+    Every sample is a point of a cable or of the body (a cable through the body crosses its boundary), so the
+    sampled value is never below the exact one, and it exceeds it by at most the returned slack: half of each
+    segment's sample spacing, plus the triangle grid's spacing (longest edge / steps) for the body."""
+    from taut.robots.interference import platform_polytopes
+
+    polytopes = platform_polytopes(robot.platform_anchors, robot.platform_anchors)
+    t = np.linspace(0.0, 1.0, k)
+    ends = robot.anchor_points(pose)
+    cables = ends[:, None] + t[None, :, None] * (robot.frame_anchors - ends)[:, None]
+    spacing = np.linalg.norm(robot.frame_anchors - ends, axis=1) / (2 * (k - 1))
+    n = robot.n_cables
+    sampled, slack = np.empty((n, n)), spacing[:, None] + spacing[None, :]
+    for i in range(n):
+        for j in range(i + 1, n):
+            sampled[i, j] = sampled[j, i] = np.sqrt(((cables[i][:, None] - cables[j][None]) ** 2).sum(-1)).min()
+        body = hull_samples(polytopes[i], steps) @ pose.rotation.T + pose.position
+        sampled[i, i] = np.sqrt(((cables[i][:, None] - body[None]) ** 2).sum(-1)).min()
+        edge = np.linalg.norm(np.diff(polytopes[i].triangles, axis=1, append=polytopes[i].triangles[:, :1]),
+                              axis=-1).max()
+        slack[i, i] = spacing[i] + edge / steps
+    return sampled, slack
+
+
 def test_cable_distances_of_cogiro_equal_brute_force_sampling() -> None:
-    """Cable-cable entries as above; cable-platform entries against points of the segment and of the boundary of
-    the hull without the cable's anchor: the sampled minimum lies within half the segment spacing plus the
-    triangle grid's spacing (longest edge / steps) above the exact distance, and never below it (every sample
-    is a point of the cable and of the body; a cable through the body crosses its boundary)."""
     robot = load_robot("cogiro")
     poses = random_poses(robot, 3, seed=8, tilt=0.6)
     distances = robot.cable_distances(poses)
     np.testing.assert_allclose(distances, distances.transpose(0, 2, 1))
-    from taut.robots.interference import platform_polytopes
-
-    polytopes = platform_polytopes(robot.platform_anchors, robot.platform_anchors)
-    k, steps = 401, 25
-    t = np.linspace(0.0, 1.0, k)
     for pose, matrix in zip(poses, distances):
-        ends = robot.anchor_points(pose)
-        cables = ends[:, None] + t[None, :, None] * (robot.frame_anchors - ends)[:, None]
-        for i in range(8):
-            for j in range(i + 1, 8):
-                sampled = np.sqrt(((cables[i][:, None] - cables[j][None]) ** 2).sum(-1)).min()
-                slack = (np.linalg.norm(cables[i][-1] - cables[i][0]) + np.linalg.norm(cables[j][-1] - cables[j][0]))
-                assert matrix[i, j] - 1e-12 <= sampled <= matrix[i, j] + slack / (2 * (k - 1))
-            body = hull_samples(polytopes[i], steps) @ pose.rotation.T + pose.position
-            sampled = np.sqrt(((cables[i][:, None] - body[None]) ** 2).sum(-1)).min()
-            edge = np.linalg.norm(np.diff(polytopes[i].triangles, axis=1, append=polytopes[i].triangles[:, :1]),
-                                  axis=-1).max()
-            slack = np.linalg.norm(cables[i][-1] - cables[i][0]) / (2 * (k - 1)) + edge / steps
-            assert matrix[i, i] - 1e-12 <= sampled <= matrix[i, i] + slack
+        sampled, slack = sampled_distances(robot, pose)
+        assert np.all(matrix - 1e-12 <= sampled) and np.all(sampled <= matrix + slack)
+
+
+def test_interference_free_verdicts_and_margins_equal_brute_force_sampling() -> None:
+    """The least exact distance over every cable pair and cable-body pair lies in [min(sampled - slack),
+    min(sampled)] (:func:`sampled_distances`), so the margin, that distance less the clearance, does too; the
+    sampling decides "interferes" wherever its least distance is below the clearance and "free" wherever
+    min(sampled - slack) is above it, and there the verdicts must agree."""
+    robot = load_robot("cogiro")
+    poses = random_poses(robot, 12, seed=13, tilt=0.8)
+    bounds = [sampled_distances(robot, pose, k=201, steps=15) for pose in poses]
+    upper = np.array([sampled.min() for sampled, _ in bounds])
+    lower = np.array([(sampled - slack).min() for sampled, slack in bounds])
+    decided = {True: 0, False: 0}
+    for clearance in (0.0, 0.05):
+        result = interference_free(robot, poses, clearance=clearance)
+        assert np.all(lower - clearance - 1e-12 <= result.margin) and np.all(result.margin <= upper - clearance + 1e-12)
+        for verdict, sure in ((False, upper < clearance), (True, lower > clearance)):
+            np.testing.assert_array_equal(result.holds[sure], verdict)
+            decided[verdict] += int(np.count_nonzero(sure))
+    assert decided[True] >= 3 and decided[False] >= 5       # the sample sees both verdicts, decided
 
 
 def test_a_cable_through_the_platform_has_distance_zero_and_interferes() -> None:
@@ -229,6 +257,7 @@ def test_pose_metrics_are_the_condition_number_and_the_stiffness_at_the_margins_
     assert usable.any()
     expected = platform_stiffness(robot, poses[np.flatnonzero(usable)], feasibility.tensions[usable]).smallest
     np.testing.assert_allclose(metrics.smallest_stiffness[usable], expected)
+    np.testing.assert_array_equal(metrics.capacity_margin, feasibility.margin)   # LP-checked in test_workspace.py
     assert np.all(np.isnan(metrics.smallest_stiffness[~usable]))
     assert np.all(np.isnan(pose_metrics(load_robot("cogiro"), poses).smallest_stiffness))   # ideal cables
 
@@ -265,6 +294,23 @@ def test_cli_conditions_write_their_margins_and_the_connected_volume(tmp_path: P
                           (["--home", "100,0,0"], "home must be a position")):
         assert main(["workspace", "cogiro", *argv, "--out", str(tmp_path / "c"), *common]) == 2
         assert message in capsys.readouterr().err
+
+
+def test_cli_wrench_closure_volume_and_cells_against_the_library_and_a_per_cell_lp(tmp_path: Path) -> None:
+    """``taut workspace ipanema3 --condition wrench-closure``: the volume and its bracket are the library's, and
+    the verdicts of 80 cells of the written table are the closure LP's at their centres."""
+    assert main(["workspace", "ipanema3", "--condition", "wrench-closure", "--step", "0.5", "--no-plots", "--quiet",
+                 "--format", "csv", "--out", str(tmp_path)]) == 0
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    robot = load_robot("ipanema3", kind="spatial")
+    expected = grid_workspace(robot, PositionGrid.covering(*default_bounds(robot), 0.5), conditions=("wrench-closure",))
+    assert summary["volume_m3"] == expected.volume and summary["volume_bounds_m3"] == list(expected.volume_bounds)
+    assert 0 < summary["feasible_cells"] < summary["cells"]
+    table = np.genfromtxt(tmp_path / "workspace.csv", delimiter=",", names=True, dtype=None, encoding="utf-8")
+    rows = np.random.default_rng(1).choice(len(table), 80, replace=False)
+    for row in table[rows]:
+        W = robot.structure_matrix(Pose([row["x_m"], row["y_m"], row["z_m"]], np.eye(3)))
+        assert closure_lp(W)[0] == (str(row["feasible"]).lower() == "true")
 
 
 def test_cli_offers_the_conditions_the_library_has() -> None:

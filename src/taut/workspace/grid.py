@@ -530,8 +530,8 @@ def workspace_estimate(robot: SpatialRobot, grid: PositionGrid, rotations: Array
     Memory: :data:`BASE_BYTES` and, per cell, :data:`CELL_BYTES` plus 8 B per cable and per condition beyond the
     first.  Time: up to :data:`PROBE_POSES` cells spread over the grid are evaluated at the first orientation, for
     every condition asked (after a few untimed ones, so that loading the compiled kernel is not counted), and
-    their rate is extrapolated to every cell and orientation.  A grid beyond :data:`taut.budget.MEMORY_SHARE` of the memory is not probed (the time is
-    then NaN: the memory refuses it already).
+    their rate is extrapolated to every cell and orientation.  A grid beyond :data:`taut.budget.MEMORY_SHARE` of
+    the memory is not probed (the time is then NaN: the memory refuses it already).
 
     Parameters
     ----------
