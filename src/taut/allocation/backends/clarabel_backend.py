@@ -49,7 +49,7 @@ from typing import Any
 import numpy as np
 import scipy.sparse as sp
 
-from taut.allocation.backends.base import DEFAULT_TIME_LIMIT, SolverLimits
+from taut.allocation.backends.base import DEFAULT_TIME_LIMIT, Backend, SolverLimits
 from taut.allocation.backends.conic_forms import clarabel_data, conic_form, unbounded_margin
 from taut.allocation.backends.scaling import cost_scale
 from taut.allocation.problem import TWO_NORM, QPData
@@ -165,7 +165,7 @@ class _Structure:
         return self._bound_signs @ z[self.m:] * self.cost_scale
 
 
-class ClarabelBackend:
+class ClarabelBackend(Backend):
     """Clarabel with one solver per problem structure, data updated in place.
 
     Parameters
@@ -194,11 +194,12 @@ class ClarabelBackend:
         import clarabel
 
         self._clarabel = clarabel
-        self.settings = {**DEFAULT_SETTINGS, **LIMITS.options(time_limit), **options}
+        self.settings = LIMITS.settings(time_limit, options, DEFAULT_SETTINGS)
         self._settings_object = self._make_settings()
         self.build_count = 0
         self.solver: Any = None
         self._structure: _Structure | None = None
+        self._status_names: dict[Any, tuple[str, Status]] = {}   # clarabel's status -> its name and taut's
 
     def _make_settings(self) -> Any:
         settings = self._clarabel.DefaultSettings()
@@ -224,18 +225,6 @@ class ClarabelBackend:
         self.build_count += 1
 
     def solve(self, qp: QPData) -> BackendSolution:
-        """Overwrite the solver's values with ``qp`` (building it for a new structure) and solve.
-
-        Parameters
-        ----------
-        qp : QPData
-            The problem (tensions in N).
-
-        Returns
-        -------
-        BackendSolution
-            Clarabel's tensions, status and multipliers in taut's convention.
-        """
         if qp.objective != TWO_NORM:
             return self._solve_conic(qp)
         try:
@@ -249,9 +238,12 @@ class ClarabelBackend:
         except Exception:
             self.solver, self._structure = None, None       # a half-updated solver is rebuilt next time
             raise
-        status_name = str(solution.status)
-        status = _STATUS.get(status_name, Status.FAILED)
-        iterations = int(solution.iterations)
+        named = self._status_names.get(solution.status)
+        if named is None:
+            name = str(solution.status)
+            named = self._status_names[solution.status] = (name, _STATUS.get(name, Status.FAILED))
+        status_name, status = named
+        iterations = solution.iterations
         if status is Status.OPTIMAL or status is Status.INACCURATE:
             x = np.array(solution.x, dtype=float)
             z = np.array(solution.z, dtype=float)

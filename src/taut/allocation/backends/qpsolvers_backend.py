@@ -34,7 +34,6 @@ infeasibility with its own LP.
 
 from __future__ import annotations
 
-import math
 import warnings
 from collections.abc import Callable
 from typing import Any
@@ -42,8 +41,9 @@ from typing import Any
 import numpy as np
 import scipy.sparse as sp
 
-from taut.allocation.backends.base import DEFAULT_TIME_LIMIT, SolverLimits
+from taut.allocation.backends.base import DEFAULT_TIME_LIMIT, NO_LIMITS, Backend, SolverLimits
 from taut.allocation.backends.scaling import cost_scale
+from taut.allocation.kernels import all_finite
 from taut.allocation.problem import AllocationProblem, QPData
 from taut.allocation.result import BackendSolution, Status
 from taut.errors import BackendError, BackendOptionError, BackendUnavailable, UnknownBackendError
@@ -135,11 +135,11 @@ COST_NORMALISED = frozenset({"clarabel", "ecos"})
 FINITE_BOUNDS_ONLY = frozenset({"ecos"})
 
 #: Solvers whose qpsolvers wrapper (4.13) warns only when verbose: their warnings are not
-#: captured into the message, which saves ~2 us per call on the project's default daqp.
+#: captured into the message (capturing them is a measurable part of a tick).
 SILENT_SOLVERS = frozenset({"daqp", "proxqp"})
 
 #: Solvers that reject a P with rounding-level asymmetry (``H = diag(c) + A' diag(rho) A``
-#: carries some); they get ``(H + H')/2``, the others H as it is (saves ~2 us per call).
+#: carries some); they get ``(H + H')/2``, the others H as it is (one array operation less per call).
 EXACT_SYMMETRY_ONLY = frozenset({"sip"})
 
 
@@ -198,6 +198,8 @@ _OPTION_NAME_CHECKS: dict[str, Callable[[str], bool]] = {
 
 def _solver_words(extras: dict[str, Any], caught: list[warnings.WarningMessage]) -> str:
     """The solver's own status words, from qpsolvers' extras and warnings."""
+    if not extras and not caught:
+        return ""
     words = [str(w.message) for w in caught]
     for key in ("status", "infostring", "exitFlag"):
         if key in extras:
@@ -209,6 +211,8 @@ def _solver_words(extras: dict[str, Any], caught: list[warnings.WarningMessage])
 
 
 def _iterations(extras: dict[str, Any]) -> int | None:
+    if not extras:
+        return None
     for key in ("iter", "iterations"):
         if isinstance(extras.get(key), (int, np.integer)):
             return int(extras[key])
@@ -220,12 +224,13 @@ def _iterations(extras: dict[str, Any]) -> int | None:
     return None
 
 
-class QpsolversBackend:
+class QpsolversBackend(Backend):
     """One qpsolvers solver behind taut's :class:`~taut.allocation.backends.base.Backend` interface.
 
-    Stateless apart from the options: qpsolvers builds the solver's data on
-    every call (it has no persistent workspace); ``qp.t_warm`` is passed as
-    ``initvals`` to the solvers in :data:`WARM_START_SOLVERS` only.
+    Each solve is one ``qpsolvers.solve_problem`` call.  Stateless apart from
+    the options: qpsolvers builds the solver's data on every call (it has no
+    persistent workspace); ``qp.t_warm`` is passed as ``initvals`` to the
+    solvers in :data:`WARM_START_SOLVERS` only.
 
     Parameters
     ----------
@@ -242,10 +247,11 @@ class QpsolversBackend:
     def __init__(self, solver: str, options: dict[str, Any], time_limit: float = DEFAULT_TIME_LIMIT) -> None:
         import qpsolvers
 
+        self._qpsolvers_problem, self._solve_qpsolvers_problem = qpsolvers.Problem, qpsolvers.solve_problem
         self.solver = solver
         self.name = f"qpsolvers:{solver}"
-        limits = LIMITS[solver].options(time_limit) if solver in LIMITS else {}
-        self.options: dict[str, Any] = {**DEFAULT_OPTIONS.get(solver, {}), **limits, **options}
+        self.options: dict[str, Any] = LIMITS.get(solver, NO_LIMITS).settings(time_limit, options,
+                                                                              DEFAULT_OPTIONS.get(solver))
         self._sparse = solver not in qpsolvers.dense_solvers
         self._finite_bounds_only = solver in FINITE_BOUNDS_ONLY
         self._exact_symmetry = solver in EXACT_SYMMETRY_ONLY
@@ -277,8 +283,7 @@ class QpsolversBackend:
     def _problem(self, qp: QPData, scale: float) -> tuple[Any, FloatArray | None]:
         """qpsolvers Problem of ``qp`` (objective divided by ``scale``) and, for finite-bounds-only
         solvers, the bound rows' signs."""
-        from qpsolvers import Problem
-
+        Problem = self._qpsolvers_problem
         H = 0.5 * (qp.H + qp.H.T) if self._exact_symmetry else qp.H
         f = qp.f
         if scale != 1.0:
@@ -316,8 +321,7 @@ class QpsolversBackend:
     def _solve_problem(self, qp: QPData, scale: float = 1.0
                    ) -> tuple[Any, list[warnings.WarningMessage], FloatArray | None]:
         """``qpsolvers.solve_problem`` on ``qp`` with the objective divided by ``scale``."""
-        from qpsolvers import solve_problem
-
+        solve_problem = self._solve_qpsolvers_problem
         problem, box_rows = self._problem(qp, scale)
         initvals = qp.t_warm if self._warm_start else None
         if self._silent:
@@ -328,31 +332,19 @@ class QpsolversBackend:
         return solution, caught, box_rows
 
     def solve(self, qp: QPData) -> BackendSolution:
-        """Solve ``qp`` through ``qpsolvers.solve_problem`` (exceptions reach the allocator: FAILED).
-
-        Parameters
-        ----------
-        qp : QPData
-            The problem (tensions in N).
-
-        Returns
-        -------
-        BackendSolution
-            The solver's tensions, status and multipliers in taut's convention.
-        """
         scale = self.cost_scale(qp)
         solution, caught, box_rows = self._solve_problem(qp, scale)
         words = _solver_words(solution.extras, caught)
         iterations = _iterations(solution.extras)
         x = solution.x
-        has_x = x is not None and math.isfinite(x @ x)      # a NaN or inf propagates into the sum
+        has_x = x is not None and all_finite(x)
         if not solution.found:
             lowered = words.lower()
             if "infeas" in lowered:
                 status = Status.INFEASIBLE
             elif has_x and "inacc" in lowered:
                 # ECOS's "inaccurate" exits and the like: an answer, flagged.
-                return BackendSolution(np.array(x, dtype=float), Status.INACCURATE,
+                return BackendSolution(x, Status.INACCURATE,
                                        words or "not found", iterations=iterations)
             else:
                 status = Status.FAILED
@@ -361,19 +353,16 @@ class QpsolversBackend:
         if not has_x:
             return BackendSolution(None, Status.FAILED, f"found but non-finite x; {words}", iterations=iterations)
         z_box = self._bound_multipliers(solution, box_rows, qp.n)
-        return BackendSolution(
-            tensions=np.array(x, dtype=float),
-            status=Status.OPTIMAL,
-            message=words or "found",
-            eq_multipliers=None if solution.y is None else np.array(solution.y, dtype=float) * scale,
-            bound_multipliers=None if z_box is None else z_box * scale,
-            iterations=iterations,
-        )
+        y = None if solution.y is None else np.asarray(solution.y, dtype=float)
+        if scale != 1.0:
+            y = None if y is None else y * scale
+            z_box = None if z_box is None else z_box * scale
+        return BackendSolution(x, Status.OPTIMAL, words or "found", y, z_box, iterations)
 
     @staticmethod
     def _bound_multipliers(solution: Any, box_rows: FloatArray | None, n: int) -> FloatArray | None:
         if box_rows is None:
-            return None if solution.z_box is None else np.array(solution.z_box, dtype=float)
+            return None if solution.z_box is None else np.asarray(solution.z_box, dtype=float)
         z_box = np.zeros(n)
         if box_rows.shape[1] and solution.z is not None:
             # Row -T_i <= -lo_i with multiplier z >= 0 contributes -z to z_i.
