@@ -345,12 +345,13 @@ def wrench_closure(robot: SpatialRobot, poses: Pose, *, method: str = "auto", ch
     -------
     ConditionResult
     """
-    from taut.workspace.feasibility import _load_kernel, _method, certified_margins
+    from taut.workspace import kernel as exact_kernel
+    from taut.workspace.feasibility import _method, certified_margins
 
     batch = _batch(poses)
     n = robot.n_cables
     used = _method(method, n - 7, robot.name)
-    kernel = _load_kernel() if used == "exact" else None
+    kernel = exact_kernel if used == "exact" else None
     t_lo, t_hi = np.zeros(n), np.ones(n)
     w = np.zeros((min(chunk_size, len(batch)), 7))
     w[:, 6] = 1.0
