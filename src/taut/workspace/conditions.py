@@ -249,16 +249,13 @@ def inertial_wrenches(robot: SpatialRobot, rotations: FloatArray, accelerations:
     RobotModelError
         The robot has no inertia.
     """
-    from taut.robots.spatial_dynamics import MassProperties
+    from taut.robots.spatial_dynamics import MassProperties, SpatialDynamics
 
-    body = MassProperties.of(robot).with_point_mass(payload, payload_point)
-    lever = rotations @ body.center_of_mass                                          # (N, 3)
-    linear, angular = accelerations[:, :3], accelerations[:, 3:]                     # (K, 3)
-    # the centre of mass accelerates by a + alpha x r; the moment about P is r x m a_G + I alpha
-    a_com = linear[None] + np.cross(angular[None], lever[:, None])                   # (N, K, 3)
-    inertia = np.einsum("nij,jk,nlk->nil", rotations, body.inertia, rotations)       # R I R^T
-    moment = body.mass * np.cross(lever[:, None], a_com) + np.einsum("nij,kj->nki", inertia, angular)
-    return np.concatenate([body.mass * a_com, moment], axis=-1)
+    dynamics = SpatialDynamics(robot, MassProperties.of(robot).with_point_mass(payload, payload_point))
+    # M depends on the rotation alone, and a grid's poses share a few rotations
+    distinct, index = np.unique(rotations.reshape(len(rotations), 9), axis=0, return_inverse=True)
+    matrices = np.stack([dynamics.mass_matrix(rotation.reshape(3, 3)) for rotation in distinct])
+    return np.einsum("uij,kj->uki", matrices, accelerations)[index.ravel()]
 
 
 def dynamic_feasible(robot: SpatialRobot, poses: Pose, accelerations: ArrayLike, *, payload: float = 0.0,
