@@ -120,6 +120,10 @@ def test_weightless_limit_is_the_straight_elastic_cable() -> None:
     straight = ElasticCable(EA)
     lengths = straight.unstrained_length(ANCHORS, ENDS, TENSIONS)
     expected = straight.end_forces(ANCHORS, ENDS, lengths)[0]
+    # Hooke's law along the chord: l = L0 (1 + T / EA), the force T (a - b) / l
+    chord = np.linalg.norm(ANCHORS - ENDS, axis=1)
+    np.testing.assert_allclose(lengths, chord / (1.0 + TENSIONS / EA), rtol=1e-14)
+    np.testing.assert_allclose(expected, TENSIONS[:, None] * (ANCHORS - ENDS) / chord[:, None], rtol=1e-12)
     errors = []
     for weight in (1e-2, 1e-4, 1e-12):
         forces = SaggingCable(weight, EA).end_forces(ANCHORS, ENDS, lengths)[0]
