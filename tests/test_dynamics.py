@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
+from taut.errors import ConfigError
 from taut.robots import PlanarRobot, ShipMotion, ShipState, dual_stage, load_robot
 from taut.sim.integrators import advance_rk4, integrate_reference, integrate_rk4, rk4_step
 from taut.sim.plant import Plant
@@ -207,9 +208,9 @@ def test_plant_and_integrator_bad_input() -> None:
         plant.derivative(0.0, np.zeros(6), np.zeros(6))
     with pytest.raises(ValueError, match="tensions"):
         plant.derivative(0.0, np.r_[X0, np.zeros(6)], [1.0, np.nan, 0, 0, 0, 0])
-    with pytest.raises(ValueError, match="period"):
+    with pytest.raises(ConfigError, match="period"):
         advance_rk4(lambda t, y, u: y, 0.0, [1.0], [0.0], 0.0)
-    with pytest.raises(ValueError, match="substeps"):
+    with pytest.raises(ConfigError, match="substeps"):
         advance_rk4(lambda t, y, u: y, 0.0, [1.0], [0.0], 0.1, substeps=0)
     with pytest.raises(FloatingPointError):
         advance_rk4(lambda t, y, u: np.array([np.inf]), 0.0, [1.0], [0.0], 0.1)
@@ -246,10 +247,10 @@ def test_recorded_ship_motion_from_csv(tmp_path) -> None:
     np.testing.assert_allclose(state.velocity, [0.1 * np.cos(4.321), -0.1 * np.sin(0.5 * 4.321)], atol=1e-5)
     np.testing.assert_allclose(state.acceleration, [-0.1 * np.sin(4.321), -0.05 * np.cos(0.5 * 4.321)], atol=1e-3)
     assert state.angular_acceleration == pytest.approx(-0.12 * np.sin(2 * 4.321), abs=1e-3)
-    with pytest.raises(ValueError, match="recorded series"):
+    with pytest.raises(ConfigError, match="recorded series"):
         _ = ship.components
-    with pytest.raises(ValueError, match="outside the record"):
+    with pytest.raises(ConfigError, match="outside the record"):
         ship.state(11.0)
     path.write_text("t,y,z\n0,0,0\n")
-    with pytest.raises(ValueError, match="missing column"):
+    with pytest.raises(ConfigError, match="missing column"):
         ShipMotion.from_csv(path)

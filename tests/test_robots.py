@@ -7,6 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from taut.errors import ConfigError, RobotModelError
 from taut.robots import BodyPoint, CableRoute, PlanarRobot, RigidBody, dual_stage, load_robot, robot_from_dict
 from taut.robots.layout import rotate
 
@@ -165,7 +166,7 @@ def test_paper_geometry_is_table_1() -> None:
 
 # ------------------------------------------------------------------ bad input
 def test_route_naming_unknown_body() -> None:
-    with pytest.raises(ValueError, match="unknown body 'Q'"):
+    with pytest.raises(RobotModelError, match="unknown body 'Q'"):
         PlanarRobot(bodies=(RigidBody("P", 1.0, 1.0),), cables=(CableRoute("1", (0.0, 0.0), BodyPoint("Q", (0, 0))),))
 
 
@@ -173,7 +174,7 @@ def test_unknown_body_in_toml_names_the_cable(tmp_path) -> None:
     text = load_robot_text().replace('pulleys = [{ body = "C"', 'pulleys = [{ body = "X"', 1)
     path = tmp_path / "bad.toml"
     path.write_text(text)
-    with pytest.raises(ValueError, match="cable '4'.*unknown body 'X'"):
+    with pytest.raises(RobotModelError, match="cable '4'.*unknown body 'X'"):
         load_robot(path)
 
 
@@ -186,7 +187,7 @@ def load_robot_text() -> str:
 @pytest.mark.parametrize("mass, inertia, message", [(0.0, 1.0, "mass"), (-1.0, 1.0, "mass"), (1.0, 0.0, "inertia"),
                                                     (float("nan"), 1.0, "mass")])
 def test_non_positive_mass_or_inertia(mass: float, inertia: float, message: str) -> None:
-    with pytest.raises(ValueError, match=message):
+    with pytest.raises(RobotModelError, match=message):
         RigidBody("P", mass, inertia)
 
 
@@ -197,33 +198,33 @@ def test_unknown_toml_key_names_its_path() -> None:
 
 
 def test_point_mass_with_offset_point_is_rejected() -> None:
-    with pytest.raises(ValueError, match="point mass"):
+    with pytest.raises(RobotModelError, match="point mass"):
         PlanarRobot(bodies=(RigidBody("P", 1.0),), cables=(CableRoute("1", (0.0, 0.0), BodyPoint("P", (0.1, 0))),))
 
 
 def test_zero_length_segment_at_evaluation() -> None:
     robot = load_robot("point_mass_4cable")
-    with pytest.raises(ValueError, match="cable 'top_right'.*zero length"):
+    with pytest.raises(RobotModelError, match="cable 'top_right'.*zero length"):
         robot.structure_matrix([1.0, 0.0])
     paper = dual_stage("paper")
     x = np.array([0.0, 1.6, 0.0, 0.0, 1.6, 0.0])  # B5 on the pulley C2
-    with pytest.raises(ValueError, match="cable '5'"):
+    with pytest.raises(RobotModelError, match="cable '5'"):
         paper.lengths(x)
 
 
 @pytest.mark.parametrize("x", [[0.3, np.nan, 0, 0, 1.6, 0], [0.3, 0.5, 0, 0, 1.6], [0.3, 0.5, 0, 0, 1.6, 0, 0]])
 def test_nan_pose_and_wrong_length(x) -> None:
     robot = dual_stage("paper")
-    with pytest.raises(ValueError, match="NaN|length 6"):
+    with pytest.raises(RobotModelError, match="NaN|length 6"):
         robot.structure_matrix(x)
-    with pytest.raises(ValueError, match="NaN|length 6"):
+    with pytest.raises(RobotModelError, match="NaN|length 6"):
         robot.bias(x, np.zeros(6))
 
 
 def test_unknown_scenario_and_bad_gravity() -> None:
-    with pytest.raises(ValueError, match="unknown dual-stage scenario"):
+    with pytest.raises(ConfigError, match="unknown dual-stage scenario"):
         dual_stage("ship")
-    with pytest.raises(ValueError, match="gravity_sign"):
+    with pytest.raises(RobotModelError, match="gravity_sign"):
         dual_stage("paper", gravity_sign=0)
     with pytest.raises(FileNotFoundError, match="not a packaged robot .*known: "):
         load_robot("no_such_robot")

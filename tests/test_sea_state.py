@@ -170,13 +170,13 @@ def test_rao_table_from_csv_and_its_errors(tmp_path):
     assert table.amplitude["psi"][1] == pytest.approx(math.radians(0.5))
     missing = tmp_path / "missing.csv"
     missing.write_text("omega_rad_s,sway_m_per_m\n0.1,1\n0.2,1\n")
-    with pytest.raises(ValueError, match=r"missing.csv: missing column\(s\) sway_phase_deg"):
+    with pytest.raises(ConfigError, match=r"missing.csv: missing column\(s\) sway_phase_deg"):
         ResponseTable.from_csv(missing)
     text = tmp_path / "text.csv"
     text.write_text(",".join(RAO_COLUMNS) + "\n0.1,1,-90,1,180,x,90\n0.2,1,-90,1,180,0.1,90\n")
-    with pytest.raises(ValueError, match="text.csv: data row 1"):
+    with pytest.raises(ConfigError, match="text.csv: data row 1"):
         ResponseTable.from_csv(text)
-    with pytest.raises(ValueError, match=r"covers 0.1 to 3 rad/s"):
+    with pytest.raises(ConfigError, match=r"covers 0.1 to 3 rad/s"):
         sea_state_motion("jonswap", 1.0, 3.0, rao=good)   # T_p = 3 s puts components above 3 rad/s
 
 
@@ -199,7 +199,7 @@ def test_rao_outside_the_sea_state_is_named_at_build(tmp_path):
     short = tmp_path / "short.csv"
     short.write_text(",".join(RAO_COLUMNS) + "\n0.5,1,-90,1,180,0.1,90\n1.0,1,-90,1,180,0.1,90\n")
     config = load_config("crane-reduced", {**SEA, "ship.rao": str(short)})
-    with pytest.raises(ValueError, match=r"^ship.rao: .*short.csv covers 0.5 to 1 rad/s"):
+    with pytest.raises(ConfigError, match=r"^ship.rao: .*short.csv covers 0.5 to 1 rad/s"):
         build_scenario(config)
 
 

@@ -26,6 +26,7 @@ import zmq
 from service_server import crane_ticks
 from taut import AllocationProblem, Allocator, RequestRefused, ServiceError, ServiceUnavailable, Status
 from taut.cli import main
+from taut.errors import ConfigError, ProblemTypeError
 from taut.service import Client, RemoteSession
 from taut.service.process import ServerProcess
 from taut.service.protocol import encode_array, pack, problem_fields, request
@@ -684,3 +685,17 @@ def test_a_peer_that_answers_garbage_is_a_service_error_not_a_crash(tmp_path):
     finally:
         thread.join(30)
         router.close()
+
+
+def test_a_client_refuses_bad_options_and_a_session_a_non_problem(tmp_path):
+    """Caught before a socket opens: a timeout that is not a positive number of seconds, one CURVE key without
+    the other, and a solve of something that is not an AllocationProblem; each message names the argument."""
+    endpoint = f"ipc://{tmp_path / 'nobody.ipc'}"
+    for timeout in (0.0, -1.0, float("nan"), "1"):
+        with pytest.raises(ConfigError, match="timeout must be a positive number of seconds"):
+            Client(endpoint, timeout=timeout)
+    with pytest.raises(ConfigError, match="server_key and client_key go together"):
+        Client(endpoint, server_key=tmp_path / "server.key")
+    with Client(endpoint, timeout=REPLY_S) as client:
+        with pytest.raises(ProblemTypeError, match="solve needs an AllocationProblem, got dict"):
+            RemoteSession(client, {}, None, None).solve({"W": [[1.0]], "w": [1.0]})

@@ -23,6 +23,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from taut.allocation.verify import tension_scale
+from taut.errors import ProblemError
 from taut.typing import FloatArray
 
 #: HiGHS exit codes of scipy.optimize.linprog.
@@ -101,17 +102,17 @@ def _vectors(W: ArrayLike, w: ArrayLike, t_lo: ArrayLike, t_hi: ArrayLike
     W = np.asarray(W, dtype=float)
     w = np.asarray(w, dtype=float)
     if W.ndim != 2 or w.shape != (W.shape[0],):
-        raise ValueError(f"W must be (m, n) and w (m,), got {W.shape} and {w.shape}")
+        raise ProblemError(f"W must be (m, n) and w (m,), got {W.shape} and {w.shape}")
     if not (np.all(np.isfinite(W)) and np.all(np.isfinite(w))):
-        raise ValueError("W and w must be finite")
+        raise ProblemError("W and w must be finite")
     n = W.shape[1]
     t_lo = np.broadcast_to(np.asarray(t_lo, dtype=float), (n,))
     t_hi = np.broadcast_to(np.asarray(t_hi, dtype=float), (n,))
     if np.any(np.isnan(t_lo)) or np.any(np.isnan(t_hi)):
-        raise ValueError("the tension bounds t_lo, t_hi contain NaN")
+        raise ProblemError("the tension bounds t_lo, t_hi contain NaN")
     clash = np.flatnonzero(t_lo > t_hi)
     if clash.size:
-        raise ValueError(f"t_lo > t_hi for cable {clash[0]}: {t_lo[clash[0]]} > {t_hi[clash[0]]}")
+        raise ProblemError(f"t_lo > t_hi for cable {clash[0]}: {t_lo[clash[0]]} > {t_hi[clash[0]]}")
     return W, w, t_lo, t_hi
 
 
@@ -172,7 +173,7 @@ def tension_margin(W: ArrayLike, w: ArrayLike, t_lo: ArrayLike, t_hi: ArrayLike 
         bounds, ``inf`` when unbounded.
     """
     if upper not in ("shrink", "hard", "ignore"):
-        raise ValueError(f"upper must be 'shrink', 'hard' or 'ignore', got {upper!r}")
+        raise ProblemError(f"upper must be 'shrink', 'hard' or 'ignore', got {upper!r}")
     W, w, t_lo, t_hi = _vectors(W, w, t_lo, t_hi)
     m, n = W.shape
     unit = _lp_scale(W, w, t_lo, t_hi)

@@ -24,6 +24,7 @@ from numpy.typing import ArrayLike
 
 from taut.analysis.feasibility import required_wrench
 from taut.analysis.trajectory import PAPER_DURATION, paper_desired_trajectory
+from taut.errors import RobotModelError
 from taut.robots.paper import REDUCED_DROP, dual_stage
 from taut.robots.robot import PlanarRobot
 from taut.robots.ship import ShipMotion
@@ -118,12 +119,12 @@ def with_top_anchors(robot: PlanarRobot, y_positions: ArrayLike,
 
     Raises
     ------
-    ValueError
+    RobotModelError
         ``y_positions`` and ``cables`` differ in length.
     """
     y_positions = list(np.asarray(y_positions, dtype=float))
     if len(y_positions) != len(cables):
-        raise ValueError(f"need one y position per cable {cables}, got {len(y_positions)}")
+        raise RobotModelError(f"need one y position per cable {cables}, got {len(y_positions)}")
     moved = dict(zip(cables, y_positions))
     routes = tuple(
         dataclasses.replace(c, anchor=(moved[c.name], 0.0)) if c.name in moved else c for c in robot.cables

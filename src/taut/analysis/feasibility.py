@@ -13,6 +13,7 @@ from collections.abc import Sequence
 import numpy as np
 from numpy.typing import ArrayLike
 
+from taut.errors import RobotModelError
 from taut.robots.robot import PlanarRobot
 from taut.robots.ship import ShipState
 from taut.typing import FloatArray
@@ -51,10 +52,10 @@ def required_wrench(
         np.zeros_like(poses) if accelerations is None else robot.layout.check_state("accelerations", accelerations)
     )
     if velocities.shape != poses.shape or accelerations.shape != poses.shape:
-        raise ValueError("poses, velocities and accelerations must have the same shape")
+        raise RobotModelError("poses, velocities and accelerations must have the same shape")
     inertial = accelerations @ robot.mass_matrix()
     if ship_states is None:
         return inertial + robot.bias(poses, velocities)
     if len(ship_states) != len(poses):
-        raise ValueError(f"need one ship state per pose ({len(poses)}), got {len(ship_states)}")
+        raise RobotModelError(f"need one ship state per pose ({len(poses)}), got {len(ship_states)}")
     return inertial + np.array([robot.bias(x, v, s) for x, v, s in zip(poses, velocities, ship_states)])

@@ -36,6 +36,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from taut.errors import ConfigError, RobotModelError
 from taut.jit import kernel
 from taut.typing import FloatArray, IntArray
 
@@ -75,19 +76,19 @@ def body_coordinates(dof_names: Sequence[str]) -> list[BodyCoordinates]:
 
     Raises
     ------
-    ValueError
+    RobotModelError
         If a name does not have that form or a body lacks ``y`` or ``z``.
     """
     found: dict[str, dict[str, int]] = {}
     for index, name in enumerate(dof_names):
         axis, sep, body = name.partition("_")
         if not sep or axis not in SHIP_AXES or not body:
-            raise ValueError(f"state name {name!r} is not of the form y_<body>, z_<body> or psi_<body>")
+            raise RobotModelError(f"state name {name!r} is not of the form y_<body>, z_<body> or psi_<body>")
         found.setdefault(body, {})[axis] = index
     bodies = []
     for body, axes in found.items():
         if "y" not in axes or "z" not in axes:
-            raise ValueError(f"body {body!r} lacks a y or z coordinate in {list(dof_names)}")
+            raise RobotModelError(f"body {body!r} lacks a y or z coordinate in {list(dof_names)}")
         bodies.append(BodyCoordinates(axes["y"], axes["z"], axes.get("psi")))
     return bodies
 
@@ -133,12 +134,12 @@ class ShipMotionBounds:
         if isinstance(components, Mapping):
             missing = [axis for axis in SHIP_AXES if axis not in components]
             if missing:
-                raise ValueError(f"ship motion components lack the axes {missing}")
+                raise ConfigError(f"ship motion components lack the axes {missing}")
             per_axis = [list(components[axis]) for axis in SHIP_AXES]
         else:
             per_axis = [list(axis) for axis in components]
             if len(per_axis) != 3:
-                raise ValueError(f"ship motion needs 3 axes (y, z, psi), got {len(per_axis)}")
+                raise ConfigError(f"ship motion needs 3 axes (y, z, psi), got {len(per_axis)}")
 
         def moments(axis: list[Sequence[float]], power: int) -> float:
             return float(sum(abs(float(c[0])) * abs(float(c[1])) ** power for c in axis))
@@ -305,7 +306,7 @@ def printed_bound(x: FloatArray, masses: FloatArray) -> FloatArray:
     """
     x = np.asarray(x, dtype=float)
     if x.size != 6:
-        raise ValueError(f"the printed bound is defined for the paper's 6-DOF robot, got {x.size} states")
+        raise RobotModelError(f"the printed bound is defined for the paper's 6-DOF robot, got {x.size} states")
     per_mass = np.empty(6)
     for k in (0, 1):
         y, z = np.abs(x[3 * k: 3 * k + 2])

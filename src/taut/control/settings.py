@@ -18,6 +18,7 @@ from typing import TYPE_CHECKING, Annotated, Literal
 import numpy as np
 from pydantic import Field
 
+from taut.errors import ConfigError
 from taut.settings import SettingsTable, tagged_union
 from taut.typing import FloatArray
 
@@ -50,13 +51,13 @@ def per_state(value: PerState, n: int, key: str, names: Sequence[str] | None = N
 
     Raises
     ------
-    ValueError
+    ConfigError
         A list whose length is not ``n`` (the message names ``key``, and the coordinates ``names`` if given).
     """
     if isinstance(value, list):
         if len(value) != n:
             what = f"one per coordinate {', '.join(names)}" if names else "one per state"
-            raise ValueError(f"{key}: expected {n} values ({what}), got {len(value)}")
+            raise ConfigError(f"{key}: expected {n} values ({what}), got {len(value)}")
         return np.array(value, dtype=float)
     return np.full(n, float(value))
 

@@ -15,6 +15,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from taut.errors import ConfigError, RobotModelError
 from taut.robots.ship import AxisSignal, SinusoidSignal, sinusoid_signal
 from taut.robots.spatial import RigidMotion, euler_xyz_motion
 
@@ -35,14 +36,14 @@ class BaseMotion:
 
     Raises
     ------
-    ValueError
+    ConfigError
         An axis of another name.
     """
 
     def __init__(self, **signals: AxisSignal) -> None:
         unknown = sorted(set(signals) - set(AXES))
         if unknown:
-            raise ValueError(f"base motion axes are {AXES}, got {unknown}")
+            raise ConfigError(f"base motion axes are {AXES}, got {unknown}")
         self.signals: dict[str, AxisSignal] = {axis: signals.get(axis, SinusoidSignal()) for axis in AXES}
 
     @classmethod
@@ -87,7 +88,7 @@ class BaseMotion:
         """
         t = float(t)
         if not math.isfinite(t):
-            raise ValueError(f"time must be finite, got {t}")
+            raise RobotModelError(f"t must be a finite time in s, got {t}")
         values = np.array([self.signals[axis].evaluate(t) for axis in AXES])   # (6, 3): value, rate, accel
         rotation, omega, omega_dot = euler_xyz_motion(values[3:, 0], values[3:, 1], values[3:, 2])
         return RigidMotion(time=t, position=values[:3, 0], rotation=rotation, velocity=values[:3, 1],

@@ -5,6 +5,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from taut.errors import RobotModelError
+
 
 @dataclass(frozen=True)
 class RigidBody:
@@ -28,13 +30,13 @@ class RigidBody:
 
     def __post_init__(self) -> None:
         if not isinstance(self.name, str) or not self.name:
-            raise ValueError(f"body name must be a non-empty string, got {self.name!r}")
+            raise RobotModelError(f"body name must be a non-empty string, got {self.name!r}")
         if not isinstance(self.mass, (int, float)) or not math.isfinite(self.mass) or self.mass <= 0:
-            raise ValueError(f"body {self.name!r}: mass must be a finite number > 0 kg, got {self.mass!r}")
+            raise RobotModelError(f"body {self.name!r}: mass must be a finite number > 0 kg, got {self.mass!r}")
         if self.inertia is not None and (
             not isinstance(self.inertia, (int, float)) or not math.isfinite(self.inertia) or self.inertia <= 0
         ):
-            raise ValueError(
+            raise RobotModelError(
                 f"body {self.name!r}: inertia must be a finite number > 0 kg m^2 "
                 f"(or omitted for a point mass), got {self.inertia!r}"
             )

@@ -19,6 +19,7 @@ from functools import cached_property
 import numpy as np
 from numpy.typing import ArrayLike
 
+from taut.errors import RobotModelError
 from taut.typing import FloatArray, IntArray
 
 
@@ -99,12 +100,12 @@ class PlanarStateLayout:
 
     def __post_init__(self) -> None:
         if len(self.body_names) != len(self.rotates):
-            raise ValueError("body_names and rotates must have the same length")
+            raise RobotModelError("body_names and rotates must have the same length")
         if len(self.body_names) == 0:
-            raise ValueError("a robot needs at least one body")
+            raise RobotModelError("a robot needs at least one body")
         lowered = [name.lower() for name in self.body_names]
         if len(set(lowered)) != len(lowered):
-            raise ValueError(f"body names must be unique (case-insensitively), got {list(self.body_names)}")
+            raise RobotModelError(f"body names must be unique (case-insensitively), got {list(self.body_names)}")
 
     @property
     def n_bodies(self) -> int:
@@ -198,14 +199,12 @@ class PlanarStateLayout:
 
         Raises
         ------
-        TypeError
-            Not numeric.
-        ValueError
-            The last axis is not ``n_dof`` long, or an entry is NaN or inf.
+        RobotModelError
+            Not numeric, the last axis is not ``n_dof`` long, or an entry is NaN or inf.
         """
         array = self.shaped(name, x)
         if not np.isfinite(array).all():
-            raise ValueError(f"{name} contains NaN or inf: {array}")
+            raise RobotModelError(f"{name} contains NaN or inf: {array}")
         return array
 
     def shaped(self, name: str, x: ArrayLike) -> FloatArray:
@@ -227,17 +226,15 @@ class PlanarStateLayout:
 
         Raises
         ------
-        TypeError
-            Not numeric.
-        ValueError
-            The last axis is not ``n_dof`` long.
+        RobotModelError
+            Not numeric, or the last axis is not ``n_dof`` long.
         """
         try:
             array = np.asarray(x, dtype=float)
         except (TypeError, ValueError) as error:
-            raise TypeError(f"{name} must be a numeric array") from error
+            raise RobotModelError(f"{name} must be a numeric array") from error
         if array.ndim == 0 or array.shape[-1] != self.n_dof:
-            raise ValueError(
+            raise RobotModelError(
                 f"{name} must have length {self.n_dof} ({', '.join(self.dof_names)}) "
                 f"along its last axis, got shape {array.shape}"
             )

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import dataclasses
 
+from taut.errors import ConfigError, RobotModelError, did_you_mean
 from taut.robots.gravity import G, planar_gravity
 from taut.robots.loader import load_robot
 from taut.robots.robot import PlanarRobot
@@ -45,13 +46,16 @@ def dual_stage(scenario: str = "paper", gravity_sign: int = +1, g: float = G) ->
 
     Raises
     ------
-    ValueError
-        An unknown scenario or gravity sign, or (``RobotModelError``) a negative or non-finite ``g``.
+    ConfigError
+        An unknown scenario.
+    RobotModelError
+        A gravity sign other than +1 or -1, or a negative or non-finite ``g``.
     """
     if scenario not in SCENARIOS:
-        raise ValueError(f"unknown dual-stage scenario {scenario!r}; choose one of {SCENARIOS}")
+        raise ConfigError(f"unknown dual-stage scenario {scenario!r}; choose one of "
+                          f"{', '.join(SCENARIOS)}{did_you_mean(scenario, SCENARIOS)}")
     if gravity_sign not in (1, -1):
-        raise ValueError(f"gravity_sign must be +1 or -1, got {gravity_sign!r}")
+        raise RobotModelError(f"gravity_sign must be +1 or -1, got {gravity_sign!r}")
     gravity = planar_gravity(g, z_down=gravity_sign == 1)
     robot = load_robot(scenario, kind="planar")
     return dataclasses.replace(robot, gravity=gravity)

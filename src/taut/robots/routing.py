@@ -36,7 +36,7 @@ COINCIDENT_TOL = 1e-9
 def _point(name: str, value: ArrayLike) -> FloatArray:
     array = np.asarray(value, dtype=float)
     if array.shape != (2,) or not np.all(np.isfinite(array)):
-        raise ValueError(f"{name} must be a finite (y, z) pair in m, got {value!r}")
+        raise RobotModelError(f"{name} must be a finite (y, z) pair in m, got {value!r}")
     return array
 
 
@@ -186,7 +186,7 @@ class CompiledRouting:
 
         Raises
         ------
-        ValueError
+        RobotModelError
             No cable, cable names not unique, or a route names an unknown body.
         RobotModelError
             Two cables with the same route: the same bodies in the same order, every point within
@@ -194,9 +194,9 @@ class CompiledRouting:
         """
         names = [route.name for route in routes]
         if len(set(names)) != len(names):
-            raise ValueError(f"cable names must be unique, got {names}")
+            raise RobotModelError(f"cable names must be unique, got {names}")
         if not routes:
-            raise ValueError("a robot needs at least one cable")
+            raise RobotModelError("a robot needs at least one cable")
         cable, tail_body, tail_point, head_body, head_point = [], [], [], [], []
         for c, route in enumerate(routes):
             previous_body, previous_point = BASE, np.asarray(route.anchor)
@@ -204,9 +204,9 @@ class CompiledRouting:
                 try:
                     body = layout.body_index(node.body)
                 except KeyError as error:
-                    raise ValueError(f"cable {route.name!r}: {error.args[0]}") from None
+                    raise RobotModelError(f"cable {route.name!r}: {error.args[0]}") from None
                 if not layout.rotates[body] and np.any(np.asarray(node.point) != 0.0):
-                    raise ValueError(
+                    raise RobotModelError(
                         f"cable {route.name!r}: body {node.body!r} is a point mass (no inertia), "
                         f"so its cable points must be (0, 0), got {node.point}"
                     )
@@ -253,7 +253,7 @@ class CompiledRouting:
 
         Raises
         ------
-        ValueError
+        RobotModelError
             If a segment is shorter than :data:`MIN_SEGMENT_LENGTH` at some pose
             (its direction, hence ``W``, is undefined there).
         """
@@ -318,7 +318,7 @@ class CompiledRouting:
 
         Raises
         ------
-        ValueError
+        RobotModelError
             A pose holds NaN or inf, or a segment is too short at some pose.
         """
         poses, n = x.shape[:-1], self.layout.n_dof
@@ -342,13 +342,13 @@ class CompiledRouting:
 
         Raises
         ------
-        ValueError
+        RobotModelError
             For every other code.
         """
         if code == planar_kernels.OK:
             return
         if code >= planar_kernels.SHORT_SEGMENT:
             cable = self.cable_names[self.cable[code - planar_kernels.SHORT_SEGMENT]]
-            raise ValueError(f"cable {cable!r}: a segment has zero length (< {MIN_SEGMENT_LENGTH} m) at this pose, "
-                             "its direction is undefined")
-        raise ValueError(f"{name} contains NaN or inf: {x}")
+            raise RobotModelError(f"cable {cable!r}: a segment has zero length (< {MIN_SEGMENT_LENGTH} m) at "
+                                  "this pose, its direction is undefined")
+        raise RobotModelError(f"{name} contains NaN or inf: {x}")

@@ -53,6 +53,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 from scipy.integrate import cumulative_simpson, quad
 
+from taut.errors import ConfigError
 from taut.io import packaged_path
 from taut.robots.ship import AXES, ShipMotion
 from taut.typing import FloatArray
@@ -90,7 +91,7 @@ _TABLE_LOW, _TABLE_HIGH, _TABLE_POINTS = 0.25, 30.0, 6001
 
 def _finite_positive(name: str, value: float) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value <= 0:
-        raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
+        raise ConfigError(f"{name} must be a finite number > 0, got {value!r}")
     return float(value)
 
 
@@ -109,7 +110,7 @@ class WaveSpectrum:
 
     Raises
     ------
-    ValueError
+    ConfigError
         If a parameter is not finite, ``hs`` or ``tp`` is not > 0, or ``gamma < 1``.
     """
 
@@ -121,7 +122,7 @@ class WaveSpectrum:
         object.__setattr__(self, "hs", _finite_positive("hs", self.hs))
         object.__setattr__(self, "tp", _finite_positive("tp", self.tp))
         if not (isinstance(self.gamma, (int, float)) and math.isfinite(self.gamma) and self.gamma >= 1.0):
-            raise ValueError(f"gamma must be a finite number >= 1, got {self.gamma!r}")
+            raise ConfigError(f"gamma must be a finite number >= 1, got {self.gamma!r}")
         object.__setattr__(self, "gamma", float(self.gamma))
 
     @classmethod
@@ -226,11 +227,11 @@ class WaveSpectrum:
         """
         share = np.asarray(share, dtype=float)
         if np.any((share <= 0.0) | (share >= 1.0)):
-            raise ValueError("energy shares must lie strictly between 0 and 1")
+            raise ConfigError("share: energy shares must lie strictly between 0 and 1")
         table_omega, table_share = self._cumulative_table
         if np.any(share >= table_share[-1]):
-            raise ValueError(f"energy share above {table_share[-1]:.7f} is beyond the tabulated range "
-                             f"({_TABLE_HIGH:g} omega_p)")
+            raise ConfigError(f"energy share above {table_share[-1]:.7f} is beyond the tabulated range "
+                              f"({_TABLE_HIGH:g} omega_p)")
         return np.interp(share, table_share, table_omega)
 
 
@@ -256,11 +257,11 @@ def discretise(spectrum: WaveSpectrum, n_components: int,
 
     Raises
     ------
-    ValueError
+    ConfigError
         If ``n_components < 1`` or ``bins`` is unknown.
     """
     if isinstance(n_components, bool) or not isinstance(n_components, int) or n_components < 1:
-        raise ValueError(f"n_components must be an integer >= 1, got {n_components!r}")
+        raise ConfigError(f"n_components must be an integer >= 1, got {n_components!r}")
     if bins == "equal-energy":
         omega = spectrum.quantile((np.arange(n_components) + 0.5) / n_components)
         return omega, np.full(n_components, math.sqrt(2.0 * spectrum.m0 / n_components))
@@ -269,7 +270,7 @@ def discretise(spectrum: WaveSpectrum, n_components: int,
         width = (high - low) / n_components
         omega = low + (np.arange(n_components) + 0.5) * width
         return omega, np.sqrt(2.0 * spectrum.density(omega) * width)
-    raise ValueError(f"bins must be one of {', '.join(BINS)}, got {bins!r}")
+    raise ConfigError(f"bins must be one of {', '.join(BINS)}, got {bins!r}")
 
 
 @dataclass(frozen=True, eq=False)
@@ -313,7 +314,7 @@ class ResponseTable:
 
         Raises
         ------
-        ValueError
+        ConfigError
             Missing columns, a non-numeric or non-finite entry, fewer than 2 rows, frequencies not
             strictly increasing and > 0, or negative amplitudes; the message names the file.
         """
@@ -322,21 +323,21 @@ class ResponseTable:
             lines = [line for line in path.read_text(encoding="utf-8").splitlines()
                      if line.strip() and not line.lstrip().startswith("#")]
         except UnicodeDecodeError:
-            raise ValueError(f"{path}: not UTF-8 text") from None
+            raise ConfigError(f"{path}: not UTF-8 text") from None
         except OSError as error:
-            raise ValueError(f"{path}: cannot read: {error.strerror}") from None
+            raise ConfigError(f"{path}: cannot read: {error.strerror}") from None
         reader = csv.DictReader(lines)
         missing = [name for name in RAO_COLUMNS if name not in (reader.fieldnames or ())]
         if missing:
-            raise ValueError(f"{path}: missing column(s) {', '.join(missing)}; expected {','.join(RAO_COLUMNS)}")
+            raise ConfigError(f"{path}: missing column(s) {', '.join(missing)}; expected {','.join(RAO_COLUMNS)}")
         rows = []
         for number, row in enumerate(reader, start=2):
             try:
                 values = [float(row[name]) for name in RAO_COLUMNS]
             except (TypeError, ValueError):
-                raise ValueError(f"{path}: data row {number - 1}: expected numbers in every column") from None
+                raise ConfigError(f"{path}: data row {number - 1}: expected numbers in every column") from None
             if not all(math.isfinite(v) for v in values):
-                raise ValueError(f"{path}: data row {number - 1}: entries must be finite")
+                raise ConfigError(f"{path}: data row {number - 1}: entries must be finite")
             rows.append(values)
         data = np.array(rows, dtype=float).reshape(-1, len(RAO_COLUMNS))
         return cls.from_arrays(data[:, 0], {axis: data[:, RAO_COLUMNS.index(amp)] * scale
@@ -366,24 +367,24 @@ class ResponseTable:
 
         Raises
         ------
-        ValueError
+        ConfigError
             As :meth:`from_csv`.
         """
         omega = np.asarray(omega, dtype=float)
         if omega.ndim != 1 or omega.size < 2:
-            raise ValueError(f"{source}: needs at least 2 frequencies")
+            raise ConfigError(f"{source}: needs at least 2 frequencies")
         if not (np.all(np.isfinite(omega)) and omega[0] > 0 and np.all(np.diff(omega) > 0)):
-            raise ValueError(f"{source}: frequencies must be finite, > 0 and strictly increasing")
+            raise ConfigError(f"{source}: frequencies must be finite, > 0 and strictly increasing")
         amplitudes, phases = {}, {}
         for axis in AXES:
             amp = np.asarray(amplitude[axis], dtype=float)
             ph = np.asarray(phase[axis], dtype=float)
             if amp.shape != omega.shape or ph.shape != omega.shape:
-                raise ValueError(f"{source}: axis {axis}: need one amplitude and one phase per frequency")
+                raise ConfigError(f"{source}: axis {axis}: need one amplitude and one phase per frequency")
             if not (np.all(np.isfinite(amp)) and np.all(np.isfinite(ph))):
-                raise ValueError(f"{source}: axis {axis}: entries must be finite")
+                raise ConfigError(f"{source}: axis {axis}: entries must be finite")
             if np.any(amp < 0):
-                raise ValueError(f"{source}: axis {axis}: amplitudes must be >= 0")
+                raise ConfigError(f"{source}: axis {axis}: amplitudes must be >= 0")
             amplitudes[axis], phases[axis] = amp, np.unwrap(ph)
         return cls(omega, amplitudes, phases, source)
 
@@ -402,14 +403,14 @@ class ResponseTable:
 
         Raises
         ------
-        ValueError
+        ConfigError
             If a frequency lies outside the table (no extrapolation).
         """
         omega = np.asarray(omega, dtype=float)
         low, high = float(self.omega[0]), float(self.omega[-1])
         if omega.size and (omega.min() < low or omega.max() > high):
-            raise ValueError(f"{self.source} covers {low:g} to {high:g} rad/s; the sea state has components "
-                             f"from {omega.min():.4g} to {omega.max():.4g} rad/s")
+            raise ConfigError(f"{self.source} covers {low:g} to {high:g} rad/s; the sea state has components "
+                              f"from {omega.min():.4g} to {omega.max():.4g} rad/s")
         return {axis: (np.interp(omega, self.omega, self.amplitude[axis]),
                        np.interp(omega, self.omega, self.phase[axis])) for axis in AXES}
 
@@ -437,7 +438,7 @@ class SeaState:
 
     def __post_init__(self) -> None:
         if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
-            raise ValueError(f"seed must be an integer >= 0, got {self.seed!r}")
+            raise ConfigError(f"seed must be an integer >= 0, got {self.seed!r}")
         omega, amplitude = discretise(self.spectrum, self.n_components, self.bins)
         phase = np.random.default_rng(self.seed).uniform(0.0, 2.0 * math.pi, self.n_components)
         object.__setattr__(self, "_components", (omega, amplitude, phase))
@@ -478,7 +479,7 @@ class SeaState:
 
         Raises
         ------
-        ValueError
+        ConfigError
             If a component's frequency lies outside the RAO table.
         """
         rao = ResponseTable.default() if rao is None else rao
@@ -518,14 +519,14 @@ def sea_state_motion(spectrum: Literal["jonswap", "pierson-moskowitz"], hs: floa
 
     Raises
     ------
-    ValueError
+    ConfigError
         A bad setting, an unreadable RAO table, or sea-state frequencies outside the table.
     """
     if spectrum not in SPECTRA:
-        raise ValueError(f"spectrum must be one of {', '.join(SPECTRA)}, got {spectrum!r}")
+        raise ConfigError(f"spectrum must be one of {', '.join(SPECTRA)}, got {spectrum!r}")
     if spectrum == "pierson-moskowitz":
         if gamma not in (None, 1.0):
-            raise ValueError(f"the Pierson-Moskowitz spectrum has gamma = 1, got {gamma!r}")
+            raise ConfigError(f"the Pierson-Moskowitz spectrum has gamma = 1, got {gamma!r}")
         gamma = 1.0
     sea = SeaState(WaveSpectrum(hs, tp, DEFAULT_GAMMA if gamma is None else gamma),
                    DEFAULT_COMPONENTS if components is None else components,

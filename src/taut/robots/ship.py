@@ -22,6 +22,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 from scipy.interpolate import CubicSpline
 
+from taut.errors import ConfigError, RobotModelError
 from taut.jit import kernel
 from taut.typing import FloatArray, IntArray
 
@@ -96,7 +97,7 @@ class Sinusoid:
 
     Raises
     ------
-    ValueError
+    ConfigError
         A value that is not a finite number.
     """
 
@@ -108,7 +109,7 @@ class Sinusoid:
         for name in ("amplitude", "omega", "phase"):
             value = getattr(self, name)
             if not isinstance(value, (int, float)) or not math.isfinite(value):
-                raise ValueError(f"sinusoid {name} must be a finite number, got {value!r}")
+                raise ConfigError(f"sinusoid {name} must be a finite number, got {value!r}")
 
 
 @kernel("f1 f1 f1 f")
@@ -221,13 +222,13 @@ def sinusoid_signal(name: str, parts: Sequence[Sequence[float]]) -> SinusoidSign
 
     Raises
     ------
-    ValueError
+    ConfigError
         A part of another length, or a value that is not finite.
     """
     components = []
     for part in parts:
         if len(part) not in (2, 3):
-            raise ValueError(f"{name}: each sinusoid is (amplitude, omega[, phase]), got {part!r}")
+            raise ConfigError(f"{name}: each sinusoid is (amplitude, omega[, phase]), got {part!r}")
         components.append(Sinusoid(*(float(v) for v in part)))
     return SinusoidSignal(tuple(components))
 
@@ -246,7 +247,7 @@ class SplineSignal:
 
     Raises
     ------
-    ValueError
+    ConfigError
         Shapes that do not match, fewer than 4 samples, non-finite values, or
         times not strictly increasing.
     """
@@ -255,11 +256,11 @@ class SplineSignal:
         times = np.asarray(times, dtype=float)
         values = np.asarray(values, dtype=float)
         if times.ndim != 1 or times.shape != values.shape or times.size < 4:
-            raise ValueError(f"{name}: need matching 1-D times and values with at least 4 samples")
+            raise ConfigError(f"{name}: need matching 1-D times and values with at least 4 samples")
         if not (np.all(np.isfinite(times)) and np.all(np.isfinite(values))):
-            raise ValueError(f"{name}: times and values must be finite")
+            raise ConfigError(f"{name}: times and values must be finite")
         if np.any(np.diff(times) <= 0):
-            raise ValueError(f"{name}: times must be strictly increasing")
+            raise ConfigError(f"{name}: times must be strictly increasing")
         self.name = name
         self.t_start, self.t_end = float(times[0]), float(times[-1])
         self._spline = CubicSpline(times, values, bc_type="natural")
@@ -279,11 +280,11 @@ class SplineSignal:
 
         Raises
         ------
-        ValueError
+        ConfigError
             ``t`` outside the record.
         """
         if not self.t_start <= t <= self.t_end:
-            raise ValueError(f"{self.name}: t = {t} s is outside the record [{self.t_start}, {self.t_end}] s")
+            raise ConfigError(f"{self.name}: t = {t} s is outside the record [{self.t_start}, {self.t_end}] s")
         return float(self._spline(t)), float(self._spline(t, 1)), float(self._spline(t, 2))
 
 
@@ -388,7 +389,7 @@ class ShipMotion:
 
         Raises
         ------
-        ValueError
+        ConfigError
             Naming the file (and the line): not UTF-8, a column missing, a row
             with more or fewer fields than the header, a non-numeric entry, or
             samples the spline refuses (fewer than 4, non-finite, times not increasing).
@@ -403,22 +404,22 @@ class ShipMotion:
             try:
                 missing = set(columns) - set(reader.fieldnames or ())
                 if missing:
-                    raise ValueError(f"{path}: missing column(s) {sorted(missing)}; expected header t,y,z,psi")
+                    raise ConfigError(f"{path}: missing column(s) {sorted(missing)}; expected header t,y,z,psi")
                 for row in reader:
                     # DictReader files surplus fields under the key None and fills missing ones with None.
                     if None in row or None in row.values():
                         given = sum(value is not None for key, value in row.items() if key is not None)
                         given += len(row.get(None) or ())
-                        raise ValueError(f"{path}: line {reader.line_num}: {given} fields, the header has "
-                                         f"{len(reader.fieldnames or ())}")
+                        raise ConfigError(f"{path}: line {reader.line_num}: {given} fields, the header has "
+                                          f"{len(reader.fieldnames or ())}")
                     try:
                         rows.append([float(row[key]) for key in columns])
                     except ValueError as error:
-                        raise ValueError(f"{path}: line {reader.line_num}: non-numeric entry ({error})") from None
+                        raise ConfigError(f"{path}: line {reader.line_num}: non-numeric entry ({error})") from None
             except UnicodeDecodeError as error:
-                raise ValueError(f"{path}: not UTF-8 text ({error.reason} at byte {error.start})") from None
+                raise ConfigError(f"{path}: not UTF-8 text ({error.reason} at byte {error.start})") from None
             except csv.Error as error:
-                raise ValueError(f"{path}: line {reader.line_num}: {error}") from None
+                raise ConfigError(f"{path}: line {reader.line_num}: {error}") from None
         data = np.array(rows, dtype=float).reshape(-1, 4)
         return cls.from_samples(data[:, 0], data[:, 1], data[:, 2], data[:, 3])
 
@@ -428,13 +429,13 @@ class ShipMotion:
 
         Raises
         ------
-        ValueError
+        ConfigError
             If an axis is a recorded series (it has no sinusoid components).
         """
         out: dict[str, list[tuple[float, float, float]]] = {}
         for axis, signal in self.signals.items():
             if not isinstance(signal, SinusoidSignal):
-                raise ValueError(f"ship axis {axis} is a recorded series, it has no sinusoid components")
+                raise ConfigError(f"ship axis {axis} is a recorded series, it has no sinusoid components")
             out[axis] = [(s.amplitude, s.omega, s.phase) for s in signal.components]
         return out
 
@@ -452,12 +453,14 @@ class ShipMotion:
 
         Raises
         ------
-        ValueError
-            ``t`` is not finite, or outside a recorded signal.
+        RobotModelError
+            ``t`` is not finite.
+        ConfigError
+            ``t`` is outside a recorded signal.
         """
         t = float(t)
         if not math.isfinite(t):
-            raise ValueError(f"time must be finite, got {t}")
+            raise RobotModelError(f"t must be a finite time in s, got {t}")
         # rows value, rate, acceleration; columns y, z, psi
         if self._sinusoids is None:
             values = np.array([self.signals[axis].evaluate(t) for axis in AXES]).T.copy()

@@ -32,7 +32,7 @@ import zmq
 
 from taut.allocation.problem import AllocationProblem
 from taut.allocation.result import AllocationResult
-from taut.errors import RequestRefused, ServiceError, ServiceUnavailable
+from taut.errors import ConfigError, ProblemTypeError, RequestRefused, ServiceError, ServiceUnavailable
 from taut.service import protocol
 from taut.service.keys import secure_client_socket
 
@@ -54,7 +54,7 @@ class Client:
 
     Raises
     ------
-    ValueError
+    ConfigError
         A timeout that is not a positive finite number, or only one of the two keys.
     ConfigError
         An unreadable key file.
@@ -63,7 +63,7 @@ class Client:
     def __init__(self, endpoint: str, timeout: float = 1.0, server_key: str | Path | None = None,
                  client_key: str | Path | None = None) -> None:
         if (server_key is None) != (client_key is None):
-            raise ValueError("server_key and client_key go together (CURVE needs both)")
+            raise ConfigError("server_key and client_key go together (CURVE needs both)")
         self.endpoint = endpoint
         self._timeout = self._checked(timeout)
         self._server_key = server_key
@@ -75,7 +75,7 @@ class Client:
     @staticmethod
     def _checked(timeout: float) -> float:
         if not (isinstance(timeout, (int, float)) and math.isfinite(timeout) and timeout > 0.0):
-            raise ValueError(f"timeout must be a positive number of seconds, got {timeout!r}")
+            raise ConfigError(f"timeout must be a positive number of seconds, got {timeout!r}")
         return float(timeout)
 
     @property
@@ -163,10 +163,10 @@ class Client:
                     "overloaded); call reconnect() to start afresh once it is back") from None
             try:
                 reply = msgpack.unpackb(raw, raw=False)
-                if not isinstance(reply, dict) or "ok" not in reply:
-                    raise ValueError("no 'ok' field")
             except (ValueError, TypeError) as error:  # what msgpack raises on bytes that are no message
                 raise ServiceError(f"{self.endpoint}: the reply is not a taut serve message ({error})") from None
+            if not isinstance(reply, dict) or "ok" not in reply:
+                raise ServiceError(f"{self.endpoint}: the reply is not a taut serve message (no 'ok' field)")
             if reply.get("id") == request_id or (reply.get("id") is None and not reply["ok"]):
                 break  # id nil: the server could not read this request's id (e.g. too-large)
             # A late reply to an earlier request that timed out: not ours, wait on for ours.
@@ -255,13 +255,13 @@ class RemoteSession:
 
         Raises
         ------
-        TypeError
+        ProblemTypeError
             ``problem`` is not an AllocationProblem.
         ServiceUnavailable, RequestRefused
             See :meth:`Client.request`.
         """
         if not isinstance(problem, AllocationProblem):
-            raise TypeError(f"solve needs an AllocationProblem, got {type(problem).__name__}")
+            raise ProblemTypeError(f"solve needs an AllocationProblem, got {type(problem).__name__}")
         reply = self.client.request("solve", session=self._session_id(), **protocol.problem_fields(problem))
         self.server_time = reply.get("server_time")
         try:

@@ -15,6 +15,8 @@ import sys
 import time
 from pathlib import Path
 
+from taut.errors import ServiceError, ServiceUnavailable
+
 
 class ServerProcess:
     """``python -m taut.cli serve --config FILE --bind ENDPOINT --stop-after S``.
@@ -56,7 +58,7 @@ class ServerProcess:
 
         Raises
         ------
-        RuntimeError
+        ServiceUnavailable
             The server exited, or did not listen within ``timeout`` s (its log is in the message).
         """
         with self.log_path.open("wb") as log:
@@ -71,10 +73,10 @@ class ServerProcess:
                 self.endpoint = match.group(1)
                 return self
             if self.process.poll() is not None:
-                raise RuntimeError(f"taut serve exited with {self.process.returncode}: {self.log()}")
+                raise ServiceUnavailable(f"taut serve exited with {self.process.returncode}: {self.log()}")
             time.sleep(0.02)
         self.kill()
-        raise RuntimeError(f"taut serve did not listen within {timeout} s: {self.log()}")
+        raise ServiceUnavailable(f"taut serve did not listen within {timeout} s: {self.log()}")
 
     def log(self) -> str:
         """What the server has logged so far."""
@@ -96,7 +98,7 @@ class ServerProcess:
             The server's exit code.
         """
         if self.process is None:
-            raise RuntimeError("the server was never started")
+            raise ServiceError("the server was never started")
         if self.process.poll() is None:
             self.process.send_signal(sig)
         try:

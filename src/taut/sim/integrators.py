@@ -26,6 +26,7 @@ from numpy.typing import ArrayLike
 from scipy.integrate import solve_ivp
 from scipy.spatial.transform import Rotation
 
+from taut.errors import ConfigError, DivergenceError
 from taut.robots.spatial_dynamics import POSITION, QUATERNION, STATE_SIZE, TWIST
 from taut.typing import FloatArray
 
@@ -43,7 +44,7 @@ RigidBodyAcceleration = Callable[[float, FloatArray, FloatArray, FloatArray], Fl
 def _check_step(name: str, value: float) -> float:
     value = float(value)
     if not np.isfinite(value) or value <= 0:
-        raise ValueError(f"{name} must be a finite number > 0 s, got {value}")
+        raise ConfigError(f"{name} must be a finite number > 0 s, got {value}")
     return value
 
 
@@ -105,7 +106,7 @@ def advance_rk4(
     """
     period = _check_step("period", period)
     if not isinstance(substeps, (int, np.integer)) or substeps < 1:
-        raise ValueError(f"substeps must be an integer >= 1, got {substeps!r}")
+        raise ConfigError(f"substeps must be an integer >= 1, got {substeps!r}")
     u = np.asarray(u, dtype=float)
     h = period / substeps
     state = np.asarray(y, dtype=float)
@@ -208,10 +209,10 @@ def advance_rigid_body(acceleration: RigidBodyAcceleration, t: float, state: Arr
     """
     period = _check_step("period", period)
     if not isinstance(substeps, (int, np.integer)) or substeps < 1:
-        raise ValueError(f"substeps must be an integer >= 1, got {substeps!r}")
+        raise ConfigError(f"substeps must be an integer >= 1, got {substeps!r}")
     state = np.asarray(state, dtype=float)
     if state.shape != (STATE_SIZE,):
-        raise ValueError(f"state must be [p, q, v, omega] of shape ({STATE_SIZE},), got {state.shape}")
+        raise ConfigError(f"state must be [p, q, v, omega] of shape ({STATE_SIZE},), got {state.shape}")
     h = period / substeps
     position, twist = state[POSITION], state[TWIST]
     rotation = Rotation.from_quat(state[QUATERNION]).as_matrix()
@@ -261,7 +262,7 @@ def integrate_rk4(
     """
     period = _check_step("period", period)
     if not isinstance(n_periods, (int, np.integer)) or n_periods < 0:
-        raise ValueError(f"n_periods must be an integer >= 0, got {n_periods!r}")
+        raise ConfigError(f"n_periods must be an integer >= 0, got {n_periods!r}")
     state = np.asarray(y0, dtype=float)
     times = t0 + period * np.arange(n_periods + 1)
     states = [state]
@@ -305,10 +306,10 @@ def integrate_reference(
 
     Raises
     ------
-    RuntimeError
+    DivergenceError
         If the integrator does not reach the end of ``t_span``.
     """
     solution = solve_ivp(fun, t_span, np.asarray(y0, dtype=float), method="DOP853", t_eval=t_eval, rtol=rtol, atol=atol)
     if not solution.success:
-        raise RuntimeError(f"solve_ivp (DOP853) failed: {solution.message}")
+        raise DivergenceError(f"solve_ivp (DOP853) failed: {solution.message}")
     return solution.t, solution.y.T

@@ -65,18 +65,18 @@ class RandomAxis(SettingsTable):
     def _range(self) -> RandomAxis:
         if self.choices is not None:
             if self.low is not None or self.high is not None or self.integer or self.scale != "linear":
-                raise ValueError("give either choices or low/high (with scale and integer), not both")
+                raise ConfigError("give either choices or low/high (with scale and integer), not both")
             if not self.choices:
-                raise ValueError("choices: an axis needs at least one value")
+                raise ConfigError("choices: an axis needs at least one value")
             return self
         if self.low is None or self.high is None:
-            raise ValueError("a sampled axis needs low and high (or choices)")
+            raise ConfigError("a sampled axis needs low and high (or choices)")
         if not self.low < self.high:
-            raise ValueError(f"low ({self.low:g}) must be < high ({self.high:g})")
+            raise ConfigError(f"low ({self.low:g}) must be < high ({self.high:g})")
         if self.scale == "log" and self.low <= 0:
-            raise ValueError(f"scale = \"log\" needs low > 0, got {self.low:g}")
+            raise ConfigError(f"scale = \"log\" needs low > 0, got {self.low:g}")
         if self.integer and not (float(self.low).is_integer() and float(self.high).is_integer()):
-            raise ValueError(f"integer = true needs whole-number low and high, got {self.low:g} and {self.high:g}")
+            raise ConfigError(f"integer = true needs whole-number low and high, got {self.low:g} and {self.high:g}")
         return self
 
     def value(self, u: float) -> Any:
@@ -116,7 +116,7 @@ class RandomTable(SettingsTable):
     @classmethod
     def _some(cls, value: dict[str, RandomAxis]) -> dict[str, RandomAxis]:
         if not value:
-            raise ValueError("a sample needs at least one axis")
+            raise ConfigError("a sample needs at least one axis")
         return value
 
 
@@ -142,13 +142,13 @@ class PlotSpec(SettingsTable):
     @classmethod
     def _quantiles(cls, value: list[float]) -> list[float]:
         if len(value) != 3 or not 0.0 <= value[0] < value[1] < value[2] <= 1.0:
-            raise ValueError(f"three increasing quantiles in [0, 1] (band low, line, band high), got {value}")
+            raise ConfigError(f"three increasing quantiles in [0, 1] (band low, line, band high), got {value}")
         return value
 
     @model_validator(mode="after")
     def _two_axes(self) -> PlotSpec:
         if self.x == self.y:
-            raise ValueError(f"x and y must be two different axes, got {self.x!r} twice")
+            raise ConfigError(f"x and y must be two different axes, got {self.x!r} twice")
         return self
 
 
@@ -177,10 +177,10 @@ class WorkspaceSettings(SettingsTable):
     def _bounds(cls, value: list[float] | None) -> list[float] | None:
         if value is not None:
             if len(value) != 6:
-                raise ValueError(f"expected 6 numbers (xmin, xmax, ymin, ymax, zmin, zmax), got {len(value)}")
+                raise ConfigError(f"expected 6 numbers (xmin, xmax, ymin, ymax, zmin, zmax), got {len(value)}")
             for axis, low, high in zip("xyz", value[0::2], value[1::2]):
                 if not low < high:
-                    raise ValueError(f"{axis}min ({low:g}) must be < {axis}max ({high:g})")
+                    raise ConfigError(f"{axis}min ({low:g}) must be < {axis}max ({high:g})")
         return value
 
     @field_validator("rotation")
@@ -188,7 +188,7 @@ class WorkspaceSettings(SettingsTable):
     def _rotation(cls, value: list[float] | list[list[float]]) -> list[float] | list[list[float]]:
         angles = value if value and isinstance(value[0], list) else [value]
         if not angles or any(len(triple) != 3 for triple in angles):
-            raise ValueError("Euler XYZ angles are 3 numbers (deg), or a non-empty list of such triples")
+            raise ConfigError("Euler XYZ angles are 3 numbers (deg), or a non-empty list of such triples")
         return value
 
     @field_validator("wrench", "wrench_box")
@@ -196,17 +196,17 @@ class WorkspaceSettings(SettingsTable):
     def _six(cls, value: list[float] | None, info: ValidationInfo) -> list[float] | None:
         if value is not None:
             if len(value) != 6:
-                raise ValueError(f"expected 6 numbers (N, N, N, N m, N m, N m), got {len(value)}")
+                raise ConfigError(f"expected 6 numbers (N, N, N, N m, N m, N m), got {len(value)}")
             if info.field_name == "wrench_box" and min(value) < 0:
-                raise ValueError("half-widths must be >= 0")
+                raise ConfigError("half-widths must be >= 0")
         return value
 
     @model_validator(mode="after")
     def _limits(self) -> WorkspaceSettings:
         if self.t_min is not None and self.t_max is not None and not self.t_min < self.t_max:
-            raise ValueError(f"t_min ({self.t_min:g} N) must be < t_max ({self.t_max:g} N)")
+            raise ConfigError(f"t_min ({self.t_min:g} N) must be < t_max ({self.t_max:g} N)")
         if (self.cables is None) != (not self.robot.endswith(".xml")):
-            raise ValueError("a CASPR bodies file (robot ending in .xml) needs cables, and only it takes them")
+            raise ConfigError("a CASPR bodies file (robot ending in .xml) needs cables, and only it takes them")
         return self
 
 
@@ -241,32 +241,32 @@ class SweepFile(SettingsTable):
     def _consistent(self) -> SweepFile:
         if self.kind == "closed-loop":
             if self.scenario is None:
-                raise ValueError("scenario: required for kind = \"closed-loop\" (e.g. \"crane-reduced\")")
+                raise ConfigError("scenario: required for kind = \"closed-loop\" (e.g. \"crane-reduced\")")
             if self.workspace is not None:
-                raise ValueError("workspace: only for kind = \"workspace\"")
+                raise ConfigError("workspace: only for kind = \"workspace\"")
         else:
             if self.workspace is None:
-                raise ValueError("workspace: kind = \"workspace\" needs a [workspace] table (robot = ...)")
+                raise ConfigError("workspace: kind = \"workspace\" needs a [workspace] table (robot = ...)")
             if self.scenario is not None:
-                raise ValueError("scenario: only for kind = \"closed-loop\" (a workspace sweep names its robot "
-                                 "in [workspace])")
+                raise ConfigError("scenario: only for kind = \"closed-loop\" (a workspace sweep names its robot "
+                                  "in [workspace])")
         sampled = list(self.random.axes) if self.random is not None else []
         if not self.grid and not sampled:
-            raise ValueError("grid: a sweep needs axes, in [grid] or [random.axes]")
+            raise ConfigError("grid: a sweep needs axes, in [grid] or [random.axes]")
         for key in self.grid:
             if key in self.fixed:
-                raise ValueError(f"grid.{key}: also fixed in [set]; a key is either fixed or an axis")
+                raise ConfigError(f"grid.{key}: also fixed in [set]; a key is either fixed or an axis")
             if key in sampled:
-                raise ValueError(f"grid.{key}: also in [random.axes]; an axis is either a grid or a sample")
+                raise ConfigError(f"grid.{key}: also in [random.axes]; an axis is either a grid or a sample")
         for key in sampled:
             if key in self.fixed:
-                raise ValueError(f"random.axes.{key}: also fixed in [set]")
+                raise ConfigError(f"random.axes.{key}: also fixed in [set]")
         axes = self.axes
         for number, plot in enumerate(self.plots):
             for which in ("x", "y"):
                 if getattr(plot, which) not in axes:
-                    raise ValueError(f"plots[{number}].{which}: {getattr(plot, which)!r} is not an axis of this "
-                                     f"sweep ({', '.join(axes)})")
+                    raise ConfigError(f"plots[{number}].{which}: {getattr(plot, which)!r} is not an axis of this "
+                                      f"sweep ({', '.join(axes)})")
         return self
 
     @property
@@ -321,13 +321,13 @@ def _flatten(table: Mapping[str, Any], prefix: str, leaf_is_list: bool) -> dict[
             for inner, item in _flatten(value, f"{prefix}.{key}", leaf_is_list).items():
                 out[f"{key}.{inner}"] = item
         elif leaf_is_list and not isinstance(value, list):
-            raise ValueError(f"{prefix}.{key}: an axis is a list of values, got {value!r}")
+            raise ConfigError(f"{prefix}.{key}: an axis is a list of values, got {value!r}")
         elif leaf_is_list:
             if not value:
-                raise ValueError(f"{prefix}.{key}: an axis needs at least one value, got []")
+                raise ConfigError(f"{prefix}.{key}: an axis needs at least one value, got []")
             repeated = _repeated(value)
             if repeated is not None:
-                raise ValueError(f"{prefix}.{key}: the value {repeated!r} is given twice")
+                raise ConfigError(f"{prefix}.{key}: the value {repeated!r} is given twice")
             out[key] = value
         else:
             out[key] = value
