@@ -6,7 +6,7 @@ From the matplotlib objects (after a draw, so that every artist has its place on
   quantity and carries its unit from the one table), and no axis is empty;
 - every colour scale (an image, a scatter or a collection coloured by values) has a colour bar, its own or
   that of a mappable with the same colour map and limits;
-- no legend inside an axis covers a data point of a line, an image or a filled area;
+- no legend inside an axis covers a data point of a line, a bar, an image or a filled area;
 - no title, label or legend text runs off the canvas, and the drawn content spans the canvas (no
   half-blank figure);
 - angles are shown in degrees: a state panel of ψ_b shows the logged radians times 180/π.
@@ -100,6 +100,11 @@ def figure_problems(figure, allowed: set[str]) -> list[str]:
                 drawn = ax.transData.transform(xy) if len(xy) else xy
                 if len(xy) and np.any(_inside(box, drawn) & _inside(ax.bbox, drawn)):
                     problems.append(f"a legend covers the line {line.get_label()!r}")
+            for patch in ax.patches:
+                extent = patch.get_window_extent(renderer)
+                if extent.width > 0 and extent.height > 0 and extent.overlaps(box) and extent.overlaps(ax.bbox):
+                    problems.append(f"a legend covers a bar of {patch.get_label()!r}")
+                    break
             if ax.images:
                 problems.append("a legend over an image")
     # text off the canvas, blank canvas
@@ -258,6 +263,19 @@ def test_analysis_figures(monkeypatch, tmp_path):
     assert_readable(caught.figures, table_labels(["y_b", "z_b", "psi_b", "y_c", "z_c", "psi_c"]))
 
 
+@pytest.mark.slow
+def test_bench_figures(monkeypatch, tmp_path):
+    """The bench's plots of a short run (three sets, two back-ends): legends beside the bars and points, every
+    axis and the colour bar labelled from the table with units."""
+    pytest.importorskip("taut_bench")
+    caught = Caught(monkeypatch, "taut_bench.plots")
+    assert main(["bench", "--quick", "--backends", "closed-form", "daqp", "--sets", "random-dense",
+                 "crane-trajectory", "n+2", "--out", str(tmp_path), "--no-progress"]) == 0
+    assert sorted(caught.figures) == ["success_rate.png", "time_per_backend.png", "time_vs_accuracy.png",
+                                      "time_vs_cables.png"]
+    assert_readable(caught.figures, table_labels())
+
+
 def test_the_checks_catch_what_they_are_for():
     """A figure with the faults the checks look for: each is reported."""
     from matplotlib.figure import Figure
@@ -274,3 +292,10 @@ def test_the_checks_catch_what_they_are_for():
     for expected in ("an axis with no data", "x label 't [s]'", "without a colour bar", "a legend covers",
                      "a legend over an image"):
         assert expected in problems
+    bars = Figure(figsize=(6, 4))
+    ax = bars.subplots()
+    ax.bar(range(8), np.full(8, 10.0), label="set")
+    ax.legend(loc="upper right")                # over the last bars, which reach the top of the axis
+    ax.set_xlabel(label("allocation.backend"))
+    ax.set_ylabel(label("time_per_call"))
+    assert any(found.startswith("a legend covers a bar") for found in figure_problems(bars, table_labels()))

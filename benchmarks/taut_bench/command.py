@@ -22,6 +22,7 @@ from taut.io import dumps_json, write_json
 from taut_bench.suite import SET_NAMES, load_suite
 
 EXIT_OK, EXIT_INVALID_RESULTS, EXIT_USAGE = 0, 1, 2
+DEFAULT_OUT = "bench-results"
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -40,8 +41,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="back-ends to run (default: the suite's list); see `taut backends`")
     parser.add_argument("--sets", nargs="+", default=None, metavar="SET", choices=SET_NAMES,
                         help=f"problem sets to run (default: all of {', '.join(SET_NAMES)})")
-    parser.add_argument("--out", default="bench-results", help="output folder (default: ./bench-results)")
+    parser.add_argument("--out", default=DEFAULT_OUT, help=f"output folder (default: ./{DEFAULT_OUT})")
     parser.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
+    parser.add_argument("--redraw", default=None, metavar="RESULTS",
+                        help="run nothing: draw the PNG plots again from a results file (results.json or "
+                             "results.json.gz) into --out (default: the results file's folder)")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     parser.add_argument("--service", action="store_true",
                         help="benchmark taut serve instead: round trips over ipc and tcp beside the in-process "
@@ -68,6 +72,8 @@ def main(args: argparse.Namespace) -> int:
     """
     if args.service:
         return _service(args)
+    if args.redraw is not None:
+        return _redraw(Path(args.redraw), None if args.out == DEFAULT_OUT else Path(args.out))
     from jsonschema import ValidationError
 
     from taut_bench.engine import resolve_backends, run_suite
@@ -127,6 +133,29 @@ def main(args: argparse.Namespace) -> int:
         write_plots(results, out)
     print(f"taut bench: wrote {out / 'results.json'}, {out / 'recommendation.json'} and {out / 'report.md'} "
           f"({results['wall_time_s']:.0f} s)")
+    return EXIT_OK
+
+
+def _redraw(results_file: Path, out: Path | None) -> int:
+    """``taut bench --redraw RESULTS``: the plots of a finished run, drawn again from its results file."""
+    from jsonschema import ValidationError
+
+    from taut_bench.plots import write_plots
+    from taut_bench.results import load
+
+    try:
+        results = load(results_file)
+    except OSError as error:
+        return _usage(f"--redraw {results_file}: cannot read it ({error.strerror})")
+    except (ValueError, ValidationError) as error:
+        return _usage(f"--redraw {results_file}: not a results file of this bench ({getattr(error, 'message', error)})")
+    out = results_file.parent if out is None else out
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        paths = write_plots(results, out)
+    except OSError as error:
+        return _usage(f"--out {out}: cannot write there ({error.strerror})")
+    print(f"taut bench: drew {', '.join(str(path) for path in paths) or 'no plots (the results have no runs)'}")
     return EXIT_OK
 
 

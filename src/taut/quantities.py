@@ -222,6 +222,12 @@ QUANTITIES: dict[str, Quantity] = {
     "simulation.duration": _q("simulated time", "", "s"),
     "simulation.control_rate": _q("control rate", "", "Hz"),
     "simulation.substeps": _q("integrator steps per tick", "", ""),
+    # the benchmark's figures (taut-bench)
+    "problem_set": _q("problem set", "", ""),
+    "time_per_call": _q("median time per call through taut", "", "s", display=("µs", 1e6)),
+    "objective_gap": _q("worst relative objective gap to the exact optimum", "", ""),
+    "success_rate": _q("verified optimal", "", "share"),
+    "n_cables": _q("number of cables", "n", ""),
 }
 
 #: The allocation statuses whose shares summary.json reports (``fraction_<status>[_after_transient]``).
