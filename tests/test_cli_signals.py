@@ -25,7 +25,8 @@ from taut.config import load_config
 from taut.sim.closed_loop import run_closed_loop
 from taut.sim.log import PARTS_DIR, load_log
 
-pytestmark = pytest.mark.skipif(not hasattr(signal, "pthread_sigmask"), reason="POSIX signals")
+pytestmark = [pytest.mark.integration,
+              pytest.mark.skipif(not hasattr(signal, "pthread_sigmask"), reason="POSIX signals")]
 
 SIMULATE = ["simulate", "crane-reduced", "--backend", "closed-form", "--quiet", "--no-plots"]
 

@@ -31,6 +31,8 @@ from taut.service import Client, RemoteSession
 from taut.service.process import ServerProcess
 from taut.service.protocol import encode_array, pack, problem_fields, request
 
+pytestmark = pytest.mark.integration
+
 TICKS = crane_ticks()
 FEASIBLE = [p for p in TICKS[5:]]  # ticks 122 on: every one feasible (docstring of crane_ticks)
 REPLY_S = 10.0  # generous per-request timeout: the machine is shared, a hang still ends the test

@@ -21,6 +21,8 @@ from system_packages import CPP_CLIENT, require
 from taut import AllocationProblem, Allocator, Status
 from taut.service.process import ServerProcess
 
+pytestmark = pytest.mark.integration
+
 SOURCE = Path(__file__).resolve().parents[1] / "clients" / "cpp"
 TICKS = 40
 

@@ -83,6 +83,7 @@ def _toml(value) -> str:
     return json.dumps(value)   # numbers, strings and lists of them are the same in TOML and JSON
 
 
+@pytest.mark.integration
 def test_sweep_table_is_taut_simulate_cell_by_cell(reference, small, tmp_path):
     sweep = load_sweep(small)
     rows = reference.to_pylist()
@@ -108,6 +109,7 @@ def test_sweep_table_is_taut_simulate_cell_by_cell(reference, small, tmp_path):
     assert by_t_min[100.0] >= 100.0 - 1e-6 > by_t_min[50.0]
 
 
+@pytest.mark.integration
 def test_a_worker_killed_mid_sweep_changes_nothing(cluster, reference, small, tmp_path):
     pids = cluster.run(os.getpid)
     killed: list[int] = []
@@ -134,6 +136,7 @@ def _sigint_at_default() -> None:
     signal.signal(signal.SIGINT, signal.SIG_DFL)
 
 
+@pytest.mark.integration
 def test_interrupted_sweep_resumes_without_running_a_finished_cell(cluster, reference, small, tmp_path):
     out = tmp_path / "out"
     command = [sys.executable, "-m", "taut.cli", "sweep", str(small), "--out", str(out), "--workers", "2",
@@ -169,6 +172,7 @@ def test_interrupted_sweep_resumes_without_running_a_finished_cell(cluster, refe
     assert _rows(read_table(out)) == _rows(reference)
 
 
+@pytest.mark.integration
 def test_resume_runs_again_the_cells_whose_input_files_changed(cluster, tmp_path):
     """Two robot files as an axis: after one of them is edited (its mass), --resume runs again exactly the cells
     that read it, and the table shows the edit in every one of them (the holding tensions scale with the
@@ -212,6 +216,7 @@ scenario = "hold.toml"
     assert [after[cell] for cell in (2, 3)] == [before[cell] for cell in (2, 3)]
 
 
+@pytest.mark.integration
 def test_failing_cells_are_rows_with_their_reasons(cluster, tmp_path):
     sweep = _write(tmp_path, "failing.toml", """
 scenario = "crane-reduced"
@@ -380,6 +385,7 @@ def test_the_sea_state_heat_map_measures_psi_b_after_the_transient_and_the_table
     assert 11.0 < psi[after].max() < 13.5 < 15.0 < psi.max() and np.argmax(psi) < 500
 
 
+@pytest.mark.integration
 def test_workspace_chunks_add_up_to_the_grid_workspace(cluster, tmp_path):
     from taut.robots import load_robot
     from taut.workspace.feasibility import EXACT_GAP_RTOL
@@ -447,6 +453,7 @@ scenario = "base.toml"
     assert built.document["simulation"]["duration"] == 0.1 and "extends" not in built.document
 
 
+@pytest.mark.integration
 def test_an_existing_cluster_runs_the_sweep_and_must_run_the_same_taut(cluster, tmp_path, capsys, monkeypatch):
     sweep = _write(tmp_path, "tiny.toml", 'scenario = "crane-reduced"\n[set]\n"simulation.duration" = 0.05\n'
                                           '[grid]\n"controller.rho" = [10.0, 100.0]\n')

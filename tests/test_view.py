@@ -27,6 +27,8 @@ from taut.cli import main
 from taut.errors import ViewError
 from taut.sim.log import load_log
 
+pytestmark = pytest.mark.integration
+
 plotly = pytest.importorskip("plotly", reason="taut view needs plotly (pip install \"taut[view]\")")
 
 from taut.view.page import COLOUR_SCALE, FIGURE_ID, build_figure, write_page  # noqa: E402

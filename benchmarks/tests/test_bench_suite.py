@@ -16,6 +16,8 @@ from taut_bench.report import write_report
 from taut_bench.results import SCHEMA_VERSION, load, schema, validate
 from taut_bench.suite import load_suite, packaged_suites
 
+pytestmark = pytest.mark.integration
+
 BACKENDS = ["daqp", "closed-form"]
 
 
@@ -226,3 +228,17 @@ def test_the_schema_rejects_a_corrupted_quick_result(quick_results, corrupt):
     validate(quick_results[1])   # the uncorrupted copy passes
     with pytest.raises(jsonschema.ValidationError):
         jsonschema.validate(results, schema())
+
+
+def test_redraw_draws_the_plots_of_a_results_file_again(quick_results, tmp_path, capsys):
+    """``--redraw`` runs nothing: the four plots come from the results file; a file that is not one is a usage
+    error naming the option."""
+    out, _ = quick_results
+    assert taut_main(["bench", "--redraw", str(out / "results.json"), "--out", str(tmp_path / "again")]) == 0
+    drawn = sorted(path.name for path in (tmp_path / "again").iterdir())
+    assert drawn == ["success_rate.png", "time_per_backend.png", "time_vs_accuracy.png", "time_vs_cables.png"]
+    bad = tmp_path / "results.json"
+    bad.write_text('{"schema_version": 0}')
+    capsys.readouterr()
+    assert taut_main(["bench", "--redraw", str(bad)]) == 2
+    assert f"--redraw {bad}: not a results file of this bench" in capsys.readouterr().err
