@@ -60,6 +60,7 @@ def test_a_grid_within_the_budget_prints_its_estimate_and_runs(tmp_path, capsys,
     assert json.loads((tmp_path / "summary.json").read_text())["cells"] == 1080
 
 
+@pytest.mark.integration
 def test_the_memory_estimate_is_above_what_a_run_takes_and_within_twice_it(tmp_path):
     """A 0.2 m grid of CoGiRo (115 500 cells) run in its own process: its peak resident memory (VmHWM, read in
     the child at exit) against the estimate the command printed."""

@@ -18,6 +18,7 @@ SUMMARY_KEYS = {"tension_min", "tension_max", "fraction_optimal", "fraction_rela
                 "allocation_time_p99_s", "realtime_factor", "backend", "completed"}
 
 
+@pytest.mark.slow
 def test_simulate_writes_log_summary_and_figures_consistent_with_each_other(tmp_path, capsys):
     out = tmp_path / "run"
     code = main(["simulate", "crane-reduced", "--duration", "0.3", "--out", str(out), "--quiet"])
@@ -102,6 +103,7 @@ def test_unusable_out_folder_exits_2_naming_the_flag(tmp_path, capsys):
     assert len(err) == 1 and err[0].startswith(f"taut: error: --out {blocker / 'run'}: cannot create")
 
 
+@pytest.mark.integration
 def test_diverging_run_exits_nonzero_and_keeps_the_log(tmp_path, capsys):
     """The console script itself (a subprocess): psi_b swinging out of a tight box stops the run, exit code 1."""
     config = tmp_path / "tiny.toml"

@@ -205,6 +205,7 @@ def test_planar_static_wrench_with_a_payload_is_that_of_the_heavier_body() -> No
     assert np.all(robot.static_wrench(poses)[:, 2] == 0.0)     # gravity acts at the centre: no moment
 
 
+@pytest.mark.slow
 def test_the_packaged_crane_anchors_are_the_best_of_the_documented_search() -> None:
     """docs/model.md: of 1540 candidates (0.25 m grid, y4 > y5 > y6, 0.2 m from a1-a3) the best is
     (3.0, 2.5, -1.75) m with reduced margins 348 N static and 237 N dynamic, full system feasible on 4 %."""

@@ -175,6 +175,7 @@ def cogiro_log(tmp_path_factory):
     return load_log(out)
 
 
+@pytest.mark.slow
 def test_planar_run_figures(crane_log):
     from taut.plots import run_figures
 
@@ -195,6 +196,7 @@ def test_planar_run_figures(crane_log):
     np.testing.assert_allclose(figures["psi_b.png"].axes[0].lines[0].get_ydata(), np.degrees(crane_log["psi_b"]))
 
 
+@pytest.mark.slow
 def test_spatial_run_figures(cogiro_log):
     from taut.plots import run_figures
 
@@ -214,6 +216,7 @@ def test_spatial_run_figures(cogiro_log):
     assert not scene.computed_zorder
 
 
+@pytest.mark.slow
 def test_workspace_figures(monkeypatch):
     from taut.robots.loader import load_robot
     from taut.robots.spatial import Pose
@@ -252,6 +255,7 @@ def test_sweep_figures(monkeypatch, tmp_path):
     assert 60.0 <= shares.min() and shares.max() <= 100.0
 
 
+@pytest.mark.slow
 def test_analysis_figures(monkeypatch, tmp_path):
     from taut.analysis import figures as analysis
 

@@ -16,12 +16,15 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 TESTS = Path(__file__).parent
 SUBSET = ["test_problem.py", "test_closed_forms.py", "test_batch.py", "test_allocator.py",
           "test_reliability_allocation.py", "test_spatial_dynamics.py", "test_robots.py", "test_dynamics.py",
           "test_control.py", "test_planar_kernels.py"]
 
 
+@pytest.mark.integration
 def test_the_kernel_tests_pass_with_the_kernels_run_as_python() -> None:
     environment = {**os.environ, "NUMBA_DISABLE_JIT": "1"}
     probe = subprocess.run([sys.executable, "-c", "import taut.jit; print(taut.jit.COMPILED)"], env=environment,

@@ -271,6 +271,7 @@ np.savez(sys.argv[1], **out)
 """
 
 
+@pytest.mark.integration
 @pytest.mark.skipif(not COMPILED, reason="compares the compiled kernels with themselves run as Python")
 def test_compiled_and_python_kernels_agree_to_the_bit(tmp_path):
     """The same inputs through the compiled kernels and through the same code as Python (a subprocess with

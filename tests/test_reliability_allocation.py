@@ -222,6 +222,7 @@ THREADS_SCRIPT = textwrap.dedent("""
 """)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["osqp", "clarabel", "cvxpy:OSQP", "daqp"])
 def test_threads_sharing_one_allocator_get_correct_answers(name: str, tmp_path: Path) -> None:
     """Before: with osqp the process segfaulted or aborted ('double free'), cvxpy:OSQP segfaulted and gave
@@ -352,6 +353,7 @@ def _inputs(draw):
     return W, w, low, high
 
 
+@pytest.mark.slow
 @settings(max_examples=400, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(inputs=_inputs(), backend=st.sampled_from(["daqp", "closed-form", "osqp"]))
 def test_any_input_gives_a_clear_error_or_a_verified_answer(inputs, backend) -> None:

@@ -65,6 +65,7 @@ def test_the_users_waypoint_outside_the_workspace_is_refused_before_the_run_nami
     assert _lp_margin(scenario, 2.999) < 0.0
 
 
+@pytest.mark.slow
 def test_the_command_refuses_it_in_one_line_and_runs_it_when_asked(tmp_path, capsys):
     path = tmp_path / "user.toml"
     path.write_text(USER_ROBOT)
@@ -85,6 +86,7 @@ def test_the_command_refuses_it_in_one_line_and_runs_it_when_asked(tmp_path, cap
     assert "healthy: False" in printed.out
 
 
+@pytest.mark.slow
 def test_the_setting_and_the_keyword_allow_it_from_python():
     """1.6 s: the first infeasible instant is at 1.5 s."""
     config = _config(USER_ROBOT, **{"simulation.duration": 1.6})
@@ -121,6 +123,7 @@ def test_the_packaged_trajectories_pass_the_check_with_the_margins_an_lp_gives(n
         assert check.margin[k] == pytest.approx(lp, rel=1e-6, abs=1e-6), (name, t)
 
 
+@pytest.mark.slow
 def test_paper_reduced_runs_as_it_asks_and_is_refused_without_its_setting():
     """The printed geometry cannot hold the trajectory with T >= 50 N from t = 0: the scenario says
     allow_infeasible to show that; without it the run is refused."""
@@ -130,6 +133,7 @@ def test_paper_reduced_runs_as_it_asks_and_is_refused_without_its_setting():
     assert result.completed and result.summary["fraction_relaxed"] > 0.9
 
 
+@pytest.mark.slow
 def test_crane_reduced_is_healthy_its_relaxed_ticks_all_in_the_first_eighth_of_a_second():
     result = run_closed_loop(load_config("crane-reduced"))
     summary, log = result.summary, result.log
@@ -143,6 +147,7 @@ def test_crane_reduced_is_healthy_its_relaxed_ticks_all_in_the_first_eighth_of_a
     assert max(summary["tracking_max"][name] for name in summary["tracking_bound"]) < 0.01
 
 
+@pytest.mark.slow
 def test_a_payload_beyond_the_disturbance_bound_takes_the_tracking_out_of_the_boundary_layer():
     """cogiro-pick with a disturbance bound that leaves out the unknown payload (100 N instead of 1200 N): after
     the pick at 3 s the error leaves Phi / lambda = 5 mm, and the summary says so, as the log shows it."""
@@ -161,6 +166,7 @@ def test_a_payload_beyond_the_disturbance_bound_takes_the_tracking_out_of_the_bo
     assert packaged.healthy and packaged.summary["tracking_max"]["z"] < 0.005
 
 
+@pytest.mark.slow
 def test_an_interrupted_run_is_judged_on_the_ticks_it_ran_and_a_diverged_one_is_not_healthy():
     ticks = iter(range(10_000))
     result = run_closed_loop(load_config("crane-reduced", {"simulation.duration": 2.0}),
@@ -176,6 +182,7 @@ def test_computed_torque_has_no_tracking_bound_to_leave():
     assert result.summary["tracking_bound"] == {} and result.healthy
 
 
+@pytest.mark.slow
 def test_psi_b_range_after_the_transient_is_the_logs_and_is_kept_beside_the_whole_runs():
     """crane-reduced's psi_b reaches -14.4 deg in its reaching transient (t ~ 0.4 s): the whole-run range shows
     it, the range after the 0.5 s transient does not."""

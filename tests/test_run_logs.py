@@ -136,6 +136,7 @@ sys.exit(main(sys.argv[1:]))
 """
 
 
+@pytest.mark.integration
 def test_sigkill_while_a_chunk_is_written_loses_only_that_chunk(tmp_path):
     """taut simulate killed (SIGKILL) half-way through writing its third chunk: the two complete chunks are
     read back, bit for bit the ticks of an uninterrupted run, and the cut-off write is named in a warning.
@@ -221,6 +222,7 @@ sys.exit(code)
 """
 
 
+@pytest.mark.integration
 @pytest.mark.skipif(not Path("/proc/self/status").is_file(), reason="reads the peak RSS from /proc (Linux)")
 def test_memory_stays_flat_in_run_length(tmp_path):
     """Peak RSS of `taut simulate crane-reduced --backend closed-form --no-plots` for 2 s and 12 s of

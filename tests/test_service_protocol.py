@@ -14,6 +14,7 @@ from pathlib import Path
 
 import msgpack
 import numpy as np
+import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -78,6 +79,7 @@ def test_arbitrary_bytes_always_get_one_error_reply(payload):
     assert not reply["ok"] or isinstance(msgpack.unpackb(payload, raw=False), dict)
 
 
+@pytest.mark.slow
 @settings(max_examples=400, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(requests)
 def test_arbitrary_requests_get_a_documented_reply_never_internal(message):

@@ -416,6 +416,7 @@ def _crane_ticks() -> list[AllocationProblem]:
             for W, w, a, b in zip(data["W"], data["w"], data["term_a"], data["term_b"])]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", [n for n in VARIANTS if n in ("osqp", "clarabel") or n.startswith("cvxpy")])
 def test_persistent_workspace_matches_fresh_solves_on_recorded_ticks(name):
     """One warm-started back-end over the recorded crane ticks answers as a fresh one per tick, and exactly.

@@ -141,6 +141,7 @@ def test_a_point_mass_adds_by_the_parallel_axis_theorem():
     assert np.allclose(combined.inertia, inertia_about(com, masses, points), atol=1e-12)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["cogiro", "ipanema3"])
 def test_constant_tensions_without_gravity_conserve_kinetic_plus_cable_energy(name):
     """With T held and no gravity the cables are springs of constant force: KE + sum T_i l_i is conserved,
@@ -165,6 +166,7 @@ def test_constant_tensions_without_gravity_conserve_kinetic_plus_cable_energy(na
     assert abs((kinetic - kinetic0) + (cable - cable0)) < 1e-9 * cable0
 
 
+@pytest.mark.slow
 def test_attitude_stays_on_so3_over_a_long_run_where_rk4_in_r4_drifts():
     """5000 steps of a tumbling platform (about 9 turns): the Lie group RK4 keeps R^T R = I and det R = 1 to
     1e-12; classical RK4 on the quaternion as a vector in R^4 leaves the unit sphere by two orders of magnitude more."""
@@ -217,6 +219,7 @@ def test_lie_group_rk4_converges_at_fourth_order_to_solve_ivp(moving):
     assert 14.0 < coarse / fine < 18.0
 
 
+@pytest.mark.slow
 def test_moving_base_model_matches_an_inertial_frame_simulation():
     """The base-frame model on a 6-DOF moving base (fictitious forces, rotated gravity) against the platform
     integrated in the inertial frame with the frame anchors carried by the base: same pose after 1 s."""

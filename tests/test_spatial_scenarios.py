@@ -29,6 +29,7 @@ def test_packaged_paths_are_wrench_feasible_with_their_accelerations_and_payload
     assert check.margin.min() >= margin
 
 
+@pytest.mark.slow
 def test_simulate_a_spatial_scenario_writes_a_summary_consistent_with_its_log(tmp_path, capsys):
     out = tmp_path / "run"
     assert main(["simulate", "cogiro-pick", "--duration", "0.6", "--out", str(out), "--quiet"]) == 0

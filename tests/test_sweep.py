@@ -360,6 +360,7 @@ def test_heatmap_numbers_are_the_statistic_over_the_completed_cells_of_each_squa
         figure_values(table, plot.model_copy(update={"figure": "nope", "reduce": None}))
 
 
+@pytest.mark.slow
 def test_the_sea_state_heat_map_measures_psi_b_after_the_transient_and_the_table_keeps_both():
     """The packaged sweep's psi_b heat map reads psi_b_range_deg_after_transient: on a cell of the calmest sea
     (2 s of it), its number is the log's largest |psi_b| after the transient, 11-13 deg, and the whole run's,

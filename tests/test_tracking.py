@@ -87,6 +87,7 @@ def test_paper_scenarios_give_their_recorded_logs(name):
     assert _deviation(log, recorded) <= LOG_RTOL
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", PAPER_SCENARIOS)
 def test_the_loop_amplifies_state_noise_as_log_rtol_assumes(name):
     """The error analysis of ``LOG_RTOL`` rests on the loop's measured amplification: relative noise of 1e-14
@@ -140,6 +141,7 @@ def _short(text: str, **overrides):
     ("platform_3cable", [[0.2, 0.8, -0.3], [0.2, 0.65, -0.3]]),                      # 3 states, 3 cables
     ("ipanema3", [[0.0, 0.0, 1.0, 0.0, 0.0, 0.0], [0.5, -0.3, 1.4, 0.1, 0.0, 0.2]]),  # 6 coordinates, 8 cables
 ])
+@pytest.mark.slow
 def test_a_short_toml_runs_any_robot_with_the_defaults(robot, points):
     """Six lines: a robot and two waypoints.  Computed torque (the default law), the robot's limits (planar: 50 N
     and up), a fixed base, start on the trajectory: it tracks, and every tension is within its limits.  The model
@@ -162,6 +164,7 @@ points = {points}
     assert np.all(result.log["tensions"] >= np.asarray(result.log.metadata["t_min"]) - 1e-6)
 
 
+@pytest.mark.slow
 def test_computed_torque_tracks_the_cogiro_path_within_its_tension_limits():
     """cogiro-pick with computed torque and the payload known to the model, 3.4 s (descent, dwell, pick at 3 s):
     the error stays at the sampling's level and every tension of every tick within 100-5000 N."""
@@ -181,6 +184,7 @@ def test_computed_torque_tracks_the_cogiro_path_within_its_tension_limits():
     assert np.isclose(lift[t > 3.2].mean() - lift[(t > 2.6) & (t < 2.95)].mean(), 981.0, rtol=1e-3)
 
 
+@pytest.mark.slow
 def test_sliding_mode_keeps_an_unknown_payload_within_its_boundary_layer():
     """cogiro-pick as packaged (the payload unknown to the model, its wrench within Dbar): after the pick's
     reaching phase |s| <= Phi on every coordinate, so |e| <= Phi / lambda, and every tension within limits."""
@@ -197,6 +201,7 @@ def test_sliding_mode_keeps_an_unknown_payload_within_its_boundary_layer():
     assert np.all(log["tensions"] >= robot.t_min - 1e-6) and np.all(log["tensions"] <= robot.t_max + 1e-6)
 
 
+@pytest.mark.slow
 def test_computed_torque_settles_where_its_model_error_predicts():
     """Holding still, an unknown 100 kg payload is a constant wrench error dw the model misses: computed torque
     settles at e = -M^-1 dw / k_p (M the model's spatial inertia), position and orientation.  (The loop's modes
@@ -291,6 +296,7 @@ points = [[0.0, 0.0, 1.0, 0.0, 0.0, 0.0], [0.3, -0.2, 1.2, 0.1, 0.0, 0.2]]
 """
 
 
+@pytest.mark.slow
 def test_the_sampled_loop_converges_at_first_order_to_the_continuous_one_which_tracks_exactly():
     """Computed torque on the exact model: with the controller inside solve_ivp's right-hand side the error stays
     at round-off; sampled at 500, 1000, 2000 Hz it halves with each doubling (the zero-order hold's first order)."""
@@ -305,6 +311,7 @@ def test_the_sampled_loop_converges_at_first_order_to_the_continuous_one_which_t
     assert 1.8 < sampled[0] / sampled[1] < 2.2 and 1.8 < sampled[1] / sampled[2] < 2.2
 
 
+@pytest.mark.slow
 def test_sliding_mode_keeps_a_moving_base_within_its_boundary_layer():
     """IPAnema 3 on a heaving, rolling base ([base] table), which the model does not know: with Dbar above the
     base's fictitious and gravity wrenches |s| <= Phi once reached, so |e| <= Phi / lambda."""

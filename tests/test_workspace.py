@@ -264,6 +264,7 @@ def test_tables_round_trip_through_csv_and_parquet(tmp_path: Path, monkeypatch: 
         write_table(table, tmp_path / "x.parquet", "parquet")
 
 
+@pytest.mark.slow
 def test_cli_writes_table_summary_and_figures(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     out = tmp_path / "caroca"
     code = main(["workspace", "caroca", "--step", "0.3", "--rotation", "5,0,0", "--payload", "20",

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import pytest
+
 from taut.allocation.recommendation import load_recommendation
 from taut_bench.recommend import recommend
 from taut_bench.report import write_report
@@ -13,11 +15,13 @@ from taut_bench.results import load
 RESULTS = max((Path(__file__).resolve().parents[1] / "results").glob("*-full"))
 
 
+@pytest.mark.slow
 def test_committed_report_is_rendered_from_the_committed_results():
     # load() validates the results against the schema
     assert write_report(load(RESULTS / "results.json.gz")) == (RESULTS / "report.md").read_text()
 
 
+@pytest.mark.slow
 def test_the_packaged_recommendation_is_the_committed_runs():
     """``taut backends --recommend`` reads ``taut/data/recommendation.json``: it is the committed full run's
     ``recommendation.json``, and that is what :func:`recommend` makes of the run's results."""
