@@ -120,6 +120,19 @@ def _constant(n: int, value: float) -> FloatArray:
     return array
 
 
+def is_constant_vector(array: FloatArray, value: float) -> bool:
+    """Whether ``array`` is the shared read-only vector of ``value`` (the problems' shared vectors of a scalar).
+
+    Parameters
+    ----------
+    array : (n,) array
+        A problem's vector.
+    value : float
+        Its first entry.
+    """
+    return _CONSTANTS.get((array.shape[0], value)) is array
+
+
 def _per_cable(name: str, value: object, n: int) -> FloatArray:
     """A bound, weight or reference: a scalar for every cable, or one value per cable."""
     if type(value) is float or type(value) is int:   # not bool: a subclass of int
@@ -256,8 +269,8 @@ class QPData:
         The problem's own bounds, N (default: ``t_lo``, ``t_hi``).
     """
 
-    __slots__ = ("W", "_H", "_f", "_qr", "m", "n", "objective", "p", "t_hi", "t_lo", "t_max", "t_min", "t_ref",
-                 "t_warm", "terms", "w", "weights")
+    __slots__ = ("W", "_H", "_f", "_lower_rows", "_qr", "_upper_rows", "m", "n", "objective", "p", "t_hi", "t_lo",
+                 "t_max", "t_min", "t_ref", "t_warm", "terms", "w", "weights")
 
     def __init__(self, W: FloatArray, w: FloatArray, t_lo: FloatArray, t_hi: FloatArray,
                  terms: FloatArray | None = None, t_warm: FloatArray | None = None,
@@ -277,6 +290,8 @@ class QPData:
         self._qr = qr
         self._H: FloatArray | None = None
         self._f: FloatArray | None = None
+        self._lower_rows: FloatArray | None = None
+        self._upper_rows: FloatArray | None = None
         self.objective = objective
         self.p = p
         self.t_min = t_lo if t_min is None else t_min
@@ -317,6 +332,25 @@ class QPData:
         kernels.quadratic(self.weights, self.t_ref, self.terms, self._H, self._f)
 
     @property
+    def lower_rows(self) -> FloatArray:
+        """``[w; t_lo; w]``: the lower bounds of the rows ``[W; I; W]``.
+
+        ``lower_rows[m:]`` is ``[t_lo; w]`` (simple bounds first, DAQP's
+        layout) and ``lower_rows[:m + n]`` is ``[w; t_lo]`` (OSQP's), both
+        views, without a copy when the allocator made the QP.
+        """
+        if self._lower_rows is None:
+            self._lower_rows = np.concatenate((self.w, self.t_lo, self.w))
+        return self._lower_rows
+
+    @property
+    def upper_rows(self) -> FloatArray:
+        """``[w; t_hi; w]``: the upper bounds of the rows ``[W; I; W]`` (see :attr:`lower_rows`)."""
+        if self._upper_rows is None:
+            self._upper_rows = np.concatenate((self.w, self.t_hi, self.w))
+        return self._upper_rows
+
+    @property
     def qr(self) -> FloatArray:
         """The column-pivoted QR of ``W'`` (:func:`taut.allocation.kernels.factorize`)."""
         if self._qr is None:
@@ -336,10 +370,10 @@ class QPData:
 
 
 def _no_terms(n: int) -> FloatArray:
+    # Writable although empty: numba passes read-only arrays more slowly (and there is nothing to write).
     rows = _EMPTY_ROWS.get(n)
     if rows is None:
         rows = _EMPTY_ROWS[n] = np.zeros((0, n + 2))
-        rows.flags.writeable = False
     return rows
 
 
@@ -352,6 +386,8 @@ _CHECK_MESSAGES = {
     kernels.NEG_INF_T_MAX: "t_max must be > -inf",
     kernels.BAD_WEIGHTS: "weights must be finite and > 0",
     kernels.BAD_T_REF: "t_ref must be finite",
+    kernels.BAD_TERM_ROW: "QuadraticTerm.a contains NaN or inf",
+    kernels.BAD_TERM_TARGET: "QuadraticTerm.b must be finite",
 }
 
 
@@ -465,13 +501,9 @@ class AllocationProblem:
         if objective != TWO_NORM or p is not None:    # the default needs no check (a control loop's tick)
             p = _checked_objective(objective, p, terms_tuple, cost, reference)
         qr = np.empty((n + 2, m))
-        code, index, value, wrench, matrix, tension = kernels.prepare(W, w, lower, upper, cost, reference, qr)
+        code, index, value, wrench, matrix, tension = kernels.prepare(W, w, lower, upper, cost, reference, packed, qr)
         if code:
-            if code == kernels.BAD_W_RANK:
-                raise RankDeficientError(
-                    f"W is rank deficient (smallest/largest singular value about {value:.2e}, estimated by the "
-                    f"pivoted QR of W'): the wrench cannot be allocated")
-            raise ProblemError(_check_message(code, index, value, lower, upper))
+            raise input_error(code, index, value, lower, upper)
         setter = object.__setattr__
         setter(self, "n", n)
         setter(self, "m", m)
@@ -544,13 +576,13 @@ class AllocationProblem:
         qp.t_hi = self.t_max if t_hi is None else t_hi
         qp.terms, qp.t_warm, qp.weights = self._packed_terms, t_warm, self.weights
         qp.t_ref, qp._qr = self.t_ref, self._qr
-        qp._H = qp._f = None
+        qp._H = qp._f = qp._lower_rows = qp._upper_rows = None
         qp.objective, qp.p, qp.t_min, qp.t_max = self.objective, self.p, self.t_min, self.t_max
         return qp
 
     @property
     def packed_terms(self) -> FloatArray:
-        """The terms as one array, a row ``[a_k, b_k, rho_k]`` each, (k, n + 2)."""
+        """The terms as the kernels read them, one row ``[a_k, b_k, rho_k]`` each, (k, n + 2)."""
         return self._packed_terms
 
     @property
@@ -641,7 +673,71 @@ def _checked_objective(objective: object, p: object, terms: tuple[QuadraticTerm,
     return exponent
 
 
-def _check_message(code: int, index: int, value: float, lower: FloatArray, upper: FloatArray) -> str:
+def input_error(code: int, index: int, value: float, lower: FloatArray, upper: FloatArray) -> ProblemError:
+    """The error of a failed value check of :func:`taut.allocation.kernels.prepare`, naming the argument.
+
+    Parameters
+    ----------
+    code : int
+        The ``BAD_*`` code of :mod:`taut.allocation.kernels`.
+    index, value : int, float
+        The entry that failed and its value (for ``BAD_W_RANK``, the rank estimate).
+    lower, upper : (n,) arrays
+        The problem's bounds, N (for the message).
+
+    Returns
+    -------
+    ProblemError
+        A :class:`~taut.errors.RankDeficientError` for a rank-deficient W.
+    """
+    if code == kernels.BAD_W_RANK:
+        return RankDeficientError(f"W is rank deficient (smallest/largest singular value about {value:.2e}, "
+                                  f"estimated by the pivoted QR of W'): the wrench cannot be allocated")
     if code == kernels.T_MIN_ABOVE_T_MAX:
-        return f"t_min > t_max for cable {index}: {lower[index]} > {upper[index]}"
-    return _CHECK_MESSAGES[code]
+        return ProblemError(f"t_min > t_max for cable {index}: {lower[index]} > {upper[index]}")
+    if code == kernels.BAD_TERM_WEIGHT:
+        return ProblemError(f"QuadraticTerm.rho must be finite and >= 0, got {value}")
+    return ProblemError(_CHECK_MESSAGES[code])
+
+
+def quadratic_terms(term_a: ArrayLike | None, term_b: ArrayLike | None,
+                    rho: ArrayLike = 1.0) -> list[QuadraticTerm] | None:
+    """Quadratic terms from arrays: rows ``term_a`` (n,) or (q, n), targets ``term_b``, weights ``rho``.
+
+    Parameters
+    ----------
+    term_a : (n,) or (q, n) array, or None
+        The rows ``a_k``.
+    term_b : float or (q,) array, or None
+        The targets ``b_k`` (required with ``term_a``).
+    rho : float or (q,) array
+        The weights ``rho_k``.
+
+    Returns
+    -------
+    list of QuadraticTerm or None
+        None without ``term_a``.
+
+    Raises
+    ------
+    ProblemError
+        ``term_b`` without ``term_a`` or the other way round, or shapes that do not match.
+    """
+    if term_a is None:
+        if term_b is not None:
+            raise ProblemError("term_b given without term_a")
+        return None
+    if term_b is None:
+        raise ProblemError("term_a given without term_b")
+    rows = _real_array("term_a", term_a)
+    rows = rows[None, :] if rows.ndim == 1 else rows
+    if rows.ndim != 2:
+        raise ProblemError(f"term_a must have shape (n,) or (q, n), got {np.shape(term_a)}")
+    count = rows.shape[0]
+    targets = np.broadcast_to(_real_array("term_b", term_b), (count,)) if np.ndim(term_b) <= 1 else None
+    weights = np.broadcast_to(_real_array("rho", rho), (count,)) if np.ndim(rho) <= 1 else None
+    if targets is None or weights is None or np.shape(term_b) not in ((), (count,)) \
+            or np.shape(rho) not in ((), (count,)):
+        raise ProblemError(f"term_b and rho must be numbers or have shape ({count},) to match term_a "
+                           f"{rows.shape}, got {np.shape(term_b)} and {np.shape(rho)}")
+    return [QuadraticTerm(rows[k], float(targets[k]), float(weights[k])) for k in range(count)]

@@ -25,7 +25,7 @@ A); ``drop`` leaves rows out (the paper's reduced system, eq. 30, drops
 Two methods, the same answers:
 
 ``"exact"`` (redundancy 0 <= r = n - m <= 2, m the rows kept)
-    the vertex enumeration of :mod:`taut.workspace.kernel`, compiled with numba;
+    the vertex enumeration of :mod:`taut.workspace.kernel`, one compiled kernel;
 ``"lp"``
     one HiGHS LP per pose, :func:`taut.allocation.feasibility.tension_margin`
     (the margin LP of the allocation layer).
@@ -50,7 +50,6 @@ so its minimum over a box is at a vertex).
 
 from __future__ import annotations
 
-import importlib.util
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from itertools import product
@@ -61,7 +60,6 @@ from numpy.typing import ArrayLike
 
 from taut.allocation.feasibility import tension_margin
 from taut.errors import WorkspaceError
-from taut.optional import require
 from taut.robots.robot import PlanarRobot
 from taut.robots.spatial import Pose, SpatialRobot, tension_limits
 from taut.typing import BoolArray, FloatArray
@@ -218,13 +216,6 @@ def _lp_pose(W: FloatArray, w: FloatArray, t_lo: FloatArray, t_hi: FloatArray) -
     return outcome.margin, outcome.tensions, gap if ok else np.nan
 
 
-def _load_kernel() -> ModuleType:
-    require("numba", "workspace", 'the exact workspace method (method="exact"; method="lp" does without)')
-    from taut.workspace import kernel
-
-    return kernel
-
-
 def _exact_chunk(kernel: ModuleType, W: FloatArray, w: FloatArray, t_lo: FloatArray,
                  t_hi: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray, np.ndarray]:
     """Kernel margins checked by :func:`certify`; returns margin, tensions, gap and the poses left for the LP."""
@@ -263,13 +254,12 @@ def _exact_chunk(kernel: ModuleType, W: FloatArray, w: FloatArray, t_lo: FloatAr
 
 
 def _method(method: str, redundancy: int, name: str) -> str:
-    """The method ``method`` names for this redundancy: ``"auto"`` is exact for ``0 <= r <= 2`` when numba is
-    installed (the LP gives the same certified answers without it), the LP otherwise."""
+    """The method ``method`` names for this redundancy: ``"auto"`` is exact for ``0 <= r <= 2``, the LP otherwise."""
     if method not in METHODS:
         raise WorkspaceError(f"method must be one of {METHODS}, got {method!r}")
     exact_fits = 0 <= redundancy <= EXACT_MAX_REDUNDANCY
     if method == "auto":
-        return "exact" if exact_fits and importlib.util.find_spec("numba") is not None else "lp"
+        return "exact" if exact_fits else "lp"
     if method == "exact" and not exact_fits:
         raise WorkspaceError(f'method="exact" handles redundancy 0..{EXACT_MAX_REDUNDANCY}; {name} has '
                              f'{redundancy} (use method="lp" or "auto")')
@@ -309,7 +299,7 @@ def wrench_feasible(robot: PlanarRobot | SpatialRobot, poses: Pose | ArrayLike, 
         Offsets ``(n_dof,)`` each: the pose must hold every wrench ``wrench + d``
         with ``lower <= d <= upper``.
     method : {"auto", "exact", "lp"}
-        ``"auto"``: exact for redundancy 0..2 when numba is installed, else the LP
+        ``"auto"``: exact for redundancy 0..2, else the LP
         (the same certified answers, slower).
     chunk_size : int
         Poses per vectorised batch (memory: ~50 n bytes per pose).
@@ -328,8 +318,6 @@ def wrench_feasible(robot: PlanarRobot | SpatialRobot, poses: Pose | ArrayLike, 
         robot of several bodies cannot place.
     WorkspaceError
         Bad robot, wrench, limits, rows to drop, box or method (naming the argument).
-    MissingDependencyError
-        ``method="exact"`` without numba.
     """
     structure: Callable[[int, int], FloatArray]
     static: Callable[[], FloatArray]
@@ -371,7 +359,9 @@ def wrench_feasible(robot: PlanarRobot | SpatialRobot, poses: Pose | ArrayLike, 
     method = _method(method, n - len(keep), robot.name)
     if not isinstance(chunk_size, int) or chunk_size < 1:
         raise WorkspaceError(f"chunk_size must be a positive integer, got {chunk_size!r}")
-    kernel = _load_kernel() if method == "exact" else None
+    kernel: ModuleType | None = None
+    if method == "exact":
+        from taut.workspace import kernel
 
     margin = np.full(count, np.inf)
     tensions = np.full((count, n), np.nan)

@@ -15,6 +15,27 @@ from __future__ import annotations
 import numpy as np
 
 from taut.allocation.problem import QPData
+from taut.jit import kernel
+
+
+@kernel("f2 f1")
+def largest_coefficient(H: np.ndarray, f: np.ndarray) -> float:
+    """``max(max|H_ij|, max|f_i|)``, at least the smallest normal double (a QP's cost scale).
+
+    Parameters
+    ----------
+    H : (n, n) array
+        The quadratic cost.
+    f : (n,) array
+        The linear cost.
+    """
+    largest = np.finfo(np.float64).tiny
+    n = f.shape[0]
+    for i in range(n):
+        largest = max(largest, abs(f[i]))
+        for j in range(n):
+            largest = max(largest, abs(H[i, j]))
+    return largest
 
 
 def cost_scale(qp: QPData) -> float:
@@ -30,4 +51,4 @@ def cost_scale(qp: QPData) -> float:
     float
         What H and f are divided by before the solver sees them.
     """
-    return max(float(np.max(np.abs(qp.H))), float(np.max(np.abs(qp.f))), np.finfo(float).tiny)
+    return float(largest_coefficient(qp.H, qp.f))
