@@ -30,6 +30,8 @@ from taut.robots.loader import load_robot
 from taut.robots.spatial import Pose
 from taut.service.process import ServerProcess
 
+pytestmark = pytest.mark.integration
+
 SOURCE = Path(__file__).resolve().parents[1] / "clients" / "cpp"
 ROBOT = Path(__file__).resolve().parents[1] / "src" / "taut" / "data" / "cable_robot_simulator.toml"
 TICKS = 40

@@ -20,6 +20,7 @@ The hierarchy::
     ├── MissingDependencyError (ImportError) an optional package is missing (names the extra)
     ├── ConfigError (ValueError)            a settings file or table is invalid (names the key path)
     ├── RobotModelError (ValueError)        a robot description (or a pose of it) is inconsistent
+    ├── CableModelError (ValueError)        a cable model's input is invalid, or its equations have no solution
     ├── WorkspaceError (ValueError)         a workspace request is invalid (grid, wrench, limits, method)
     ├── InfeasibleTrajectoryError (ValueError) a run's trajectory leaves the robot's wrench-feasible workspace
     ├── WorkBudgetError (ValueError)        a request's estimated memory or time is beyond its budget
@@ -84,6 +85,11 @@ class ConfigError(TautError, ValueError):
 class RobotModelError(TautError, ValueError):
     """A robot description is inconsistent (geometry, inertia, cable set), or a pose of it (NaN, a rotation
     that is not orthonormal); the message names the field."""
+
+
+class CableModelError(TautError, ValueError):
+    """A cable model cannot give what was asked: invalid properties or end points, a tension or length out of its
+    range, or an equilibrium its solver did not find; the message names the argument and the cable."""
 
 
 class WorkspaceError(TautError, ValueError):
@@ -197,6 +203,7 @@ __all__ = [
     "BackendError",
     "BackendOptionError",
     "BackendUnavailable",
+    "CableModelError",
     "ClusterError",
     "ConfigError",
     "DivergenceError",
