@@ -24,6 +24,7 @@ ROWS: list[set[str]] = [
     {"analysis", "config"},
     {"control", "workspace"},
     {"allocation", "robots"},
+    {"cables"},
     {"settings", "layering", "io", "figures", "quantities", "budget", "optional", "atomic", "jit", "lazy",
      "typing", "errors"},
 ]
