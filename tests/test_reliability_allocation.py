@@ -23,7 +23,7 @@ from taut import AllocationProblem, Allocator, QuadraticTerm, Status, allocate, 
 from taut.allocation.backends.base import BackendSolution
 from taut.allocation.feasibility import feasible_tensions
 from taut.allocation.registry import capabilities
-from taut.errors import BackendOptionError, ConfigError, ProblemError, ProblemTypeError, TautError
+from taut.errors import BackendOptionError, ConfigError, ProblemError, ProblemTypeError, SolverError, TautError
 
 DATA = Path(__file__).parent / "data" / "reliability"
 W0 = np.array([[1.0, -1.0, 0.6, -0.6], [0.8, 0.8, 0.8, 0.8]])   # the README's example
@@ -93,7 +93,7 @@ def test_an_lp_that_gives_no_verdict_is_reported_as_such(monkeypatch: pytest.Mon
     # feasibility imports linprog when it runs an LP, so scipy's own name is the one to replace
     monkeypatch.setattr("scipy.optimize.linprog", lambda *a, **k: SimpleNamespace(
         status=2, message="The problem is infeasible. (HiGHS Status 2: Model error)", x=None))
-    with pytest.raises(RuntimeError, match="no verdict"):
+    with pytest.raises(SolverError, match="no verdict"):
         feasibility.feasible_tensions(W0, w0, 0.0, np.inf)
     result = Allocator(_Silent(), fallback="none").solve(AllocationProblem(W0, w0, 0.0, np.inf))
     assert result.status is Status.FAILED and "no verdict" in result.message

@@ -18,7 +18,7 @@ import secrets
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
-from typing import IO, Any
+from typing import IO, Any, Literal
 
 #: Suffix of the temporary files of :func:`atomic_write`.
 TEMPORARY_SUFFIX = ".tmp"
@@ -55,14 +55,14 @@ def temporary_glob(name: str) -> str:
 
 
 @contextmanager
-def atomic_write(path: str | Path, mode: str = "wb", durable: bool = True) -> Iterator[IO[Any]]:
+def atomic_write(path: str | Path, mode: Literal["wb", "w"] = "wb", durable: bool = True) -> Iterator[IO[Any]]:
     """Open a temporary file for writing; on a clean exit rename it to ``path``.
 
     Parameters
     ----------
     path : str or Path
         The file to write; its folder must exist.
-    mode : str
+    mode : {"wb", "w"}
         ``"wb"`` (binary) or ``"w"`` (UTF-8 text).
     durable : bool
         fsync the data before the rename and the folder after it (for logs and
@@ -78,8 +78,6 @@ def atomic_write(path: str | Path, mode: str = "wb", durable: bool = True) -> It
     OSError
         The folder cannot be written (the temporary file is removed).
     """
-    if mode not in ("wb", "w"):
-        raise ValueError(f"mode must be 'wb' or 'w', got {mode!r}")
     path = Path(path)
     temporary = temporary_name(path)
     # Exclusive creation ("x"), permissions from the umask as for any new file (mkstemp would give 0o600).

@@ -111,6 +111,10 @@ class DivergenceError(TautError, RuntimeError):
     """A closed-loop run left its workspace box or its state became non-finite."""
 
 
+class SolverError(TautError, RuntimeError):
+    """A solver returned neither an answer nor a proof where taut needs one (an LP that gives no verdict)."""
+
+
 class ClusterError(TautError, RuntimeError):
     """A sweep's Dask cluster cannot be started or reached, has no workers, or its workers cannot run this
     taut; the message names the option (``--scheduler``, ``--workers``)."""
@@ -217,6 +221,7 @@ __all__ = [
     "RunLogError",
     "ServiceError",
     "ServiceUnavailable",
+    "SolverError",
     "TautError",
     "UnknownBackendError",
     "UnsupportedProblemError",

@@ -87,7 +87,7 @@ from taut.allocation.tick import (
     prepare_tick,
 )
 from taut.allocation.verify import RTOL_GAP, Check
-from taut.errors import BackendOptionError, ConfigError, UnknownBackendError, UnsupportedProblemError
+from taut.errors import BackendOptionError, ConfigError, ProblemTypeError, UnknownBackendError, UnsupportedProblemError
 from taut.settings import SettingsTable, validate_table
 from taut.typing import FloatArray
 
@@ -201,7 +201,7 @@ class Allocator:
                 raise ConfigError("options: can only be given with a back-end name, not a back-end object")
             name = DEFAULT_BACKEND  # validated as a name; the object is used as it is
         else:
-            raise TypeError(f"backend must be a name or a Backend object, got {type(backend).__name__}")
+            raise ConfigError(f"backend: must be a name or a Backend object, got {type(backend).__name__}")
         settings = validate_table(AllocatorConfig, {
             "backend": name, "options": dict(options or {}), "fallback": fallback, "max_rate": max_rate,
             "rtol_residual": rtol_residual, "rtol_bound": rtol_bound, "rtol_gap": rtol_gap,
@@ -366,7 +366,7 @@ class Allocator:
             infinite bound for a back-end that needs finite ones.
         """
         if not isinstance(problem, AllocationProblem):
-            raise TypeError(f"solve needs an AllocationProblem, got {type(problem).__name__}")
+            raise ProblemTypeError(f"solve needs an AllocationProblem, got {type(problem).__name__}")
         if not self.capabilities.takes(problem):
             self.require(problem.redundancy, "problem", problem.objective, problem.bounded)
         terms = problem.packed_terms

@@ -25,6 +25,7 @@ from taut.allocation.backends.closed_form import closed_form_into
 from taut.allocation.kernels import RANK_TOL, check_tensions, factorize, scales
 from taut.allocation.result import Status
 from taut.allocation.verify import RTOL_BOUND, RTOL_RESIDUAL
+from taut.errors import ProblemError, UnsupportedProblemError
 from taut.jit import kernel
 from taut.typing import FloatArray
 
@@ -80,35 +81,35 @@ def _per_cable(name: str, value: ArrayLike | None, default: float, n: int, K: in
         return np.broadcast_to(array, (K, n))
     if array.shape == (K, n):
         return array
-    raise ValueError(f"{name} must be a scalar, ({n},) or ({K}, {n}), got shape {array.shape}")
+    raise ProblemError(f"{name} must be a scalar, ({n},) or ({K}, {n}), got shape {array.shape}")
 
 
 def _terms(term_a: ArrayLike | None, term_b: ArrayLike | None, rho: ArrayLike, n: int, K: int) -> FloatArray:
     """Quadratic terms as a (K, q, n + 2) array, a row ``[a, b, rho]`` per term (q may be 0)."""
     if term_a is None:
         if term_b is not None:
-            raise ValueError("term_b given without term_a")
+            raise ProblemError("term_b given without term_a")
         return np.zeros((K, 0, n + 2))
     a = np.asarray(term_a, dtype=float)
     b = np.asarray(term_b, dtype=float) if term_b is not None else None
     if a.shape == (K, n):
         a = a[:, None, :]
     if a.ndim != 3 or a.shape[0] != K or a.shape[2] != n:
-        raise ValueError(f"term_a must have shape ({K}, {n}) or ({K}, q, {n}), got {a.shape}")
+        raise ProblemError(f"term_a must have shape ({K}, {n}) or ({K}, q, {n}), got {a.shape}")
     q = a.shape[1]
     if b is None:
-        raise ValueError("term_a given without term_b")
+        raise ProblemError("term_a given without term_b")
     if b.shape == (K,) and q == 1:
         b = b[:, None]
     if b.shape != (K, q):
-        raise ValueError(f"term_b must have shape ({K},) or ({K}, {q}), got {b.shape}")
+        raise ProblemError(f"term_b must have shape ({K},) or ({K}, {q}), got {b.shape}")
     rho_array = np.broadcast_to(np.asarray(rho, dtype=float), (q,)) if np.ndim(rho) <= 1 else None
     if rho_array is None:
-        raise ValueError(f"rho must be a scalar or have shape ({q},), got {np.shape(rho)}")
+        raise ProblemError(f"rho must be a scalar or have shape ({q},), got {np.shape(rho)}")
     if not (np.all(np.isfinite(a)) and np.all(np.isfinite(b)) and np.all(np.isfinite(rho_array))):
-        raise ValueError("term_a, term_b and rho must be finite")
+        raise ProblemError("term_a, term_b and rho must be finite")
     if np.any(rho_array < 0.0):
-        raise ValueError("rho must be >= 0")
+        raise ProblemError("rho must be >= 0")
     packed = np.empty((K, q, n + 2))
     packed[:, :, :n] = a
     packed[:, :, n] = b
@@ -211,24 +212,24 @@ def allocate_batch(W: ArrayLike, w: ArrayLike, t_min: ArrayLike = 0.0, t_max: Ar
     W = np.asarray(W, dtype=float)
     w = np.asarray(w, dtype=float)
     if W.ndim != 3:
-        raise ValueError(f"W must have shape (K, m, n), got {W.shape}")
+        raise ProblemError(f"W must have shape (K, m, n), got {W.shape}")
     K, m, n = W.shape
     if n - m not in (0, 1):
-        raise ValueError(f"allocate_batch supports r = n - m in {{0, 1}}, got r = {n - m}")
+        raise UnsupportedProblemError(f"allocate_batch supports r = n - m in {{0, 1}}, got r = {n - m}")
     if w.shape != (K, m):
-        raise ValueError(f"w must have shape ({K}, {m}), got {w.shape}")
+        raise ProblemError(f"w must have shape ({K}, {m}), got {w.shape}")
     if not (np.all(np.isfinite(W)) and np.all(np.isfinite(w))):
-        raise ValueError("W and w must be finite (NaN or inf found)")
+        raise ProblemError("W and w must be finite (NaN or inf found)")
     t_lo = _per_cable("t_min", t_min, 0.0, n, K)
     t_hi = _per_cable("t_max", t_max, np.inf, n, K)
     if np.any(np.isnan(t_lo)) or np.any(np.isnan(t_hi)) or np.any(t_lo > t_hi) or np.any(t_lo == np.inf):
-        raise ValueError("bounds must not be NaN, and t_min <= t_max, t_min < inf")
+        raise ProblemError("bounds must not be NaN, and t_min <= t_max, t_min < inf")
     c = _per_cable("weights", weights, 1.0, n, K)
     if not np.all(np.isfinite(c)) or np.any(c <= 0.0):
-        raise ValueError("weights must be finite and > 0")
+        raise ProblemError("weights must be finite and > 0")
     reference = _per_cable("t_ref", t_ref, 0.0, n, K)
     if not np.all(np.isfinite(reference)):
-        raise ValueError("t_ref must be finite")
+        raise ProblemError("t_ref must be finite")
     terms = _terms(term_a, term_b, rho, n, K)
     tensions = np.empty((K, n))
     status = np.empty(K, dtype=np.int64)

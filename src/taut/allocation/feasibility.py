@@ -23,7 +23,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from taut.allocation.verify import tension_scale
-from taut.errors import ProblemError
+from taut.errors import ProblemError, SolverError
 from taut.typing import FloatArray
 
 #: HiGHS exit codes of scipy.optimize.linprog.
@@ -145,7 +145,7 @@ def feasible_tensions(W: ArrayLike, w: ArrayLike, t_lo: ArrayLike, t_hi: ArrayLi
         return FeasibilityVerdict(True, unit * np.asarray(outcome.x, dtype=float), outcome.message)
     if _proves_infeasible(outcome):
         return FeasibilityVerdict(False, None, outcome.message)
-    raise RuntimeError(f"feasibility LP gave no verdict (status {outcome.status}): {outcome.message}")
+    raise SolverError(f"feasibility LP gave no verdict (status {outcome.status}): {outcome.message}")
 
 
 def tension_margin(W: ArrayLike, w: ArrayLike, t_lo: ArrayLike, t_hi: ArrayLike = np.inf, *,
@@ -211,4 +211,4 @@ def tension_margin(W: ArrayLike, w: ArrayLike, t_lo: ArrayLike, t_hi: ArrayLike 
     if _proves_infeasible(outcome):
         # s is free, so only W T = w itself (within hard upper bounds) can be infeasible.
         return TensionMargin(-np.inf, None, outcome.message)
-    raise RuntimeError(f"margin LP gave no verdict (status {outcome.status}): {outcome.message}")
+    raise SolverError(f"margin LP gave no verdict (status {outcome.status}): {outcome.message}")

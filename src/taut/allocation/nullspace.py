@@ -20,6 +20,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from taut.allocation import kernels
+from taut.errors import ProblemError
 from taut.typing import FloatArray
 
 
@@ -89,9 +90,9 @@ def null_space_interval(W: ArrayLike, w: ArrayLike, t_lo: ArrayLike, t_hi: Array
     W = np.asarray(W, dtype=float)
     w = np.asarray(w, dtype=float)
     if W.ndim != 2 or W.shape[1] - W.shape[0] != 1:
-        raise ValueError(f"null_space_interval needs W of shape (m, m + 1), got {W.shape}")
+        raise ProblemError(f"null_space_interval needs W of shape (m, m + 1), got {W.shape}")
     if w.shape != (W.shape[0],):
-        raise ValueError(f"w must have shape ({W.shape[0]},), got {w.shape}")
+        raise ProblemError(f"w must have shape ({W.shape[0]},), got {w.shape}")
     n = W.shape[1]
     t_lo = np.ascontiguousarray(np.broadcast_to(np.asarray(t_lo, dtype=float), (n,)))
     t_hi = np.ascontiguousarray(np.broadcast_to(np.asarray(t_hi, dtype=float), (n,)))

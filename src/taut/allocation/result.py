@@ -7,6 +7,7 @@ from enum import Enum
 from typing import Any
 
 from taut.allocation import kernels
+from taut.errors import ProblemError
 from taut.typing import FloatArray
 
 #: ``AllocationResult.detail`` of a tick that is infeasible only within the rate-limited bounds.
@@ -170,7 +171,7 @@ class AllocationResult:
                  bound_multipliers: FloatArray | None = None, info: dict[str, Any] | None = None,
                  detail: str = "") -> None:
         if not kernels.all_finite(tensions):
-            raise ValueError("AllocationResult.tensions must be finite")
+            raise ProblemError("AllocationResult.tensions must be finite")
         made = AllocationResult._verified(tensions, status, wrench_residual, bound_violation, margin, objective,
                                           solve_time, backend, message, iterations, eq_multipliers, bound_multipliers,
                                           {} if info is None else info, detail, None)

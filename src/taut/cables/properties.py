@@ -49,11 +49,11 @@ class CableProperties(SettingsTable):
         required = {"ideal": (), "elastic": ("axial_stiffness",), "sagging": ("axial_stiffness", "mass_per_length")}
         missing = [key for key in required[self.model] if getattr(self, key) is None]
         if missing:
-            raise ValueError(f"model = {self.model!r} needs {' and '.join(missing)}")
+            raise CableModelError(f"model = {self.model!r} needs {' and '.join(missing)}")
         if (self.mass_per_length is not None or self.axial_stiffness is not None) and not self.source.strip():
-            raise ValueError("source: say where mass_per_length and axial_stiffness come from")
+            raise CableModelError("source: say where mass_per_length and axial_stiffness come from")
         if self.sag_limit is not None and self.model != "sagging":
-            raise ValueError(f"sag_limit applies to the sagging model, not to model = {self.model!r}")
+            raise CableModelError(f"sag_limit applies to the sagging model, not to model = {self.model!r}")
         return self
 
     def with_model(self, model: CableModelName) -> CableProperties:

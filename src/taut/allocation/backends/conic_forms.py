@@ -40,6 +40,7 @@ from taut.allocation.feasibility import feasible_tensions
 from taut.allocation.problem import QPData
 from taut.allocation.result import DETAIL_UNBOUNDED, BackendSolution, Status
 from taut.allocation.verify import tension_scale
+from taut.errors import ProblemError, UnsupportedProblemError
 from taut.typing import FloatArray
 
 
@@ -140,7 +141,7 @@ def conic_form(qp: QPData) -> ConicForm:
         unbounded = low.size + high.size == 0
     elif qp.objective == "p-norm":
         if qp.p is None:
-            raise ValueError("a p-norm problem without its exponent p")
+            raise ProblemError("a p-norm problem without its exponent p")
         aux = n + 1
         A_ub, b_ub = np.zeros((0, 2 * n + 1)), np.zeros(0)
         cost = np.concatenate([np.zeros(2 * n), [1.0]])
@@ -155,7 +156,7 @@ def conic_form(qp: QPData) -> ConicForm:
             cone_rows[3 * i + 2, i] = -scaled[i]    # s = c_i^(1/p) (T'_i - r_i)
             cone_b[3 * i + 2] = -scaled[i] * reference[i]
     else:
-        raise ValueError(f"objective {qp.objective!r} has no conic form here (the 2-norm is a QP)")
+        raise UnsupportedProblemError(f"objective {qp.objective!r} has no conic form here (the 2-norm is a QP)")
     A_eq = np.hstack([qp.W, np.zeros((m, aux))])
     b_eq = qp.w / unit
     if qp.objective == "p-norm":

@@ -40,7 +40,7 @@ from taut.allocation.backends.base import DEFAULT_TIME_LIMIT, NO_LIMITS, Backend
 from taut.allocation.backends.conic_forms import unbounded_margin
 from taut.allocation.problem import AllocationProblem, QPData
 from taut.allocation.result import BackendSolution, Status
-from taut.errors import BackendError, BackendOptionError, UnknownBackendError
+from taut.errors import BackendError, BackendOptionError, SolverError, UnknownBackendError
 from taut.typing import FloatArray
 
 #: Solver of plain ``cvxpy``.
@@ -289,7 +289,7 @@ def build_problem(qp: QPData) -> ProblemHandles:
             objective = cp.Minimize(cp.pnorm(cp.multiply(weights, deviation), exponent))
     problem = cp.Problem(objective, constraints)
     if not problem.is_dpp():
-        raise RuntimeError("the allocation problem is not DPP: cvxpy would recompile it on every call")
+        raise SolverError("the allocation problem is not DPP: cvxpy would recompile it on every call")
     return ProblemHandles(problem, T, parameters, qp.objective, lower_index, upper_index, margin_lower, margin_upper,
                           equality, lower_constraint, upper_constraint)
 
