@@ -17,7 +17,7 @@ from taut.control.trajectory import PoseWaypoints
 from taut.errors import KinematicsError, RobotModelError
 from taut.robots import Pose, SpatialRobot, from_caspr, load_robot, robot_from_dict
 from taut.robots import kinematics as kin
-from taut.robots.kinematics_kernels import turn
+from taut.robots.kinematics_kernels import length_residual, turn
 from taut.robots.pulleys import SwivelPulleys
 
 SPATIAL = ("cogiro", "ipanema3", "caroca", "cable_robot_simulator")
@@ -158,6 +158,29 @@ def test_compiled_solver_agrees_with_scipy_least_squares() -> None:
         assert Rotation.from_matrix(result.pose.rotation @ expected.T).magnitude() <= 1e-9
         np.testing.assert_allclose(result.length_residual, reference.fun, atol=1e-10)
         assert np.abs(robot.structure_matrix(result.pose) @ result.length_residual).max() <= 1e-11
+
+
+@pytest.mark.parametrize("pulleys", [False, True], ids=["straight", "pulleys"])
+@pytest.mark.parametrize("name", SPATIAL)
+def test_compiled_residual_is_the_robots_lengths_and_structure_matrix(name: str, pulleys: bool) -> None:
+    """The solver's own lengths and Jacobian (written for the compiled kernel) are SpatialRobot's: residual
+    ``l(pose) - measured`` and ``J = -W^T`` with its rotation columns over the platform's size."""
+    robot = load_robot(name, kind="spatial")
+    robot = with_pulleys(robot) if pulleys else robot
+    axes, radii = kin._pulley_arrays(robot)
+    scale = kin.platform_scale(robot)
+    poses = random_poses(robot, 10, np.random.default_rng(13))
+    measured = np.full(robot.n_cables, 3.0)
+    residual, jacobian = np.empty(robot.n_cables), np.empty((robot.n_cables, 6))
+    for k in range(len(poses)):
+        pose = poses[k]
+        assert length_residual(measured, np.ascontiguousarray(pose.rotation), np.ascontiguousarray(pose.position),
+                               robot.frame_anchors, robot.platform_anchors, axes, radii, scale, residual,
+                               jacobian) == 0
+        np.testing.assert_allclose(residual, robot.lengths(pose) - measured, rtol=0, atol=1e-13)
+        expected = -robot.structure_matrix(pose).T
+        expected[:, 3:] /= scale
+        np.testing.assert_allclose(jacobian, expected, rtol=0, atol=1e-13)
 
 
 def test_exponential_map_is_scipys() -> None:

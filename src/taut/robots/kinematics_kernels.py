@@ -18,6 +18,12 @@ of the local model, whatever ``mu`` is) is shorter than the tolerance
 smallest singular value is below :data:`SINGULAR_RATIO` of its largest at the
 end (singular: the lengths do not fix the pose there).
 
+The lengths and the Jacobian are written out here for the same reason, in
+:func:`length_residual`: the straight cables' ``a - p - R b`` of
+:meth:`SpatialRobot._cables <taut.robots.spatial.SpatialRobot>`, the pulleys
+through the same :func:`~taut.robots.pulleys.wrap_cable` the robot uses; the
+tests hold them to the robot's lengths and structure matrix to 1e-13.
+
 The exponential map of SO(3) is written out here (Rodrigues' formula) because a
 compiled kernel cannot call scipy; :func:`turn` is tested against
 ``scipy.spatial.transform.Rotation.from_rotvec``, and the Python side of taut
