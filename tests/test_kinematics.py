@@ -432,3 +432,40 @@ def test_planar_length_rates_against_finite_differences() -> None:
     h = 1e-6
     expected = (robot.lengths(x + h * xdot) - robot.lengths(x - h * xdot)) / (2 * h)
     np.testing.assert_allclose(robot.length_rates(x, xdot), expected, atol=1e-8)
+
+
+def test_control_and_workspace_use_the_pulleys(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    """CAROCA with 45 mm pulleys as a robot file (``pulley`` keys): a 1 s move in the closed loop allocates at
+    every tick with the pulley robot's structure matrix at the pose it logs, which differs from the straight
+    one, and tracks within 1 mm; the workspace's tensions produce the static wrench through the pulley W."""
+    straight = load_robot("caroca", kind="spatial")
+    lines = ['kind = "spatial"', 'name = "caroca-pulleys"', "t_min = 0.0", "t_max = 1000.0", "[platform]",
+             "mass = 150.0", "inertia = [[6.5, 0.0, 0.0], [0.0, 20.0, 0.0], [0.0, 0.0, 22.5]]"]
+    for name, a, b in zip(straight.cable_names, straight.frame_anchors, straight.platform_anchors):
+        lines += ["[[cables]]", f'name = "{name}"', f"frame_anchor = {a.tolist()}", f"platform_anchor = {b.tolist()}",
+                  "pulley = { axis = [0.0, 0.0, 1.0], radius = 0.045 }"]
+    (tmp_path / "robot.toml").write_text("\n".join(lines) + "\n")
+    (tmp_path / "move.toml").write_text('[robot]\nfile = "robot.toml"\n[trajectory]\nkind = "waypoints"\n'
+                                        "times = [0.1, 0.9]\npoints = [[0.0, 0.0, 1.5, 0.0, 0.0, 0.0], "
+                                        "[0.3, -0.2, 1.7, 0.0, 0.0, 0.1]]\n[simulation]\nduration = 1.0\n")
+    from taut.config import load_config
+    from taut.sim.closed_loop import run_closed_loop
+
+    run = run_closed_loop(load_config(tmp_path / "move.toml"))
+    assert run.completed
+    robot = load_robot(tmp_path / "robot.toml", kind="spatial")
+    log = run.log
+    for k in (0, 300, 600, 999):
+        rotation = Rotation.from_quat(log["quaternion"][k]).as_matrix()
+        np.testing.assert_allclose(log["alloc_W"][k], robot.structure_matrix_at(log["x"][k, :3], rotation),
+                                   atol=1e-12)
+        assert np.abs(log["alloc_W"][k] - straight.structure_matrix_at(log["x"][k, :3], rotation)).max() > 1e-3
+    assert np.abs(log["tracking_error"]).max() < 1e-3
+    from taut.workspace import wrench_feasible
+
+    poses = random_poses(straight, 20, np.random.default_rng(4), 0.2)
+    result = wrench_feasible(robot, poses)
+    held = np.isfinite(result.tensions).all(axis=1)
+    assert held.sum() >= 10
+    produced = np.einsum("kin,kn->ki", robot.structure_matrix(poses), result.tensions)[held]
+    np.testing.assert_allclose(produced, robot.static_wrench(poses)[held], atol=1e-6)
