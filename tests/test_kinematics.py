@@ -426,12 +426,34 @@ def test_length_rates_and_accelerations_against_finite_differences(name: str, pu
     np.testing.assert_allclose(robot.length_rates(batch, twists)[1], robot.length_rates(batch[1], twists[1]))
 
 
-def test_planar_length_rates_against_finite_differences() -> None:
-    robot = load_robot("paper", kind="planar")
-    x, xdot = np.array([0.35, 0.55, 0.02, 0.0, 1.6, -0.01]), np.array([0.1, -0.2, 0.05, 0.3, 0.1, -0.02])
-    h = 1e-6
-    expected = (robot.lengths(x + h * xdot) - robot.lengths(x - h * xdot)) / (2 * h)
-    np.testing.assert_allclose(robot.length_rates(x, xdot), expected, atol=1e-8)
+@pytest.mark.parametrize("name", PLANAR)
+def test_planar_length_rates_and_accelerations_against_finite_differences(name: str) -> None:
+    """Along x(t) = x0 + v t + a t^2 / 2 + w sin(3 t) (routes over pulleys on moving, turning bodies for the
+    dual-stage robots), l' = -W^T x' and the analytic l'' equal central differences of the lengths
+    (h = 1e-4 s: truncation ~h^2 l^(4) ~ 1e-8, round-off ~1e-16 l / h^2 ~ 1e-8)."""
+    robot = load_robot(name, kind="planar")
+    centre = {"point_mass_4cable": [0.0, 1.0], "platform_3cable": [0.1, 0.8, 0.1],
+              "paper": [0.35, 0.55, 0.0, 0.0, 1.6, 0.0], "crane": [0.35, 0.55, 0.0, 0.0, 1.6, 0.0]}[name]
+    rng = np.random.default_rng(1)
+    x0, (v, a, w) = np.array(centre), rng.normal(scale=0.1, size=(3, robot.n_dof))
+
+    def state(t: float) -> np.ndarray:
+        return x0 + v * t + 0.5 * a * t * t + w * np.sin(3 * t)
+
+    h = 1e-4
+    for t in (0.1, 0.4):
+        x, xdot = state(t), v + a * t + 3 * w * np.cos(3 * t)
+        xddot = a - 9 * w * np.sin(3 * t)
+        np.testing.assert_allclose(robot.length_rates(x, xdot),
+                                   (robot.lengths(state(t + h)) - robot.lengths(state(t - h))) / (2 * h), atol=1e-8)
+        second = (robot.lengths(state(t + h)) - 2 * robot.lengths(x) + robot.lengths(state(t - h))) / h**2
+        accelerations = robot.length_accelerations(x, xdot, xddot)
+        np.testing.assert_allclose(accelerations, second, atol=1e-6)
+        assert np.abs(accelerations).max() > 1e-2
+    states = np.stack([state(0.1), state(0.2)])
+    velocities, rates = np.stack([v, v]), np.stack([a, a])
+    np.testing.assert_allclose(robot.length_accelerations(states, velocities, rates)[1],
+                               robot.length_accelerations(states[1], v, a), atol=1e-15)
 
 
 def test_control_and_workspace_use_the_pulleys(tmp_path) -> None:  # type: ignore[no-untyped-def]

@@ -627,10 +627,11 @@ def velocity_from_length_rates(robot: SpatialRobot | PlanarRobot, pose: Pose | A
     return velocity
 
 
-def length_accelerations(robot: SpatialRobot, pose: Pose, twist: ArrayLike, twist_rate: ArrayLike) -> FloatArray:
-    """Cable length accelerations ``l''`` (m/s^2) of a spatial robot moving with ``twist`` and ``twist_rate``.
+def length_accelerations(robot: SpatialRobot | PlanarRobot, pose: Pose | ArrayLike, velocity: ArrayLike,
+                         acceleration: ArrayLike) -> FloatArray:
+    """Cable length accelerations ``l''`` (m/s^2) of a robot moving with ``velocity`` and ``acceleration``.
 
-    With ``B_i = p + R b_i`` moving at ``v_B = v + omega x R b_i`` and
+    Spatial, with ``B_i = p + R b_i`` moving at ``v_B = v + omega x R b_i`` and
     accelerating at ``a_B = a + alpha x R b_i + omega x (omega x R b_i)``,
     and ``u`` the unit vector from ``B`` to the cable's exit point:
 
@@ -639,24 +640,34 @@ def length_accelerations(robot: SpatialRobot, pose: Pose, twist: ArrayLike, twis
       of ``v_B`` normal to the pulley's plane (it turns the swivel at ``v_n / rho``), ``v_t`` the in-plane
       part normal to ``u`` (it turns the free part about the exit point, which moves along ``u``).
 
+    Planar, per route segment between points ``P = c + R(psi) rho`` of bodies (or
+    anchors of frame A, at rest), ``P' = c' + psi' S R rho`` and
+    ``P'' = c'' + psi'' S R rho - psi'^2 R rho`` (``S`` a quarter turn): the
+    segment ``d = P_head - P_tail`` of length ``s`` and direction ``u`` has
+    ``s'' = u . d'' + (|d'|^2 - (u . d')^2) / s``, and a cable's ``l''`` is the sum
+    over its segments.
+
     Parameters
     ----------
-    robot : SpatialRobot
-    pose : Pose
-        One pose or a batch (base frame).
-    twist : array_like
-        ``(v_P, omega)`` (6,) or (N, 6): m/s, rad/s, base frame.
-    twist_rate : array_like
-        ``(a_P, alpha)`` (6,) or (N, 6): m/s^2, rad/s^2.
+    robot : SpatialRobot or PlanarRobot
+    pose : Pose or array_like
+        Spatial: one pose or a batch (base frame); planar: states ``(..., n_dof)``, frame A.
+    velocity : array_like
+        Spatial: the twist ``(v_P, omega)`` (6,) or (N, 6), m/s and rad/s, base frame; planar: ``xdot``.
+    acceleration : array_like
+        Spatial: ``(a_P, alpha)`` (6,) or (N, 6), m/s^2 and rad/s^2; planar: ``xddot``.
 
     Returns
     -------
     ndarray
         (n,) or (N, n), m/s^2.
     """
+    if not isinstance(robot, SpatialRobot):
+        return _planar_length_accelerations(robot, pose, velocity, acceleration)
+    assert isinstance(pose, Pose)
     batch = pose.is_batch
-    twist = np.atleast_2d(np.asarray(twist, dtype=float))[:, :, None]
-    rate = np.atleast_2d(np.asarray(twist_rate, dtype=float))[:, :, None]
+    twist = np.atleast_2d(np.asarray(velocity, dtype=float))[:, :, None]
+    rate = np.atleast_2d(np.asarray(acceleration, dtype=float))[:, :, None]
     lever, route = robot._cables(pose.position, pose.rotation, batch)
     unit = route.exits / route.free[:, None, :]
     omega = np.broadcast_to(twist[:, 3:], lever.shape)
@@ -678,3 +689,30 @@ def length_accelerations(robot: SpatialRobot, pose: Pose, twist: ArrayLike, twis
         swivel = -np.einsum("kin,kin->kn", unit, route.radial) * across**2 / distance
         result += np.where(pulley, in_plane / route.free + swivel, (in_plane + across**2) / route.free)
     return result if batch else result[0]
+
+
+def _planar_length_accelerations(robot: PlanarRobot, x: ArrayLike, xdot: ArrayLike, xddot: ArrayLike) -> FloatArray:
+    """:func:`length_accelerations` of a planar robot (its docstring), ``(..., n_cables)``."""
+    layout, routing = robot.layout, robot.routing
+    x = layout.check_state("x", x)
+    xdot, xddot = layout.check_state("xdot", xdot), layout.check_state("xddot", xddot)
+    length, unit, offset = routing.segment_geometry(x)
+    ends, k = routing.ends, routing.n_segments
+
+    def of(state: FloatArray, column: int) -> FloatArray:
+        """Per end, the entry of ``state`` that ``ends[:, column]`` indexes (0 where it is -1)."""
+        index = ends[:, column]
+        return np.where(index >= 0, state[..., np.maximum(index, 0)], 0.0)
+
+    quarter = np.stack([-offset[..., 1], offset[..., 0]], axis=-1)          # S R rho
+    turn_rate, turn_acceleration = of(xdot, 2)[..., None], of(xddot, 2)[..., None]
+    velocity = np.stack([of(xdot, 0), of(xdot, 1)], axis=-1) + turn_rate * quarter
+    accel = (np.stack([of(xddot, 0), of(xddot, 1)], axis=-1) + turn_acceleration * quarter
+             - turn_rate**2 * offset)
+    dv, da = velocity[..., k:, :] - velocity[..., :k, :], accel[..., k:, :] - accel[..., :k, :]
+    along = np.sum(unit * dv, axis=-1)
+    segment = np.sum(unit * da, axis=-1) + (np.sum(dv * dv, axis=-1) - along**2) / length
+    incidence = np.zeros((k, robot.n_cables))
+    incidence[np.arange(k), routing.cable] = 1.0
+    result: FloatArray = segment @ incidence
+    return result

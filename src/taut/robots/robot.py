@@ -200,6 +200,23 @@ class PlanarRobot:
 
         return length_rates(self, x, xdot)
 
+    def length_accelerations(self, x: ArrayLike, xdot: ArrayLike, xddot: ArrayLike) -> FloatArray:
+        """``l''`` (m/s^2) of the cables (:func:`taut.robots.kinematics.length_accelerations`).
+
+        Parameters
+        ----------
+        x, xdot, xddot : array_like
+            States and their first and second rates ``(..., n_dof)``: m, rad, /s, /s^2, frame A.
+
+        Returns
+        -------
+        ndarray
+            ``(..., n_cables)``.
+        """
+        from taut.robots.kinematics import length_accelerations
+
+        return length_accelerations(self, x, xdot, xddot)
+
     # -------------------------------------------------------------- dynamics
     def mass_matrix(self) -> FloatArray:
         """Constant diagonal mass matrix ``M`` (kg, kg m^2), ``(n_dof, n_dof)``."""
