@@ -663,6 +663,7 @@ def length_accelerations(robot: SpatialRobot | PlanarRobot, pose: Pose | ArrayLi
         (n,) or (N, n), m/s^2.
     """
     if not isinstance(robot, SpatialRobot):
+        assert not isinstance(pose, Pose), "a planar robot's pose is its state x"
         return _planar_length_accelerations(robot, pose, velocity, acceleration)
     assert isinstance(pose, Pose)
     batch = pose.is_batch
