@@ -2,7 +2,7 @@
 lengths alone over each packaged spatial robot's workspace.
 
 Warm (``warm``): CoGiRo (8 cables) follows cogiro-pick's reference path sampled at 1 kHz; each tick times
-:meth:`taut.robots.kinematics.PoseTracker.update` on the path's lengths (exact, then with 0.1 mm noise) and,
+:meth:`taut.robots.forward_kinematics.PoseTracker.update` on the path's lengths (exact, then with 0.1 mm noise) and,
 interleaved with it, the allocation of that pose's static problem by an ``Allocator("daqp")`` (the loop's
 tick: problem, DAQP, verification; the back-end call alone beside it).  Medians and 99th percentiles in µs.
 
@@ -32,7 +32,7 @@ from scipy.spatial.transform import Rotation
 from taut.allocation import Allocator
 from taut.config import load_config
 from taut.robots import Pose, SpatialRobot, load_robot
-from taut.robots import kinematics as kin
+from taut.robots import forward_kinematics as kin
 from taut.sim.scenario import build_scenario
 from taut.tasks import problem_at
 from taut.workspace import wrench_feasible
@@ -112,6 +112,13 @@ def wirex_intersection(robot: SpatialRobot, lengths: np.ndarray) -> np.ndarray:
     return np.linalg.lstsq(matrix, rhs.T, rcond=None)[0].T
 
 
+def correct(truth: Pose, position: np.ndarray, rotation: np.ndarray, status: np.ndarray) -> np.ndarray:
+    """Which solves converged (status code 0 or name) to the drawn poses within 1e-9 m and 1e-9 rad."""
+    angle = Rotation.from_matrix(rotation @ np.swapaxes(truth.rotation, 1, 2)).magnitude()
+    error = np.linalg.norm(position - truth.position, axis=1)
+    return np.asarray((status == 0) | (status == "converged")) & (error <= 1e-9) & (angle <= 1e-9)
+
+
 def cold(count: int = 10_000) -> dict[str, Any]:
     """Cold-solve success per robot and the single-start success of each estimator."""
     out: dict[str, Any] = {}
@@ -127,12 +134,7 @@ def cold(count: int = 10_000) -> dict[str, Any]:
             result = robot.forward_kinematics(lengths)
             wall = time.perf_counter() - start
 
-            def correct(position: np.ndarray, rotation: np.ndarray, status: np.ndarray) -> np.ndarray:
-                angle = Rotation.from_matrix(rotation @ np.swapaxes(poses.rotation, 1, 2)).magnitude()
-                error = np.linalg.norm(position - poses.position, axis=1)
-                return np.asarray((status == 0) | (status == "converged")) & (error <= 1e-9) & (angle <= 1e-9)
-
-            good = correct(result.pose.position, result.pose.rotation, result.status)
+            good = correct(poses, result.pose.position, result.pose.rotation, result.status)
             single: dict[str, float] = {}
             identity = np.broadcast_to(np.eye(3), (count, 3, 3))
             for estimator, starts in (("wirex_box", wirex_box(robot, lengths)),
@@ -140,7 +142,7 @@ def cold(count: int = 10_000) -> dict[str, Any]:
                                       ("taut_estimate", kin.estimate_pose(robot, lengths).position)):
                 solved = kin._solve_spatial(robot, lengths, starts, identity, kin.STEP_TOLERANCE,
                                             kin.MAX_ITERATIONS)
-                single[estimator] = float(np.mean(correct(solved[0], solved[1], solved[4])))
+                single[estimator] = float(np.mean(correct(poses, solved[0], solved[1], solved[4])))
             failures = [{"pose": int(k), "position": poses.position[k].round(4).tolist(),
                          "rotation_vector": Rotation.from_matrix(poses.rotation[k]).as_rotvec().round(4).tolist(),
                          "status": str(result.status[k]), "max_residual_m": float(result.max_residual[k])}

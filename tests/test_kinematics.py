@@ -16,6 +16,7 @@ from scipy.spatial.transform import Rotation
 from taut.control.trajectory import PoseWaypoints
 from taut.errors import KinematicsError, RobotModelError
 from taut.robots import Pose, SpatialRobot, from_caspr, load_robot, robot_from_dict
+from taut.robots import forward_kinematics as fk
 from taut.robots import kinematics as kin
 from taut.robots.kinematics_kernels import length_residual, turn
 from taut.robots.pulleys import SwivelPulleys
@@ -84,7 +85,7 @@ def test_warm_started_tracker_follows_a_trajectory(name: str) -> None:
     start = random_poses(robot, 2, np.random.default_rng(5), 0.3)
     path = PoseWaypoints.from_euler_xyz([0.0, 1.0], np.concatenate([
         np.concatenate([start.position, Rotation.from_matrix(start.rotation).as_euler("XYZ")], axis=1)]))
-    tracker = kin.PoseTracker(robot, start[0])
+    tracker = fk.PoseTracker(robot, start[0])
     for t in np.arange(0.0, 1.0, 1e-3):
         truth = path(t)
         assert tracker.update(robot.lengths(Pose(truth.position, truth.rotation))) == "converged"
@@ -167,8 +168,8 @@ def test_compiled_residual_is_the_robots_lengths_and_structure_matrix(name: str,
     ``l(pose) - measured`` and ``J = -W^T`` with its rotation columns over the platform's size."""
     robot = load_robot(name, kind="spatial")
     robot = with_pulleys(robot) if pulleys else robot
-    axes, radii = kin._pulley_arrays(robot)
-    scale = kin.platform_scale(robot)
+    axes, radii = fk._pulley_arrays(robot)
+    scale = fk.platform_scale(robot)
     poses = random_poses(robot, 10, np.random.default_rng(13))
     measured = np.full(robot.n_cables, 3.0)
     residual, jacobian = np.empty(robot.n_cables), np.empty((robot.n_cables, 6))

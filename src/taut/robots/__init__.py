@@ -1,6 +1,7 @@
 """Robot models: planar robots (:class:`PlanarRobot`: rigid bodies on routed cables, the paper's dual-stage
-robot, ship motion) and spatial robots (:class:`SpatialRobot`: one platform on SE(3), its Newton-Euler
-dynamics, base motion); loaders for TOML files and CASPR's XML.
+robot, ship motion) and spatial robots (:class:`SpatialRobot`: one platform on SE(3), swivel pulleys, its
+Newton-Euler dynamics, base motion); forward kinematics from cable lengths and its sensitivity; loaders for
+TOML files and CASPR's XML.
 
 This layer knows geometry and dynamics only; it never imports a solver.
 
@@ -43,6 +44,10 @@ _LAZY = {
     "BaseMotion": "taut.robots.base_motion",
     "RigidBody": "taut.robots.bodies",
     "from_caspr": "taut.robots.caspr",
+    "ForwardKinematicsResult": "taut.robots.forward_kinematics",
+    "KinematicsStatus": "taut.robots.forward_kinematics",
+    "PoseTracker": "taut.robots.forward_kinematics",
+    "pose_covariance": "taut.robots.kinematics",
     "REDUCED_DROP": "taut.robots.paper",
     "SCENARIOS": "taut.robots.paper",
     "dual_stage": "taut.robots.paper",
@@ -50,6 +55,7 @@ _LAZY = {
     "load_robot": "taut.robots.loader",
     "robot_from_dict": "taut.robots.loader",
     "PlanarRobot": "taut.robots.robot",
+    "SwivelPulleys": "taut.robots.pulleys",
     "BodyPoint": "taut.robots.routing",
     "CableRoute": "taut.robots.routing",
     "ShipMotion": "taut.robots.ship",
@@ -67,9 +73,12 @@ if TYPE_CHECKING:
     from taut.robots.base_motion import BaseMotion
     from taut.robots.bodies import RigidBody
     from taut.robots.caspr import from_caspr
+    from taut.robots.forward_kinematics import ForwardKinematicsResult, KinematicsStatus, PoseTracker
+    from taut.robots.kinematics import pose_covariance
     from taut.robots.layout import PlanarStateLayout
     from taut.robots.loader import load_robot, robot_from_dict
     from taut.robots.paper import REDUCED_DROP, SCENARIOS, dual_stage
+    from taut.robots.pulleys import SwivelPulleys
     from taut.robots.robot import PlanarRobot
     from taut.robots.routing import BodyPoint, CableRoute
     from taut.robots.ship import ShipMotion, ShipState, Sinusoid
@@ -84,11 +93,14 @@ __all__ = [
     "BaseMotion",
     "BodyPoint",
     "CableRoute",
+    "ForwardKinematicsResult",
+    "KinematicsStatus",
     "MassProperties",
     "Payload",
     "PlanarRobot",
     "PlanarStateLayout",
     "Pose",
+    "PoseTracker",
     "RigidBody",
     "RigidMotion",
     "ShipMotion",
@@ -96,8 +108,10 @@ __all__ = [
     "Sinusoid",
     "SpatialDynamics",
     "SpatialRobot",
+    "SwivelPulleys",
     "dual_stage",
     "from_caspr",
     "load_robot",
+    "pose_covariance",
     "robot_from_dict",
 ]

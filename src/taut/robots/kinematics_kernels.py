@@ -40,7 +40,7 @@ from taut.jit import kernel
 from taut.robots.pulleys import OK, WRAP_SIZE, wrap_cable
 from taut.typing import FloatArray, IntArray
 
-#: Status codes of :func:`solve_lengths` (the names of :class:`taut.robots.kinematics.KinematicsStatus`).
+#: Status codes of :func:`solve_lengths` (the names of :class:`taut.robots.forward_kinematics.KinematicsStatus`).
 CONVERGED, NOT_CONVERGED, SINGULAR, UNDEFINED = 0, 1, 2, 3
 
 #: A Jacobian whose singular values span more than this ratio (smallest / largest) is singular.

@@ -36,7 +36,7 @@ from taut.robots.ship import ShipState
 from taut.typing import FloatArray, IntArray
 
 if TYPE_CHECKING:
-    from taut.robots.kinematics import ForwardKinematicsResult
+    from taut.robots.forward_kinematics import ForwardKinematicsResult
 
 
 @dataclass(frozen=True)
@@ -162,7 +162,7 @@ class PlanarRobot:
     def forward_kinematics(self, lengths: ArrayLike, guess: ArrayLike | None = None,
                            **options: Any) -> ForwardKinematicsResult:
         """The state(s) ``x`` with these cable lengths, least squares over the cables
-        (:func:`taut.robots.kinematics.planar_forward_kinematics`).
+        (:func:`taut.robots.forward_kinematics.planar_forward_kinematics`).
 
         Parameters
         ----------
@@ -177,7 +177,7 @@ class PlanarRobot:
         -------
         ForwardKinematicsResult
         """
-        from taut.robots.kinematics import planar_forward_kinematics
+        from taut.robots.forward_kinematics import planar_forward_kinematics
 
         return planar_forward_kinematics(self, lengths, guess, **options)
 

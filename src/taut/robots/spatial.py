@@ -42,7 +42,7 @@ from taut.robots.pulleys import CableExits, SwivelPulleys
 from taut.typing import FloatArray
 
 if TYPE_CHECKING:
-    from taut.robots.kinematics import ForwardKinematicsResult
+    from taut.robots.forward_kinematics import ForwardKinematicsResult
 
 #: Largest ``|R^T R - I|`` entry accepted for a rotation matrix (float32 data reach ~1e-7).
 ORTHONORMAL_TOL = 1e-6
@@ -726,7 +726,7 @@ class SpatialRobot:
     def forward_kinematics(self, lengths: ArrayLike, guess: Pose | None = None,
                            **options: Any) -> ForwardKinematicsResult:
         """The pose(s) with these cable lengths, least squares over the cables
-        (:func:`taut.robots.kinematics.spatial_forward_kinematics`).
+        (:func:`taut.robots.forward_kinematics.spatial_forward_kinematics`).
 
         Parameters
         ----------
@@ -742,7 +742,7 @@ class SpatialRobot:
         ForwardKinematicsResult
             Pose, length residual, iterations and status of each solve.
         """
-        from taut.robots.kinematics import spatial_forward_kinematics
+        from taut.robots.forward_kinematics import spatial_forward_kinematics
 
         return spatial_forward_kinematics(self, lengths, guess, **options)
 

@@ -32,7 +32,7 @@ in the loop*)::
    own time; the controller sees it predicted forward over the delay with the
    inputs since;
 3. **estimate**: the pose is the warm-started forward kinematics of the
-   observed lengths (:class:`~taut.robots.kinematics.PoseTracker`), the twist
+   observed lengths (:class:`~taut.robots.forward_kinematics.PoseTracker`), the twist
    the least-squares solution of ``l' = -W^T t`` at that pose.
 
 The log keeps the true state (``x``, ``tracking_error``) and the estimate
@@ -225,7 +225,7 @@ class LengthSensor:
 
     def __init__(self, robot: SpatialRobot, config: SensingConfig, control_rate: float, initial_state: FloatArray,
                  model_at: Callable[[float], SpatialDynamics]) -> None:
-        from taut.robots.kinematics import PoseTracker
+        from taut.robots.forward_kinematics import PoseTracker
         from taut.robots.spatial import Pose
 
         period = 1.0 / control_rate
