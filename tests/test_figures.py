@@ -234,6 +234,8 @@ def test_sweep_figures(monkeypatch, tmp_path):
     rows = [{"ship.hs": hs, "ship.tp": tp, "ship.seed": seed, "status": "completed",
              "fraction_optimal_after_transient": float(rng.uniform(0.6, 1.0)),
              "psi_b_range_deg[0]": float(-rng.uniform(5, 20)), "psi_b_range_deg[1]": float(rng.uniform(0, 5)),
+             "psi_b_range_deg_after_transient[0]": float(-rng.uniform(5, 15)),
+             "psi_b_range_deg_after_transient[1]": float(rng.uniform(0, 5)),
              **{f"tension_max[{i}]": float(rng.uniform(1000, 5000)) for i in range(6)}}
             for hs in (0.5, 1.0, 2.0) for tp in (5.0, 8.0, 11.0) for seed in (0, 1)]
     table = pa.Table.from_pylist(rows)

@@ -96,7 +96,9 @@ def test_sweep_table_is_taut_simulate_cell_by_cell(reference, small, tmp_path):
             key: row[key] for key in sweep.axes}}.items()]
         out = tmp_path / f"cell{row['cell']}"
         argv = ["simulate", "crane-reduced", "--out", str(out), "--quiet", "--no-plots"]
-        assert main(argv + [item for setting in settings for item in ("--set", setting)]) == 0
+        # exit 1 for a run that is not healthy (relaxed ticks after the transient), as the row says
+        flags = [item for setting in settings for item in ("--set", setting)]
+        assert main(argv + flags) == (0 if row["healthy"] else 1)
         alone = flatten(json.loads((out / "summary.json").read_text()))
         figures = {k: v for k, v in row.items() if k in alone and k not in TIMING_COLUMNS}
         assert figures == {k: v for k, v in alone.items() if k not in TIMING_COLUMNS}, row["cell"]
@@ -165,6 +167,49 @@ def test_interrupted_sweep_resumes_without_running_a_finished_cell(cluster, refe
         path = out / CELLS / name
         assert (path.stat().st_ino, path.stat().st_mtime_ns) == stamp, name
     assert _rows(read_table(out)) == _rows(reference)
+
+
+def test_resume_runs_again_the_cells_whose_input_files_changed(cluster, tmp_path):
+    """Two robot files as an axis: after one of them is edited (its mass), --resume runs again exactly the cells
+    that read it, and the table shows the edit in every one of them (the holding tensions scale with the
+    mass); the other cells keep their rows; a resume with nothing edited runs nothing."""
+    from taut.io import packaged_path
+
+    robot = packaged_path("data", "point_mass_4cable.toml").read_text()
+    for name in ("a.toml", "b.toml"):
+        _write(tmp_path, name, robot)
+    _write(tmp_path, "hold.toml", """
+[robot]
+file = "a.toml"
+[trajectory]
+kind = "waypoints"
+times = [0.0, 0.1]
+points = [[0.0, 1.0], [0.0, 1.0]]
+[simulation]
+duration = 0.05
+transient = 0.0
+""")
+    sweep = _write(tmp_path, "files.toml", """
+scenario = "hold.toml"
+[grid]
+"robot.file" = ["a.toml", "b.toml"]
+"allocation.t_min" = [10.0, 20.0]
+""")
+    out = tmp_path / "out"
+    first = run_sweep(plan(load_sweep(sweep)), out, client=cluster, timeout=SWEEP_TIMEOUT)
+    assert first.computed == 4 and not first.rerun
+    before = {row["cell"]: row for row in read_table(out).to_pylist()}
+    again = run_sweep(plan(load_sweep(sweep)), out, resume=True, client=cluster, timeout=SWEEP_TIMEOUT)
+    assert again.computed == 0 and again.done_before == 4 and not again.rerun
+    _write(tmp_path, "a.toml", robot.replace("mass = 10.0", "mass = 20.0"))
+    edited = run_sweep(plan(load_sweep(sweep)), out, resume=True, client=cluster, timeout=SWEEP_TIMEOUT)
+    assert edited.rerun == [0, 1] and edited.computed == 2 and edited.done_before == 2
+    assert edited.changed_inputs == [str(tmp_path / "a.toml")]
+    after = {row["cell"]: row for row in read_table(out).to_pylist()}
+    for cell in (0, 1):
+        assert after[cell]["robot.file"] == "a.toml"
+        assert after[cell]["tension_max[0]"] > 1.5 * before[cell]["tension_max[0]"]
+    assert [after[cell] for cell in (2, 3)] == [before[cell] for cell in (2, 3)]
 
 
 def test_failing_cells_are_rows_with_their_reasons(cluster, tmp_path):
@@ -308,6 +353,31 @@ def test_heatmap_numbers_are_the_statistic_over_the_completed_cells_of_each_squa
         figure_values(table, plot.model_copy(update={"reduce": None}))
     with pytest.raises(Exception, match=r"no figure 'nope' in the table \(columns: cell, ship.hs"):
         figure_values(table, plot.model_copy(update={"figure": "nope", "reduce": None}))
+
+
+def test_the_sea_state_heat_map_measures_psi_b_after_the_transient_and_the_table_keeps_both():
+    """The packaged sweep's psi_b heat map reads psi_b_range_deg_after_transient: on a cell of the calmest sea
+    (2 s of it), its number is the log's largest |psi_b| after the transient, 11-13 deg, and the whole run's,
+    kept beside it, is the reaching transient's -15.3 deg at t ~ 0.4 s."""
+    from taut.config import parse_config
+    from taut.sim.closed_loop import run_closed_loop
+    from taut.sweep.engine import task_of
+    from taut.sweep.run import run_cell
+    from taut.sweep.table import row
+
+    built = plan(load_sweep("sea-states"))
+    psi_plot = next(p for p in built.sweep.plots if "psi_b" in p.figure)
+    assert psi_plot.figure == "psi_b_range_deg_after_transient" and psi_plot.reduce == "absmax"
+    cell = built.cells[0]
+    cell = type(cell)(cell.index, cell.values, {**cell.overrides, "simulation.duration": 2.0})
+    table = pa.Table.from_pylist([row(cell, run_cell(task_of(built, cell)))])
+    log = run_closed_loop(parse_config(built.document, built.source, cell.overrides)).log
+    after = log["t"] >= 0.5
+    psi = np.degrees(np.abs(log["psi_b"]))
+    np.testing.assert_allclose(figure_values(table, psi_plot), [psi[after].max()])
+    whole = figure_values(table, psi_plot.model_copy(update={"figure": "psi_b_range_deg"}))
+    np.testing.assert_allclose(whole, [psi.max()])
+    assert 11.0 < psi[after].max() < 13.5 < 15.0 < psi.max() and np.argmax(psi) < 500
 
 
 def test_workspace_chunks_add_up_to_the_grid_workspace(cluster, tmp_path):
