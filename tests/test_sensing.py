@@ -161,3 +161,15 @@ def test_bad_sensing_settings_are_refused_naming_the_key(overrides: dict, messag
 def test_a_planar_robot_refuses_sensing() -> None:
     with pytest.raises(ConfigError, match="sensing: estimation from cable lengths runs in a spatial robot's loop"):
         build_scenario(load_config("crane-reduced", {"sensing.length_noise": 1e-4}))
+
+
+def test_the_sensing_table_in_docs_kinematics_is_the_settings() -> None:
+    """docs/kinematics.md's ``[sensing]`` table names every key of SensingConfig and its default."""
+    from taut.sim.sensing import SensingConfig
+
+    text = (Path(__file__).resolve().parents[1] / "docs" / "kinematics.md").read_text()
+    rows = [line.strip("|").split("|") for line in text.splitlines() if line.startswith("| `")]
+    documented = {cells[0].strip().strip("`"): cells[1].strip() for cells in rows}
+    assert set(documented) == set(SensingConfig.model_fields)
+    for key, value in SensingConfig().model_dump().items():
+        assert documented[key] == ("the control rate" if value is None else f"{value:g}"), key
