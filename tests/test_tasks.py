@@ -111,7 +111,7 @@ def test_no_lazily_exported_name_is_also_a_submodule_of_its_package() -> None:
     import pkgutil
 
     packages = [taut] + [importlib.import_module(info.name) for info in pkgutil.walk_packages(taut.__path__, "taut.")
-                         if info.ispkg and not info.name.startswith("taut.bench")]
+                         if info.ispkg]
     checked = 0
     for package in packages:
         lazy = getattr(package, "_LAZY", {})

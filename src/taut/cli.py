@@ -313,11 +313,22 @@ def _print_summary(summary: dict, out: Path, figures: bool) -> None:
 
 def _add_backends(sub: argparse._SubParsersAction) -> None:
     parser = sub.add_parser("backends", help="list the allocation back-ends and the packages they need")
+    parser.add_argument("--recommend", action="store_true",
+                        help="which back-end to use per redundancy and objective, in a control loop and for "
+                             "analysis, as the committed benchmark run measured it")
     parser.set_defaults(handler=_backends)
 
 
 def _backends(args: argparse.Namespace) -> int:
     from taut.allocation.registry import available_backends, backend_table
+
+    if args.recommend:
+        from taut.allocation.recommendation import RULE, load_recommendation, provenance_line, recommendation_table
+
+        recommendation = load_recommendation()
+        print(f"Measured by {provenance_line(recommendation)}: the times are that machine's.\n\n{RULE}\n")
+        print(recommendation_table(recommendation), end="")
+        return 0
 
     rows = backend_table()
     width = max(len(r[0]) for r in rows)
@@ -346,7 +357,6 @@ def _kernels_line() -> str:
 
 #: Subcommands whose arguments and handler live in their package's ``command`` module: (help, description).
 _PACKAGE_COMMANDS = {
-    "bench": ("benchmark the allocation back-ends (taut.bench)", None),
     "workspace": ("wrench-feasible workspace of a spatial robot on a grid",
                   "Verdict and capacity margin on a grid of positions for one orientation or a set; writes the "
                   "table, summary.json (volume with its grid error) and figures."),
@@ -365,6 +375,32 @@ def _add_package_command(sub: argparse._SubParsersAction, name: str) -> None:
     command = importlib.import_module(f"taut.{name}.command")
     help_text, description = _PACKAGE_COMMANDS[name]
     parser = sub.add_parser(name, help=help_text, description=description)
+    command.add_arguments(parser)
+    parser.set_defaults(handler=command.main)
+
+
+#: Subcommands of other distributions, found through the entry points of group ``taut.commands`` (a module
+#: with ``add_arguments`` and ``main``): name -> (help, distribution, how to install it).
+_PLUGIN_COMMANDS = {
+    "bench": ("benchmark the allocation back-ends", "taut-bench",
+              "pip install ./benchmarks (the benchmarks/ folder of a taut checkout)"),
+}
+
+
+def _add_plugin_command(sub: argparse._SubParsersAction, name: str) -> None:
+    from importlib.metadata import entry_points
+
+    help_text, distribution, install = _PLUGIN_COMMANDS[name]
+    found = entry_points(group="taut.commands", name=name)
+    if not found:
+        # Every argument is taken as it is (no option prefix), so that the one line below comes instead of a
+        # usage error about the options of a command that is not there.
+        parser = sub.add_parser(name, help=f"{help_text} (needs {distribution})", add_help=False, prefix_chars="\0")
+        parser.add_argument("arguments", nargs="*")
+        parser.set_defaults(handler=lambda args: _error(f"taut {name} needs the package {distribution}: {install}"))
+        return
+    command = next(iter(found)).load()
+    parser = sub.add_parser(name, help=help_text)
     command.add_arguments(parser)
     parser.set_defaults(handler=command.main)
 
@@ -436,7 +472,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True)
     _add_simulate(sub)
     _add_backends(sub)
-    _add_package_command(sub, "bench")
+    _add_plugin_command(sub, "bench")
     _add_package_command(sub, "workspace")
     _add_serve(sub)
     _add_package_command(sub, "sweep")
