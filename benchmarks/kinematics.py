@@ -4,7 +4,11 @@ lengths alone over each packaged spatial robot's workspace.
 Warm (``warm``): CoGiRo (8 cables) follows cogiro-pick's reference path sampled at 1 kHz; each tick times
 :meth:`taut.robots.forward_kinematics.PoseTracker.update` on the path's lengths (exact, then with 0.1 mm noise) and,
 interleaved with it, the allocation of that pose's static problem by an ``Allocator("daqp")`` (the loop's
-tick: problem, DAQP, verification; the back-end call alone beside it).  Medians and 99th percentiles in µs.
+tick: problem, DAQP, verification; the back-end call alone beside it).  Then the batched form: one call of
+``robot.forward_kinematics`` on all the ticks' lengths, each started from the previous tick's true pose
+(wall and process time per solve: on a shared machine a batch's wall time takes in every time slice given to
+other processes, which the median of single calls leaves out).  Per-call times summarised by
+:func:`taut_bench.metrics.time_summary` (µs).  Cold solves are timed per batch likewise (wall and process).
 
 Cold (``cold``): per packaged spatial robot (without and with 50 mm swivel pulleys), 10^4 poses drawn
 uniformly from the frame anchors' box down to the floor, turned by rotation vectors uniform in a ball of
@@ -21,7 +25,6 @@ Printed as one JSON line, with the load average.  Usage: ``python benchmarks/kin
 from __future__ import annotations
 
 import json
-import os
 import sys
 import time
 from typing import Any
@@ -37,6 +40,8 @@ from taut.sim.scenario import build_scenario
 from taut.tasks import problem_at
 from taut.workspace import wrench_feasible
 from taut.workspace.grid import default_bounds
+from taut_bench.machine import load_average
+from taut_bench.metrics import time_summary
 
 SPATIAL = ("cogiro", "ipanema3", "caroca", "cable_robot_simulator")
 
@@ -70,11 +75,16 @@ def warm(ticks: int = 15_000) -> dict[str, Any]:
                 backend.append(result.solve_time)
         micro = {name: np.array(values) * 1e6 for name, values in (("fk", fk), ("daqp_tick", tick),
                                                                     ("daqp_call", backend))}
-        out[label] = {**{f"{name}_median_us": float(np.median(v)) for name, v in micro.items()},
-                      **{f"{name}_p99_us": float(np.percentile(v, 99)) for name, v in micro.items()},
+        start, cpu = time.perf_counter(), time.process_time()
+        batched = robot.forward_kinematics(lengths[1:], guess=poses[:-1])
+        batched_wall, batched_cpu = time.perf_counter() - start, time.process_time() - cpu
+        out[label] = {**{name: time_summary(v) for name, v in micro.items()},
                       "fk_over_daqp_tick": float(np.median(micro["fk"]) / np.median(micro["daqp_tick"])),
                       "steps_median": float(np.median(steps)), "steps_max": int(np.max(steps)),
-                      "converged": float(np.mean(np.array(statuses) == "converged"))}
+                      "converged": float(np.mean(np.array(statuses) == "converged")),
+                      "batched_us_per_solve": batched_wall / (ticks - 1) * 1e6,
+                      "batched_cpu_us_per_solve": batched_cpu / (ticks - 1) * 1e6,
+                      "batched_converged": float(np.mean(batched.status == "converged"))}
     return out
 
 
@@ -130,9 +140,9 @@ def cold(count: int = 10_000) -> dict[str, Any]:
         poses = workspace_poses(straight, count, np.random.default_rng(1))
         for label, robot in ((name, straight), (f"{name}+pulleys", with_pulleys)):
             lengths = robot.lengths(poses)
-            start = time.perf_counter()
+            start, cpu = time.perf_counter(), time.process_time()
             result = robot.forward_kinematics(lengths)
-            wall = time.perf_counter() - start
+            wall, cpu = time.perf_counter() - start, time.process_time() - cpu
 
             good = correct(poses, result.pose.position, result.pose.rotation, result.status)
             single: dict[str, float] = {}
@@ -149,16 +159,17 @@ def cold(count: int = 10_000) -> dict[str, Any]:
                         for k in np.flatnonzero(~good)]
             out[label] = {"poses": count, "correct": float(good.mean()), "failures": failures,
                           "single_start_correct": single, "steps_median": float(np.median(result.iterations)),
-                          "wall_s": wall}
+                          "wall_s": wall, "us_per_solve": wall / count * 1e6,
+                          "cpu_us_per_solve": cpu / count * 1e6}
     return out
 
 
 if __name__ == "__main__":
     part = sys.argv[1] if len(sys.argv) > 1 else "all"
-    report: dict[str, Any] = {"load_average_before": os.getloadavg()[0]}
+    report: dict[str, Any] = {"load_average_before": load_average()}
     if part in ("warm", "all"):
         report["warm"] = warm()
     if part in ("cold", "all"):
         report["cold"] = cold()
-    report["load_average_after"] = os.getloadavg()[0]
+    report["load_average_after"] = load_average()
     print(json.dumps(report))

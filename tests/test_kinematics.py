@@ -233,6 +233,30 @@ def test_singular_pose_is_reported() -> None:
     assert result.status == "singular"
 
 
+def test_a_solve_cut_short_is_not_converged_and_the_tracker_keeps_its_pose() -> None:
+    """One step from a guess 0.3 m and 0.2 rad off cannot meet the 1e-10 m step test: the solve says
+    ``not-converged`` (batch and single alike) with a residual far above round-off, never ``converged``; with
+    its steps the same solve converges; a tracker whose update is cut short keeps its last pose."""
+    robot = load_robot("cogiro", kind="spatial")
+    poses = random_poses(robot, 4, np.random.default_rng(17))
+    lengths = robot.lengths(poses)
+    guess = Pose(poses.position + [0.3, -0.2, 0.1],
+                 Rotation.from_rotvec([0.2, 0.0, 0.0]).as_matrix() @ poses.rotation)
+    short = robot.forward_kinematics(lengths, guess, max_iterations=1)
+    assert np.all(short.status == "not-converged") and not np.any(short.converged)
+    assert np.all(short.max_residual > 1e-4)
+    single = robot.forward_kinematics(lengths[0], guess[0], max_iterations=1)
+    assert single.status == "not-converged" and not single.converged
+    full = robot.forward_kinematics(lengths, guess)
+    assert np.all(full.status == "converged")
+    position_error, angle_error = pose_errors(full.pose, poses)
+    assert position_error.max() <= 1e-9 and angle_error.max() <= 1e-9
+    tracker = fk.PoseTracker(robot, guess[0], max_iterations=1)
+    assert tracker.update(np.ascontiguousarray(lengths[0])) == "not-converged"
+    np.testing.assert_array_equal(tracker.position, guess[0].position)
+    np.testing.assert_array_equal(tracker.rotation, guess[0].rotation)
+
+
 def test_bad_input_is_refused_naming_the_argument() -> None:
     robot = load_robot("cogiro", kind="spatial")
     for lengths, message in ((np.ones(7), "one per cable"), ([1.0] * 7 + [np.nan], "finite"),
@@ -267,9 +291,10 @@ def test_pulley_structure_matrix_is_minus_length_gradient(name: str) -> None:
         assert np.all(robot.lengths(pose) > load_robot(name, kind="spatial").lengths(pose))
 
 
-def test_pulley_radius_to_zero_is_the_straight_model() -> None:
+@pytest.mark.parametrize("name", SPATIAL)
+def test_pulley_radius_to_zero_is_the_straight_model(name: str) -> None:
     """Lengths and W over a pulley of radius r differ from the straight ones by O(r)."""
-    straight = load_robot("ipanema3", kind="spatial")
+    straight = load_robot(name, kind="spatial")
     poses = random_poses(straight, 20, np.random.default_rng(3))
     for radius in (1e-3, 1e-6, 1e-9):
         robot = with_pulleys(straight, radius)
@@ -492,3 +517,14 @@ def test_control_and_workspace_use_the_pulleys(tmp_path) -> None:  # type: ignor
     assert held.sum() >= 10
     produced = np.einsum("kin,kn->ki", robot.structure_matrix(poses), result.tensions)[held]
     np.testing.assert_allclose(produced, robot.static_wrench(poses)[held], atol=1e-6)
+    # the plant the loop integrates holds the platform at rest with those tensions, which the straight cables
+    # would not: its dynamics pull through the pulleys too (accelerations to the 1e-6 N of the tensions' fit
+    # over the 150 kg and 6.5 kg m^2 of the platform)
+    from taut.sim.closed_loop import build_scenario
+
+    plant = build_scenario(load_config(tmp_path / "move.toml")).plant
+    straight_wrench = np.einsum("kin,kn->ki", straight.structure_matrix(poses), result.tensions)[held]
+    assert np.abs(straight_wrench - robot.static_wrench(poses)[held]).max() > 1e-2
+    for k in np.flatnonzero(held):
+        state = np.concatenate([poses.position[k], Rotation.from_matrix(poses.rotation[k]).as_quat(), np.zeros(6)])
+        assert np.abs(plant.derivative(0.0, state, result.tensions[k])[7:]).max() <= 1e-6

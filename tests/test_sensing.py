@@ -173,3 +173,29 @@ def test_the_sensing_table_in_docs_kinematics_is_the_settings() -> None:
     assert set(documented) == set(SensingConfig.model_fields)
     for key, value in SensingConfig().model_dump().items():
         assert documented[key] == ("the control rate" if value is None else f"{value:g}"), key
+
+
+def test_the_command_line_setting_reaches_the_encoders_and_stays_within_the_bound(tmp_path: Path) -> None:
+    """``taut simulate cogiro-pick --set sensing.length_noise=1e-4`` for 1.5 s against the same command with
+    exact lengths: the log the command writes holds the estimate beside the truth, the noise's share of its
+    tracking error stays within :func:`tracking_noise`'s bound for that setting, and its deviation is within
+    [0.5, 1.4] of the predicted one (as the 6 s run above) -- so the flag sets the encoders' noise, not
+    something else."""
+    from taut.cli import main
+    from taut.sim.log import load_log
+
+    logs = {}
+    for noise in ("1e-4", "0.0"):
+        out = tmp_path / noise
+        main(["simulate", "cogiro-pick", "--set", f"sensing.length_noise={noise}", "--duration", "1.5",
+              "--no-plots", "--quiet", "--out", str(out)])
+        logs[noise] = load_log(out)
+    bound = tracking_noise(build_scenario(load_config("cogiro-pick", {"sensing.length_noise": 1e-4,
+                                                                      "simulation.duration": 1.5})))
+    kept = logs["1e-4"]["t"] >= 0.5
+    share = (errors(logs["1e-4"]) - errors(logs["0.0"]))[kept]
+    assert np.all(np.abs(share[:, :3]).max(axis=0) <= bound["bound"][:3])
+    assert np.max(np.linalg.norm(share[:, 3:], axis=1)) <= bound["bound"][3]
+    measured = share.std(axis=0)
+    assert np.all(measured <= 1.4 * bound["sigma"]) and np.all(measured >= 0.5 * bound["sigma"])
+    assert np.abs(logs["1e-4"]["estimation_error"][kept, :3]).max() > 1e-5      # the estimate saw the noise
