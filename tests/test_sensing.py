@@ -66,38 +66,63 @@ def test_observer_learns_an_unmodelled_constant_acceleration() -> None:
     np.testing.assert_allclose(observer.lengths, 2.0 + 1.5 * t * t, rtol=1e-12)
 
 
-def test_noise_response_matches_a_simulation_of_the_linear_loop() -> None:
-    """The impulse sums of :func:`noise_response` against 4000 realisations of the same linear loop driven by
-    white unit noise, with samples every 2 periods and a 3-period delay: variances agree within 5 standard
-    errors of a sample variance (sqrt(2 / N))."""
-    stiffness, damping, period, every, delay = np.array([900.0]), np.array([120.0]), 1e-3, 2, 3
-    gains = observer_gains(15.0, every * period)
-    variance, rate_variance, settled = noise_response(stiffness, damping, gains, period, every, delay, 4000)
-    assert settled
+def linear_loop(stiffness: float, damping: float, gains: tuple[float, float, float], period: float, every: int,
+                delay: int, sample_errors: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The linearised loop of one coordinate (docs/kinematics.md, *The bound*) written out again: the tracking
+    error ``e`` and its rate per tick, driven by ``sample_errors`` (samples, realisations), one row per sample."""
     g, h, k = gains
-    rng = np.random.default_rng(3)
-    count = 4000
+    count = sample_errors.shape[1]
     e, v = np.zeros(count), np.zeros(count)
     x_error, v_error, b_error = np.zeros(count), np.zeros(count), np.zeros(count)
     Ts, ahead = every * period, delay * period
     samples_e, samples_v = [], []
-    for tick in range(3000):
+    for tick in range(every * len(sample_errors)):
         if tick % every == 0:
-            innovation = rng.standard_normal(count) - x_error
+            innovation = sample_errors[tick // every] - x_error
             x_error, v_error = x_error + g * innovation, v_error + h / Ts * innovation
             b_error = b_error + 2 * k / Ts**2 * innovation
-        if tick >= 2000:
-            samples_e.append(e.copy())
-            samples_v.append(v.copy())
+        samples_e.append(e.copy())
+        samples_v.append(v.copy())
         u = -stiffness * (e + x_error + ahead * v_error + 0.5 * ahead**2 * b_error) - damping * (
             v + v_error + ahead * b_error)
         e, v = e + period * v + 0.5 * period**2 * u, v + period * u
         x_error, v_error = x_error + period * v_error + 0.5 * period**2 * b_error, v_error + period * b_error
+    return np.array(samples_e), np.array(samples_v)
+
+
+def test_noise_response_matches_a_simulation_of_the_linear_loop() -> None:
+    """The impulse sums of :func:`noise_response` against 4000 realisations of the same linear loop driven by
+    white unit noise, with samples every 2 periods and a 3-period delay: variances agree within 5 standard
+    errors of a sample variance (sqrt(2 / N)).  The error gain is the worst case of errors bounded by 1: no
+    realisation of 4000 uniform ones exceeds it, and the errors of the signs of the loop's own impulse
+    response (simulated here) reach it to 1e-9."""
+    stiffness, damping, period, every, delay = 900.0, 120.0, 1e-3, 2, 3
+    gains = observer_gains(15.0, every * period)
+    variance, rate_variance, error_gain, settled = noise_response(np.array([stiffness]), np.array([damping]), gains,
+                                                                  period, every, delay, 4000)
+    assert settled
+    rng = np.random.default_rng(3)
+    count = 4000
+    loop = (stiffness, damping, gains, period, every, delay)
+    samples_e, samples_v = (history[2000:] for history in linear_loop(*loop, rng.standard_normal((1500, count))))
     # the variance at the worst phase of the sampling
-    simulated = max(np.var(np.array(samples_e)[phase::every]) for phase in range(every))
-    simulated_rate = max(np.var(np.array(samples_v)[phase::every]) for phase in range(every))
+    simulated = max(np.var(samples_e[phase::every]) for phase in range(every))
+    simulated_rate = max(np.var(samples_v[phase::every]) for phase in range(every))
     assert abs(simulated / variance[0] - 1) <= 5 * np.sqrt(2 / count)
     assert abs(simulated_rate / rate_variance[0] - 1) <= 5 * np.sqrt(2 / count)
+
+    bounded = linear_loop(*loop, rng.uniform(-1.0, 1.0, (1500, count)))[0]
+    assert np.abs(bounded).max() <= error_gain[0]
+    impulse = np.zeros((2000, 1))
+    impulse[0] = 1.0
+    response = linear_loop(*loop, impulse)[0][:, 0]
+    for phase in range(every):
+        # the error at tick 2 * 1999 + phase sees the sample of tick 2 j through response[2 (1999 - j) + phase]
+        signs = np.sign(response[phase::every][:2000][::-1]).reshape(-1, 1)
+        worst = linear_loop(*loop, signs)[0][every * (len(signs) - 1) + phase, 0]
+        assert abs(worst) <= error_gain[0] * (1 + 1e-9)
+        if phase == int(np.argmax([np.abs(response[q::every]).sum() for q in range(every)])):
+            np.testing.assert_allclose(abs(worst), error_gain[0], rtol=1e-9)
 
 
 def test_cogiro_pick_with_noisy_encoders_tracks_within_the_bound() -> None:
@@ -143,6 +168,26 @@ def test_a_slower_delayed_encoder_still_matches_its_predicted_noise() -> None:
     measured = share.std(axis=0)
     assert np.all(measured <= 1.4 * bound["sigma"]) and np.all(measured >= 0.5 * bound["sigma"])
     assert np.all(np.abs(share[:, :3]).max(axis=0) <= bound["bound"][:3])
+
+
+def test_rounding_encoders_stay_within_the_worst_case_bound() -> None:
+    """Encoders of one 0.35 mm count (sqrt(12) x 0.1 mm: the rounding's variance is that of 0.1 mm white noise)
+    and no noise, for 3 s: rounding is not white (while a length moves less than a count between samples its
+    error hardly changes), so its share of the tracking error leaves the white-noise model's band (above 1.4
+    times that model's deviation in some coordinate); it stays within the worst-case bound of
+    :func:`tracking_noise` (every length off by at most half a count), and fills a tenth of it at least."""
+    resolution = np.sqrt(12.0) * 1e-4
+    settings = {"sensing.encoder_resolution": resolution, "simulation.duration": 3.0}
+    rounded = build_scenario(load_config("cogiro-pick", settings))
+    bound = tracking_noise(rounded)
+    share = errors(run_closed_loop(rounded).log) - errors(run_closed_loop(load_config(
+        "cogiro-pick", {**settings, "sensing.encoder_resolution": 0.0})).log)
+    share = share[500:]
+    largest = np.concatenate([np.abs(share[:, :3]).max(axis=0), [np.linalg.norm(share[:, 3:], axis=1).max()]])
+    assert np.all(largest <= bound["bound"]) and np.all(largest >= 0.1 * bound["bound"])
+    white = tracking_noise(build_scenario(load_config("cogiro-pick", {
+        "sensing.length_noise": resolution / np.sqrt(12.0), "simulation.duration": 3.0})))
+    assert np.max(share.std(axis=0) / white["sigma"]) > 1.4
 
 
 @pytest.mark.parametrize(("overrides", "message"), [

@@ -336,8 +336,10 @@ class LengthSensor:
 
 
 def noise_response(stiffness: FloatArray, damping: FloatArray, gains: tuple[float, float, float], period: float,
-                   ticks_per_sample: int, delay_ticks: int, horizon: int) -> tuple[FloatArray, FloatArray, bool]:
-    """Steady-state variance of the linearised loop's tracking error per unit variance of measurement noise.
+                   ticks_per_sample: int, delay_ticks: int,
+                   horizon: int) -> tuple[FloatArray, FloatArray, FloatArray, bool]:
+    """Steady-state variance of the linearised loop's tracking error per unit variance of measurement noise,
+    and its largest value per unit bound on a measurement error of any correlation.
 
     One coordinate, linearised: the observer's error ``(x~, v~, b~)`` (estimate
     minus truth, at the observer's time) does not depend on the control (its
@@ -352,7 +354,10 @@ def noise_response(stiffness: FloatArray, damping: FloatArray, gains: tuple[floa
     response ``r`` of ``e`` (and ``e'``) to one unit error at a sample is run for
     ``horizon`` periods; the error's variance at a phase ``phi`` of the sampling
     is ``sum_q r(phi + q m)^2`` (one term per earlier sample), the largest over
-    the phases is returned.
+    the phases is returned.  A measurement error bounded by 1 but not white (an
+    encoder's rounding while the length barely moves between samples) moves
+    ``e`` by at most ``sum_q |r(phi + q m)|`` (reached by errors of the signs of
+    ``r``), likewise the largest over the phases.
 
     Parameters
     ----------
@@ -373,6 +378,8 @@ def noise_response(stiffness: FloatArray, damping: FloatArray, gains: tuple[floa
     -------
     error_variance, rate_variance : ndarray
         Per loop, per unit noise variance: of ``e`` and of ``e'``.
+    error_gain : ndarray
+        Per loop, the largest ``|e|`` per unit bound on the measurement error.
     settled : bool
         Whether every response decayed below 1e-9 of its peak within the horizon (the loop is stable).
     """
@@ -398,7 +405,8 @@ def noise_response(stiffness: FloatArray, damping: FloatArray, gains: tuple[floa
     settled = bool(np.all(np.abs(errors[-ticks_per_sample:]).max(axis=0) <= 1e-9 * np.maximum(peak, 1e-300)))
     phases = [np.sum(errors[phase::ticks_per_sample] ** 2, axis=0) for phase in range(ticks_per_sample)]
     rate_phases = [np.sum(rates[phase::ticks_per_sample] ** 2, axis=0) for phase in range(ticks_per_sample)]
-    return np.max(phases, axis=0), np.max(rate_phases, axis=0), settled
+    gains_l1 = [np.sum(np.abs(errors[phase::ticks_per_sample]), axis=0) for phase in range(ticks_per_sample)]
+    return np.max(phases, axis=0), np.max(rate_phases, axis=0), np.max(gains_l1, axis=0), settled
 
 
 def tracking_noise(scenario: Scenario, times: FloatArray | None = None) -> dict[str, Any]:
@@ -407,8 +415,7 @@ def tracking_noise(scenario: Scenario, times: FloatArray | None = None) -> dict[
 
     The filtered lengths' noise maps to the pose through forward kinematics'
     ``G = -(W W^T)^-1 W``, so coordinate ``j`` sees a measurement noise of
-    variance ``s^2 [(W W^T)^-1]_jj`` with ``s^2 = length_noise^2 + resolution^2 / 12``
-    (a count rounds by a uniform error); the loop is one loop per coordinate
+    variance ``s^2 [(W W^T)^-1]_jj`` with ``s = length_noise``; the loop is one loop per coordinate
     (the laws invert the model's dynamics), so the error's standard deviation
     is ``sigma_j = s sqrt([(W W^T)^-1]_jj V_j)``, ``V_j`` from
     :func:`noise_response` with that coordinate's gains.  Both vary along the
@@ -416,7 +423,13 @@ def tracking_noise(scenario: Scenario, times: FloatArray | None = None) -> dict[
     bound on the noise's share of the error over a run of duration ``D`` is
     ``c sigma_j`` with ``c`` from Rice's formula: a stationary Gaussian error
     crosses ``+-c sigma`` about ``(D / pi) (sigma' / sigma) exp(-c^2 / 2)``
-    times, ``sigma'`` its rate's deviation; ``c`` makes that 0.01.
+    times, ``sigma'`` its rate's deviation; ``c`` makes that 0.01.  An encoder's
+    rounding is not white noise (while a length moves less than a count
+    between samples its error is nearly constant), so it is bounded as a worst
+    case instead: each length is off by at most ``q = resolution / 2``, coordinate
+    ``j`` by at most ``q |G_j|_1`` and its tracking error by ``q |G_j|_1 E_j``
+    (``E_j`` the error gain of :func:`noise_response`), the largest along the
+    path, added to ``c sigma_j``.
 
     Parameters
     ----------
@@ -429,8 +442,9 @@ def tracking_noise(scenario: Scenario, times: FloatArray | None = None) -> dict[
     -------
     dict
         ``sigma`` (6,) per coordinate ``x, y, z, rx, ry, rz`` (m, rad), ``rate_sigma`` (6,) (m/s,
-        rad/s), ``factor`` ``c``, ``bound`` (4,): ``c sigma`` for x, y, z and ``c |sigma_rx,ry,rz|`` for
-        the orientation error angle, ``stable`` (whether the linearised loop settles at every pose).
+        rad/s), ``factor`` ``c``, ``rounding`` (6,) the rounding's worst case per coordinate (m, rad),
+        ``bound`` (4,): ``c sigma + rounding`` for x, y, z and ``c |sigma_rx,ry,rz| + |rounding_rx,ry,rz|``
+        for the orientation error angle, ``stable`` (whether the linearised loop settles at every pose).
 
     Raises
     ------
@@ -446,13 +460,15 @@ def tracking_noise(scenario: Scenario, times: FloatArray | None = None) -> dict[
         raise ConfigError("sensing: the scenario has no [sensing] table")
     model = controller.model
     assert isinstance(model, SpatialModel)  # a spatial robot's tracking controller has one
-    noise = math.sqrt(sensor.config.length_noise**2 + sensor.config.encoder_resolution**2 / 12.0)
+    noise = sensor.config.length_noise
     times = np.arange(0.0, scenario.duration, 0.01) if times is None else np.asarray(times, dtype=float)
-    stiffness, damping, spread = [], [], []
+    stiffness, damping, spread, reach = [], [], [], []
     for t in times:
         reference = scenario.trajectory(float(t))
         W = robot.structure_matrix_at(reference.position, reference.rotation)
-        spread.append(np.diag(np.linalg.inv(W @ W.T)))
+        inverse = np.linalg.inv(W @ W.T)
+        spread.append(np.diag(inverse))
+        reach.append(np.abs(inverse @ W).sum(axis=1))
         if controller.boundary_layer is None:
             stiffness.append(controller.kp)
             damping.append(controller.kd)
@@ -465,12 +481,15 @@ def tracking_noise(scenario: Scenario, times: FloatArray | None = None) -> dict[
     slowest = min(float(np.min(np.array(stiffness) / np.array(damping))),
                   2.0 * math.pi * sensor.config.filter_bandwidth)
     horizon = int(40.0 / (slowest * sensor.period)) + 10 * sensor.ticks_per_sample + sensor.delay_ticks
-    error, rate, stable = noise_response(np.array(stiffness), np.array(damping), sensor.gains, sensor.period,
-                                         sensor.ticks_per_sample, sensor.delay_ticks, min(horizon, 200_000))
+    error, rate, error_gain, stable = noise_response(np.array(stiffness), np.array(damping), sensor.gains,
+                                                     sensor.period, sensor.ticks_per_sample, sensor.delay_ticks,
+                                                     min(horizon, 200_000))
     sigma = noise * np.sqrt(np.max(np.array(spread) * error, axis=0))
     rate_sigma = noise * np.sqrt(np.max(np.array(spread) * rate, axis=0))
     crossings = scenario.duration / math.pi * float(np.max(rate_sigma / np.maximum(sigma, 1e-300)))
     factor = math.sqrt(2.0 * math.log(max(crossings / 0.01, 1.0)))
-    bound = factor * np.concatenate([sigma[:3], [np.linalg.norm(sigma[3:])]])
-    return {"sigma": sigma, "rate_sigma": rate_sigma, "factor": factor, "bound": bound if stable else
-            np.full(4, np.inf), "stable": stable}
+    rounding = 0.5 * sensor.config.encoder_resolution * np.max(np.array(reach) * error_gain, axis=0)
+    bound = np.concatenate([factor * sigma[:3] + rounding[:3],
+                            [factor * np.linalg.norm(sigma[3:]) + np.linalg.norm(rounding[3:])]])
+    return {"sigma": sigma, "rate_sigma": rate_sigma, "factor": factor, "rounding": rounding,
+            "bound": bound if stable else np.full(4, np.inf), "stable": stable}
