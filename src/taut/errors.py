@@ -21,6 +21,7 @@ The hierarchy::
     ├── ConfigError (ValueError)            a settings file or table is invalid (names the key path)
     ├── RobotModelError (ValueError)        a robot description (or a pose of it) is inconsistent
     ├── KinematicsError (ValueError)        lengths, a guess or a covariance given to kinematics are invalid
+    ├── CableModelError (ValueError)        a cable model's input is invalid, or its equations have no solution
     ├── WorkspaceError (ValueError)         a workspace request is invalid (grid, wrench, limits, method)
     ├── InfeasibleTrajectoryError (ValueError) a run's trajectory leaves the robot's wrench-feasible workspace
     ├── WorkBudgetError (ValueError)        a request's estimated memory or time is beyond its budget
@@ -90,6 +91,11 @@ class RobotModelError(TautError, ValueError):
 class KinematicsError(TautError, ValueError):
     """Cable lengths, a guess or a covariance given to the kinematics (forward kinematics, sensitivity) are
     invalid (shape, NaN, negative length); the message names the argument."""
+
+
+class CableModelError(TautError, ValueError):
+    """A cable model cannot give what was asked: invalid properties or end points, a tension or length out of its
+    range, or an equilibrium its solver did not find; the message names the argument and the cable."""
 
 
 class WorkspaceError(TautError, ValueError):
@@ -203,6 +209,7 @@ __all__ = [
     "BackendError",
     "BackendOptionError",
     "BackendUnavailable",
+    "CableModelError",
     "ClusterError",
     "ConfigError",
     "DivergenceError",

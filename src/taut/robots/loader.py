@@ -36,7 +36,15 @@ Spatial schema (``kind = "spatial"``; base frame, m, kg, kg m^2, N; docs/spatial
     t_max = 4000.0                                   # optional per-cable limits
     pulley = { axis = [0.0, 0.0, 1.0], radius = 0.045 }  # optional swivel pulley entered at frame_anchor
 
-The tables are taut's strict settings tables (:class:`taut.settings.SettingsTable`):
+    [cable]                                          # optional: the cables' model and data
+    model = "sagging"                                # "ideal" (default) | "elastic" | "sagging"
+    mass_per_length = 0.1                            # kg/m
+    axial_stiffness = 1.26e6                         # EA, N
+    source = "where the numbers come from"
+    clearance = 0.004                                # m (interference), sag_limit = 0.05 m (optional)
+
+(:class:`taut.cables.CableProperties` has the rules of ``[cable]``.)  The tables
+are taut's strict settings tables (:class:`taut.settings.SettingsTable`):
 unknown keys (with the closest known one), a text or a boolean where a number
 belongs, and a list of the wrong length are errors that name their key path
 (``cogiro.toml: cables[0].frame_anchor: expected 3 numbers, got 2``).  A file holds
@@ -52,6 +60,7 @@ from typing import Annotated, Any, Literal, overload
 import numpy as np
 from pydantic import Field
 
+from taut.cables.properties import CableProperties
 from taut.errors import RobotModelError, did_you_mean
 from taut.io import packaged_or_path, read_toml
 from taut.robots.bodies import RigidBody
@@ -147,6 +156,8 @@ class SpatialRobotSpec(SettingsTable):
                          description="upper tension limit of every cable, N")
     platform: PlatformSpec = Field(description="the platform's mass properties")
     cables: list[SpatialCableSpec] = Field(description="the cables")
+    cable: CableProperties = Field(default_factory=CableProperties,
+                                   description="the cables' model and data (taut.cables.CableProperties)")
 
 
 def robot_from_dict(data: dict[str, Any], source: str = "robot") -> PlanarRobot | SpatialRobot:
@@ -209,7 +220,8 @@ def _spatial_from_dict(data: dict[str, Any], source: str) -> SpatialRobot:
             mass=spec.platform.mass, center_of_mass=spec.platform.center_of_mass, inertia=spec.platform.inertia,
             t_min=[spec.t_min if c.t_min is None else c.t_min for c in cables],
             t_max=[spec.t_max if c.t_max is None else c.t_max for c in cables],
-            gravity=spec.gravity, name=spec.name, cable_names=[c.name for c in cables], pulleys=pulleys)
+            gravity=spec.gravity, name=spec.name, cable_names=[c.name for c in cables], pulleys=pulleys,
+            cable=spec.cable)
     except RobotModelError as error:
         raise RobotModelError(f"{source}: {error}") from None
 
