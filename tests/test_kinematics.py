@@ -528,3 +528,18 @@ def test_control_and_workspace_use_the_pulleys(tmp_path) -> None:  # type: ignor
     for k in np.flatnonzero(held):
         state = np.concatenate([poses.position[k], Rotation.from_matrix(poses.rotation[k]).as_quat(), np.zeros(6)])
         assert np.abs(plant.derivative(0.0, state, result.tensions[k])[7:]).max() <= 1e-6
+
+
+def test_a_sagging_cable_hangs_from_where_it_leaves_its_pulley() -> None:
+    """CoGiRo's cables as sagging cables with 50 mm pulleys: the sagging W at a tension tends to the taut
+    pulley W as the tension grows (sag ~ weight / tension: 1e3 N -> 1e6 N -> 1e9 N shrinks the difference
+    by ~1e3 each), not to the straight W; and the sag's effect is about that over straight cables (within 5 %)."""
+    straight = load_robot("cogiro", kind="spatial").with_cable_model("sagging")
+    robot = with_pulleys(straight)
+    pose = Pose([0.5, -0.3, 2.0], np.eye(3))
+    taut = robot.structure_matrix(pose)
+    gaps = [np.abs(robot.structure_matrix(pose, np.full(8, tension)) - taut).max() for tension in (1e3, 1e6, 1e9)]
+    assert gaps[2] <= 1e-10 and gaps[1] <= 2e-3 * gaps[0] and gaps[2] <= 2e-3 * gaps[1]
+    assert np.abs(taut - straight.structure_matrix(pose)).max() > 1e-3
+    straight_gap = np.abs(straight.structure_matrix(pose, np.full(8, 1e3)) - straight.structure_matrix(pose)).max()
+    assert abs(gaps[0] / straight_gap - 1) <= 0.05
