@@ -48,6 +48,7 @@ from taut.io import packaged_names, packaged_or_path, packaged_path, read_toml
 from taut.layering import apply_overrides, resolve_extends, tables_created
 from taut.layering import attribute as attribute_to_flags
 from taut.settings import SettingsTable, Vector3, format_validation_error, tagged_union
+from taut.sim.sensing import SensingConfig
 
 #: Scenario used by ``taut simulate`` without an argument.
 DEFAULT_SCENARIO = "crane-reduced"
@@ -311,6 +312,9 @@ class ScenarioConfig(SettingsTable):
     allocation: AllocationConfig = Field(default_factory=AllocationConfig,
                                          description="the allocator's settings and the tension bounds")
     simulation: RunConfig = Field(default_factory=RunConfig, description="time base, integrator, workspace box")
+    sensing: SensingConfig | None = Field(None, description="what a spatial robot's controller sees: encoder "
+                                                            "lengths, a filter and forward kinematics (default: "
+                                                            "the true state)")
     source: str | None = Field(None, exclude=True, description="path the file was read from (set by load_config)")
 
     @model_validator(mode="after")
@@ -330,6 +334,9 @@ class ScenarioConfig(SettingsTable):
             n = len(self.trajectory.offset)
             for key, value in self.per_state_settings().items():
                 check_length(key, value, n, "one per state, as trajectory.offset")
+        if self.simulation.integrator == "continuous" and self.sensing is not None:
+            raise ValueError("sensing: encoder samples need simulation.integrator = \"rk4\" (the continuous "
+                             "reference has no ticks)")
         if self.simulation.integrator == "continuous" and self.allocation.max_rate is not None:
             # solve_ivp evaluates the right-hand side at trial and rejected steps, so a stateful rate
             # limit (T_prev of the last evaluation) would not be the one of the sampled loop.

@@ -20,6 +20,7 @@ The hierarchy::
     ├── MissingDependencyError (ImportError) an optional package is missing (names the extra)
     ├── ConfigError (ValueError)            a settings file or table is invalid (names the key path)
     ├── RobotModelError (ValueError)        a robot description (or a pose of it) is inconsistent
+    ├── KinematicsError (ValueError)        lengths, a guess or a covariance given to kinematics are invalid
     ├── CableModelError (ValueError)        a cable model's input is invalid, or its equations have no solution
     ├── WorkspaceError (ValueError)         a workspace request is invalid (grid, wrench, limits, method)
     ├── InfeasibleTrajectoryError (ValueError) a run's trajectory leaves the robot's wrench-feasible workspace
@@ -85,6 +86,11 @@ class ConfigError(TautError, ValueError):
 class RobotModelError(TautError, ValueError):
     """A robot description is inconsistent (geometry, inertia, cable set), or a pose of it (NaN, a rotation
     that is not orthonormal); the message names the field."""
+
+
+class KinematicsError(TautError, ValueError):
+    """Cable lengths, a guess or a covariance given to the kinematics (forward kinematics, sensitivity) are
+    invalid (shape, NaN, negative length); the message names the argument."""
 
 
 class CableModelError(TautError, ValueError):
@@ -212,6 +218,7 @@ __all__ = [
     "ConfigError",
     "DivergenceError",
     "InfeasibleTrajectoryError",
+    "KinematicsError",
     "MissingDependencyError",
     "ProblemError",
     "ProblemTypeError",
