@@ -210,7 +210,7 @@ def test_a_planar_robot_refuses_sensing() -> None:
 
 def test_the_sensing_table_in_docs_kinematics_is_the_settings() -> None:
     """docs/kinematics.md's ``[sensing]`` table names every key of SensingConfig and its default."""
-    from taut.sim.sensing import SensingConfig
+    from taut.config import SensingConfig
 
     text = (Path(__file__).resolve().parents[1] / "docs" / "kinematics.md").read_text()
     rows = [line.strip("|").split("|") for line in text.splitlines() if line.startswith("| `")]

@@ -48,13 +48,30 @@ from taut.io import packaged_names, packaged_or_path, packaged_path, read_toml
 from taut.layering import apply_overrides, resolve_extends, tables_created
 from taut.layering import attribute as attribute_to_flags
 from taut.settings import SettingsTable, Vector3, format_validation_error, tagged_union
-from taut.sim.sensing import SensingConfig
 
 #: Scenario used by ``taut simulate`` without an argument.
 DEFAULT_SCENARIO = "crane-reduced"
 
 #: Keys whose value is a path relative to the file that names it (rebased when a scenario extends another).
 PATH_KEYS = (("robot", "file"), ("ship", "csv"), ("ship", "rao"))
+
+
+class SensingConfig(SettingsTable):
+    """What the controller of a spatial robot sees: its winch encoders, a length observer and forward
+    kinematics instead of the true state (:mod:`taut.sim.sensing`, docs/kinematics.md).  Without this table
+    it sees the true state."""
+
+    length_noise: float = Field(0.0, ge=0.0, description="standard deviation of each encoder's length error, "
+                                                          "m (Gaussian, independent per cable and sample)")
+    encoder_resolution: float = Field(0.0, ge=0.0, description="one encoder count, m: each measured length is "
+                                                               "rounded to whole counts (0: not quantised)")
+    sample_rate: float | None = Field(None, gt=0.0, description="encoder samples per second, Hz (default: the "
+                                                                "control rate, which must be a whole multiple of it)")
+    delay: float = Field(0.0, ge=0.0, description="age of a sample when the controller sees it, s (a whole "
+                                                  "number of control periods)")
+    filter_bandwidth: float = Field(20.0, gt=0.0, description="bandwidth of the length observer, Hz: its three "
+                                                             "poles at exp(-2 pi f / sample_rate)")
+    seed: int = Field(0, ge=0, description="seed of the encoders' noise")
 
 
 class RobotConfig(SettingsTable):

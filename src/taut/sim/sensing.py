@@ -1,6 +1,6 @@
 """Estimation in the closed loop: the controller sees the pose its winch encoders give, not the true state.
 
-A ``[sensing]`` table (:class:`SensingConfig`) puts a stage between the plant
+A ``[sensing]`` table (:class:`~taut.config.SensingConfig`) puts a stage between the plant
 and the controller of a spatial robot's loop (docs/kinematics.md, *Estimation
 in the loop*)::
 
@@ -48,11 +48,10 @@ from collections import deque
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
-from pydantic import Field
 from scipy.spatial.transform import Rotation
 
+from taut.config import SensingConfig
 from taut.errors import ConfigError
-from taut.settings import SettingsTable
 from taut.typing import FloatArray
 
 if TYPE_CHECKING:
@@ -64,23 +63,6 @@ if TYPE_CHECKING:
 
 #: Relative tolerance of "a whole number of control periods" (delay, sample period).
 WHOLE_TOL = 1e-9
-
-
-class SensingConfig(SettingsTable):
-    """What the controller of a spatial robot sees: its winch encoders, a length observer and forward
-    kinematics instead of the true state (module docstring).  Without this table it sees the true state."""
-
-    length_noise: float = Field(0.0, ge=0.0, description="standard deviation of each encoder's length error, "
-                                                          "m (Gaussian, independent per cable and sample)")
-    encoder_resolution: float = Field(0.0, ge=0.0, description="one encoder count, m: each measured length is "
-                                                               "rounded to whole counts (0: not quantised)")
-    sample_rate: float | None = Field(None, gt=0.0, description="encoder samples per second, Hz (default: the "
-                                                                "control rate, which must be a whole multiple of it)")
-    delay: float = Field(0.0, ge=0.0, description="age of a sample when the controller sees it, s (a whole "
-                                                  "number of control periods)")
-    filter_bandwidth: float = Field(20.0, gt=0.0, description="bandwidth of the length observer, Hz: its three "
-                                                             "poles at exp(-2 pi f / sample_rate)")
-    seed: int = Field(0, ge=0, description="seed of the encoders' noise")
 
 
 def observer_gains(bandwidth: float, period: float) -> tuple[float, float, float]:
