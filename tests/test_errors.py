@@ -18,10 +18,10 @@ from taut import errors
 
 SOURCE = Path(taut.__file__).parent
 BUILTINS = {"ValueError", "TypeError", "RuntimeError"}
-HELD = ("allocation", "cables", "analysis", "sweep", "view", "workspace", "atomic.py", "robots/bodies.py",
-        "robots/layout.py", "robots/routing.py", "robots/sea_state.py", "robots/ship.py", "robots/base_motion.py",
-        "robots/paper.py", "control/settings.py", "control/disturbance.py", "sim/integrators.py",
-        "service/client.py", "service/process.py")
+HELD = ("allocation", "cables", "analysis", "sweep", "view", "workspace", "atomic.py", "config.py",
+        "robots/robot.py", "robots/bodies.py", "robots/layout.py", "robots/routing.py", "robots/sea_state.py",
+        "robots/ship.py", "robots/base_motion.py", "robots/paper.py", "control/settings.py",
+        "control/disturbance.py", "sim/integrators.py", "service/client.py", "service/process.py")
 
 
 def bare_raises(text: str, name: str) -> list[str]:

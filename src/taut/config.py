@@ -84,7 +84,7 @@ class RobotConfig(SettingsTable):
     @model_validator(mode="after")
     def _one_source(self) -> RobotConfig:
         if sum(value is not None for value in (self.name, self.file, self.scenario)) != 1:
-            raise ValueError("robot: give exactly one of 'name' (a packaged robot), 'file' or 'scenario' "
+            raise ConfigError("robot: give exactly one of 'name' (a packaged robot), 'file' or 'scenario' "
                              "(\"paper\" or \"crane\")")
         return self
 
@@ -95,7 +95,7 @@ Sinusoid = list[float]
 def _check_sinusoids(value: list[Sinusoid]) -> list[Sinusoid]:
     for part in value:
         if len(part) not in (2, 3) or not all(math.isfinite(v) for v in part):
-            raise ValueError(f"each sinusoid is [amplitude, omega] or [amplitude, omega, phase] "
+            raise ConfigError(f"each sinusoid is [amplitude, omega] or [amplitude, omega, phase] "
                              f"of finite numbers, got {part}")
     return value
 
@@ -147,7 +147,7 @@ class ShipConfig(SettingsTable):
     @classmethod
     def _not_with_a_record(cls, value: str | None, info: ValidationInfo) -> str | None:
         if value is not None and info.data.get("csv") is not None:
-            raise ValueError("a sea state and a recorded motion (ship.csv) exclude each other, give one")
+            raise ConfigError("a sea state and a recorded motion (ship.csv) exclude each other, give one")
         return value
 
     @field_validator(*SEA_STATE_KEYS)
@@ -157,11 +157,11 @@ class ShipConfig(SettingsTable):
         if "spectrum" not in info.data:
             return value     # spectrum itself was refused; that error is reported
         if spectrum is None and value is not None:
-            raise ValueError('a sea-state setting needs ship.spectrum ("jonswap" or "pierson-moskowitz")')
+            raise ConfigError('a sea-state setting needs ship.spectrum ("jonswap" or "pierson-moskowitz")')
         if spectrum is not None and value is None and info.field_name in ("hs", "tp"):
-            raise ValueError(f"required with ship.spectrum = {spectrum!r} (got no value)")
+            raise ConfigError(f"required with ship.spectrum = {spectrum!r} (got no value)")
         if spectrum == "pierson-moskowitz" and info.field_name == "gamma" and value not in (None, 1.0):
-            raise ValueError('the Pierson-Moskowitz spectrum has gamma = 1 (use spectrum = "jonswap")')
+            raise ConfigError('the Pierson-Moskowitz spectrum has gamma = 1 (use spectrum = "jonswap")')
         return value
 
 
@@ -207,14 +207,14 @@ class WaypointsConfig(SettingsTable):
     @model_validator(mode="after")
     def _consistent(self) -> WaypointsConfig:
         if len(self.points) != len(self.times):
-            raise ValueError(f"trajectory.points: {len(self.points)} points for {len(self.times)} times")
+            raise ConfigError(f"trajectory.points: {len(self.points)} points for {len(self.times)} times")
         for k in range(1, len(self.times)):
             if not self.times[k] > self.times[k - 1]:
-                raise ValueError(f"trajectory.times[{k}]: {self.times[k]} s must be > trajectory.times[{k - 1}] "
+                raise ConfigError(f"trajectory.times[{k}]: {self.times[k]} s must be > trajectory.times[{k - 1}] "
                                  f"= {self.times[k - 1]} s")
         sizes = {len(point) for point in self.points}
         if len(sizes) != 1:
-            raise ValueError(f"trajectory.points: every point needs the same number of values, got {sorted(sizes)}")
+            raise ConfigError(f"trajectory.points: every point needs the same number of values, got {sorted(sizes)}")
         return self
 
 
@@ -265,7 +265,7 @@ class PayloadConfig(SettingsTable):
     @model_validator(mode="after")
     def _ordered(self) -> PayloadConfig:
         if not self.place > self.pick:
-            raise ValueError(f"payload.place: {self.place} s must be > payload.pick = {self.pick} s")
+            raise ConfigError(f"payload.place: {self.place} s must be > payload.pick = {self.pick} s")
         return self
 
 
@@ -281,7 +281,7 @@ class AllocationConfig(AllocatorConfig):
     @model_validator(mode="after")
     def _ordered(self) -> AllocationConfig:
         if self.t_min is not None and self.t_max is not None and self.t_min > self.t_max:
-            raise ValueError(f"t_min ({self.t_min} N) must be <= t_max ({self.t_max} N)")
+            raise ConfigError(f"t_min ({self.t_min} N) must be <= t_max ({self.t_max} N)")
         return self
 
     def allocator_settings(self) -> AllocatorConfig:
@@ -338,13 +338,13 @@ class ScenarioConfig(SettingsTable):
     def _per_state_lengths(self) -> ScenarioConfig:
         box = self.simulation.workspace_min, self.simulation.workspace_max
         if (box[0] is None) != (box[1] is None):
-            raise ValueError("simulation.workspace_min: give both simulation.workspace_min and "
+            raise ConfigError("simulation.workspace_min: give both simulation.workspace_min and "
                              "simulation.workspace_max, or neither")
         if box[0] is not None and box[1] is not None:
             check_length("simulation.workspace_max", box[1], len(box[0]), "as simulation.workspace_min")
             for i, (lo, hi) in enumerate(zip(box[0], box[1])):
                 if not lo < hi:
-                    raise ValueError(f"simulation.workspace_min[{i}]: {lo} must be < simulation.workspace_max[{i}] "
+                    raise ConfigError(f"simulation.workspace_min[{i}]: {lo} must be < simulation.workspace_max[{i}] "
                                      f"= {hi}")
         if isinstance(self.trajectory, TrajectoryConfig):
             # A sinusoid names its states: per-state settings are checked here, before the robot is loaded.
@@ -352,12 +352,12 @@ class ScenarioConfig(SettingsTable):
             for key, value in self.per_state_settings().items():
                 check_length(key, value, n, "one per state, as trajectory.offset")
         if self.simulation.integrator == "continuous" and self.sensing is not None:
-            raise ValueError("sensing: encoder samples need simulation.integrator = \"rk4\" (the continuous "
+            raise ConfigError("sensing: encoder samples need simulation.integrator = \"rk4\" (the continuous "
                              "reference has no ticks)")
         if self.simulation.integrator == "continuous" and self.allocation.max_rate is not None:
             # solve_ivp evaluates the right-hand side at trial and rejected steps, so a stateful rate
             # limit (T_prev of the last evaluation) would not be the one of the sampled loop.
-            raise ValueError("allocation.max_rate: a rate limit needs simulation.integrator = \"rk4\" "
+            raise ConfigError("allocation.max_rate: a rate limit needs simulation.integrator = \"rk4\" "
                              "(the continuous reference has no ticks)")
         return self
 
@@ -365,7 +365,7 @@ class ScenarioConfig(SettingsTable):
     def _has_a_tick(self) -> ScenarioConfig:
         ticks = self.simulation.duration * self.simulation.control_rate
         if not ticks >= 1.0:
-            raise ValueError(f"simulation.control_rate: {self.simulation.control_rate:g} Hz over simulation.duration "
+            raise ConfigError(f"simulation.control_rate: {self.simulation.control_rate:g} Hz over simulation.duration "
                              f"= {self.simulation.duration:g} s is {ticks:.3g} control periods, and a run needs at "
                              f"least one (duration x control_rate >= 1)")
         return self

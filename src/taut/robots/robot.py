@@ -76,7 +76,7 @@ class PlanarRobot:
         object.__setattr__(self, "cables", tuple(self.cables))
         gravity = np.asarray(self.gravity, dtype=float)
         if gravity.shape != (2,) or not np.all(np.isfinite(gravity)):
-            raise ValueError(f"gravity must be a finite (g_y, g_z) pair in m/s^2, got {self.gravity!r}")
+            raise RobotModelError(f"gravity must be a finite (g_y, g_z) pair in m/s^2, got {self.gravity!r}")
         object.__setattr__(self, "gravity", (float(gravity[0]), float(gravity[1])))
         layout = PlanarStateLayout(tuple(b.name for b in self.bodies), tuple(b.rotates for b in self.bodies))
         object.__setattr__(self, "layout", layout)
@@ -341,10 +341,10 @@ class PlanarRobot:
     def _raise_for_shapes(self, x: FloatArray, xdot: FloatArray, tensions: FloatArray) -> None:
         """The error of :meth:`accelerations` for arguments of the wrong shape."""
         if tensions.shape != (self.n_cables,):
-            raise ValueError(f"tensions must have shape ({self.n_cables},), got {tensions.shape}")
+            raise RobotModelError(f"tensions must have shape ({self.n_cables},), got {tensions.shape}")
         for name, value in (("x", x), ("xdot", xdot)):
             if value.shape != (self.n_dof,):
-                raise ValueError(f"{name} must be a single state of shape ({self.n_dof},) "
+                raise RobotModelError(f"{name} must be a single state of shape ({self.n_dof},) "
                                  f"({', '.join(self.dof_names)}), got {value.shape}")
 
     def _frame_motion(self, ship_state: ShipState | None) -> tuple[float, float, float, float, float, float, float]:
@@ -377,7 +377,7 @@ class PlanarRobot:
         """
         x = self.layout.check_state("x", x)
         if x.ndim != 1:
-            raise ValueError("route_points takes a single pose")
+            raise RobotModelError("route_points takes a single pose")
         centres, angles = self.layout.positions(x), self.layout.angles(x)
         out = []
         for cable in self.cables:
