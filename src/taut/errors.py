@@ -20,6 +20,7 @@ The hierarchy::
     ├── MissingDependencyError (ImportError) an optional package is missing (names the extra)
     ├── ConfigError (ValueError)            a settings file or table is invalid (names the key path)
     ├── RobotModelError (ValueError)        a robot description (or a pose of it) is inconsistent
+    ├── KinematicsError (ValueError)        lengths, a guess or a covariance given to kinematics are invalid
     ├── CableModelError (ValueError)        a cable model's input is invalid, or its equations have no solution
     ├── WorkspaceError (ValueError)         a workspace request is invalid (grid, wrench, limits, method)
     ├── InfeasibleTrajectoryError (ValueError) a run's trajectory leaves the robot's wrench-feasible workspace
@@ -87,6 +88,11 @@ class RobotModelError(TautError, ValueError):
     that is not orthonormal); the message names the field."""
 
 
+class KinematicsError(TautError, ValueError):
+    """Cable lengths, a guess or a covariance given to the kinematics (forward kinematics, sensitivity) are
+    invalid (shape, NaN, negative length); the message names the argument."""
+
+
 class CableModelError(TautError, ValueError):
     """A cable model cannot give what was asked: invalid properties or end points, a tension or length out of its
     range, or an equilibrium its solver did not find; the message names the argument and the cable."""
@@ -109,6 +115,10 @@ class WorkBudgetError(TautError, ValueError):
 
 class DivergenceError(TautError, RuntimeError):
     """A closed-loop run left its workspace box or its state became non-finite."""
+
+
+class SolverError(TautError, RuntimeError):
+    """A solver returned neither an answer nor a proof where taut needs one (an LP that gives no verdict)."""
 
 
 class ClusterError(TautError, RuntimeError):
@@ -208,6 +218,7 @@ __all__ = [
     "ConfigError",
     "DivergenceError",
     "InfeasibleTrajectoryError",
+    "KinematicsError",
     "MissingDependencyError",
     "ProblemError",
     "ProblemTypeError",
@@ -217,6 +228,7 @@ __all__ = [
     "RunLogError",
     "ServiceError",
     "ServiceUnavailable",
+    "SolverError",
     "TautError",
     "UnknownBackendError",
     "UnsupportedProblemError",
