@@ -690,6 +690,10 @@ def input_error(code: int, index: int, value: float, lower: FloatArray, upper: F
     ProblemError
         A :class:`~taut.errors.RankDeficientError` for a rank-deficient W.
     """
+    if code == kernels.BAD_W_RANK and not value >= 0.0:
+        # The QR's column norms overflowed: W's size, not its rank, is what is wrong.
+        return ProblemError("W has entries too large for float64 arithmetic (their squares overflow in the "
+                            "pivoted QR of W'): scale W and w to other units")
     if code == kernels.BAD_W_RANK:
         return RankDeficientError(f"W is rank deficient (smallest/largest singular value about {value:.2e}, "
                                   f"estimated by the pivoted QR of W'): the wrench cannot be allocated")
