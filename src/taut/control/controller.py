@@ -42,9 +42,11 @@ from taut.control.disturbance import (
     printed_bound,
 )
 from taut.control.settings import ControllerConfig, per_state
-from taut.control.sliding_mode import SlidingModeLaw
+from taut.control.sliding_mode import SlidingModeLaw, sliding_mode_force
+from taut.jit import kernel
 from taut.robots.gravity import G
-from taut.typing import FloatArray
+from taut.robots.planar_kernels import BAD_X, OK, pose_structure_matrix
+from taut.typing import FloatArray, IntArray
 
 if TYPE_CHECKING:
     from taut.robots import PlanarRobot
@@ -106,6 +108,207 @@ class AllocationRequest:
         """
         terms = () if self.term_a is None else (QuadraticTerm(self.term_a, self.term_b, self.rho),)
         return AllocationProblem(W=self.W, w=self.w, t_min=t_min, t_max=t_max, terms=terms)
+
+
+@kernel("i i i")
+def request_offsets(rows: int, cables: int, states: int) -> tuple[int, int, int, int, int, int, int, int, int, int,
+                                                                    int]:
+    """Where each part of a packed allocation request starts (:class:`RequestLayout`).
+
+    Parameters
+    ----------
+    rows, cables, states : int
+        ``m`` (rows of W), ``n`` (cables) and the robot's states.
+
+    Returns
+    -------
+    tuple of int
+        The offsets of W (m x n, row-major), w (m), term_a (n), term_b, rho, whether there is a term (1.0 or
+        0.0), sliding (m), gains (m), disturbance_bound (states), psi_target, and the packed size.
+    """
+    W0 = 0
+    w0 = W0 + rows * cables
+    a0 = w0 + rows
+    b0 = a0 + cables
+    sliding0 = b0 + 3
+    gains0 = sliding0 + rows
+    bound0 = gains0 + rows
+    target0 = bound0 + states
+    return W0, w0, a0, b0, b0 + 1, b0 + 2, sliding0, gains0, bound0, target0, target0 + 1
+
+
+class RequestLayout:
+    """An :class:`AllocationRequest` packed into one float vector: what a compiled controller writes and the
+    closed loop's tick row holds (:func:`request_offsets` gives the order).
+
+    Parameters
+    ----------
+    rows, cables, states : int
+        ``m`` (rows of W), ``n`` (cables) and the robot's states.
+    """
+
+    def __init__(self, rows: int, cables: int, states: int) -> None:
+        self.rows, self.cables, self.states = rows, cables, states
+        self.offsets = request_offsets(rows, cables, states)
+        self.size = self.offsets[-1]
+
+    def views(self, packed: FloatArray) -> dict[str, FloatArray]:
+        """The parts of ``packed`` as views, by field name (``W`` (m, n), ``w``, ``term_a``, ``sliding``,
+        ``gains``, ``disturbance_bound``; the scalars ``term_b``, ``rho``, ``has_term``, ``psi_target`` as
+        one-element views).
+
+        Parameters
+        ----------
+        packed : (size,) array
+            A packed request.
+
+        Returns
+        -------
+        dict of str to ndarray
+        """
+        m, n = self.rows, self.cables
+        W0, w0, a0, b0, rho0, has0, s0, k0, d0, p0, end = self.offsets
+        return {"W": packed[W0:w0].reshape(m, n), "w": packed[w0:a0], "term_a": packed[a0:b0],
+                "term_b": packed[b0:rho0], "rho": packed[rho0:has0], "has_term": packed[has0:s0],
+                "sliding": packed[s0:k0], "gains": packed[k0:d0], "disturbance_bound": packed[d0:p0],
+                "psi_target": packed[p0:end]}
+
+    def pack(self, request: AllocationRequest, packed: FloatArray) -> None:
+        """Write ``request`` into ``packed``.
+
+        Parameters
+        ----------
+        request : AllocationRequest
+            Of this layout's shape.
+        packed : (size,) array
+            Overwritten.
+
+        Raises
+        ------
+        ValueError
+            A part of the wrong shape.
+        """
+        views = self.views(packed)
+        views["W"][...] = request.W
+        views["w"][...] = request.w
+        has_term = request.term_a is not None
+        views["term_a"][...] = request.term_a if has_term else 0.0
+        views["term_b"][0] = request.term_b
+        views["rho"][0] = request.rho
+        views["has_term"][0] = 1.0 if has_term else 0.0
+        views["sliding"][...] = request.sliding
+        views["gains"][...] = request.gains
+        views["disturbance_bound"][...] = request.disturbance_bound
+        views["psi_target"][0] = request.psi_target
+
+    def unpack(self, packed: FloatArray) -> AllocationRequest:
+        """The request ``packed`` holds (its arrays copies).
+
+        Parameters
+        ----------
+        packed : (size,) array
+            A packed request.
+
+        Returns
+        -------
+        AllocationRequest
+        """
+        views = self.views(packed)
+        return AllocationRequest(
+            W=views["W"].copy(), w=views["w"].copy(),
+            term_a=views["term_a"].copy() if views["has_term"][0] else None, term_b=float(views["term_b"][0]),
+            rho=float(views["rho"][0]), sliding=views["sliding"].copy(), gains=views["gains"].copy(),
+            disturbance_bound=views["disturbance_bound"].copy(), psi_target=float(views["psi_target"][0]))
+
+
+#: Entries of :func:`dual_stage_request`'s ``scalars``.
+TRANSLATION, ANGULAR_ACCELERATION, ANGULAR_VELOCITY, UNCONTROLLED, PSI_KP, PSI_KD, PSI_INERTIA, RHO, \
+    GRAVITY_COMPENSATION, COMPUTE_BOUND, CABLES = range(11)
+
+#: Status of a compiled controller whose request is not finite (the planar kernels' codes otherwise).
+REQUEST_NOT_FINITE = -1
+
+
+@kernel("f1 f1 f1 i2 f1 f1 i1 f2 f2 f2 i2 f2 f1 w1")
+def dual_stage_request(state: FloatArray, reference: FloatArray, scalars: FloatArray, bodies: IntArray,
+                       masses: FloatArray, gravity_bound: FloatArray, controlled: IntArray, abs_inverse: FloatArray,
+                       mass: FloatArray, settings: FloatArray, ends: IntArray, end_geometry: FloatArray,
+                       nominal_gravity: FloatArray, out: FloatArray) -> int:
+    """The allocation request of one tick (eqs. 19-21, 32 and 35) into the packed ``out`` (:class:`RequestLayout`).
+
+    Parameters
+    ----------
+    state : (2 n,) array
+        ``[x, xdot]``: m, rad, m/s, rad/s, frame A.
+    reference : (3 n,) array
+        ``[x_d, xdot_d, xddot_d]``.
+    scalars : array
+        The entries named :data:`TRANSLATION` ... :data:`CABLES`: the computed bound's ship figures
+        (m/s^2, rad/s^2, rad/s), the dropped state's index (-1 in full mode), ``psi_kp`` (1/s^2),
+        ``psi_kd`` (1/s), its inertia (kg m^2), ``rho``, gravity compensation (1 or 0), whether to compute
+        the bound (1; 0: ``out`` holds it already) and the number of cables.
+    bodies, masses, gravity_bound : arrays
+        The computed bound's tables (:func:`~taut.control.disturbance.computed_bound_into`).
+    controlled, abs_inverse, mass, settings : arrays
+        The sliding-mode law's (:func:`~taut.control.sliding_mode.sliding_mode_force`).
+    ends, end_geometry : arrays
+        The robot's routing tables (:mod:`taut.robots.planar_kernels`).
+    nominal_gravity : (n,) array
+        ``D_0``, N and N m.
+    out : array
+        The packed request, overwritten (its disturbance bound read when not computed).
+
+    Returns
+    -------
+    int
+        :data:`~taut.robots.planar_kernels.OK`, :data:`~taut.robots.planar_kernels.BAD_X` for a pose that
+        is not finite, the structure matrix's code, or :data:`REQUEST_NOT_FINITE`.
+    """
+    n = masses.shape[0]
+    m = controlled.shape[0]
+    c = int(scalars[CABLES])
+    x, xdot = state[:n], state[n:2 * n]
+    for i in range(n):
+        if not math.isfinite(x[i]):
+            return BAD_X
+    W0, w0, a0, b0, rho0, has0, s0, k0, d0, p0, _ = request_offsets(m, c, n)
+    bound = out[d0:p0]
+    if scalars[COMPUTE_BOUND] != 0.0:
+        computed_bound_into(x, xdot, bodies, masses, scalars[TRANSLATION], scalars[ANGULAR_ACCELERATION],
+                            scalars[ANGULAR_VELOCITY], gravity_bound, bound)
+    law = np.empty((3, m))
+    sliding_mode_force(x, xdot, reference[:n], reference[n:2 * n], reference[2 * n:3 * n], bound, controlled,
+                       abs_inverse, mass, settings, law)
+    W = np.empty((n, c))
+    code = pose_structure_matrix(x, ends, end_geometry, W)
+    if code != OK:
+        return code
+    compensated = scalars[GRAVITY_COMPENSATION] != 0.0
+    finite = True
+    for i in range(m):
+        row = controlled[i]
+        # eq. 32's u_s, plus D_0,s with gravity compensation (+ 0.0 without, as the law's u + 0.0)
+        out[w0 + i] = law[0, i] + (nominal_gravity[row] if compensated else 0.0)
+        out[s0 + i] = law[1, i]
+        out[k0 + i] = law[2, i]
+        finite = finite and math.isfinite(out[w0 + i])
+        for j in range(c):
+            out[W0 + i * c + j] = W[row, j]
+            finite = finite and math.isfinite(W[row, j])
+    j = int(scalars[UNCONTROLLED])
+    if j >= 0:
+        for cable in range(c):
+            out[a0 + cable] = W[j, cable]
+        target = -scalars[PSI_KP] * x[j] - scalars[PSI_KD] * xdot[j]       # eq. 35's psi_dd*
+        b = scalars[PSI_INERTIA] * target
+        if compensated:
+            b += nominal_gravity[j]
+        out[b0], out[rho0], out[has0], out[p0] = b, scalars[RHO], 1.0, target
+    else:
+        for cable in range(c):
+            out[a0 + cable] = 0.0
+        out[b0], out[rho0], out[has0], out[p0] = 0.0, 0.0, 0.0, math.nan
+    return OK if finite else REQUEST_NOT_FINITE
 
 
 class CableController:
@@ -171,6 +374,24 @@ class CableController:
                                             settings.gravity_compensation)
         self.ship_axes = ship_axes
         self.g = g
+        self.layout = RequestLayout(len(controlled), robot.n_cables, n)
+        j = -1 if self.uncontrolled is None else self.uncontrolled
+        scalars = np.zeros(CABLES + 1)
+        scalars[TRANSLATION] = self._translation_bound
+        scalars[ANGULAR_ACCELERATION] = ship_bounds.angular_acceleration
+        scalars[ANGULAR_VELOCITY] = ship_bounds.angular_velocity
+        scalars[UNCONTROLLED] = j
+        scalars[PSI_KP], scalars[PSI_KD] = settings.psi_kp, settings.psi_kd
+        scalars[PSI_INERTIA] = self.mass_matrix[j, j] if j >= 0 else 0.0
+        scalars[RHO] = settings.rho
+        scalars[GRAVITY_COMPENSATION] = 1.0 if settings.gravity_compensation else 0.0
+        scalars[COMPUTE_BOUND] = 1.0 if settings.bound == "computed" else 0.0
+        scalars[CABLES] = robot.n_cables
+        law = self.law
+        # The request kernel's arguments after the state and the reference, in its order.
+        self._tables = (scalars, self._body_table, self.masses, self._gravity_bound, law.controlled,
+                        law._abs_inverse_s, law._mass_s, law._settings, robot.routing.ends,
+                        robot.routing.end_geometry, self.nominal_gravity)
 
     def disturbance_bound(self, x: FloatArray, xdot: FloatArray) -> FloatArray:
         """Dbar(x, xdot) of the configured kind (N, N m).
@@ -235,19 +456,42 @@ class CableController:
         -------
         AllocationRequest
         """
-        bound = self.disturbance_bound(x, xdot)
-        law = self.law.evaluate(x, xdot, x_d, xdot_d, xddot_d, bound)
-        W = np.asarray(self.robot.structure_matrix(x), dtype=float)
-        idx = self.controlled
-        wrench = law.force + (self.nominal_gravity[idx] if self.settings.gravity_compensation else 0.0)
-        if self.uncontrolled is None:
-            return AllocationRequest(W=W, w=wrench, term_a=None, term_b=0.0, rho=0.0, sliding=law.sliding,
-                                     gains=law.gains, disturbance_bound=bound, psi_target=float("nan"))
-        j = self.uncontrolled
-        target = -self.settings.psi_kp * x[j] - self.settings.psi_kd * xdot[j]
-        b = self.mass_matrix[j, j] * target
-        if self.settings.gravity_compensation:
-            b += self.nominal_gravity[j]
-        return AllocationRequest(W=W[idx], w=wrench, term_a=W[j].copy(), term_b=float(b),
-                                 rho=float(self.settings.rho), sliding=law.sliding, gains=law.gains,
-                                 disturbance_bound=bound, psi_target=float(target))
+        n = self.masses.size
+        state = np.concatenate([np.asarray(x, dtype=float), np.asarray(xdot, dtype=float)])
+        reference = np.concatenate([np.asarray(v, dtype=float) for v in (x_d, xdot_d, xddot_d)])
+        if state.shape != (2 * n,) or reference.shape != (3 * n,):
+            raise ValueError(f"x, xdot, x_d, xdot_d and xddot_d must have {n} values each")
+        packed = np.empty(self.layout.size)
+        self.request_into(state, reference, packed)
+        return self.layout.unpack(packed)
+
+    def request_into(self, state: FloatArray, reference: FloatArray, packed: FloatArray) -> int:
+        """:meth:`request` of the plant state ``[x, xdot]`` and the packed reference ``[x_d, xdot_d, xddot_d]``
+        into the packed request ``packed`` (:attr:`layout`): one compiled call for the computed bound.
+
+        Parameters
+        ----------
+        state : (2 n_dof,) float array
+            ``[x, xdot]``.
+        reference : (3 n_dof,) float array
+            ``[x_d, xdot_d, xddot_d]``.
+        packed : float array
+            Overwritten.
+
+        Returns
+        -------
+        int
+            0, or :data:`REQUEST_NOT_FINITE` when W or the wrench is not finite.
+
+        Raises
+        ------
+        ValueError
+            A non-finite state, or a pose that puts a segment at zero length (naming the cable).
+        """
+        n = self.masses.size
+        if self.settings.bound != "computed":
+            self.layout.views(packed)["disturbance_bound"][...] = self.disturbance_bound(state[:n], state[n:])
+        code = dual_stage_request(state, reference, *self._tables, packed)
+        if code > OK:
+            self.robot.routing.raise_for(code, state[:n])
+        return 0 if code == OK else code

@@ -17,7 +17,48 @@ from numpy.typing import ArrayLike
 from scipy.spatial.transform import Rotation
 
 from taut.robots.spatial import RigidMotion
-from taut.typing import FloatArray
+from taut.typing import FloatArray, IntArray
+
+#: Length of a packed :class:`~taut.robots.spatial.RigidMotion`: position (3), rotation (9, row-major), velocity,
+#: angular velocity, acceleration, angular acceleration (3 each); the twist and its rate are contiguous.
+PACKED_MOTION = 24
+
+
+def pack_motion(motion: RigidMotion, out: FloatArray) -> None:
+    """Write ``motion`` packed (:data:`PACKED_MOTION`) into ``out``.
+
+    Parameters
+    ----------
+    motion : RigidMotion
+        A pose and its first two time derivatives.
+    out : (24,) array
+        Overwritten.
+    """
+    out[0:3] = motion.position
+    out[3:12] = np.reshape(motion.rotation, 9)
+    out[12:15] = motion.velocity
+    out[15:18] = motion.angular_velocity
+    out[18:21] = motion.acceleration
+    out[21:24] = motion.angular_acceleration
+
+
+def motion_at(packed: FloatArray, t: float) -> RigidMotion:
+    """The :class:`~taut.robots.spatial.RigidMotion` a packed row holds (its arrays copies).
+
+    Parameters
+    ----------
+    packed : (24,) array
+        As :func:`pack_motion` writes it.
+    t : float
+        Its time, s.
+
+    Returns
+    -------
+    RigidMotion
+    """
+    packed = np.array(packed, dtype=float)
+    return RigidMotion(t, packed[0:3], packed[3:12].reshape(3, 3), packed[12:15], packed[15:18], packed[18:21],
+                       packed[21:24])
 
 
 @dataclass(frozen=True)
@@ -105,16 +146,39 @@ def quintic(tau: ArrayLike) -> tuple[FloatArray, FloatArray, FloatArray]:
     """
     u = np.clip(np.asarray(tau, dtype=float), 0.0, 1.0)
     return (u ** 3 * (10.0 + u * (-15.0 + 6.0 * u)),
-            30.0 * u ** 2 * (1.0 - u) ** 2,
+            30.0 * squared(u) * squared(1.0 - u),
             60.0 * u * (1.0 - u) * (1.0 - 2.0 * u))
 
 
-def _segment(times: FloatArray, t: float) -> tuple[int, float, float, float]:
-    """Segment ``k`` of the increasing ``times`` that holds ``t`` and its quintic ``s, s', s''`` (1/s, 1/s^2)."""
-    k = int(np.clip(np.searchsorted(times, t, side="right") - 1, 0, len(times) - 2))
-    span = float(times[k + 1] - times[k])
+def squared(value: ArrayLike) -> FloatArray:
+    """``value ** 2`` elementwise as the C library's ``pow`` rounds it, for an array as for a number.
+
+    numpy computes an array's ``** 2`` as a product and a number's as ``pow``,
+    which round differently in the last bit now and then; a trajectory
+    evaluated at many instants at once is the same as one evaluated instant by
+    instant only if both take one of them.
+
+    Parameters
+    ----------
+    value : array_like
+        Any shape.
+
+    Returns
+    -------
+    ndarray or float
+    """
+    value = np.asarray(value, dtype=float)
+    return np.power(value, np.full(value.shape, 2.0))
+
+
+def _segment(times: FloatArray, t: ArrayLike) -> tuple[IntArray, FloatArray, FloatArray, FloatArray]:
+    """Segment ``k`` of the increasing ``times`` that holds each ``t`` and its quintic ``s, s', s''`` (1/s,
+    1/s^2), elementwise."""
+    t = np.asarray(t, dtype=float)
+    k = np.clip(np.searchsorted(times, t, side="right") - 1, 0, len(times) - 2)
+    span = times[k + 1] - times[k]
     s, ds, dds = quintic((t - times[k]) / span)
-    return k, float(s), float(ds) / span, float(dds) / span ** 2
+    return k, s, ds / span, dds / squared(span)
 
 
 @dataclass(frozen=True)
@@ -142,11 +206,11 @@ class CoordinateWaypoints:
         object.__setattr__(self, "times", times)
         object.__setattr__(self, "points", points)
 
-    def __call__(self, t: float) -> tuple[FloatArray, FloatArray, FloatArray]:
-        """``(x_d, xdot_d, xddot_d)`` at time ``t`` (s)."""
+    def __call__(self, t: ArrayLike) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """``(x_d, xdot_d, xddot_d)`` at time t (s), each ``(n,)``, or ``(..., n)`` for an array of times."""
         k, s, ds, dds = _segment(self.times, t)
         step = self.points[k + 1] - self.points[k]
-        return self.points[k] + s * step, ds * step, dds * step
+        return self.points[k] + s[..., None] * step, ds[..., None] * step, dds[..., None] * step
 
     def bounds(self) -> tuple[FloatArray, FloatArray]:
         """Smallest and largest value of each coordinate along the path (it never leaves the waypoints' box)."""
@@ -212,11 +276,32 @@ class PoseWaypoints:
 
     def __call__(self, t: float) -> RigidMotion:
         """The reference at time ``t`` (s)."""
-        position, velocity, acceleration = self.path(t)
-        k, s, ds, dds = _segment(self.path.times, t)
+        return motion_at(self.sample(np.array([float(t)]))[0], float(t))
+
+    def sample(self, times: ArrayLike) -> FloatArray:
+        """The reference at each of ``times`` (K,), packed (K, 24) (:func:`motion_at` reads a row).
+
+        Parameters
+        ----------
+        times : array_like
+            (K,) s.
+
+        Returns
+        -------
+        ndarray
+        """
+        times = np.asarray(times, dtype=float)
+        position, velocity, acceleration = self.path(times)
+        k, s, ds, dds = _segment(self.path.times, times)
         phi = self.increments[k]
-        rotation = Rotation.from_rotvec(s * phi).as_matrix() @ self.matrices[k]
-        return RigidMotion(float(t), position, rotation, velocity, ds * phi, acceleration, dds * phi)
+        out = np.empty((times.shape[0], PACKED_MOTION))
+        out[:, 0:3] = position
+        out[:, 3:12] = (Rotation.from_rotvec(s[:, None] * phi).as_matrix() @ self.matrices[k]).reshape(-1, 9)
+        out[:, 12:15] = velocity
+        out[:, 15:18] = ds[:, None] * phi
+        out[:, 18:21] = acceleration
+        out[:, 21:24] = dds[:, None] * phi
+        return out
 
     def bounds(self) -> tuple[FloatArray, FloatArray]:
         """Smallest and largest x, y, z of the reference point along the path (m)."""
@@ -257,18 +342,34 @@ class Helix:
 
     def __call__(self, t: float) -> RigidMotion:
         """The reference at time ``t`` (s)."""
-        s, ds, dds = (float(v) for v in quintic((t - self.start) / self.duration))
-        ds, dds = ds / self.duration, dds / self.duration ** 2
+        return motion_at(self.sample(np.array([float(t)]))[0], float(t))
+
+    def sample(self, times: ArrayLike) -> FloatArray:
+        """The reference at each of ``times`` (K,), packed (K, 24) (:func:`motion_at` reads a row).
+
+        Parameters
+        ----------
+        times : array_like
+            (K,) s.
+
+        Returns
+        -------
+        ndarray
+        """
+        times = np.asarray(times, dtype=float)
+        s, ds, dds = quintic((times - self.start) / self.duration)
+        ds, dds = ds / self.duration, dds / squared(self.duration)
         sweep = 2.0 * np.pi * self.turns
         theta, rate, angular = self.phase + sweep * s, sweep * ds, sweep * dds
         c, n = np.cos(theta), np.sin(theta)
         r = self.radius
-        position = np.asarray(self.center, dtype=float) + np.array([r * c, r * n, self.rise * s])
-        velocity = np.array([-r * n * rate, r * c * rate, self.rise * ds])
-        acceleration = np.array([-r * (c * rate ** 2 + n * angular), r * (c * angular - n * rate ** 2),
-                                 self.rise * dds])
-        zero = np.zeros(3)
-        return RigidMotion(float(t), position, self.rotation, velocity, zero, acceleration, zero)
+        out = np.zeros((times.shape[0], PACKED_MOTION))
+        out[:, 0:3] = np.asarray(self.center, dtype=float) + np.stack([r * c, r * n, self.rise * s], axis=-1)
+        out[:, 3:12] = np.asarray(self.rotation, dtype=float).reshape(9)
+        out[:, 12:15] = np.stack([-r * n * rate, r * c * rate, self.rise * ds], axis=-1)
+        out[:, 18:21] = np.stack([-r * (c * squared(rate) + n * angular), r * (c * angular - n * squared(rate)),
+                                  self.rise * dds], axis=-1)
+        return out
 
     def bounds(self) -> tuple[FloatArray, FloatArray]:
         """A box holding the path (m): the axis +- radius, the heights swept."""

@@ -40,10 +40,10 @@ from typing import Any
 
 import numpy as np
 
-from taut.allocation import AllocationResult, Status
+from taut.allocation import AllocationProblem, AllocationResult, QuadraticTerm, Status
 from taut.allocation.nullspace import null_space_interval
 from taut.config import ScenarioConfig
-from taut.control import AllocationRequest
+from taut.control.controller import REQUEST_NOT_FINITE
 from taut.errors import DivergenceError, RankDeficientError
 from taut.jit import kernel
 from taut.sim.integrators import integrate_reference
@@ -51,9 +51,10 @@ from taut.sim.log import LogWriter, SimulationLog
 from taut.sim.plant import Plant, SpatialPlant
 from taut.sim.scenario import Scenario, build_scenario
 from taut.sim.summary import RunSummary
+from taut.sim.ticks import TickLog, TickRow
 from taut.typing import FloatArray
 
-__all__ = ["SINGULAR", "RunResult", "Scenario", "TickOutcome", "build_scenario", "run_closed_loop"]
+__all__ = ["SINGULAR", "RunResult", "Scenario", "build_scenario", "run_closed_loop"]
 
 
 #: Status string of a tick whose W was rank deficient (no allocation problem exists).
@@ -95,70 +96,144 @@ class RunResult:
         return self.message == INTERRUPTED
 
 
-@dataclass(frozen=True)
-class TickOutcome:
-    """Tensions of one tick and what produced them.
+class _Allocation:
+    """The allocation stage: the packed request of a tick's row to its tensions and figures, in the row.
 
-    Parameters
-    ----------
-    request : AllocationRequest
-        What the controller asked for.
-    tensions : ndarray
-        (n,) the tensions applied, N.
-    status : str
-        The allocation's status, or ``"singular"`` at a rank-deficient pose
-        (least-squares tensions clipped to the bounds).
-    solve_time : float
-        The back-end call, s.
-    allocation_time : float
-        The whole allocation of the tick (problem, solve, checks, fallback), s.
-    wrench_residual : float
-        ``||W T - w||_inf``, N or N m.
-    m_interval : tuple of float
-        ``(m_lo, m_hi)`` of the null-space variable for r = 1, N (NaN otherwise).
-    m : float
-        The chosen m, N (NaN when r != 1).
+    ``allocation_time`` covers all of it (problem, solve, checks, fallback); a
+    rank-deficient W (a singular pose) gets the min-norm least-squares tensions
+    clipped to the bounds, flagged ``singular``.
     """
 
-    request: AllocationRequest
-    tensions: FloatArray
-    status: str
-    solve_time: float
-    allocation_time: float
-    wrench_residual: float
-    m_interval: tuple[float, float]
-    m: float
+    def __init__(self, scenario: Scenario, row: TickRow) -> None:
+        self.allocator = scenario.allocator
+        self.t_min, self.t_max = scenario.t_min, scenario.t_max
+        self.row = row
+        self.views = row.views
+
+    def __call__(self) -> str:
+        """Allocate the row's request; the status."""
+        start = time.perf_counter()
+        views = self.views
+        W, w = views["W"], views["w"]
+        terms = (QuadraticTerm(views["term_a"], float(views["term_b"][0]), float(views["rho"][0])),) \
+            if views["has_term"][0] else ()
+        try:
+            problem = AllocationProblem(W=W, w=w, t_min=self.t_min, t_max=self.t_max, terms=terms)
+        except RankDeficientError:
+            # No allocation problem exists at a singular pose: take the min-norm least-squares tensions
+            # within the bounds and flag the tick.
+            with np.errstate(over="ignore", invalid="ignore"):
+                tensions = np.clip(np.linalg.lstsq(W, w, rcond=None)[0], self.t_min, self.t_max)
+            if not np.all(np.isfinite(tensions)):
+                raise DivergenceError(f"the least-squares tensions of a singular pose are not finite (|w| up to "
+                                      f"{np.max(np.abs(w)):.3g})") from None
+            residual = float(np.max(np.abs(W @ tensions - w)))
+            self.row.set_outcome(tensions, 0.0, time.perf_counter() - start, residual, None, None)
+            return SINGULAR
+        result: AllocationResult = self.allocator.solve(problem)
+        interval = result.info.get("m_interval")
+        m = result.info.get("m")
+        if problem.redundancy == 1 and interval is None:
+            space = null_space_interval(problem.W, problem.w, problem.t_min, problem.t_max)
+            interval = (space.m_lo, space.m_hi)
+            m = float(space.direction @ (result.tensions - space.t_particular))
+        self.row.set_outcome(result.tensions, float(result.solve_time), time.perf_counter() - start,
+                             float(result.wrench_residual), interval, m)
+        return str(Status(result.status).value)
 
 
-def _allocate(scenario: Scenario, request: AllocationRequest) -> TickOutcome:
-    """Tensions for one tick; ``allocation_time`` covers all of it (problem, solve, checks, fallback)."""
-    start = time.perf_counter()
-    nan_pair = (math.nan, math.nan)
-    try:
-        problem = request.problem(scenario.t_min, scenario.t_max)
-    except RankDeficientError:
-        # No allocation problem exists at a singular pose: take the min-norm
-        # least-squares tensions within the bounds and flag the tick.
-        with np.errstate(over="ignore", invalid="ignore"):
-            tensions = np.clip(np.linalg.lstsq(request.W, request.w, rcond=None)[0], scenario.t_min,
-                               scenario.t_max)
-        if not np.all(np.isfinite(tensions)):
-            raise DivergenceError(f"the least-squares tensions of a singular pose are not finite (|w| up to "
-                                  f"{np.max(np.abs(request.w)):.3g})") from None
-        residual = float(np.max(np.abs(request.W @ tensions - request.w)))
-        return TickOutcome(request, tensions, SINGULAR, 0.0, time.perf_counter() - start, residual,
-                           nan_pair, math.nan)
-    result: AllocationResult = scenario.allocator.solve(problem)
-    interval = result.info.get("m_interval")
-    m = result.info.get("m")
-    if problem.redundancy == 1 and interval is None:
-        space = null_space_interval(problem.W, problem.w, problem.t_min, problem.t_max)
-        interval = (space.m_lo, space.m_hi)
-        m = float(space.direction @ (result.tensions - space.t_particular))
-    return TickOutcome(request, np.asarray(result.tensions, float), str(Status(result.status).value),
-                       float(result.solve_time), time.perf_counter() - start, float(result.wrench_residual),
-                       tuple(interval) if interval is not None else nan_pair,
-                       float(m) if m is not None else math.nan)
+def _own(instance: object, method: str, compiled: str) -> Callable[..., Any] | None:
+    """``instance``'s bound ``compiled`` if the ``method`` it stands for is its class's own (neither
+    replaced on the instance nor overridden by a subclass that does not override ``compiled`` too)."""
+    kind = type(instance)
+    if method in vars(instance) or compiled in vars(instance) or not hasattr(kind, compiled):
+        return None
+    owner = next(cls for cls in kind.__mro__ if method in vars(cls))
+    compiled_owner = next(cls for cls in kind.__mro__ if compiled in vars(cls))
+    return getattr(instance, compiled) if owner is compiled_owner else None
+
+
+class _References:
+    """The reference stage: the trajectory's value at a tick, packed into its row.
+
+    A built-in trajectory is sampled at the ticks of a whole log chunk at once
+    (one vectorised call, the same values); any other is called at each tick.
+    """
+
+    def __init__(self, scenario: Scenario, row: TickRow, n_ticks: int, dt: float) -> None:
+        self.trajectory, self.record, self.row = scenario.trajectory, scenario.record, row
+        self.n_ticks, self.dt = n_ticks, dt
+        self.chunk = max(1, scenario.flush_every)
+        self.sampled = scenario.record.sample(self.trajectory, np.zeros(1)) is not None
+        self.block = np.zeros((0, row.reference.shape[0]))
+        self.first = 0
+
+    def __call__(self, k: int, t: float) -> Any:
+        """Pack the reference of tick ``k`` (time ``t``) into the row; the trajectory's value when it was
+        called for this tick, else None (the row holds it)."""
+        if not self.sampled:
+            value = self.trajectory(t)
+            self.record.pack(value, self.row.reference)
+            return value
+        i = k - self.first
+        if i >= self.block.shape[0]:
+            self.first, i = k, 0
+            self.block = self.record.sample(self.trajectory, np.arange(k, min(k + self.chunk, self.n_ticks)) * self.dt)
+        self.row.reference[...] = self.block[i]
+        return None
+
+
+def _request_stage(scenario: Scenario, row: TickRow) -> Callable[[FloatArray, Any, float], int]:
+    """The controller stage: ``stage(state, reference, t)`` writes the tick's request into the row and says
+    whether it is finite (0, else :data:`~taut.control.controller.REQUEST_NOT_FINITE`).
+
+    A built-in controller runs compiled on the row; any other (or one whose
+    ``request_for_state`` was replaced) is called and its request packed.
+    """
+    controller, record, layout = scenario.controller, scenario.record, scenario.request_layout
+    compiled = _own(controller, "request_for_state", "request_into")
+    if compiled is not None:
+        state, reference, request = row.state, row.reference, row.request
+        return lambda _state, _reference, _t: compiled(state, reference, request)
+
+    def python(state: FloatArray, reference: Any, t: float) -> int:
+        if reference is None:
+            reference = record.unpack(row.reference, t)
+        request = controller.request_for_state(state, reference)
+        layout.pack(request, row.request)
+        finite = np.isfinite(request.w).all() and np.isfinite(request.W).all()
+        return 0 if finite else REQUEST_NOT_FINITE
+
+    return python
+
+
+def _columns(scenario: Scenario, row: TickRow) -> Callable[[FloatArray, list[str]], dict[str, Any]]:
+    """The log's fields of a block of rows (:mod:`taut.sim.log` lists them), in the log's order."""
+    parts, layout, record, psi = row.parts, row.request_layout, scenario.record, scenario.psi_index
+    W0, w0, a0, b0, _, _, s0, k0, d0, p0, _ = layout.offsets
+    m, n = layout.rows, layout.cables
+
+    def columns(rows: FloatArray, status: list[str]) -> dict[str, Any]:
+        request = rows[:, parts["request"]]
+        outcome = rows[:, parts["outcome"]]
+        count = rows.shape[0]
+        return {"t": rows[:, 0].copy(), **record.columns(rows[:, parts["state"]], rows[:, parts["reference"]]),
+                "wrench": request[:, w0:a0].copy(), "sliding": request[:, s0:k0].copy(),
+                "gains": request[:, k0:d0].copy(), "disturbance_bound": request[:, d0:p0].copy(),
+                "tensions": rows[:, parts["tensions"]].copy(), "status": np.asarray(status),
+                "solve_time": outcome[:, 0].copy(), "allocation_time": outcome[:, 1].copy(),
+                "wrench_residual": outcome[:, 2].copy(), "m_interval": outcome[:, 3:5].copy(),
+                "m": outcome[:, 5].copy(),
+                "psi_b": rows[:, parts["state"].start + psi].copy() if psi is not None else np.full(count, math.nan),
+                "psi_target": request[:, p0].copy(), "alloc_W": request[:, W0:w0].reshape(count, m, n).copy(),
+                "alloc_w": request[:, w0:a0].copy(), "alloc_term_a": request[:, a0:b0].copy(),
+                "alloc_term_b": request[:, b0].copy()}
+
+    return columns
+
+
+def _row(scenario: Scenario) -> TickRow:
+    return TickRow(scenario.initial_state.shape[0], scenario.record.reference_size, scenario.request_layout)
 
 
 @kernel("f1 f1 f1 f1")
@@ -188,9 +263,14 @@ def _check_state(scenario: Scenario, t: float, state: FloatArray) -> None:
 def _advance_continuous(scenario: Scenario, plant: Plant | SpatialPlant, t: float, state: FloatArray,
                         dt: float) -> FloatArray:
     """One control period with the controller and allocator inside the ODE's right-hand side."""
+    row = _row(scenario)
+    allocate = _Allocation(scenario, row)
+
     def rhs(tau: float, y: FloatArray) -> FloatArray:
         request = scenario.controller.request_for_state(y, scenario.trajectory(tau))
-        return plant.derivative(tau, y, _allocate(scenario, request).tensions)
+        scenario.request_layout.pack(request, row.request)
+        allocate()
+        return plant.derivative(tau, y, row.tensions.copy())
 
     try:
         _, states = integrate_reference(rhs, (t, t + dt), state, t_eval=[t + dt], rtol=1e-9, atol=1e-11)
@@ -230,11 +310,15 @@ def run_closed_loop(config: ScenarioConfig | Scenario, out_dir: str | Path | Non
     n_ticks = round(scenario.duration * scenario.control_rate)
     summary = RunSummary(scenario.metadata)
     writer = LogWriter(out_dir, scenario.flush_every, scenario.metadata, on_chunk=summary.add)
+    row = _row(scenario)
+    ticks = TickLog(row, scenario.flush_every, _columns(scenario, row), writer)
+    references = _References(scenario, row, n_ticks, dt)
+    request = _request_stage(scenario, row)
+    allocate = _Allocation(scenario, row)
     state = scenario.initial_state.copy()
     scenario.allocator.reset()
     completed, message = False, ""
-    psi_index = scenario.psi_index
-    no_term = np.zeros(scenario.robot.n_cables)
+    continuous = scenario.integrator == "continuous"
     wall_start = time.perf_counter()
     try:
         for k in range(n_ticks):
@@ -242,31 +326,23 @@ def run_closed_loop(config: ScenarioConfig | Scenario, out_dir: str | Path | Non
                 message = INTERRUPTED
                 break
             t = k * dt
+            # the stages of a tick (taut.sim.ticks): the state the controller sees, the reference, the request,
+            # the allocation, the log, the plant's period
             _check_state(scenario, t, state)
-            reference = scenario.trajectory(t)
-            request = scenario.controller.request_for_state(state, reference)
-            if not (np.isfinite(request.w).all() and np.isfinite(request.W).all()):
+            row.row[0] = t
+            row.state[...] = state
+            reference = references(k, t)
+            if request(state, reference, t):
                 raise DivergenceError(f"diverged at t = {t:.4f} s: the requested wrench is not finite "
-                                 f"(|x| up to {np.max(np.abs(state[scenario.box])):.3g})")
-            outcome = _allocate(scenario, request)
-            writer.append(
-                t=t, **scenario.record(state, reference),
-                wrench=request.w, sliding=request.sliding, gains=request.gains,
-                disturbance_bound=request.disturbance_bound, tensions=outcome.tensions,
-                status=outcome.status, solve_time=outcome.solve_time, allocation_time=outcome.allocation_time,
-                wrench_residual=outcome.wrench_residual, m_interval=np.array(outcome.m_interval),
-                m=outcome.m, psi_b=state[psi_index] if psi_index is not None else math.nan,
-                psi_target=request.psi_target, alloc_W=request.W, alloc_w=request.w,
-                alloc_term_a=request.term_a if request.term_a is not None else no_term,
-                alloc_term_b=request.term_b,
-            )
-            if scenario.integrator == "continuous":
+                                      f"(|x| up to {np.max(np.abs(state[scenario.box])):.3g})")
+            ticks.commit(allocate())
+            if continuous:
                 state = _advance_continuous(scenario, plant, t, state, dt)
             else:
                 # The state and the tensions going in are finite and well-formed (checked above), so a
                 # ValueError from the plant here can only be a non-finite intermediate RK4 stage.
                 try:
-                    state = plant.advance(t, state, outcome.tensions, dt, scenario.substeps)
+                    state = plant.advance(t, state, row.tensions, dt, scenario.substeps)
                 except (FloatingPointError, ValueError) as error:
                     raise DivergenceError(f"diverged between t = {t:.4f} s and {t + dt:.4f} s: {error}") from None
             if progress is not None:
@@ -281,5 +357,6 @@ def run_closed_loop(config: ScenarioConfig | Scenario, out_dir: str | Path | Non
     finally:
         wall = time.perf_counter() - wall_start
         writer.metadata.update(completed=completed, stop_reason=message, wall_time_s=wall)
+        ticks.flush()
         log = writer.close()
     return RunResult(log, summary.result(log.metadata, wall_time=wall), completed, message)

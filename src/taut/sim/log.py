@@ -419,6 +419,27 @@ class LogWriter:
         if not self._n_buffered:
             return
         chunk = {key: np.asarray(values) for key, values in self._buffer.items()}
+        self._write(chunk)
+        self._buffer = {key: [] for key in self._buffer}
+        self._n_buffered = 0
+
+    def write_chunk(self, chunk: dict[str, NDArray[Any]]) -> None:
+        """Add a block of ticks at once (field -> array, one row per tick), after the ticks appended so far.
+
+        Parameters
+        ----------
+        chunk : dict of str to ndarray
+            Every field of the log, with as many rows each; it becomes one
+            chunk (and the writer keeps its arrays).
+        """
+        if self.closed:
+            raise RuntimeError("log writer is closed")
+        self.flush()
+        _ticks(chunk, Path("chunk"))
+        self._write(chunk)
+
+    def _write(self, chunk: dict[str, NDArray[Any]]) -> None:
+        """Written to a chunk file with a folder, kept without one."""
         self._track_columns(chunk)
         if self.folder is not None:
             parts = self.folder / PARTS_DIR
@@ -428,9 +449,7 @@ class LogWriter:
             self._chunk_files.append(path)
         else:
             self._chunks.append(chunk)
-        self._rows += self._n_buffered
-        self._buffer = {key: [] for key in self._buffer}
-        self._n_buffered = 0
+        self._rows += len(next(iter(chunk.values())))
         if self.on_chunk is not None:
             self.on_chunk(chunk)
 

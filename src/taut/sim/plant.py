@@ -4,6 +4,8 @@ period with the tensions held (RK4; on SO(3) for the spatial one)."""
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numpy.typing import ArrayLike
 
@@ -12,8 +14,11 @@ from taut.robots.robot import PlanarRobot
 from taut.robots.ship import ShipMotion, ShipState
 from taut.robots.spatial import RigidMotion, SpatialRobot
 from taut.robots.spatial_dynamics import Payload, PayloadSchedule, SpatialDynamics
+from taut.sim import plant_kernels
 from taut.sim.integrators import advance_rigid_body, advance_rk4
 from taut.typing import FloatArray
+
+_NO_SINUSOIDS = (np.zeros(0), np.zeros(0), np.zeros(0), np.zeros(0, dtype=np.int64))
 
 
 class Plant:
@@ -32,6 +37,10 @@ class Plant:
         self.ship = ShipMotion.still() if ship is None else ship
         # The last (ship, t, ship.state(t)): RK4 asks for the midpoint twice and a step's end is the next start.
         self._last_ship_state: tuple[ShipMotion, float, ShipState] | None = None
+        self._tables = (robot.routing.ends, robot.routing.end_geometry, robot._body_index, robot._body_mass,
+                        robot.mass_diagonal)
+        self._size = 2 * robot.mass_diagonal.shape[0]
+        self._frames = np.zeros((0, plant_kernels.FRAME_COLUMNS))
 
     def derivative(self, t: float, state: ArrayLike, tensions: ArrayLike) -> FloatArray:
         """Time derivative of ``state = [x, xdot]`` (m, rad, m/s, rad/s) under ``tensions`` (N).
@@ -76,8 +85,40 @@ class Plant:
         Returns
         -------
         ndarray
+
+        Raises
+        ------
+        ValueError
+            A bad period, substep count or shape, or a non-finite stage (naming what).
+        FloatingPointError
+            If the state stops being finite.
+
+        Notes
+        -----
+        One compiled call (:func:`taut.sim.plant_kernels.planar_period`), the
+        same arithmetic as :func:`~taut.sim.integrators.advance_rk4` on
+        :meth:`derivative` and the same state to the bit; a call it cannot take
+        (a bad argument, a stage that fails) goes that way, which raises the error.
         """
-        return advance_rk4(self.derivative, t, state, tensions, period, substeps)
+        ship = self.ship
+        robot = self.robot
+        if (type(state) is not np.ndarray or type(tensions) is not np.ndarray or state.dtype != np.float64
+                or tensions.dtype != np.float64 or state.shape != (self._size,)
+                or tensions.shape != (len(robot.cables),) or type(substeps) is not int or substeps < 1
+                or not 0.0 < period < math.inf):
+            return advance_rk4(self.derivative, t, state, tensions, period, substeps)
+        sinusoids = ship._sinusoids
+        frames = self._frames
+        if sinusoids is None:
+            sinusoids = _NO_SINUSOIDS
+            frames = np.array([robot._frame_motion(self.ship_state(tau))[:5]
+                               for tau in plant_kernels.stage_times(t, period, substeps)])
+        out = np.empty(self._size)
+        code = plant_kernels.planar_period(state, tensions, float(t), float(period), substeps, *sinusoids, frames,
+                                           *robot.gravity, *self._tables, out)
+        if code != plant_kernels.OK:
+            return advance_rk4(self.derivative, t, state, tensions, period, substeps)
+        return out
 
     def ship_state(self, t: float) -> ShipState:
         """``self.ship.state(t)``, remembered for the last ``t`` asked.

@@ -28,18 +28,20 @@ from taut.config import (
     check_length,
 )
 from taut.control import CableController, ShipMotionBounds, SinusoidTrajectory
+from taut.control.controller import RequestLayout
 from taut.control.settings import ControllerConfig
 from taut.control.tracking import PlanarModel, SpatialModel, TrackingController
 from taut.control.trajectory import CoordinateWaypoints, Helix, PoseWaypoints
 from taut.errors import ConfigError, RobotModelError
 from taut.robots.spatial import SPATIAL_COORDINATES
 from taut.sim.plant import Plant, SpatialPlant
+from taut.sim.records import PlanarRecord, Record, SpatialRecord
 from taut.typing import FloatArray
 
 if TYPE_CHECKING:
     from taut.allocation import Allocator
     from taut.robots import PlanarRobot, ShipMotion
-    from taut.robots.spatial import RigidMotion, SpatialRobot
+    from taut.robots.spatial import SpatialRobot
 
 
 #: A trajectory: time (s) -> the reference the controller tracks.
@@ -88,9 +90,9 @@ class Scenario:
         The coordinates of the state the box applies to.
     box_names : list of str
         Their names, for messages.
-    record : callable
-        ``record(state, reference)``: the per-tick log fields of the state and
-        the reference.
+    record : Record
+        What the log holds of the state and the reference, and how a reference
+        is packed into a tick's row (:mod:`taut.sim.records`).
     psi_index : int or None
         The state index of the paper's psi_b (None for other robots).
     transient : float
@@ -99,6 +101,8 @@ class Scenario:
         Ticks per log chunk.
     backend : str
         The allocator's back-end name.
+    request_layout : RequestLayout
+        The shape of the controller's requests, packed (rows of W, cables, states).
     metadata : dict
         The run description stored with its log.
     """
@@ -119,11 +123,12 @@ class Scenario:
     workspace_max: FloatArray
     box: slice
     box_names: list[str]
-    record: Callable[[FloatArray, Any], dict[str, Any]]
+    record: Record
     psi_index: int | None
     transient: float
     flush_every: int
     backend: str
+    request_layout: RequestLayout
     metadata: dict[str, Any] = field(default_factory=dict)
 
 
@@ -298,18 +303,14 @@ def _planar_scenario(config: ScenarioConfig, robot: PlanarRobot) -> Scenario:
     metadata = _metadata(config, robot_kind="planar", dof_names=robot.dof_names, dof_units=robot.dof_units,
                          cable_names=robot.cable_names, t_min=t_min, t_max=t_max, **law)
     names = robot.dof_names
-
-    def record(state: FloatArray, reference: tuple[FloatArray, FloatArray, FloatArray]) -> dict[str, Any]:
-        x_d, xdot_d, xddot_d = reference
-        return {"x": state[:n].copy(), "xdot": state[n:].copy(), "x_d": x_d, "xdot_d": xdot_d, "xddot_d": xddot_d}
-
+    layout = controller.layout if isinstance(controller, CableController) else RequestLayout(n, robot.n_cables, n)
     return Scenario(
         robot=robot, plant=Plant(robot, ship), trajectory=trajectory, controller=controller,
         allocator=_allocator(config, redundancy, t_min, t_max), initial_state=np.concatenate([x0, xdot0]),
         t_min=t_min, t_max=t_max, duration=s.duration, control_rate=s.control_rate, substeps=s.substeps,
-        integrator=s.integrator, workspace_min=low, workspace_max=high, box=slice(0, n), box_names=names, record=record,
-        psi_index=names.index("psi_b") if "psi_b" in names else None, transient=s.transient,
-        flush_every=s.log_flush_every, backend=config.allocation.backend, metadata=metadata)
+        integrator=s.integrator, workspace_min=low, workspace_max=high, box=slice(0, n), box_names=names,
+        record=PlanarRecord(n), psi_index=names.index("psi_b") if "psi_b" in names else None, transient=s.transient,
+        flush_every=s.log_flush_every, backend=config.allocation.backend, request_layout=layout, metadata=metadata)
 
 
 def _planar_trajectory(config: ScenarioConfig, n: int, names: list[str],
@@ -413,9 +414,9 @@ def _spatial_scenario(config: ScenarioConfig, robot: SpatialRobot) -> Scenario:
         allocator=_allocator(config, robot.n_cables - 6, t_min, t_max),
         initial_state=np.concatenate([position, quaternion, twist]), t_min=t_min, t_max=t_max,
         duration=s.duration, control_rate=s.control_rate, substeps=s.substeps, integrator=s.integrator,
-        workspace_min=low, workspace_max=high, box=slice(0, 3), box_names=box_names, record=_spatial_record,
+        workspace_min=low, workspace_max=high, box=slice(0, 3), box_names=box_names, record=SpatialRecord(),
         psi_index=None, transient=s.transient, flush_every=s.log_flush_every, backend=config.allocation.backend,
-        metadata=metadata)
+        request_layout=RequestLayout(6, robot.n_cables, 6), metadata=metadata)
 
 
 def _spatial_trajectory(config: ScenarioConfig, low: FloatArray, high: FloatArray) -> Trajectory:
@@ -435,19 +436,3 @@ def _spatial_trajectory(config: ScenarioConfig, low: FloatArray, high: FloatArra
     for label, corner in (("lowest", lowest), ("highest", highest)):
         _inside("trajectory.center", corner, low, high, names, f"the helix's {label} point along the axis")
     return helix
-
-
-def _spatial_record(state: FloatArray, reference: RigidMotion) -> dict[str, Any]:
-    rotation = Rotation.from_quat(state[3:7]).as_matrix()
-    # One scipy call for the three: the Euler angles of the pose and of the reference, the reference's
-    # quaternion and the error angle |log(R R_d^T)| (rotations and their product: valid to round-off).
-    rotations = Rotation.from_matrix(np.stack([rotation, reference.rotation, rotation @ reference.rotation.T]),
-                                     assume_valid=True)
-    euler = rotations.as_euler("XYZ")
-    error = np.empty(4)
-    error[:3] = state[:3] - reference.position
-    error[3] = rotations.magnitude()[2]
-    return {"x": np.concatenate([state[:3], euler[0]]), "xdot": state[7:13].copy(),
-            "x_d": np.concatenate([reference.position, euler[1]]), "xdot_d": reference.twist,
-            "xddot_d": reference.twist_rate, "quaternion": state[3:7].copy(),
-            "quaternion_d": rotations.as_quat()[1], "tracking_error": error}
