@@ -35,32 +35,78 @@ from collections.abc import Mapping
 from typing import Any, Literal
 
 import numpy as np
+from numpy.typing import ArrayLike
 from pydantic import Field, field_validator
 
-from taut.allocation import feasibility, kernels
+from taut.allocation import feasibility, verify
 from taut.allocation.backends.base import DEFAULT_TIME_LIMIT, Backend
-from taut.allocation.certificate import RTOL_GAP, certificate
 from taut.allocation.fallback import least_squares_tensions
-from taut.allocation.problem import TWO_NORM, AllocationProblem, QPData
+from taut.allocation.kernels import OPTIMAL
+from taut.allocation.problem import (
+    OBJECTIVE_CODES,
+    TWO_NORM,
+    AllocationProblem,
+    QPData,
+    input_error,
+    is_constant_vector,
+    quadratic_terms,
+)
 from taut.allocation.registry import Capabilities, capabilities, make_backend, spec_of
-from taut.allocation.result import AllocationResult, BackendSolution, Status
-from taut.allocation.verify import RTOL_BOUND, RTOL_RESIDUAL, Check, check_tensions
+from taut.allocation.result import (
+    DETAIL_NOT_CERTIFIED,
+    DETAIL_RATE_LIMIT,
+    DETAIL_TIME_LIMIT,
+    AllocationResult,
+    BackendSolution,
+    Status,
+)
+from taut.allocation.tick import (
+    BOUND_RTOL,
+    BOUND_TOL,
+    CABLES,
+    CHECK,
+    HAVE_PREV,
+    INDEX,
+    MARGIN,
+    MAX_RATE,
+    METHOD_BOUND_RTOL,
+    NOT_FINITE,
+    NULL_INFO,
+    OBJECTIVE,
+    PASSED,
+    RATE_LIMITED,
+    RESIDUAL,
+    RESIDUAL_RTOL,
+    RESIDUAL_TOL,
+    ROWS,
+    STATUS,
+    TENSION_UNIT,
+    TERM_CAPACITY,
+    TERM_GIVEN,
+    VALUE,
+    VIOLATION,
+    M,
+    P,
+    finish_tick,
+    layout,
+    prepare_tick,
+)
+from taut.allocation.verify import RTOL_GAP, Check
 from taut.errors import BackendOptionError, ConfigError, UnknownBackendError, UnsupportedProblemError
 from taut.settings import SettingsTable, validate_table
 from taut.typing import FloatArray
 
+_FLOAT64 = np.dtype(np.float64)
+
+#: Markers of the array door's terms: none, or the one given as ``term_a, term_b, rho``; and its modes of
+#: :meth:`Allocator._tick` (checked, the one term given or none, the 2-norm, the number of terms).
+_NO_TERMS, _ONE_TERM = np.zeros((0, 0)), np.zeros((1, 0))
+_DOOR_TERM: tuple[bool, bool, str, float | None, int] = (True, True, TWO_NORM, None, 1)
+_DOOR_BARE: tuple[bool, bool, str, float | None, int] = (True, False, TWO_NORM, None, 0)
+_OPTIMAL = Status.OPTIMAL
+
 #: The project's default back-end (``Allocator()``, ``allocate()``, the packaged scenarios).
 DEFAULT_BACKEND = "daqp"
-
-#: ``AllocationResult.detail`` of a tick that is infeasible only within the rate-limited bounds.
-DETAIL_RATE_LIMIT = "rate limit"
-#: ``AllocationResult.detail`` of a back-end call that took longer than ``time_limit``.
-DETAIL_TIME_LIMIT = "time limit"
-#: ``AllocationResult.detail`` of a ``feasible`` answer whose claimed optimum the duality gap did not certify.
-DETAIL_NOT_CERTIFIED = "not certified"
-#: ``AllocationResult.detail`` of a ``feasible`` answer to a problem whose objective has no optimum (a margin
-#: that grows without limit: infinite bounds and a null-space direction that tightens every bounded cable).
-DETAIL_UNBOUNDED = "unbounded"
 
 #: What ``Allocator()`` and ``allocate()`` do when no feasible T exists: return the bounded
 #: least-squares tensions as ``relaxed`` (``"none"``: the same tensions, status ``infeasible``).
@@ -79,8 +125,8 @@ class AllocatorConfig(SettingsTable):
     options: dict[str, Any] = Field(default_factory=dict, description="the back-end's own options")
     fallback: Literal["none", "least-squares"] = Field(DEFAULT_FALLBACK, description="see DEFAULT_FALLBACK")
     max_rate: float | None = Field(None, gt=0.0, description="largest tension change per tick, N")
-    rtol_residual: float = Field(RTOL_RESIDUAL, gt=0.0, description="relative wrench residual tolerance")
-    rtol_bound: float = Field(RTOL_BOUND, gt=0.0, description="relative bound violation tolerance")
+    rtol_residual: float = Field(verify.RTOL_RESIDUAL, gt=0.0, description="relative wrench residual tolerance")
+    rtol_bound: float = Field(verify.RTOL_BOUND, gt=0.0, description="relative bound violation tolerance")
     rtol_gap: float = Field(RTOL_GAP, gt=0.0,
                             description="relative duality-gap tolerance certifying optima other than the 2-norm's")
     null_space_info: bool = Field(True, description="fill info['m_interval'] and info['m'] for r = 1")
@@ -135,7 +181,7 @@ class Allocator:
 
     def __init__(self, backend: str | Backend = DEFAULT_BACKEND, options: Mapping[str, Any] | None = None,
                  fallback: str = DEFAULT_FALLBACK, max_rate: float | None = None,
-                 rtol_residual: float = RTOL_RESIDUAL, rtol_bound: float = RTOL_BOUND,
+                 rtol_residual: float = verify.RTOL_RESIDUAL, rtol_bound: float = verify.RTOL_BOUND,
                  null_space_info: bool = True, time_limit: float = DEFAULT_TIME_LIMIT,
                  rtol_gap: float = RTOL_GAP) -> None:
         if isinstance(backend, str):
@@ -158,6 +204,8 @@ class Allocator:
             self._backend = backend
             self.capabilities = getattr(backend, "capabilities", Capabilities())
         self.backend_name: str = self._backend.name
+        self._workspaces: dict[tuple[int, int], _Workspace] = {}
+        self._last: _Workspace | None = None       # the workspace of the last tick: its previous tensions
         self.fallback = settings.fallback
         self.max_rate = settings.max_rate
         self.rtol_residual = settings.rtol_residual
@@ -166,9 +214,12 @@ class Allocator:
         self._optimizer = self.capabilities.optimizer
         self.null_space_info = settings.null_space_info
         self.time_limit = settings.time_limit
-        self._t_prev: FloatArray | None = None
         self._history_note = ""
         self._lock = threading.Lock()
+        self._compiled_tick = _compiled_tick(self._backend)
+        if self.capabilities.objectives != {TWO_NORM}:
+            # The certificates of the other objectives: their kernels loaded now, not on a tick.
+            import taut.allocation.certificate  # noqa: F401
         # The infeasibility LP and the least-squares fallback use scipy.optimize (about 0.5 s to import):
         # loaded with the allocator, so that no control tick pays for it, yet not by `from taut import ...`.
         import scipy.optimize  # noqa: F401
@@ -245,38 +296,68 @@ class Allocator:
     @property
     def previous_tensions(self) -> FloatArray | None:
         """A copy of the tensions of the last call (warm start, rate limit), or None."""
-        return None if self._t_prev is None else self._t_prev.copy()
+        last = self._last
+        return last.t_prev.copy() if last is not None and last.warm else None
+
+    @property
+    def max_rate(self) -> float | None:
+        """Largest change of any tension between two calls, N per tick (None: no rate limit)."""
+        return self._max_rate
+
+    @max_rate.setter
+    def max_rate(self, value: float | None) -> None:
+        self._max_rate = value
+        self._write_settings()
+
+    @property
+    def rtol_residual(self) -> float:
+        """Relative tolerance of the wrench residual (:mod:`taut.allocation.verify`)."""
+        return self._rtol_residual
+
+    @rtol_residual.setter
+    def rtol_residual(self, value: float) -> None:
+        self._rtol_residual = value
+        self._write_settings()
+
+    @property
+    def rtol_bound(self) -> float:
+        """Relative tolerance of the bound violation (:mod:`taut.allocation.verify`)."""
+        return self._rtol_bound
+
+    @rtol_bound.setter
+    def rtol_bound(self, value: float) -> None:
+        self._rtol_bound = value
+        self._write_settings()
+
+    @property
+    def null_space_info(self) -> bool:
+        """Whether r = 1 results carry ``info["m_interval"]`` and ``info["m"]``."""
+        return self._null_space_info
+
+    @null_space_info.setter
+    def null_space_info(self, value: bool) -> None:
+        self._null_space_info = value
+        self._write_settings()
+
+    def _write_settings(self, *workspaces: _Workspace) -> None:
+        """The settings the kernels read, into the given workspaces (all of them without any)."""
+        for workspace in workspaces or tuple(self._workspaces.values()):
+            flat = workspace.flat
+            rate = getattr(self, "_max_rate", None)
+            flat[MAX_RATE] = math.inf if rate is None else rate
+            flat[RESIDUAL_RTOL] = getattr(self, "_rtol_residual", verify.RTOL_RESIDUAL)
+            flat[BOUND_RTOL] = getattr(self, "_rtol_bound", verify.RTOL_BOUND)
+            flat[NULL_INFO] = 1.0 if getattr(self, "_null_space_info", True) else 0.0
+            flat[METHOD_BOUND_RTOL] = getattr(self._backend, "bound_rtol", verify.RTOL_BOUND)
 
     def reset(self) -> None:
         """Forget the previous tensions and the back-end's warm-start state."""
         with self._lock:
-            self._t_prev = None
+            for workspace in self._workspaces.values():
+                workspace.flat[HAVE_PREV] = 0.0
+                workspace.warm = False
             self._history_note = ""
             self._backend.reset()
-
-    def _bounds(self, problem: AllocationProblem) -> tuple[FloatArray, FloatArray, FloatArray | None]:
-        """Rate-limited bounds and warm start (the problem's own bounds without history)."""
-        t_prev = self._t_prev
-        if t_prev is None:
-            return problem.t_min, problem.t_max, None
-        if t_prev.shape != (problem.n,):
-            # A new cable count: the previous tensions belong to another robot or cable set.
-            self._history_note = (f"previous tensions were for {t_prev.shape[0]} cables, this problem has "
-                                  f"{problem.n}: warm start and rate limit restart from here")
-            self._t_prev = None
-            return problem.t_min, problem.t_max, None
-        if self.max_rate is None:
-            return problem.t_min, problem.t_max, t_prev
-        t_lo = np.maximum(problem.t_min, t_prev - self.max_rate)
-        t_hi = np.minimum(problem.t_max, t_prev + self.max_rate)
-        clash = t_lo > t_hi
-        if clash.any():
-            # Only when T_prev was outside [t_min, t_max] by more than max_rate (the
-            # bounds changed between ticks): the physical bound nearest to T_prev wins.
-            nearest = np.clip(t_prev, problem.t_min, problem.t_max)
-            t_lo = np.where(clash, nearest, t_lo)
-            t_hi = np.where(clash, nearest, t_hi)
-        return t_lo, t_hi, t_prev
 
     def solve(self, problem: AllocationProblem) -> AllocationResult:
         """Allocate tensions for ``problem``; never raises for a valid problem.
@@ -306,22 +387,190 @@ class Allocator:
             raise TypeError(f"solve needs an AllocationProblem, got {type(problem).__name__}")
         if not self.capabilities.takes(problem):
             self.require(problem.redundancy, "problem", problem.objective, problem.bounded)
+        terms = problem.packed_terms
         with self._lock:
-            return self._solve(problem)
+            workspace = self._workspace(problem.m, problem.n, terms.shape[0])
+            workspace.costs(problem.weights, problem.t_ref)
+            workspace.qr[...] = problem.qr
+            writable = workspace.writable
+            return self._tick(workspace, problem.W, problem.w, writable(problem.t_min), writable(problem.t_max),
+                              terms, workspace.zeros, 0.0, 0.0,
+                              (False, False, problem.objective, problem.p, terms.shape[0]))
 
-    def _solve(self, problem: AllocationProblem) -> AllocationResult:
-        t_prev = self._t_prev
-        if self.max_rate is None and (t_prev is None or t_prev.shape[0] == problem.n):
-            t_lo, t_hi, t_warm = problem.t_min, problem.t_max, t_prev   # no rate limit: nothing to compute
-        else:
-            t_lo, t_hi, t_warm = self._bounds(problem)
-        qp = problem.qp(t_lo, t_hi, t_warm)
+    def solve_arrays(self, W: FloatArray, w: FloatArray, t_min: ArrayLike = 0.0, t_max: ArrayLike = math.inf,
+                     term_a: ArrayLike | None = None, term_b: ArrayLike | None = None, rho: ArrayLike = 1.0,
+                     weights: ArrayLike | None = None, t_ref: ArrayLike | None = None) -> AllocationResult:
+        """Allocate tensions for the problem of these arrays: :meth:`solve` without building the problem first.
+
+        The door for a control loop (as qpsolvers' ``solve_qp`` beside
+        ``solve_problem``): the same checks, factorisation, method and
+        verification as ``solve(AllocationProblem(...))``, in one compiled call
+        before the back-end's solve and one after (one in all for the closed
+        form, :mod:`taut.allocation.tick`), and the same result.  The arrays
+        are read during the call only: a caller may refill its buffers for the
+        next tick.  Float64 numpy arrays (and floats for the scalars) take the
+        short way; anything else is converted and checked as
+        :class:`~taut.allocation.problem.AllocationProblem` does.
+
+        Parameters
+        ----------
+        W : (m, n) array
+            Structure matrix (wrench per unit tension of each cable).
+        w : (m,) array
+            Wrench, same frame (N, N m).
+        t_min, t_max : float or (n,) array
+            Tension bounds, N (``t_max`` may be inf).
+        term_a : (n,) or (q, n) array, optional
+            Rows of the quadratic terms ``1/2 rho (a . T - b)^2`` (e.g. the
+            psi_b row of the full structure matrix).
+        term_b : float or (q,) array, optional
+            Their targets (required with ``term_a``).
+        rho : float or (q,) array
+            Their weights, >= 0.
+        weights, t_ref : float or (n,) array, optional
+            Cost weights (> 0, default 1) and reference tensions (N, default 0).
+
+        Returns
+        -------
+        AllocationResult
+            As :meth:`solve`.
+
+        Raises
+        ------
+        ProblemError, ProblemTypeError, RankDeficientError
+            As :class:`~taut.allocation.problem.AllocationProblem` (bad input
+            names the argument).
+        UnsupportedProblemError
+            As :meth:`solve`.
+        """
+        if type(W) is np.ndarray and type(w) is np.ndarray and W.dtype is _FLOAT64 and w.dtype is _FLOAT64 \
+                and W.ndim == 2 and w.ndim == 1:
+            m, n = W.shape
+            if term_a is None:
+                terms = _NO_TERMS if term_b is None else None
+            elif type(term_a) is np.ndarray and term_a.dtype is _FLOAT64 and term_a.shape == (n,) \
+                    and type(term_b) is float and type(rho) is float:
+                terms = _ONE_TERM                    # the kernel takes [term_a, term_b, rho] as the one term
+            else:
+                terms = None
+            if terms is not None and w.shape[0] == m:
+                with self._lock:
+                    workspace = self._workspaces.get((m, n)) or self._workspace(m, n, 1)
+                    constants = workspace.constants
+                    lower = constants.get(t_min) if type(t_min) is float else None
+                    upper = constants.get(t_max) if type(t_max) is float else None
+                    if lower is None:
+                        lower = workspace.vector(t_min)
+                    if upper is None:
+                        upper = workspace.vector(t_max)
+                    if lower is not None and upper is not None and workspace.door and (
+                            (weights is None and t_ref is None and workspace.cost is None
+                             and workspace.reference is None) or workspace.costs(weights, t_ref)):
+                        if terms is _NO_TERMS:
+                            return self._tick(workspace, W, w, lower, upper, workspace.no_terms, workspace.zeros,
+                                              0.0, 0.0, _DOOR_BARE)
+                        return self._tick(workspace, W, w, lower, upper, workspace.no_terms,
+                                          term_a, term_b, rho, _DOOR_TERM)  # type: ignore[arg-type]
+        return self.solve(AllocationProblem(W, w, t_min, t_max, weights, t_ref, terms=quadratic_terms(term_a, term_b,
+                                                                                                      rho)))
+
+    def _workspace(self, m: int, n: int, terms: int) -> _Workspace:
+        """The workspace of shape (m, n) with room for ``terms`` quadratic terms, made (with the settings) if needed."""
+        old = self._workspaces.get((m, n))
+        if old is not None and old.capacity >= terms:
+            return old
+        workspace = self._workspaces[(m, n)] = _Workspace(m, n, max(terms, 1))
+        if old is not None:                     # more terms than before: the same tick's history, more room
+            workspace.t_prev[:] = old.t_prev
+            workspace.warm = old.warm
+            workspace.flat[HAVE_PREV] = old.flat[HAVE_PREV]
+            if self._last is old:
+                self._last = workspace
+        self._write_settings(workspace)
+        capabilities = self.capabilities
+        # The array door's short way takes what the back-end takes without a look at the values.
+        workspace.door = (0 < m <= n and capabilities.supports_redundancy(n - m)
+                          and TWO_NORM in capabilities.objectives and not capabilities.bounded)
+        return workspace
+
+    def _tick(self, workspace: _Workspace, W: FloatArray, w: FloatArray, t_min: FloatArray, t_max: FloatArray,
+              terms: FloatArray, term_a: FloatArray, term_b: float, rho: float,
+              mode: tuple[bool, bool, str, float | None, int]) -> AllocationResult:
+        """One tick (:mod:`taut.allocation.tick`) on the workspace's weights and reference.
+
+        ``mode`` is ``(check, one term given, objective, p, number of terms)``:
+        without ``check`` the workspace holds the problem's factorisation; with
+        one term given it is ``term_a, term_b, rho`` (the array door's) and
+        ``terms`` is not read.  The common case, a verified optimum, is written
+        out here; everything else goes through :meth:`_verified`.
+        """
+        flat = workspace.flat
+        if workspace is not self._last:
+            self._switch(workspace)
+        qp = workspace.qp
+        if mode != workspace.mode:
+            check, given, objective, p, count = workspace.mode = mode
+            flat[CHECK], flat[TERM_GIVEN] = check, given
+            flat[OBJECTIVE], flat[P] = OBJECTIVE_CODES[objective], p or 0.0
+            qp.objective, qp.p, qp.terms = objective, p, workspace.term_views[count]
+            workspace.compiled = self._compiled_tick is not None and workspace.closed_form and objective == TWO_NORM
+            workspace.fast = self._optimizer and objective == TWO_NORM
+        qp.W, qp.w = W, w
+        qp.t_warm = workspace.t_prev if workspace.warm else None
+        if workspace.compiled:
+            n, m = workspace.n, workspace.m
+            final, y, z = np.empty(n), np.empty(m), np.empty(n)
+            start = time.perf_counter()
+            code = self._compiled_tick(W, w, t_min, t_max, terms, term_a, term_b, rho, flat, final, y, z)
+            solve_time = time.perf_counter() - start
+            if code < 0:
+                raise input_error(-code, int(flat[INDEX]), float(flat[VALUE]), t_min, t_max)
+            if code == PASSED and flat[STATUS] == OPTIMAL and self._optimizer and solve_time <= self.time_limit:
+                solution = self._backend.claim(n - m, flat, final, y, z)   # type: ignore[attr-defined]
+                return self._result(workspace, final, _OPTIMAL, solve_time, self.backend_name, solution.message,
+                                    solution)
+            qp._H = qp._f = None                # not formed by a compiled method's tick
+            solution = self._backend.claim(n - m, flat, workspace.work[3].copy(), y, z)  # type: ignore[attr-defined]
+            return self._verified(workspace, qp, solution, solve_time)
+        code = prepare_tick(W, w, t_min, t_max, terms, term_a, term_b, rho, flat)
+        if code:
+            raise input_error(code, int(flat[INDEX]), float(flat[VALUE]), t_min, t_max)
+        if qp._H is None:
+            qp._H, qp._f = workspace.H, workspace.f
         start = time.perf_counter()
         try:
             solution = self._backend.solve(qp)
         except Exception as error:
             solution = BackendSolution(None, Status.FAILED, f"back-end raised {type(error).__name__}: {error}")
         solve_time = time.perf_counter() - start
+        if solution.status is _OPTIMAL and workspace.fast and solve_time <= self.time_limit:
+            tensions = solution.tensions
+            try:
+                # A back-end's tensions are its answer to this call: checked (and clipped) in place.
+                passed = tensions is not None and finish_tick(tensions, tensions, flat) == PASSED
+            except TypeError:                   # not a writable float64 vector: the general way
+                passed = False
+            if passed:
+                return self._result(workspace, tensions, _OPTIMAL, solve_time,  # type: ignore[arg-type]
+                                    self.backend_name, solution.message, solution)
+        return self._verified(workspace, qp, solution, solve_time)
+
+    def _switch(self, workspace: _Workspace) -> None:
+        """Carry the previous tensions over to the workspace of another shape (the same cables), or restart."""
+        last = self._last
+        self._last = workspace
+        workspace.warm = last is not None and last.warm and last.n == workspace.n
+        if workspace.warm:
+            workspace.t_prev[:] = last.t_prev  # type: ignore[union-attr]
+        elif last is not None and last.warm:
+            # A new cable count: the previous tensions belong to another robot or cable set.
+            self._history_note = (f"previous tensions were for {last.n} cables, this problem has {workspace.n}: "
+                                  f"warm start and rate limit restart from here")
+        workspace.flat[HAVE_PREV] = 1.0 if workspace.warm else 0.0
+
+    def _verified(self, workspace: _Workspace, qp: QPData, solution: BackendSolution,
+                  solve_time: float) -> AllocationResult:
+        """The back-end's answer checked (module docstring, steps 2-5)."""
         late = solve_time > self.time_limit
         if late:
             solution = BackendSolution(solution.tensions, Status.FAILED,
@@ -330,48 +579,57 @@ class Allocator:
         tensions = solution.tensions
         check = None
         if tensions is not None:
-            tensions = np.asarray(tensions, dtype=float)
-            residual_unit, bound_unit = problem.tolerance_units
-            residual_tol, bound_tol = self.rtol_residual * residual_unit, self.rtol_bound * bound_unit
-            if tensions.ndim == 1 and tensions.shape[0] == problem.n:
-                # The check refuses non-finite tensions too (an infinite residual).
-                residual, violation, margin, passed = kernels.check_tensions(qp.W, qp.w, t_lo, t_hi, tensions,
-                                                                             residual_tol, bound_tol)
-            if tensions.ndim != 1 or tensions.shape[0] != problem.n or residual == math.inf:
+            if type(tensions) is not np.ndarray or tensions.dtype is not _FLOAT64:
+                tensions = np.asarray(tensions, dtype=float)
+            code = NOT_FINITE
+            if tensions.ndim == 1 and tensions.shape[0] == qp.n:
+                # A back-end's tensions are its answer to this call: checked (and clipped) in place.
+                final = tensions if tensions.flags.writeable else tensions.copy()
+                code = self._finish(workspace, qp, tensions, final)
+            if code == NOT_FINITE:
                 solution.message += f" [tensions of shape {tensions.shape} or non-finite rejected]"
                 tensions = None
             else:
-                if passed and violation > 0.0:
-                    # Within tolerance but outside a bound (solver round-off): clip so that the
-                    # bounds and the rate limit hold exactly, and check the clipped tensions.
-                    tensions = np.clip(tensions, t_lo, t_hi)
-                    solution.tensions = tensions
-                    residual, violation, margin, passed = kernels.check_tensions(qp.W, qp.w, t_lo, t_hi, tensions,
-                                                                                 residual_tol, bound_tol)
-                if passed and solution.status is Status.OPTIMAL and self._optimizer \
-                        and problem.objective == TWO_NORM:
-                    self._t_prev = tensions.copy()  # the result's array is the caller's to edit
-                    return self._result(problem, qp, tensions, Status.OPTIMAL, residual, violation, margin,
-                                        solve_time, self.backend_name, solution.message, solution)
-                if passed and (solution.status is Status.OPTIMAL or solution.status is Status.FEASIBLE):
-                    status, detail, message = self._verdict(problem, qp, tensions, solution)
-                    self._t_prev = tensions.copy()
-                    result = self._result(problem, qp, tensions, status, residual, violation, margin, solve_time,
-                                          self.backend_name, message, solution)
+                solution.tensions = tensions = final
+                status = solution.status
+                if code == PASSED and status is Status.OPTIMAL and self._optimizer and qp.objective == TWO_NORM:
+                    return self._result(workspace, tensions, Status.OPTIMAL, solve_time, self.backend_name,
+                                        solution.message, solution)
+                if code == PASSED and (status is Status.OPTIMAL or status is Status.FEASIBLE):
+                    status, detail, message = self._verdict(workspace, qp, tensions, solution)
+                    result = self._result(workspace, tensions, status, solve_time, self.backend_name, message,
+                                          solution)
                     result.detail = detail
                     return result
-                check = Check(residual, violation, margin, residual_tol, bound_tol)
-        result = self._recover(problem, qp, solution, tensions, check, solve_time)
+                check = self._figures(workspace)
+        result = self._recover(workspace, qp, solution, tensions, check, solve_time)
         if late:
             # A late answer missed its deadline: failed, whatever its tensions are worth (the LP's
             # verdict on an infeasible problem stands).
             if result.status is Status.INACCURATE:
                 result.status = Status.FAILED
             result.detail = DETAIL_TIME_LIMIT
-        self._t_prev = result.tensions.copy()
         return result
 
-    def _verdict(self, problem: AllocationProblem, qp: QPData, tensions: FloatArray,
+    @staticmethod
+    def _finish(workspace: _Workspace, qp: QPData, tensions: FloatArray, final: FloatArray) -> int:
+        """Step 3 of the tick (:func:`taut.allocation.tick.finish_tick`) on ``tensions``, into ``final``."""
+        return finish_tick(tensions, final, workspace.flat)
+
+    @staticmethod
+    def _figures(workspace: _Workspace) -> Check:
+        """The verification's figures of the last :meth:`_finish` and their tolerances."""
+        flat = workspace.flat
+        return Check(float(flat[RESIDUAL]), float(flat[VIOLATION]), float(flat[MARGIN]), float(flat[RESIDUAL_TOL]),
+                     float(flat[BOUND_TOL]))
+
+    def _checked(self, workspace: _Workspace, qp: QPData, tensions: FloatArray) -> tuple[FloatArray, Check]:
+        """Finite tensions of a fallback checked like a back-end's (they are the next tick's previous ones)."""
+        final = np.empty(qp.n)
+        self._finish(workspace, qp, tensions, final)
+        return final, self._figures(workspace)
+
+    def _verdict(self, workspace: _Workspace, qp: QPData, tensions: FloatArray,
                  solution: BackendSolution) -> tuple[Status, str, str]:
         """``(status, detail, message)`` of tensions that passed the checks: optimal only when certified.
 
@@ -385,19 +643,21 @@ class Allocator:
             return Status.FEASIBLE, solution.detail, message
         if not self._optimizer:
             return Status.FEASIBLE, "", f"{message} (a method that does not optimise: feasible, not optimal)"
-        if problem.objective == TWO_NORM:
+        if qp.objective == TWO_NORM:
             return Status.OPTIMAL, "", message
         if solution.eq_multipliers is None:
             return Status.FEASIBLE, DETAIL_NOT_CERTIFIED, f"{message}; no multipliers to certify the optimum"
+        from taut.allocation.certificate import certificate  # loaded with the allocator if its back-end needs it
+
         proof = certificate(qp, tensions, solution.eq_multipliers, solution.bound_multipliers,
-                            problem.tolerance_units[1])
+                            float(workspace.flat[TENSION_UNIT]))
         if proof.passed(self.rtol_gap):
             return Status.OPTIMAL, "", f"{message}; {proof.describe()}"
         return Status.FEASIBLE, DETAIL_NOT_CERTIFIED, (f"{message}; optimum not certified: {proof.describe()} "
                                                        f"(rtol_gap {self.rtol_gap:g})")
 
-    def _recover(self, problem: AllocationProblem, qp: QPData, solution: BackendSolution,
-                 tensions: FloatArray | None, check: Check | None, solve_time: float) -> AllocationResult:
+    def _recover(self, workspace: _Workspace, qp: QPData, solution: BackendSolution, tensions: FloatArray | None,
+                 check: Check | None, solve_time: float) -> AllocationResult:
         """Status and tensions when the back-end's answer is not a verified optimum."""
         claim = solution.message or "(no message)"
         if check is not None and not check.passed:
@@ -410,9 +670,8 @@ class Allocator:
             verdict = feasibility.feasible_tensions(qp.W, qp.w, qp.t_lo, qp.t_hi)
         except Exception as error:
             best = least_squares_tensions(qp.W, qp.w, qp.t_lo, qp.t_hi)
-            return self._result(problem, qp, best.tensions, Status.FAILED,
-                                *self._check(problem, qp, best.tensions).figures,
-                                solve_time, f"{self.backend_name}+least-squares",
+            final, _ = self._checked(workspace, qp, best.tensions)
+            return self._result(workspace, final, Status.FAILED, solve_time, f"{self.backend_name}+least-squares",
                                 f"{reason}; the feasibility LP gave no verdict ({type(error).__name__}: {error}); "
                                 f"tensions from {best.message}", solution)
         if verdict.feasible:
@@ -420,16 +679,13 @@ class Allocator:
                 if check.bound_violation > 0.0:
                     # Bounds (slack, rating, rate limit) matter more to the plant than the last
                     # digits of the wrench: clip, and report the residual of the clipped tensions.
-                    tensions = np.clip(tensions, qp.t_lo, qp.t_hi)
+                    tensions, check = self._checked(workspace, qp, np.clip(tensions, qp.t_lo, qp.t_hi))
                     reason += "; tensions clipped to the bounds"
-                    check = self._check(problem, qp, tensions)
-                return self._result(problem, qp, tensions, Status.INACCURATE, *check.figures, solve_time,
-                                    self.backend_name, f"{reason}; the LP finds the problem feasible", solution)
+                return self._result(workspace, tensions, Status.INACCURATE, solve_time, self.backend_name,
+                                    f"{reason}; the LP finds the problem feasible", solution)
             assert verdict.tensions is not None  # a feasible verdict comes with its point
-            lp_tensions = np.clip(verdict.tensions, qp.t_lo, qp.t_hi)
-            return self._result(problem, qp, lp_tensions, Status.FAILED,
-                                *self._check(problem, qp, lp_tensions).figures,
-                                solve_time, self.backend_name,
+            final, _ = self._checked(workspace, qp, np.clip(verdict.tensions, qp.t_lo, qp.t_hi))
+            return self._result(workspace, final, Status.FAILED, solve_time, self.backend_name,
                                 f"{reason}; the LP finds the problem feasible: its feasible point "
                                 f"(not optimal) is returned", solution)
         best = least_squares_tensions(qp.W, qp.w, qp.t_lo, qp.t_hi)
@@ -438,31 +694,19 @@ class Allocator:
             status = Status.FAILED
         detail = ""
         why = f"infeasible (confirmed by LP: {verdict.message})"
-        if self._rate_limited(problem, qp) and feasibility.feasible_tensions(
-                qp.W, qp.w, problem.t_min, problem.t_max).feasible:
+        if workspace.flat[RATE_LIMITED] and feasibility.feasible_tensions(qp.W, qp.w, qp.t_min, qp.t_max).feasible:
             detail = DETAIL_RATE_LIMIT
             why = (f"infeasible only because of the rate limit (max_rate = {self.max_rate:g} N per tick around "
                    f"the previous tensions; the wrench is feasible within t_min/t_max, confirmed by LP)")
-        result = self._result(problem, qp, best.tensions, status,
-                              *self._check(problem, qp, best.tensions).figures, solve_time,
-                              f"{self.backend_name}+least-squares",
+        final, _ = self._checked(workspace, qp, best.tensions)
+        result = self._result(workspace, final, status, solve_time, f"{self.backend_name}+least-squares",
                               f"{reason}; {why}; tensions from {best.message}", solution)
         result.detail = detail
         return result
 
-    @staticmethod
-    def _rate_limited(problem: AllocationProblem, qp: QPData) -> bool:
-        """Whether the rate limit tightened any bound of this tick."""
-        return qp.t_lo is not problem.t_min and bool(
-            np.any(qp.t_lo > problem.t_min) or np.any(qp.t_hi < problem.t_max))
-
-    def _check(self, problem: AllocationProblem, qp: QPData, tensions: FloatArray) -> Check:
-        return check_tensions(qp.W, qp.w, qp.t_lo, qp.t_hi, tensions, problem.scale, self.rtol_residual,
-                              self.rtol_bound)
-
-    def _result(self, problem: AllocationProblem, qp: QPData, tensions: FloatArray, status: Status,
-                residual: float, violation: float, margin: float, solve_time: float, backend: str, message: str,
-                solution: BackendSolution) -> AllocationResult:
+    def _result(self, workspace: _Workspace, tensions: FloatArray, status: Status, solve_time: float, backend: str,
+                message: str, solution: BackendSolution) -> AllocationResult:
+        """The result of the tensions :meth:`_finish` checked last (its figures, objective and interval)."""
         info = solution.info  # the back-end's fresh dict for this call, extended in place
         own = tensions is solution.tensions
         if not own:
@@ -470,12 +714,147 @@ class Allocator:
         if self._history_note:
             message = f"{message}; {self._history_note}"
             self._history_note = ""
-        with_interval = self.null_space_info and problem.redundancy == 1
+        workspace.warm = True                   # finish_tick kept the tensions as the previous ones
+        residual, violation, margin, value, m_lo, m_hi, m = workspace.figures.tolist()
+        interval = None
+        if workspace.interval and self._null_space_info and ("m_interval" not in info or "m" not in info):
+            interval = (m_lo, m_hi, m)
         return AllocationResult._verified(
-            tensions, status, residual, violation, margin, None, solve_time, backend,
-            message, solution.iterations, solution.eq_multipliers if own else None,
-            solution.bound_multipliers if own else None, info, "", problem,
-            (qp.t_lo, qp.t_hi) if with_interval else None)
+            tensions, status, residual, violation, margin, value, solve_time, backend, message, solution.iterations,
+            solution.eq_multipliers if own else None, solution.bound_multipliers if own else None, info, "",
+            interval)
+
+
+def _compiled_tick(backend: Backend) -> Any:
+    """The back-end's whole tick as one compiled call (``tick``, with ``claim``), or None.
+
+    A method that is itself a kernel (the closed form) offers it; a subclass
+    that overrides the method's ``solve`` has its own solve called instead.
+    """
+    kind = type(backend)
+    owner = next((cls for cls in kind.__mro__ if "tick" in vars(cls)), None)
+    if owner is None or not callable(getattr(backend, "claim", None)) or getattr(kind, "solve", None) is not \
+            getattr(owner, "solve", None):
+        return None
+    return backend.tick  # type: ignore[attr-defined]
+
+
+class _Workspace:
+    """The arrays of one problem shape ``(m, n)``, reused from tick to tick (an allocator runs one at a time).
+
+    ``flat`` is the tick's workspace (:func:`taut.allocation.tick.layout`), the
+    other arrays views of it or vectors the array door passes.  A back-end
+    reads the :class:`QPData` ``qp`` during its call only (its arrays are this
+    workspace's, refilled next tick).
+    """
+
+    __slots__ = ("H", "capacity", "closed_form", "compiled", "constants", "cost", "door", "f", "fast", "figures",
+                 "flat", "interval", "m", "mode", "n", "no_terms", "qp", "qr", "reference", "t_prev", "t_ref",
+                 "term_views", "vector_shape", "warm", "weights", "work", "zeros")
+
+    def __init__(self, m: int, n: int, capacity: int) -> None:
+        self.m, self.n, self.capacity = m, n, capacity
+        _, _, vectors0, qr0, lower0, upper0, H0, f0, work0, prev0, terms0 = layout(m, n)
+        self.flat = flat = np.zeros(terms0 + capacity * (n + 2))
+        flat[ROWS], flat[CABLES], flat[TERM_CAPACITY] = m, n, capacity
+        t_min, t_max = flat[vectors0:vectors0 + n], flat[vectors0 + n:vectors0 + 2 * n]
+        self.weights, self.t_ref = flat[vectors0 + 2 * n:vectors0 + 3 * n], flat[vectors0 + 3 * n:qr0]
+        self.weights[:] = 1.0
+        self.cost = self.reference = None       # what weights and t_ref hold (None: the defaults)
+        self.qr = flat[qr0:lower0].reshape(n + 2, m)
+        self.H, self.f = flat[H0:f0].reshape(n, n), flat[f0:work0]
+        self.work, self.t_prev = flat[work0:prev0].reshape(4, n), flat[prev0:terms0]
+        self.term_views = [flat[terms0:terms0 + k * (n + 2)].reshape(k, n + 2) for k in range(capacity + 1)]
+        self.figures = flat[RESIDUAL:M + 1]     # residual, violation, margin, objective, m_lo, m_hi, m
+        # Writable vectors for the array door (numba passes a read-only array more slowly).
+        self.zeros = np.zeros(n)
+        self.constants: dict[float, FloatArray] = {}
+        self.no_terms = np.zeros((0, n + 2))
+        self.mode: tuple[Any, ...] = ()       # Allocator._tick's mode as written into flat
+        self.compiled = self.fast = False       # the mode's: the whole tick compiled; a verified optimum is final
+        self.warm = False                       # flat[HAVE_PREV] as a Python bool
+        self.door = False
+        self.interval = n - m == 1
+        self.closed_form = n - m <= 1
+        self.vector_shape = (n,)
+        qp = self.qp = QPData.__new__(QPData)
+        qp.m, qp.n, qp._qr, qp._H, qp._f = m, n, self.qr, None, None
+        qp.t_lo, qp.t_hi = flat[lower0 + m:lower0 + m + n], flat[upper0 + m:upper0 + m + n]
+        qp._lower_rows, qp._upper_rows = flat[lower0:upper0], flat[upper0:H0]
+        qp.t_min, qp.t_max, qp.weights, qp.t_ref = t_min, t_max, self.weights, self.t_ref
+
+    def terms(self, count: int) -> FloatArray:
+        """The workspace's quadratic terms of a tick with ``count`` of them, a (count, n + 2) view.
+
+        Parameters
+        ----------
+        count : int
+            At most the capacity.
+        """
+        return self.term_views[count]
+
+    def costs(self, weights: object, t_ref: object) -> bool:
+        """Put the cost weights and reference into the workspace; False for what needs the checking conversion.
+
+        None (or a problem's shared vector of 1 and 0) is the default, a float
+        every cable's value, a float64 (n,) array its values (copied every
+        tick: its owner may change it in place).
+
+        Parameters
+        ----------
+        weights, t_ref : object
+            As :meth:`Allocator.solve_arrays` takes them.
+        """
+        return self._cost(self.weights, "cost", weights, 1.0) and self._cost(self.t_ref, "reference", t_ref, 0.0)
+
+    def _cost(self, target: FloatArray, name: str, value: object, default: float) -> bool:
+        held = getattr(self, name)
+        if value is None or (type(value) is np.ndarray and not value.flags.writeable
+                             and is_constant_vector(value, default)):
+            if held is not None:
+                target[:] = default
+                setattr(self, name, None)
+            return True
+        if type(value) is float or (type(value) is np.ndarray and value.dtype is _FLOAT64
+                                    and value.shape == self.vector_shape):
+            target[:] = value
+            setattr(self, name, value)
+            return True
+        return False
+
+    def vector(self, value: object) -> FloatArray | None:
+        """A bound of the array door as the kernels take it, or None (the checking conversion).
+
+        Parameters
+        ----------
+        value : object
+            A float (a writable vector of it, kept for the next ticks) or a
+            float64 array of shape (n,) (itself).
+        """
+        if type(value) is float:
+            vector = self.constants.get(value)
+            if vector is None:
+                if len(self.constants) > 64:        # a controller varying a scalar bound every tick
+                    self.constants.clear()
+                vector = self.constants[value] = np.full(self.n, value)
+            return vector
+        if type(value) is np.ndarray and value.dtype is _FLOAT64 and value.shape == self.vector_shape:
+            return self.writable(value)
+        return None
+
+    def writable(self, vector: FloatArray) -> FloatArray:
+        """``vector``, or for a problem's shared read-only vector of one value this workspace's writable one.
+
+        Parameters
+        ----------
+        vector : (n,) array
+            A bound vector.
+        """
+        if vector.flags.writeable:
+            return vector
+        first = float(vector[0])
+        return self.vector(first) if is_constant_vector(vector, first) else vector  # type: ignore[return-value]
+
 
 
 def allocate(problem: AllocationProblem, backend: str | Backend = DEFAULT_BACKEND,
