@@ -1,15 +1,17 @@
-"""Where the time of one closed-loop tick goes: each part of ``run_closed_loop`` timed call by call.
+"""Where the time of one closed-loop tick goes: each stage of ``run_closed_loop`` timed call by call.
 
-The run is the ordinary one (:func:`taut.sim.closed_loop.run_closed_loop` on a packaged scenario); each part
-it calls is wrapped in a timer: the state check, the trajectory, the controller's request, the allocation
-(problem, solve, verification, LP and fallback), the log fields of the state, the log append, and the plant's
-advance over one period (RK4: four derivative calls).  "other" is the loop's own work (the finite checks of
-the request, the log's keyword arguments).  A short warm-up run goes first, so no figure holds an import.
+The run is the ordinary one (:func:`taut.sim.closed_loop.run_closed_loop` on a packaged scenario); each stage
+of its tick (:mod:`taut.sim.ticks`) is wrapped in a timer: the state check, the reference, the controller's
+request, the allocation (``Allocator.solve_arrays``, with the LP and the fallback of infeasible ticks), the log
+(the row's copy, and a chunk's conversion to the log's fields when the block is full), and the plant's period.
+"other" is the loop's own work (the row's time and state, the stop check, the loop itself).  A short run goes
+first, so no figure holds an import or a compile.
 
-Printed as one JSON line: per part the median µs per call and the mean µs per tick (the mean holds the
-transient's infeasible ticks, each confirmed by an LP), the wall and CPU time per tick, the real-time factor
-and the load average.  Compare two checkouts by running this script with ``PYTHONPATH=<checkout>/src``,
-alternating the two from round to round (docs/performance.md, "Closed loop").
+Printed as one JSON line: per stage the median µs per call and the mean µs per tick (the mean holds the
+transient's infeasible ticks, each confirmed by an LP, and the descheduling of a loaded machine), the wall and
+CPU time per tick, the real-time factor and the load average.  Compare two checkouts by running this script
+with ``PYTHONPATH=<checkout>/src``, alternating the two from round to round (docs/performance.md, "Closed
+loop"); it times the stages of this checkout's loop.
 
 Usage: ``python benchmarks/loop_budget.py [SCENARIO] [DURATION_S]`` (default ``crane-reduced 5``).
 """
@@ -27,8 +29,8 @@ import numpy as np
 
 import taut.sim.closed_loop as closed_loop
 from taut.config import load_config
-from taut.sim.log import LogWriter
 from taut.sim.scenario import build_scenario
+from taut.sim.ticks import TickLog
 
 
 def timed(times: dict[str, list[float]], label: str, function: Callable[..., Any]) -> Callable[..., Any]:
@@ -49,20 +51,22 @@ def main(name: str, duration: float) -> dict[str, Any]:
     closed_loop.run_closed_loop(build_scenario(load_config(name, {"simulation.duration": 0.05})))
     scenario = build_scenario(load_config(name, {"simulation.duration": duration}))
     times: dict[str, list[float]] = {}
-    scenario.controller.request_for_state = timed(times, "controller", scenario.controller.request_for_state)
     scenario.plant.advance = timed(times, "plant", scenario.plant.advance)  # type: ignore[method-assign]
-    scenario.trajectory = timed(times, "trajectory", scenario.trajectory)
-    scenario.record = timed(times, "record", scenario.record)
-    original = closed_loop._allocate, closed_loop._check_state, LogWriter.append
-    closed_loop._allocate = timed(times, "allocation", closed_loop._allocate)
+    original = (closed_loop._check_state, closed_loop._request_stage, closed_loop._References.__call__,
+                closed_loop._Allocation.__call__, TickLog.commit)
     closed_loop._check_state = timed(times, "check_state", closed_loop._check_state)
-    LogWriter.append = timed(times, "log_append", LogWriter.append)  # type: ignore[method-assign]
+    stage = closed_loop._request_stage
+    closed_loop._request_stage = lambda *args: timed(times, "controller", stage(*args))  # type: ignore[assignment]
+    closed_loop._References.__call__ = timed(times, "reference", closed_loop._References.__call__)  # type: ignore
+    closed_loop._Allocation.__call__ = timed(times, "allocation", closed_loop._Allocation.__call__)  # type: ignore
+    TickLog.commit = timed(times, "log", TickLog.commit)  # type: ignore[method-assign]
     try:
         wall, cpu = time.perf_counter(), time.process_time()
         result = closed_loop.run_closed_loop(scenario)
         wall, cpu = time.perf_counter() - wall, time.process_time() - cpu
     finally:
-        closed_loop._allocate, closed_loop._check_state, LogWriter.append = original
+        (closed_loop._check_state, closed_loop._request_stage, closed_loop._References.__call__,
+         closed_loop._Allocation.__call__, TickLog.commit) = original
     ticks = result.summary["n_ticks"]
     out: dict[str, Any] = {"scenario": name, "ticks": ticks, "tick_wall_us": wall / ticks * 1e6,
                            "tick_cpu_us": cpu / ticks * 1e6, "realtime_factor": duration / wall,

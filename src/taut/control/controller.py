@@ -43,7 +43,7 @@ from taut.control.disturbance import (
 )
 from taut.control.settings import ControllerConfig, per_state
 from taut.control.sliding_mode import SlidingModeLaw, sliding_mode_force
-from taut.jit import kernel
+from taut.jit import inner, kernel
 from taut.robots.gravity import G
 from taut.robots.planar_kernels import BAD_X, OK, pose_structure_matrix
 from taut.typing import FloatArray, IntArray
@@ -135,6 +135,41 @@ def request_offsets(rows: int, cables: int, states: int) -> tuple[int, int, int,
     bound0 = gains0 + rows
     target0 = bound0 + states
     return W0, w0, a0, b0, b0 + 1, b0 + 2, sliding0, gains0, bound0, target0, target0 + 1
+
+
+@inner
+def write_request(W: FloatArray, wrench: FloatArray, sliding: FloatArray, gains: FloatArray, bound: FloatArray,
+                  out: FloatArray) -> bool:
+    """A request without a soft term (``psi_target`` NaN) into the packed ``out``; whether W and w are finite.
+
+    Parameters
+    ----------
+    W : (m, n) array
+        Structure matrix rows.
+    wrench, sliding, gains : (m,) arrays
+        w (N, N m), s and k of the law (NaN where it has none).
+    bound : array
+        The disturbance bound (NaN where the law has none).
+    out : array
+        The packed request (:class:`RequestLayout`), overwritten.
+    """
+    m, n = W.shape
+    W0, w0, a0, b0, rho0, has0, s0, k0, d0, p0, _ = request_offsets(m, n, bound.shape[0])
+    finite = True
+    for i in range(m):
+        for j in range(n):
+            out[W0 + i * n + j] = W[i, j]
+            finite = finite and math.isfinite(W[i, j])
+        out[w0 + i] = wrench[i]
+        finite = finite and math.isfinite(wrench[i])
+        out[s0 + i] = sliding[i]
+        out[k0 + i] = gains[i]
+    for j in range(n):
+        out[a0 + j] = 0.0
+    out[b0], out[rho0], out[has0], out[p0] = 0.0, 0.0, 0.0, math.nan
+    for i in range(bound.shape[0]):
+        out[d0 + i] = bound[i]
+    return finite
 
 
 class RequestLayout:
@@ -462,15 +497,17 @@ class CableController:
         if state.shape != (2 * n,) or reference.shape != (3 * n,):
             raise ValueError(f"x, xdot, x_d, xdot_d and xddot_d must have {n} values each")
         packed = np.empty(self.layout.size)
-        self.request_into(state, reference, packed)
+        self.request_into(0.0, state, reference, packed)
         return self.layout.unpack(packed)
 
-    def request_into(self, state: FloatArray, reference: FloatArray, packed: FloatArray) -> int:
+    def request_into(self, t: float, state: FloatArray, reference: FloatArray, packed: FloatArray) -> int:
         """:meth:`request` of the plant state ``[x, xdot]`` and the packed reference ``[x_d, xdot_d, xddot_d]``
-        into the packed request ``packed`` (:attr:`layout`): one compiled call for the computed bound.
+        into the packed request ``packed`` (:attr:`layout`): one compiled call (the computed bound inside it).
 
         Parameters
         ----------
+        t : float
+            The tick's time, s (the law does not depend on it).
         state : (2 n_dof,) float array
             ``[x, xdot]``.
         reference : (3 n_dof,) float array

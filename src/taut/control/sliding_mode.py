@@ -102,7 +102,38 @@ def switching_gains(mass_matrix: FloatArray, disturbance_bound: FloatArray, eta:
     -------
     (n,) array in m/s^2 and rad/s^2.
     """
-    return np.abs(np.linalg.inv(mass_matrix)) @ disturbance_bound + eta
+    mass_matrix = np.asarray(mass_matrix, dtype=float)
+    out = np.empty(mass_matrix.shape[0])
+    switching_gains_into(mass_matrix, np.asarray(disturbance_bound, dtype=float), np.asarray(eta, dtype=float), out)
+    return out
+
+
+@kernel("f2 f1 f1 w1")
+def switching_gains_into(mass_matrix: FloatArray, disturbance_bound: FloatArray, eta: FloatArray,
+                         out: FloatArray) -> None:
+    """:func:`switching_gains` into ``out`` (n,).
+
+    ``M^-1`` is LAPACK's solve of ``M X = 1`` and the product BLAS's, as
+    numpy's ``inv`` and ``@`` compute them.
+
+    Parameters
+    ----------
+    mass_matrix : (n, n) array
+        M (kg, kg m^2).
+    disturbance_bound : (n,) array
+        Dbar (N, N m).
+    eta : (n,) array
+        Reaching margins (m/s^2, rad/s^2).
+    out : (n,) array
+        Overwritten (m/s^2 and rad/s^2).
+    """
+    n = mass_matrix.shape[0]
+    inverse = np.linalg.solve(np.ascontiguousarray(mass_matrix), np.eye(n))
+    # in C order, as numpy's inv returns it (LAPACK's solve gives Fortran order, whose product BLAS sums in
+    # another order)
+    gains = np.dot(np.ascontiguousarray(np.abs(inverse)), np.ascontiguousarray(disturbance_bound))
+    for i in range(n):
+        out[i] = gains[i] + eta[i]
 
 
 @dataclass(frozen=True)

@@ -26,8 +26,9 @@ and workspaces do not need the inertia.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -35,6 +36,7 @@ from numpy.typing import ArrayLike
 from scipy.spatial.transform import Rotation
 
 from taut.errors import RobotModelError
+from taut.jit import inner, kernel
 from taut.robots.gravity import SPATIAL_GRAVITY
 from taut.typing import FloatArray
 
@@ -442,6 +444,110 @@ def euler_xyz_motion(angles: ArrayLike, rates: ArrayLike,
     return Rotation.from_euler("XYZ", angles).as_matrix(), omega, omega_dot
 
 
+@inner
+def pose_cables(position: np.ndarray, rotation: np.ndarray, frame_anchors: np.ndarray,
+                platform_columns: np.ndarray, cable: np.ndarray, length: np.ndarray) -> tuple[np.ndarray, int]:
+    """The levers ``R b_i`` (3, n), and into ``cable`` and ``length`` the cable vectors ``a_i - p - R b_i``
+    (3, n) and their lengths (n,), at one pose; with the first cable shorter than :data:`MIN_CABLE_LENGTH`,
+    or -1.
+
+    Parameters
+    ----------
+    position : (3,) array
+        ``p``, m (base frame).
+    rotation : (3, 3) array
+        ``R``, base <- platform.
+    frame_anchors : (n, 3) array
+        ``a_i``, base frame, m.
+    platform_columns : (3, n) array
+        ``b_i`` as columns, platform frame, m.
+    cable, length : arrays
+        Overwritten.
+    """
+    # R b_i by BLAS, as numpy's R @ B^T: the same sums, to the bit
+    lever = np.dot(np.ascontiguousarray(rotation), np.ascontiguousarray(platform_columns))
+    short = -1
+    for i in range(frame_anchors.shape[0]):
+        for k in range(3):
+            cable[k, i] = frame_anchors[i, k] - position[k] - lever[k, i]
+        length[i] = math.sqrt(cable[0, i] * cable[0, i] + cable[1, i] * cable[1, i] + cable[2, i] * cable[2, i])
+        if short < 0 and not length[i] >= MIN_CABLE_LENGTH:
+            short = i
+    return lever, short
+
+
+@inner
+def pose_structure_matrix(position: np.ndarray, rotation: np.ndarray, frame_anchors: np.ndarray,
+                          platform_columns: np.ndarray, W: np.ndarray) -> int:
+    """``W`` (6, n) at one pose, column i ``[u_i; (R b_i) x u_i]`` (:meth:`SpatialRobot.structure_matrix`);
+    the first cable shorter than :data:`MIN_CABLE_LENGTH`, or -1.
+
+    Parameters
+    ----------
+    position, rotation, frame_anchors, platform_columns : arrays
+        As :func:`pose_cables`.
+    W : (6, n) array
+        Overwritten.
+    """
+    n = frame_anchors.shape[0]
+    cable, length = np.empty((3, n)), np.empty(n)
+    lever, short = pose_cables(position, rotation, frame_anchors, platform_columns, cable, length)
+    for i in range(n):
+        u0, u1, u2 = cable[0, i] / length[i], cable[1, i] / length[i], cable[2, i] / length[i]
+        W[0, i], W[1, i], W[2, i] = u0, u1, u2
+        W[3, i] = lever[1, i] * u2 - lever[2, i] * u1
+        W[4, i] = lever[2, i] * u0 - lever[0, i] * u2
+        W[5, i] = lever[0, i] * u1 - lever[1, i] * u0
+    return short
+
+
+@kernel("f2 f3 f2 f2 w3")
+def structure_matrices(positions: np.ndarray, rotations: np.ndarray, frame_anchors: np.ndarray,
+                       platform_columns: np.ndarray, W: np.ndarray) -> int:
+    """:func:`pose_structure_matrix` at K poses into ``W`` (K, 6, n); ``k n + i`` for the first pose k whose
+    cable i is too short, or -1.
+
+    Parameters
+    ----------
+    positions : (K, 3) array
+        m, base frame.
+    rotations : (K, 3, 3) array
+        Base <- platform.
+    frame_anchors, platform_columns : arrays
+        As :func:`pose_cables`.
+    W : (K, 6, n) array
+        Overwritten.
+    """
+    n = frame_anchors.shape[0]
+    for k in range(positions.shape[0]):
+        short = pose_structure_matrix(positions[k], rotations[k], frame_anchors, platform_columns, W[k])
+        if short >= 0:
+            return k * n + short
+    return -1
+
+
+@kernel("f2 f3 f2 f2 w2")
+def cable_lengths(positions: np.ndarray, rotations: np.ndarray, frame_anchors: np.ndarray,
+                  platform_columns: np.ndarray, length: np.ndarray) -> int:
+    """The cable lengths ``|a_i - p - R b_i|`` (m) at K poses into ``length`` (K, n); ``k n + i`` for the first
+    pose k whose cable i is too short, or -1.
+
+    Parameters
+    ----------
+    positions, rotations, frame_anchors, platform_columns : arrays
+        As :func:`structure_matrices`.
+    length : (K, n) array
+        Overwritten.
+    """
+    n = frame_anchors.shape[0]
+    cable = np.empty((3, n))
+    for k in range(positions.shape[0]):
+        short = pose_cables(positions[k], rotations[k], frame_anchors, platform_columns, cable, length[k])[1]
+        if short >= 0:
+            return k * n + short
+    return -1
+
+
 @dataclass(frozen=True, init=False, eq=False)
 class SpatialRobot:
     """A 6-DOF platform driven by n >= 6 straight cables from fixed frame anchors.
@@ -493,6 +599,8 @@ class SpatialRobot:
     gravity: FloatArray
     name: str
     cable_names: tuple[str, ...]
+    #: The platform anchors as columns (3, n), as the kernels take them.
+    _platform_columns: FloatArray = field(repr=False, compare=False)
 
     def __init__(self, frame_anchors: ArrayLike, platform_anchors: ArrayLike, mass: float,
                  center_of_mass: ArrayLike = (0.0, 0.0, 0.0), inertia: ArrayLike | None = None,
@@ -534,6 +642,9 @@ class SpatialRobot:
             "inertia": tensor, "t_min": lo, "t_max": hi, "gravity": g, "name": str(name), "cable_names": names}
         for key, item in fields.items():
             object.__setattr__(self, key, item)
+        columns = np.ascontiguousarray(platform.T)
+        columns.setflags(write=False)
+        object.__setattr__(self, "_platform_columns", columns)
 
     @property
     def n_cables(self) -> int:
@@ -557,21 +668,14 @@ class SpatialRobot:
         return self.n_cables - 6
 
     # ------------------------------------------------------------ kinematics
-    def _cables(self, position: FloatArray, rotation: FloatArray,
-                batch: bool) -> tuple[FloatArray, FloatArray, FloatArray]:
-        """``(lever R b_i, cable vector a_i - p - R b_i, length)`` as (K, 3, n), (K, 3, n), (K, n)."""
-        rotation = rotation.reshape(-1, 3, 3)
-        position = position.reshape(-1, 3)
-        lever = rotation @ self.platform_anchors.T
-        cable = self.frame_anchors.T - position[:, :, None] - lever
-        length = np.sqrt(np.einsum("kin,kin->kn", cable, cable))
-        short = length < MIN_CABLE_LENGTH
-        if short.any():
-            k, i = (int(v) for v in np.argwhere(short)[0])
-            where = f"pose {k}: " if batch else ""
-            raise RobotModelError(f"{where}cable {self.cable_names[i]!r} has length {length[k, i]:.3g} m: its "
-                                  "platform anchor sits on its frame anchor and its direction is undefined")
-        return lever, cable, length
+    def _cable_error(self, position: FloatArray, rotation: FloatArray, code: int, batch: bool) -> RobotModelError:
+        """The error of :func:`structure_matrices`' or :func:`cable_lengths`' ``code`` (a short cable)."""
+        k, i = divmod(code, self.n_cables)
+        length = np.empty((1, self.n_cables))
+        cable_lengths(position[k:k + 1], rotation[k:k + 1], self.frame_anchors, self._platform_columns, length)
+        where = f"pose {k}: " if batch else ""
+        return RobotModelError(f"{where}cable {self.cable_names[i]!r} has length {length[0, i]:.3g} m: its "
+                               "platform anchor sits on its frame anchor and its direction is undefined")
 
     @staticmethod
     def _pose(pose: Pose) -> Pose:
@@ -592,7 +696,11 @@ class SpatialRobot:
         ndarray
         """
         pose = self._pose(pose)
-        length = self._cables(pose.position, pose.rotation, pose.is_batch)[2]
+        position, rotation = pose.position.reshape(-1, 3), pose.rotation.reshape(-1, 3, 3)
+        length = np.empty((position.shape[0], self.n_cables))
+        code = cable_lengths(position, rotation, self.frame_anchors, self._platform_columns, length)
+        if code >= 0:
+            raise self._cable_error(position, rotation, code, pose.is_batch)
         return length if pose.is_batch else length[0]
 
     def structure_matrix(self, pose: Pose) -> FloatArray:
@@ -648,12 +756,11 @@ class SpatialRobot:
     def _structure_matrix(self, position: FloatArray, rotation: FloatArray, batch: bool = False) -> FloatArray:
         """:meth:`structure_matrix` (K, 6, n) of checked ``position`` (3,) or (K, 3) and ``rotation``
         (3, 3) or (K, 3, 3)."""
-        lever, cable, length = self._cables(position, rotation, batch)
-        W = np.empty((lever.shape[0], 6, self.n_cables))
-        unit = np.divide(cable, length[:, None, :], out=W[:, 0:3, :])
-        W[:, 3, :] = lever[:, 1] * unit[:, 2] - lever[:, 2] * unit[:, 1]
-        W[:, 4, :] = lever[:, 2] * unit[:, 0] - lever[:, 0] * unit[:, 2]
-        W[:, 5, :] = lever[:, 0] * unit[:, 1] - lever[:, 1] * unit[:, 0]
+        position, rotation = position.reshape(-1, 3), rotation.reshape(-1, 3, 3)
+        W = np.empty((position.shape[0], 6, self.n_cables))
+        code = structure_matrices(position, rotation, self.frame_anchors, self._platform_columns, W)
+        if code >= 0:
+            raise self._cable_error(position, rotation, code, batch)
         return W
 
     def anchor_points(self, pose: Pose) -> FloatArray:

@@ -190,6 +190,38 @@ def _inertia_times(rotation: np.ndarray, inertia: np.ndarray, vector: np.ndarray
     return _times(rotation, _times(inertia, _times_transposed(rotation, vector)))
 
 
+@kernel("f2 f f1 f2 w2")
+def spatial_inertia(rotation: np.ndarray, mass: float, center_of_mass: np.ndarray, inertia: np.ndarray,
+                    out: np.ndarray) -> None:
+    """``M(R)`` (module docstring) into ``out`` (6, 6): kg, kg m, kg m^2, base coordinates about ``P``.
+
+    Parameters
+    ----------
+    rotation : (3, 3) array
+        ``R``, base <- platform.
+    mass : float
+        kg.
+    center_of_mass : (3,) array
+        ``c``, platform frame, m.
+    inertia : (3, 3) array
+        ``I_G``, platform axes, kg m^2.
+    out : (6, 6) array
+        Overwritten.
+    """
+    R = np.ascontiguousarray(rotation)
+    # the products by BLAS, as numpy's @: the same sums, to the bit
+    r = np.dot(R, np.ascontiguousarray(center_of_mass))
+    cross = np.array([[0.0, -r[2], r[1]], [r[2], 0.0, -r[0]], [-r[1], r[0], 0.0]])
+    rotated = np.dot(np.dot(R, np.ascontiguousarray(inertia)), np.ascontiguousarray(R.T))
+    steiner = np.dot(mass * cross, cross)
+    for i in range(3):
+        for j in range(3):
+            out[i, j] = mass * (1.0 if i == j else 0.0)
+            out[i, 3 + j] = -mass * cross[i, j]
+            out[3 + i, j] = mass * cross[i, j]
+            out[3 + i, 3 + j] = rotated[i, j] - steiner[i, j]
+
+
 @kernel("f1 f2 f1 f f1 f2 f1 f1 f1 f1 w1")
 def bias_wrench(position: np.ndarray, rotation: np.ndarray, twist: np.ndarray, mass: float,
                 center_of_mass: np.ndarray, inertia: np.ndarray, gravity: np.ndarray, base_acceleration: np.ndarray,
@@ -341,7 +373,10 @@ class SpatialDynamics:
     def __init__(self, robot: SpatialRobot, mass_properties: MassProperties | None = None) -> None:
         self.robot = robot
         self.body = MassProperties.of(robot) if mass_properties is None else mass_properties
-        self._inertia_inverse = np.linalg.inv(self.body.inertia)
+        #: ``I_G^-1``, platform axes.
+        self.inertia_inverse = np.linalg.inv(self.body.inertia)
+        #: The body's mass (kg) and centre of mass (platform frame, m), as the kernels take them.
+        self.body_table = np.concatenate([[self.body.mass], self.body.center_of_mass])
 
     def with_body(self, mass_properties: MassProperties) -> SpatialDynamics:
         """The same robot moving another body (e.g. after picking a payload).
@@ -357,8 +392,20 @@ class SpatialDynamics:
         """
         return SpatialDynamics(self.robot, mass_properties)
 
-    def _base(self, base: RigidMotion | None) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
-        """``(g_base, a_base, Omega, Omega')`` in base coordinates."""
+    def base_terms(self, base: RigidMotion | None) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+        """``(g_base, a_base, Omega, Omega')`` in base coordinates (module docstring): what the base's motion
+        adds to the dynamics.
+
+        Parameters
+        ----------
+        base : RigidMotion or None
+            The base frame's motion in the inertial frame (None: fixed).
+
+        Returns
+        -------
+        tuple of four (3,) arrays
+            m/s^2, m/s^2, rad/s, rad/s^2.
+        """
         if base is None:
             return self.robot.gravity, _ZERO, _ZERO, _ZERO
         to_base = base.rotation.T
@@ -386,7 +433,7 @@ class SpatialDynamics:
         """
         out = np.empty(6)
         bias_wrench(np.asarray(position, float), np.asarray(rotation, float), np.asarray(twist, float),
-                    self.body.mass, self.body.center_of_mass, self.body.inertia, *self._base(base), out)
+                    self.body.mass, self.body.center_of_mass, self.body.inertia, *self.base_terms(base), out)
         return out
 
     def mass_matrix(self, rotation: ArrayLike) -> FloatArray:
@@ -401,15 +448,9 @@ class SpatialDynamics:
         -------
         ndarray
         """
-        rotation = np.asarray(rotation, dtype=float)
-        r = rotation @ self.body.center_of_mass
-        cross = np.array([[0.0, -r[2], r[1]], [r[2], 0.0, -r[0]], [-r[1], r[0], 0.0]])
-        m = self.body.mass
         matrix = np.empty((6, 6))
-        matrix[:3, :3] = m * np.eye(3)
-        matrix[:3, 3:] = -m * cross
-        matrix[3:, :3] = m * cross
-        matrix[3:, 3:] = rotation @ self.body.inertia @ rotation.T - m * cross @ cross
+        spatial_inertia(np.asarray(rotation, dtype=float), self.body.mass, self.body.center_of_mass,
+                        self.body.inertia, matrix)
         return matrix
 
     def accelerations(self, position: ArrayLike, rotation: ArrayLike, twist: ArrayLike, wrench: ArrayLike,
@@ -436,7 +477,7 @@ class SpatialDynamics:
         out = np.empty(6)
         forward_dynamics(np.asarray(position, float), np.asarray(rotation, float), np.asarray(twist, float),
                          np.asarray(wrench, float), self.body.mass, self.body.center_of_mass, self.body.inertia,
-                         self._inertia_inverse, *self._base(base), out)
+                         self.inertia_inverse, *self.base_terms(base), out)
         return out
 
     def wrench(self, position: ArrayLike, rotation: ArrayLike, twist: ArrayLike, acceleration: ArrayLike,
@@ -463,7 +504,7 @@ class SpatialDynamics:
         out = np.empty(6)
         inverse_dynamics(np.asarray(position, float), np.asarray(rotation, float), np.asarray(twist, float),
                          np.asarray(acceleration, float), self.body.mass, self.body.center_of_mass,
-                         self.body.inertia, *self._base(base), out)
+                         self.body.inertia, *self.base_terms(base), out)
         return out
 
     def cable_wrench(self, position: FloatArray, rotation: FloatArray, tensions: FloatArray) -> FloatArray:

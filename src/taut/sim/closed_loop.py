@@ -40,7 +40,7 @@ from typing import Any
 
 import numpy as np
 
-from taut.allocation import AllocationProblem, AllocationResult, QuadraticTerm, Status
+from taut.allocation import AllocationResult
 from taut.allocation.nullspace import null_space_interval
 from taut.config import ScenarioConfig
 from taut.control.controller import REQUEST_NOT_FINITE
@@ -109,16 +109,19 @@ class _Allocation:
         self.t_min, self.t_max = scenario.t_min, scenario.t_max
         self.row = row
         self.views = row.views
+        self.redundancy = row.request_layout.cables - row.request_layout.rows
 
     def __call__(self) -> str:
         """Allocate the row's request; the status."""
         start = time.perf_counter()
         views = self.views
         W, w = views["W"], views["w"]
-        terms = (QuadraticTerm(views["term_a"], float(views["term_b"][0]), float(views["rho"][0])),) \
-            if views["has_term"][0] else ()
         try:
-            problem = AllocationProblem(W=W, w=w, t_min=self.t_min, t_max=self.t_max, terms=terms)
+            if views["has_term"][0]:
+                result: AllocationResult = self.allocator.solve_arrays(
+                    W, w, self.t_min, self.t_max, views["term_a"], float(views["term_b"][0]), float(views["rho"][0]))
+            else:
+                result = self.allocator.solve_arrays(W, w, self.t_min, self.t_max)
         except RankDeficientError:
             # No allocation problem exists at a singular pose: take the min-norm least-squares tensions
             # within the bounds and flag the tick.
@@ -130,16 +133,16 @@ class _Allocation:
             residual = float(np.max(np.abs(W @ tensions - w)))
             self.row.set_outcome(tensions, 0.0, time.perf_counter() - start, residual, None, None)
             return SINGULAR
-        result: AllocationResult = self.allocator.solve(problem)
-        interval = result.info.get("m_interval")
-        m = result.info.get("m")
-        if problem.redundancy == 1 and interval is None:
-            space = null_space_interval(problem.W, problem.w, problem.t_min, problem.t_max)
+        info = result.info
+        interval = info.get("m_interval")
+        m = info.get("m")
+        if interval is None and self.redundancy == 1:
+            space = null_space_interval(W, w, self.t_min, self.t_max)
             interval = (space.m_lo, space.m_hi)
             m = float(space.direction @ (result.tensions - space.t_particular))
-        self.row.set_outcome(result.tensions, float(result.solve_time), time.perf_counter() - start,
-                             float(result.wrench_residual), interval, m)
-        return str(Status(result.status).value)
+        self.row.set_outcome(result.tensions, result.solve_time, time.perf_counter() - start, result.wrench_residual,
+                             interval, m)
+        return result.status.value
 
 
 def _own(instance: object, method: str, compiled: str) -> Callable[..., Any] | None:
@@ -194,7 +197,7 @@ def _request_stage(scenario: Scenario, row: TickRow) -> Callable[[FloatArray, An
     compiled = _own(controller, "request_for_state", "request_into")
     if compiled is not None:
         state, reference, request = row.state, row.reference, row.request
-        return lambda _state, _reference, _t: compiled(state, reference, request)
+        return lambda _state, _reference, t: compiled(t, state, reference, request)
 
     def python(state: FloatArray, reference: Any, t: float) -> int:
         if reference is None:

@@ -167,6 +167,7 @@ class SpatialPlant:
         self.schedule = PayloadSchedule(self.dynamics, payload)
         self._still = self.base.is_still
         self._last_base_state: tuple[float, RigidMotion] | None = None
+        self._still_tables: dict[tuple[int, int], FloatArray] = {}
 
     def base_state(self, t: float) -> RigidMotion | None:
         """``self.base.state(t)`` (None for a fixed base), remembered for the last ``t`` asked.
@@ -226,8 +227,26 @@ class SpatialPlant:
         Returns
         -------
         ndarray
+
+        Notes
+        -----
+        One compiled call (:func:`taut.sim.plant_kernels.spatial_period`), the
+        same arithmetic as :func:`~taut.sim.integrators.advance_rigid_body` on
+        the dynamics' accelerations and the same state to the bit; a call it
+        cannot take (a bad argument, a stage that fails) goes that way, which
+        raises the error.
         """
         dynamics = self.schedule.at(t)
+        if (type(state) is np.ndarray and type(tensions) is np.ndarray and state.dtype == np.float64
+                and tensions.dtype == np.float64 and state.shape == (13,) and tensions.shape == (self.robot.n_cables,)
+                and type(substeps) is int and substeps >= 1 and 0.0 < period < math.inf):
+            out = np.empty(13)
+            code = plant_kernels.spatial_period(state, tensions, float(t), float(period), substeps,
+                                                dynamics.body_table, dynamics.body.inertia, dynamics.inertia_inverse,
+                                                self._base_table(dynamics, t, period, substeps),
+                                                self.robot.frame_anchors, self.robot._platform_columns, out)
+            if code == plant_kernels.OK:
+                return out
         tensions = np.asarray(tensions, dtype=float)
 
         def acceleration(tau: float, position: FloatArray, rotation: FloatArray, twist: FloatArray) -> FloatArray:
@@ -235,3 +254,15 @@ class SpatialPlant:
             return dynamics.accelerations(position, rotation, twist, wrench, self.base_state(tau))
 
         return advance_rigid_body(acceleration, t, state, period, substeps)
+
+    def _base_table(self, dynamics: SpatialDynamics, t: float, period: float, substeps: int) -> FloatArray:
+        """The base's motion at the stages of a period (:func:`taut.sim.plant_kernels.stage_times`), as
+        :meth:`SpatialDynamics.accelerations` takes it, one row each."""
+        if self._still:
+            table = self._still_tables.get((id(dynamics), substeps))
+            if table is None:
+                row = np.concatenate(dynamics.base_terms(None))
+                table = self._still_tables[(id(dynamics), substeps)] = np.tile(row, (3 * substeps, 1))
+            return table
+        return np.array([np.concatenate(dynamics.base_terms(self.base_state(tau)))
+                         for tau in plant_kernels.stage_times(t, period, substeps)])

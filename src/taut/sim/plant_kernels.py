@@ -19,9 +19,12 @@ import math
 
 import numpy as np
 
-from taut.jit import kernel
+from taut.jit import inner, kernel
 from taut.robots.planar_kernels import OK, accelerations
+from taut.robots.rotation_kernels import matrix_quaternion, rotation_vector_matrix, unit_quaternion_matrix
 from taut.robots.ship import sums_of_sinusoids
+from taut.robots.spatial import pose_structure_matrix
+from taut.robots.spatial_dynamics import forward_dynamics
 from taut.typing import FloatArray, IntArray
 
 #: Status of :func:`planar_period` when the state stops being finite (the kernels' own codes otherwise).
@@ -145,4 +148,137 @@ def planar_period(state: FloatArray, tensions: FloatArray, t: float, period: flo
         if not math.isfinite(y[i]):
             return NOT_FINITE
         out[i] = y[i]
+    return OK
+
+
+#: Columns of a base-motion row: ``g_base``, ``a_base``, ``Omega``, ``Omega'`` (3 each, base coordinates).
+BASE_COLUMNS = 12
+
+#: Status of :func:`spatial_period` for a zero quaternion; a short cable's is ``SHORT_CABLE + i``.
+ZERO_QUATERNION, SHORT_CABLE = -2, 1
+
+
+@inner
+def _platform_acceleration(position: FloatArray, rotation: FloatArray, twist: FloatArray, tensions: FloatArray,
+                           body: FloatArray, inertia: FloatArray, inertia_inverse: FloatArray, base: FloatArray,
+                           frame_anchors: FloatArray, platform_columns: FloatArray, out: FloatArray) -> int:
+    """``(a, alpha) = M^-1 (W(p, R) T - b)`` into ``out`` (6,); -1, or the first cable that is too short."""
+    W = np.empty((6, tensions.shape[0]))
+    short = pose_structure_matrix(position, rotation, frame_anchors, platform_columns, W)
+    if short >= 0:
+        return short
+    # W T by BLAS, as numpy's W @ T: the same sum, to the bit
+    wrench = np.dot(W, np.ascontiguousarray(tensions))
+    forward_dynamics(position, rotation, twist, wrench, body[0], body[1:4], inertia, inertia_inverse, base[0:3],
+                     base[3:6], base[6:9], base[9:12], out)
+    return -1
+
+
+@inner
+def _turned(rotation_vector: FloatArray, rotation: FloatArray) -> FloatArray:
+    """``exp([v]x) R``: the exponential as scipy's, the product by BLAS as numpy's ``@``."""
+    turn = np.empty((3, 3))
+    rotation_vector_matrix(rotation_vector[0], rotation_vector[1], rotation_vector[2], turn)
+    return np.dot(turn, np.ascontiguousarray(rotation))
+
+
+@kernel("f1 f1 f f i f1 f2 f2 f2 f2 f2 w1")
+def spatial_period(state: FloatArray, tensions: FloatArray, t: float, period: float, substeps: int,
+                   body: FloatArray, inertia: FloatArray, inertia_inverse: FloatArray, base: FloatArray,
+                   frame_anchors: FloatArray, platform_columns: FloatArray, out: FloatArray) -> int:
+    """``[p, q, v, omega]`` one control period later under ``tensions`` held, on SO(3), into ``out``.
+
+    The steps are those of :func:`taut.sim.integrators.rigid_body_rk4_step`
+    (the commutator-free Lie group RK4 of Celledoni, Marthinsen and Owren),
+    operation for operation, with scipy's conversions as
+    :mod:`taut.robots.rotation_kernels` writes them and the matrix products by
+    BLAS, so the state is :meth:`~taut.sim.plant.SpatialPlant.advance`'s of
+    the Python integrator to the bit.
+
+    Parameters
+    ----------
+    state : (13,) array
+        ``[p, q, v, omega]`` at ``t``: m, unit quaternion (scalar last), m/s, rad/s, base frame.
+    tensions : (n,) array
+        N.
+    t, period : float
+        Start of the period and its length, s.
+    substeps : int
+        Steps per period.
+    body : (4,) array
+        The moving body's mass (kg) and centre of mass (platform frame, m).
+    inertia, inertia_inverse : (3, 3) arrays
+        ``I_G`` and its inverse, platform axes.
+    base : (3 substeps, 12) array
+        The base's motion (:data:`BASE_COLUMNS`) at :func:`stage_times`.
+    frame_anchors, platform_columns : arrays
+        The robot's anchors (:func:`taut.robots.spatial.pose_cables`).
+    out : (13,) array
+        Overwritten with the state at ``t + period``.
+
+    Returns
+    -------
+    int
+        :data:`~taut.robots.planar_kernels.OK`, :data:`ZERO_QUATERNION`, ``SHORT_CABLE + i`` for cable i
+        too short at a stage, or :data:`NOT_FINITE`.
+    """
+    h = period / substeps
+    half = h / 2
+    rotation = np.empty((3, 3))
+    if not unit_quaternion_matrix(state[3:7], rotation):
+        return ZERO_QUATERNION
+    position = state[0:3].copy()
+    twist = state[7:13].copy()
+    accelerations = np.empty((4, 6))
+    twists = np.empty((4, 6))
+    positions = np.empty((4, 3))
+    rotations = np.empty((4, 3, 3))
+    turn = np.empty(3)
+    for step in range(substeps):
+        rows = (3 * step, 3 * step + 1, 3 * step + 1, 3 * step + 2)
+        twists[0] = twist
+        positions[0] = position
+        rotations[0] = rotation
+        for s in range(4):
+            if s > 0:
+                weight = h if s == 3 else half
+                for i in range(6):
+                    twists[s, i] = twist[i] + weight * accelerations[s - 1, i]
+                for i in range(3):
+                    positions[s, i] = position[i] + weight * twists[s - 1, i]
+                if s < 3:
+                    for i in range(3):
+                        turn[i] = half * twists[s - 1, 3 + i]
+                    rotations[s] = _turned(turn, rotation)
+                else:
+                    for i in range(3):
+                        turn[i] = h * twists[2, 3 + i] - half * twist[3 + i]
+                    rotations[3] = _turned(turn, rotations[1])
+            short = _platform_acceleration(positions[s], rotations[s], twists[s], tensions, body, inertia,
+                                           inertia_inverse, base[rows[s]], frame_anchors, platform_columns,
+                                           accelerations[s])
+            if short >= 0:
+                return SHORT_CABLE + short
+        twelfth, sixth = h / 12, h / 6
+        first, second = np.empty(3), np.empty(3)
+        for i in range(3):
+            o0, o1, o2, o3 = twists[0, 3 + i], twists[1, 3 + i], twists[2, 3 + i], twists[3, 3 + i]
+            first[i] = twelfth * (3 * o0 + 2 * o1 + 2 * o2 - o3)
+            second[i] = twelfth * (-o0 + 2 * o1 + 2 * o2 + 3 * o3)
+            position[i] = position[i] + sixth * (twists[0, i] + 2 * twists[1, i] + 2 * twists[2, i] + twists[3, i])
+        for i in range(6):
+            twist[i] = twist[i] + sixth * (accelerations[0, i] + 2 * accelerations[1, i] + 2 * accelerations[2, i]
+                                           + accelerations[3, i])
+        rotation = _turned(second, _turned(first, rotation))
+    quaternion = np.empty(4)
+    matrix_quaternion(rotation, quaternion)
+    for i in range(3):
+        out[i] = position[i]
+        out[7 + i] = twist[i]
+        out[10 + i] = twist[3 + i]
+    for i in range(4):
+        out[3 + i] = quaternion[i]
+    for i in range(13):
+        if not math.isfinite(out[i]):
+            return NOT_FINITE
     return OK
