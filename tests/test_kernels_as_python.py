@@ -1,9 +1,10 @@
 """The compiled kernels also run as plain Python (``NUMBA_DISABLE_JIT=1``), where a debugger can step through them.
 
 The allocation layer's tests, the spatial dynamics' (whose Newton-Euler
-kernels the plant and the tracking laws call) and the planar robot's, ship's
+kernels the plant and the tracking laws call), the planar robot's, ship's
 and sliding-mode law's (structure matrix, D, accelerations, the ship's axes,
-the computed bound, eq. 21) run again in a subprocess with numba's switch
+the computed bound, eq. 21) and the closed loop's compiled periods, laws and
+rotation conversions run again in a subprocess with numba's switch
 off: the same checks must hold for the same code run by the interpreter (a
 difference between the two, such as ``math.sqrt`` raising where compiled code
 returns NaN, fails here).
@@ -19,7 +20,7 @@ from pathlib import Path
 TESTS = Path(__file__).parent
 SUBSET = ["test_problem.py", "test_closed_forms.py", "test_batch.py", "test_allocator.py",
           "test_reliability_allocation.py", "test_spatial_dynamics.py", "test_robots.py", "test_dynamics.py",
-          "test_control.py", "test_planar_kernels.py"]
+          "test_control.py", "test_planar_kernels.py", "test_loop_kernels.py"]
 
 
 def test_the_kernel_tests_pass_with_the_kernels_run_as_python() -> None:

@@ -43,7 +43,7 @@ from numpy.typing import ArrayLike
 from scipy.spatial.transform import Rotation
 
 from taut.errors import RobotModelError
-from taut.jit import kernel
+from taut.jit import inner, kernel
 from taut.robots.spatial import RigidMotion, SpatialRobot, _finite_array, check_inertia, steiner_term, with_point_mass
 from taut.typing import FloatArray
 
@@ -166,28 +166,71 @@ def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return out
 
 
-@kernel("f2 f1")
-def _times(matrix: np.ndarray, vector: np.ndarray) -> np.ndarray:
-    """``matrix @ vector`` for a 3x3 matrix (loops: BLAS costs more than the product at this size)."""
-    out = np.empty(3)
-    for i in range(3):
-        out[i] = matrix[i, 0] * vector[0] + matrix[i, 1] * vector[1] + matrix[i, 2] * vector[2]
-    return out
+# The kernels below work on 3-vectors held as triples of floats (no array is made per product); each helper
+# computes what its array form computes, term by term in the same order.
+@inner
+def _cross(a: tuple[float, float, float], b: tuple[float, float, float]) -> tuple[float, float, float]:
+    """``a x b`` of two triples."""
+    return a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]
 
 
-@kernel("f2 f1")
-def _times_transposed(matrix: np.ndarray, vector: np.ndarray) -> np.ndarray:
-    """``matrix.T @ vector`` for a 3x3 matrix."""
-    out = np.empty(3)
-    for i in range(3):
-        out[i] = matrix[0, i] * vector[0] + matrix[1, i] * vector[1] + matrix[2, i] * vector[2]
-    return out
+@inner
+def _times(matrix: np.ndarray, v: tuple[float, float, float]) -> tuple[float, float, float]:
+    """``matrix @ v`` for a 3x3 matrix (loops: BLAS costs more than the product at this size)."""
+    return (matrix[0, 0] * v[0] + matrix[0, 1] * v[1] + matrix[0, 2] * v[2],
+            matrix[1, 0] * v[0] + matrix[1, 1] * v[1] + matrix[1, 2] * v[2],
+            matrix[2, 0] * v[0] + matrix[2, 1] * v[1] + matrix[2, 2] * v[2])
 
 
-@kernel("f2 f2 f1")
-def _inertia_times(rotation: np.ndarray, inertia: np.ndarray, vector: np.ndarray) -> np.ndarray:
-    """``R I R^T vector``: a platform-axes inertia (or its inverse) applied to a base-frame vector."""
-    return _times(rotation, _times(inertia, _times_transposed(rotation, vector)))
+@inner
+def _times_transposed(matrix: np.ndarray, v: tuple[float, float, float]) -> tuple[float, float, float]:
+    """``matrix.T @ v`` for a 3x3 matrix."""
+    return (matrix[0, 0] * v[0] + matrix[1, 0] * v[1] + matrix[2, 0] * v[2],
+            matrix[0, 1] * v[0] + matrix[1, 1] * v[1] + matrix[2, 1] * v[2],
+            matrix[0, 2] * v[0] + matrix[1, 2] * v[1] + matrix[2, 2] * v[2])
+
+
+@inner
+def _inertia_times(rotation: np.ndarray, inertia: np.ndarray,
+                   v: tuple[float, float, float]) -> tuple[float, float, float]:
+    """``R I R^T v``: a platform-axes inertia (or its inverse) applied to a base-frame vector."""
+    return _times(rotation, _times(inertia, _times_transposed(rotation, v)))
+
+
+@inner
+def _triple(vector: np.ndarray, start: int = 0) -> tuple[float, float, float]:
+    """``vector[start:start + 3]`` as a triple."""
+    return vector[start], vector[start + 1], vector[start + 2]
+
+
+@inner
+def _bias(position: np.ndarray, rotation: np.ndarray, twist: np.ndarray, mass: float, center_of_mass: np.ndarray,
+          inertia: np.ndarray, gravity: np.ndarray, base_acceleration: np.ndarray, base_angular_velocity: np.ndarray,
+          base_angular_acceleration: np.ndarray) -> tuple[tuple[float, float, float], tuple[float, float, float],
+                                                          tuple[float, float, float]]:
+    """``(zeta - g_base, the moment rows of b, r)``: :func:`bias_wrench` as triples, with ``r = R c``."""
+    r = _times(rotation, _triple(center_of_mass))
+    v, omega = _triple(twist), _triple(twist, 3)
+    big_omega, big_alpha, a_base = _triple(base_angular_velocity), _triple(base_angular_acceleration), \
+        _triple(base_acceleration)
+    r_g = (position[0] + r[0], position[1] + r[1], position[2] + r[2])
+    inner_rate = _cross(omega, r)
+    centripetal = _cross(omega, inner_rate)
+    coriolis = _cross(big_omega, (v[0] + inner_rate[0], v[1] + inner_rate[1], v[2] + inner_rate[2]))
+    euler = _cross(big_alpha, r_g)
+    transport = _cross(big_omega, _cross(big_omega, r_g))
+    specific = (centripetal[0] + a_base[0] + 2.0 * coriolis[0] + euler[0] + transport[0] - gravity[0],
+                centripetal[1] + a_base[1] + 2.0 * coriolis[1] + euler[1] + transport[1] - gravity[1],
+                centripetal[2] + a_base[2] + 2.0 * coriolis[2] + euler[2] + transport[2] - gravity[2])
+    omega_abs = (big_omega[0] + omega[0], big_omega[1] + omega[1], big_omega[2] + omega[2])
+    relative = _cross(big_omega, omega)
+    frame = _inertia_times(rotation, inertia, (big_alpha[0] + relative[0], big_alpha[1] + relative[1],
+                                               big_alpha[2] + relative[2]))
+    gyroscopic = _cross(omega_abs, _inertia_times(rotation, inertia, omega_abs))
+    lever = _cross(r, specific)
+    moment = (mass * lever[0] + frame[0] + gyroscopic[0], mass * lever[1] + frame[1] + gyroscopic[1],
+              mass * lever[2] + frame[2] + gyroscopic[2])
+    return specific, moment, r
 
 
 @kernel("f2 f f1 f2 w2")
@@ -250,19 +293,8 @@ def bias_wrench(position: np.ndarray, rotation: np.ndarray, twist: np.ndarray, m
     bias : (6,) array
         Overwritten.
     """
-    r = _times(rotation, center_of_mass)
-    v = twist[0:3]
-    omega = twist[3:6]
-    big_omega = base_angular_velocity
-    r_g = position + r
-    zeta = (cross(omega, cross(omega, r)) + base_acceleration
-            + 2.0 * cross(big_omega, v + cross(omega, r))
-            + cross(base_angular_acceleration, r_g) + cross(big_omega, cross(big_omega, r_g)))
-    specific = zeta - gravity
-    omega_abs = big_omega + omega
-    moment = (mass * cross(r, specific)
-              + _inertia_times(rotation, inertia, base_angular_acceleration + cross(big_omega, omega))
-              + cross(omega_abs, _inertia_times(rotation, inertia, omega_abs)))
+    specific, moment, _ = _bias(position, rotation, twist, mass, center_of_mass, inertia, gravity, base_acceleration,
+                                base_angular_velocity, base_angular_acceleration)
     for k in range(3):
         bias[k] = mass * specific[k]
         bias[3 + k] = moment[k]
@@ -300,16 +332,16 @@ def forward_dynamics(position: np.ndarray, rotation: np.ndarray, twist: np.ndarr
     acceleration : (6,) array
         Overwritten.
     """
-    bias = np.empty(6)
-    bias_wrench(position, rotation, twist, mass, center_of_mass, inertia, gravity, base_acceleration,
-                base_angular_velocity, base_angular_acceleration, bias)
-    force = wrench[0:3] - bias[0:3]
-    moment = wrench[3:6] - bias[3:6]
-    r = _times(rotation, center_of_mass)
-    alpha = _inertia_times(rotation, inertia_inverse, moment - cross(r, force))
-    linear = force / mass + cross(r, alpha)
+    specific, bias_moment, r = _bias(position, rotation, twist, mass, center_of_mass, inertia, gravity,
+                                     base_acceleration, base_angular_velocity, base_angular_acceleration)
+    force = (wrench[0] - mass * specific[0], wrench[1] - mass * specific[1], wrench[2] - mass * specific[2])
+    lever = _cross(r, force)
+    alpha = _inertia_times(rotation, inertia_inverse, (wrench[3] - bias_moment[0] - lever[0],
+                                                       wrench[4] - bias_moment[1] - lever[1],
+                                                       wrench[5] - bias_moment[2] - lever[2]))
+    turning = _cross(r, alpha)
     for k in range(3):
-        acceleration[k] = linear[k]
+        acceleration[k] = force[k] / mass + turning[k]
         acceleration[3 + k] = alpha[k]
 
 
@@ -343,15 +375,16 @@ def inverse_dynamics(position: np.ndarray, rotation: np.ndarray, twist: np.ndarr
     wrench : (6,) array
         Overwritten: N and N m about ``P``, base coordinates.
     """
-    bias_wrench(position, rotation, twist, mass, center_of_mass, inertia, gravity, base_acceleration,
-                base_angular_velocity, base_angular_acceleration, wrench)
-    r = _times(rotation, center_of_mass)
-    alpha = acceleration[3:6]
-    linear = acceleration[0:3] - cross(r, alpha)
-    moment = mass * cross(r, linear) + _inertia_times(rotation, inertia, alpha)
+    specific, bias_moment, r = _bias(position, rotation, twist, mass, center_of_mass, inertia, gravity,
+                                     base_acceleration, base_angular_velocity, base_angular_acceleration)
+    alpha = _triple(acceleration, 3)
+    turning = _cross(r, alpha)
+    linear = (acceleration[0] - turning[0], acceleration[1] - turning[1], acceleration[2] - turning[2])
+    lever = _cross(r, linear)
+    rotational = _inertia_times(rotation, inertia, alpha)
     for k in range(3):
-        wrench[k] += mass * linear[k]
-        wrench[3 + k] += moment[k]
+        wrench[k] = mass * specific[k] + mass * linear[k]
+        wrench[3 + k] = bias_moment[k] + (mass * lever[k] + rotational[k])
 
 
 class SpatialDynamics:
