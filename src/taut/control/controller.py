@@ -43,7 +43,7 @@ from taut.control.disturbance import (
 )
 from taut.control.settings import ControllerConfig, per_state
 from taut.control.sliding_mode import SlidingModeLaw, sliding_mode_force
-from taut.jit import inner, kernel
+from taut.jit import kernel
 from taut.robots.gravity import G
 from taut.robots.planar_kernels import BAD_X, OK, pose_structure_matrix
 from taut.typing import FloatArray, IntArray
@@ -137,7 +137,7 @@ def request_offsets(rows: int, cables: int, states: int) -> tuple[int, int, int,
     return W0, w0, a0, b0, b0 + 1, b0 + 2, sliding0, gains0, bound0, target0, target0 + 1
 
 
-@inner
+@kernel("f2 f1 f1 f1 f1 w1")
 def write_request(W: FloatArray, wrench: FloatArray, sliding: FloatArray, gains: FloatArray, bound: FloatArray,
                   out: FloatArray) -> bool:
     """A request without a soft term (``psi_target`` NaN) into the packed ``out``; whether W and w are finite.

@@ -20,6 +20,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from taut.jit import kernel
+from taut.products import inverse, matrix_vector
 from taut.typing import FloatArray, IntArray
 
 
@@ -128,10 +129,7 @@ def switching_gains_into(mass_matrix: FloatArray, disturbance_bound: FloatArray,
         Overwritten (m/s^2 and rad/s^2).
     """
     n = mass_matrix.shape[0]
-    inverse = np.linalg.solve(np.ascontiguousarray(mass_matrix), np.eye(n))
-    # in C order, as numpy's inv returns it (LAPACK's solve gives Fortran order, whose product BLAS sums in
-    # another order)
-    gains = np.dot(np.ascontiguousarray(np.abs(inverse)), np.ascontiguousarray(disturbance_bound))
+    gains = matrix_vector(np.abs(inverse(np.ascontiguousarray(mass_matrix))), np.ascontiguousarray(disturbance_bound))
     for i in range(n):
         out[i] = gains[i] + eta[i]
 

@@ -46,6 +46,7 @@ from taut.control.settings import ComputedTorqueConfig, SlidingModeConfig, per_s
 from taut.control.sliding_mode import sliding_mode_into, switching_gains_into
 from taut.control.trajectory import PACKED_MOTION, motion_at, pack_motion
 from taut.jit import kernel
+from taut.products import matrix_product, matrix_vector
 from taut.robots.planar_kernels import BAD_X, BAD_XDOT, OK, pose_bias
 from taut.robots.planar_kernels import pose_structure_matrix as planar_structure_matrix
 from taut.robots.rotation_kernels import matrix_quaternion, quaternion_rotation_vector, unit_quaternion_matrix
@@ -155,8 +156,8 @@ def spatial_errors(state: FloatArray, reference: FloatArray, rotation: FloatArra
     for i in range(3):
         for j in range(3):
             desired[j, i] = reference[3 + 3 * i + j]          # R_d^T
-    E = np.dot(np.ascontiguousarray(rotation), desired)     # E = R R_d^T
-    rate = np.dot(E, np.ascontiguousarray(reference[15:18]))
+    E = matrix_product(np.ascontiguousarray(rotation), desired)     # E = R R_d^T
+    rate = matrix_vector(E, np.ascontiguousarray(reference[15:18]))
     quaternion, log = np.empty(4), np.empty(3)
     matrix_quaternion(E, quaternion)
     quaternion_rotation_vector(quaternion, log)
@@ -164,7 +165,7 @@ def spatial_errors(state: FloatArray, reference: FloatArray, rotation: FloatArra
     for i in range(3):
         carried[i] = rate[i]
         omega_error[i] = state[10 + i] - rate[i]
-    turned = np.dot(E, np.ascontiguousarray(reference[21:24])) + cross(omega_error, rate)
+    turned = matrix_vector(E, np.ascontiguousarray(reference[21:24])) + cross(omega_error, rate)
     for i in range(3):
         error[i] = state[i] - reference[i]
         error[3 + i] = log[i]
@@ -283,7 +284,7 @@ def planar_tracking_request(state: FloatArray, reference: FloatArray, mass_matri
     bias = np.empty(n)
     pose_bias(x, xdot, bodies, body_mass, 0.0, 0.0, 0.0, 0.0, 0.0, gravity_y, gravity_z, bias)
     # M a + D by BLAS, as numpy's M @ a + D
-    wrench = np.dot(np.ascontiguousarray(mass_matrix), acceleration) + bias
+    wrench = matrix_vector(np.ascontiguousarray(mass_matrix), acceleration) + bias
     bound = settings[DISTURBANCE_BOUND] if sliding_mode else np.full(n, math.nan)
     return 0 if write_request(W, wrench, sliding, gains, bound, out) else REQUEST_NOT_FINITE
 

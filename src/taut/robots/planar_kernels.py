@@ -29,6 +29,7 @@ import math
 import numpy as np
 
 from taut.jit import kernel
+from taut.products import matrix_vector
 
 #: Segments shorter than this (m) have no defined direction; evaluation refuses them.
 MIN_SEGMENT_LENGTH = 1e-9
@@ -297,7 +298,7 @@ def accelerations(x: np.ndarray, xdot: np.ndarray, tensions: np.ndarray, angle: 
               acceleration_z, gravity_y, gravity_z, xddot)
     # W T by BLAS (numpy's product, or numba's call of the same routine): the order of its sum is BLAS's, so
     # the result is the bit-for-bit W @ T of numpy, compiled or not.
-    force = np.dot(W, np.ascontiguousarray(tensions))
+    force = matrix_vector(W, np.ascontiguousarray(tensions))
     for i in range(x.shape[0]):
         xddot[i] = (force[i] - xddot[i]) / mass_diagonal[i]
     return OK

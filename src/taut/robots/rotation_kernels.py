@@ -19,10 +19,10 @@ import math
 
 import numpy as np
 
-from taut.jit import inner
+from taut.jit import kernel
 
 
-@inner
+@kernel("f f f f w2")
 def quaternion_matrix(x: float, y: float, z: float, w: float, out: np.ndarray) -> None:
     """The rotation matrix of the unit quaternion ``(x, y, z, w)`` into ``out`` (3, 3) (scipy's ``as_matrix``).
 
@@ -46,7 +46,7 @@ def quaternion_matrix(x: float, y: float, z: float, w: float, out: np.ndarray) -
     out[2, 2] = -x2 - y2 + z2 + w2
 
 
-@inner
+@kernel("f f f w2")
 def rotation_vector_matrix(v0: float, v1: float, v2: float, out: np.ndarray) -> None:
     """``exp([v]x)`` into ``out`` (3, 3): scipy's ``Rotation.from_rotvec(v).as_matrix()``.
 
@@ -66,7 +66,7 @@ def rotation_vector_matrix(v0: float, v1: float, v2: float, out: np.ndarray) -> 
     quaternion_matrix(scale * v0, scale * v1, scale * v2, math.cos(angle / 2), out)
 
 
-@inner
+@kernel("f1 w2")
 def unit_quaternion_matrix(q: np.ndarray, out: np.ndarray) -> bool:
     """The matrix of ``q`` (4,) normalised, into ``out`` (3, 3): scipy's ``Rotation.from_quat(q).as_matrix()``.
 
@@ -89,7 +89,7 @@ def unit_quaternion_matrix(q: np.ndarray, out: np.ndarray) -> bool:
     return True
 
 
-@inner
+@kernel("f2 w1")
 def matrix_quaternion(matrix: np.ndarray, out: np.ndarray) -> None:
     """The unit quaternion of a rotation matrix into ``out`` (4,): scipy's
     ``Rotation.from_matrix(matrix, assume_valid=True).as_quat()`` (the largest of the diagonal and the trace
@@ -127,7 +127,7 @@ def matrix_quaternion(matrix: np.ndarray, out: np.ndarray) -> None:
         out[i] /= norm
 
 
-@inner
+@kernel("f1 w1")
 def quaternion_rotation_vector(q: np.ndarray, out: np.ndarray) -> None:
     """The rotation vector (log map, angle in ``[0, pi]``) of the unit quaternion ``q`` into ``out`` (3,):
     scipy's ``as_rotvec``.

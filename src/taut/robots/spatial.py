@@ -36,7 +36,8 @@ from numpy.typing import ArrayLike
 from scipy.spatial.transform import Rotation
 
 from taut.errors import RobotModelError
-from taut.jit import inner, kernel
+from taut.jit import kernel
+from taut.products import matrix_product
 from taut.robots.gravity import SPATIAL_GRAVITY
 from taut.typing import FloatArray
 
@@ -444,7 +445,7 @@ def euler_xyz_motion(angles: ArrayLike, rates: ArrayLike,
     return Rotation.from_euler("XYZ", angles).as_matrix(), omega, omega_dot
 
 
-@inner
+@kernel("f1 f2 f2 f2 w2 w1")
 def pose_cables(position: np.ndarray, rotation: np.ndarray, frame_anchors: np.ndarray,
                 platform_columns: np.ndarray, cable: np.ndarray, length: np.ndarray) -> tuple[np.ndarray, int]:
     """The levers ``R b_i`` (3, n), and into ``cable`` and ``length`` the cable vectors ``a_i - p - R b_i``
@@ -465,7 +466,7 @@ def pose_cables(position: np.ndarray, rotation: np.ndarray, frame_anchors: np.nd
         Overwritten.
     """
     # R b_i by BLAS, as numpy's R @ B^T: the same sums, to the bit
-    lever = np.dot(np.ascontiguousarray(rotation), np.ascontiguousarray(platform_columns))
+    lever = matrix_product(np.ascontiguousarray(rotation), np.ascontiguousarray(platform_columns))
     short = -1
     for i in range(frame_anchors.shape[0]):
         for k in range(3):
@@ -476,7 +477,7 @@ def pose_cables(position: np.ndarray, rotation: np.ndarray, frame_anchors: np.nd
     return lever, short
 
 
-@inner
+@kernel("f1 f2 f2 f2 w2")
 def pose_structure_matrix(position: np.ndarray, rotation: np.ndarray, frame_anchors: np.ndarray,
                           platform_columns: np.ndarray, W: np.ndarray) -> int:
     """``W`` (6, n) at one pose, column i ``[u_i; (R b_i) x u_i]`` (:meth:`SpatialRobot.structure_matrix`);

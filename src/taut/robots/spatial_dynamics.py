@@ -44,6 +44,7 @@ from scipy.spatial.transform import Rotation
 
 from taut.errors import RobotModelError
 from taut.jit import inner, kernel
+from taut.products import matrix_product, matrix_vector
 from taut.robots.spatial import RigidMotion, SpatialRobot, _finite_array, check_inertia, steiner_term, with_point_mass
 from taut.typing import FloatArray
 
@@ -203,7 +204,7 @@ def _triple(vector: np.ndarray, start: int = 0) -> tuple[float, float, float]:
     return vector[start], vector[start + 1], vector[start + 2]
 
 
-@inner
+@kernel("f1 f2 f1 f f1 f2 f1 f1 f1 f1")
 def _bias(position: np.ndarray, rotation: np.ndarray, twist: np.ndarray, mass: float, center_of_mass: np.ndarray,
           inertia: np.ndarray, gravity: np.ndarray, base_acceleration: np.ndarray, base_angular_velocity: np.ndarray,
           base_angular_acceleration: np.ndarray) -> tuple[tuple[float, float, float], tuple[float, float, float],
@@ -253,10 +254,10 @@ def spatial_inertia(rotation: np.ndarray, mass: float, center_of_mass: np.ndarra
     """
     R = np.ascontiguousarray(rotation)
     # the products by BLAS, as numpy's @: the same sums, to the bit
-    r = np.dot(R, np.ascontiguousarray(center_of_mass))
+    r = matrix_vector(R, np.ascontiguousarray(center_of_mass))
     cross = np.array([[0.0, -r[2], r[1]], [r[2], 0.0, -r[0]], [-r[1], r[0], 0.0]])
-    rotated = np.dot(np.dot(R, np.ascontiguousarray(inertia)), np.ascontiguousarray(R.T))
-    steiner = np.dot(mass * cross, cross)
+    rotated = matrix_product(matrix_product(R, np.ascontiguousarray(inertia)), np.ascontiguousarray(R.T))
+    steiner = matrix_product(mass * cross, cross)
     for i in range(3):
         for j in range(3):
             out[i, j] = mass * (1.0 if i == j else 0.0)

@@ -20,6 +20,7 @@ import math
 import numpy as np
 
 from taut.jit import inner, kernel
+from taut.products import matrix_product, matrix_vector
 from taut.robots.planar_kernels import OK, accelerations
 from taut.robots.rotation_kernels import matrix_quaternion, rotation_vector_matrix, unit_quaternion_matrix
 from taut.robots.ship import sums_of_sinusoids
@@ -168,7 +169,7 @@ def _platform_acceleration(position: FloatArray, rotation: FloatArray, twist: Fl
     if short >= 0:
         return short
     # W T by BLAS, as numpy's W @ T: the same sum, to the bit
-    wrench = np.dot(W, np.ascontiguousarray(tensions))
+    wrench = matrix_vector(W, np.ascontiguousarray(tensions))
     forward_dynamics(position, rotation, twist, wrench, body[0], body[1:4], inertia, inertia_inverse, base[0:3],
                      base[3:6], base[6:9], base[9:12], out)
     return -1
@@ -179,7 +180,7 @@ def _turned(rotation_vector: FloatArray, rotation: FloatArray) -> FloatArray:
     """``exp([v]x) R``: the exponential as scipy's, the product by BLAS as numpy's ``@``."""
     turn = np.empty((3, 3))
     rotation_vector_matrix(rotation_vector[0], rotation_vector[1], rotation_vector[2], turn)
-    return np.dot(turn, np.ascontiguousarray(rotation))
+    return matrix_product(turn, np.ascontiguousarray(rotation))
 
 
 @kernel("f1 f1 f f i f1 f2 f2 f2 f2 f2 w1")
