@@ -38,7 +38,9 @@ Spatial schema (``kind = "spatial"``; base frame, m, kg, kg m^2, N; docs/spatial
 The tables are taut's strict settings tables (:class:`taut.settings.SettingsTable`):
 unknown keys (with the closest known one), a text or a boolean where a number
 belongs, and a list of the wrong length are errors that name their key path
-(``cogiro.toml: cables[0].frame_anchor: expected 3 numbers, got 2``).
+(``cogiro.toml: cables[0].frame_anchor: expected 3 numbers, got 2``).  A file holds
+at most :data:`taut.robots.cable_checks.MAX_CABLES` cables (10 000), and no cable
+twice, planar or spatial.
 """
 
 from __future__ import annotations
@@ -52,6 +54,7 @@ from pydantic import Field
 from taut.errors import RobotModelError, did_you_mean
 from taut.io import packaged_or_path, read_toml
 from taut.robots.bodies import RigidBody
+from taut.robots.cable_checks import check_cable_count
 from taut.robots.gravity import PLANAR_GRAVITY, SPATIAL_GRAVITY
 from taut.robots.robot import PlanarRobot
 from taut.robots.routing import BodyPoint, CableRoute
@@ -155,6 +158,8 @@ def robot_from_dict(data: dict[str, Any], source: str = "robot") -> PlanarRobot 
         unknown body, non-positive mass, coincident anchors, an inertia that
         is not a rigid body's, ...).
     """
+    if isinstance(data, dict) and isinstance(data.get("cables"), list):
+        check_cable_count(source, len(data["cables"]))
     kind = data.get("kind", "planar") if isinstance(data, dict) else "planar"
     if kind not in KINDS:
         hint = did_you_mean(kind, KINDS) if isinstance(kind, str) else ""

@@ -105,6 +105,8 @@ class Scenario:
         The shape of the controller's requests, packed (rows of W, cables, states).
     metadata : dict
         The run description stored with its log.
+    allow_infeasible : bool
+        Run even if the trajectory leaves the wrench-feasible workspace (:mod:`taut.sim.trajectory_check`).
     """
 
     robot: PlanarRobot | SpatialRobot
@@ -130,6 +132,7 @@ class Scenario:
     backend: str
     request_layout: RequestLayout
     metadata: dict[str, Any] = field(default_factory=dict)
+    allow_infeasible: bool = False
 
 
 def _ship_from_config(config: ScenarioConfig) -> ShipMotion:
@@ -288,7 +291,9 @@ def _planar_scenario(config: ScenarioConfig, robot: PlanarRobot) -> Scenario:
         paper = _paper_controller(c, robot, ship)
         law = {"mode": c.mode, "rho": float(c.rho) if c.mode == "reduced" else 0.0,
                "controlled": paper.controlled.tolist(),
-               "boundary_layer": paper.boundary_layer[paper.controlled].tolist()}
+               "boundary_layer": paper.boundary_layer[paper.controlled].tolist(),
+               "tracking_bound": {robot.dof_names[i]: float(paper.boundary_layer[i] / paper.lambda_[i])
+                                  for i in paper.controlled}}
         controller, redundancy = paper, robot.n_cables - len(paper.controlled)
     else:
         tracking = TrackingController(PlanarModel(robot), config.controller)
@@ -310,7 +315,8 @@ def _planar_scenario(config: ScenarioConfig, robot: PlanarRobot) -> Scenario:
         t_min=t_min, t_max=t_max, duration=s.duration, control_rate=s.control_rate, substeps=s.substeps,
         integrator=s.integrator, workspace_min=low, workspace_max=high, box=slice(0, n), box_names=names,
         record=PlanarRecord(n), psi_index=names.index("psi_b") if "psi_b" in names else None, transient=s.transient,
-        flush_every=s.log_flush_every, backend=config.allocation.backend, request_layout=layout, metadata=metadata)
+        flush_every=s.log_flush_every, backend=config.allocation.backend, request_layout=layout, metadata=metadata,
+        allow_infeasible=s.allow_infeasible)
 
 
 def _planar_trajectory(config: ScenarioConfig, n: int, names: list[str],
@@ -354,9 +360,19 @@ def _paper_controller(c: ControllerConfig, robot: PlanarRobot, ship: ShipMotion)
 
 
 def _tracking_metadata(controller: TrackingController, n: int) -> dict[str, Any]:
-    out: dict[str, Any] = {"mode": controller.law, "rho": 0.0, "controlled": list(range(n))}
+    """The law's description in the log; ``tracking_bound`` per tracking name (sliding mode: |e| <= Phi / lambda
+    once |s| <= Phi, the boundary layer's guarantee; a spatial orientation error angle within the norm of its
+    three coordinates' bounds; computed torque has none)."""
+    out: dict[str, Any] = {"mode": controller.law, "rho": 0.0, "controlled": list(range(n)), "tracking_bound": {}}
     if controller.boundary_layer is not None:
         out["boundary_layer"] = controller.boundary_layer.tolist()
+        bound = controller.boundary_layer / controller.lambda_
+        names = controller.model.coordinates
+        if names == SPATIAL_COORDINATES:
+            out["tracking_bound"] = {**dict(zip(SPATIAL_TRACKING_NAMES[:3], bound[:3].tolist())),
+                                     "orientation": float(np.linalg.norm(bound[3:]))}
+        else:
+            out["tracking_bound"] = dict(zip(names, bound.tolist()))
     return out
 
 
@@ -416,7 +432,7 @@ def _spatial_scenario(config: ScenarioConfig, robot: SpatialRobot) -> Scenario:
         duration=s.duration, control_rate=s.control_rate, substeps=s.substeps, integrator=s.integrator,
         workspace_min=low, workspace_max=high, box=slice(0, 3), box_names=box_names, record=SpatialRecord(),
         psi_index=None, transient=s.transient, flush_every=s.log_flush_every, backend=config.allocation.backend,
-        request_layout=RequestLayout(6, robot.n_cables, 6), metadata=metadata)
+        request_layout=RequestLayout(6, robot.n_cables, 6), metadata=metadata, allow_infeasible=s.allow_infeasible)
 
 
 def _spatial_trajectory(config: ScenarioConfig, low: FloatArray, high: FloatArray) -> Trajectory:

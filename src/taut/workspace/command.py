@@ -11,6 +11,7 @@ command line it imports numpy and the solvers inside :func:`main` only.
 from __future__ import annotations
 
 import argparse
+import re
 import sys
 import time
 from pathlib import Path
@@ -64,8 +65,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--format", choices=FORMATS, default=None,
                         help="table format (default: parquet where pyarrow is installed, else csv)")
     parser.add_argument("--out", default=None, help="output folder (default: runs/<robot>-workspace)")
+    parser.add_argument("--allow-large", action="store_true",
+                        help="run a grid estimated to need more than half the available memory or more than an "
+                             "hour (taut.budget)")
     parser.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    # argparse takes a token that starts with "-" for a value only if it is one negative number ("-1"), so
+    # "--bounds -1,1,..." would read as a missing value followed by an unknown option.  No option of this command
+    # looks like a number, so every token "-<digit>..." or "-.<digit>..." is a value.
+    parser._negative_number_matcher = re.compile(r"^-\.?\d")
 
 
 def _numbers(option: str, tokens: list[str] | None, count: int) -> np.ndarray | None:
@@ -103,11 +111,12 @@ def main(args: argparse.Namespace) -> int:
     from scipy.spatial.transform import Rotation
     from tqdm import tqdm
 
+    from taut.budget import check_budget
     from taut.io import write_json
     from taut.optional import require
     from taut.robots.loader import load_spatial_robot
     from taut.workspace.export import write_table
-    from taut.workspace.grid import PositionGrid, default_bounds, grid_workspace
+    from taut.workspace.grid import PositionGrid, default_bounds, grid_workspace, workspace_estimate
 
     def fail(message: str) -> int:
         print(f"taut workspace: error: {message}".replace("\n", " "), file=sys.stderr)
@@ -140,19 +149,25 @@ def main(args: argparse.Namespace) -> int:
             return fail(f"{error} (or use --format csv)")
     if args.out is not None and not str(args.out).strip():
         return fail("--out expects a folder path, got an empty string")
+    options = {"payload": args.payload, "wrench": wrench, "wrench_box": box, "t_min": args.t_min,
+               "t_max": args.t_max, "method": args.method}
+    try:
+        estimate = workspace_estimate(robot, grid, rotations, **options)
+        check_budget(estimate, args.allow_large)
+    except TautError as error:
+        return fail(str(error))
     out = Path(args.out) if args.out is not None else Path("runs") / f"{robot.name}-workspace"
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as error:
         return fail(f"--out {out}: cannot create the output folder: {error.strerror}")
     total = grid.size * len(rotations)
-    print(f"taut workspace: {robot.name} ({robot.n_cables} cables), {grid.size} cells of {grid.step:g} m x "
-          f"{len(rotations)} orientation(s), method {args.method} -> {out}", file=sys.stderr)
+    print(f"taut workspace: {robot.name} ({robot.n_cables} cables), {estimate.text()}, method {args.method} -> "
+          f"{out}", file=sys.stderr)
     bar = tqdm(total=total, unit="pose", unit_scale=True, disable=args.quiet, mininterval=0.5, file=sys.stderr)
     started = time.perf_counter()
     try:
-        workspace = grid_workspace(robot, grid, rotations, payload=args.payload, wrench=wrench, wrench_box=box,
-                                   t_min=args.t_min, t_max=args.t_max, method=args.method, progress=bar.update)
+        workspace = grid_workspace(robot, grid, rotations, progress=bar.update, **options)
     except KeyboardInterrupt:
         bar.close()
         write_json(out / "summary.json", {"robot": robot.name, "completed": False, "cells": grid.size,
@@ -163,6 +178,10 @@ def main(args: argparse.Namespace) -> int:
     except TautError as error:
         bar.close()
         return fail(str(error))
+    except (MemoryError, OverflowError, ValueError) as error:     # a grid past its estimate, run with --allow-large
+        bar.close()
+        return fail(f"{grid.size:,} cells do not fit in memory here ({type(error).__name__}: {error}; the estimate "
+                    f"was {estimate.amounts()})")
     finally:
         bar.close()
     elapsed = time.perf_counter() - started
