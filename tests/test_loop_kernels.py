@@ -252,7 +252,9 @@ def test_a_users_own_plant_controller_trajectory_and_backend_run_in_the_same_loo
     trajectory = user.trajectory
     user.trajectory = lambda t: trajectory(t)
     user.allocator = Allocator(UserBackend({}))
-    first, second = run_closed_loop(compiled).log, run_closed_loop(user).log
+    # (the pre-run trajectory check reads the built-in plant's model, which a user's plant need not have)
+    first = run_closed_loop(compiled, allow_infeasible=True).log
+    second = run_closed_loop(user, allow_infeasible=True).log
     assert len(first) == len(second) == 300
     assert list(first.arrays) == list(second.arrays)
     for field in first.arrays:
