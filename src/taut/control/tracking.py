@@ -484,15 +484,15 @@ class TrackingController:
         code: int | None
         if type(model) is SpatialModel:
             dynamics = model.schedule.at(t)
-            robot = dynamics.robot
+            spatial = dynamics.robot
             code = spatial_tracking_request(state, reference, dynamics.body_table, dynamics.body.inertia,
-                                            robot.gravity, self.settings_table, self._sliding_mode,
-                                            robot.frame_anchors, robot._platform_columns, packed)
+                                            spatial.gravity, self.settings_table, self._sliding_mode,
+                                            spatial.frame_anchors, spatial._platform_columns, packed)
         elif type(model) is PlanarModel:
-            robot = model.robot
+            planar = model.robot
             code = planar_tracking_request(state, reference, model._mass, self.settings_table, self._sliding_mode,
-                                           robot._body_index, robot._body_mass, *robot.gravity, robot.routing.ends,
-                                           robot.routing.end_geometry, robot.n_cables, packed)
+                                           planar._body_index, planar._body_mass, planar.gravity[0], planar.gravity[1],
+                                           planar.routing.ends, planar.routing.end_geometry, planar.n_cables, packed)
         else:
             code = None                             # not a built-in model: its own point(), below
         if code == 0 or code == REQUEST_NOT_FINITE:

@@ -408,7 +408,7 @@ class SpatialDynamics:
         self.robot = robot
         self.body = MassProperties.of(robot) if mass_properties is None else mass_properties
         #: ``I_G^-1``, platform axes.
-        self.inertia_inverse = np.linalg.inv(self.body.inertia)
+        self.inertia_inverse: FloatArray = np.asarray(np.linalg.inv(self.body.inertia), dtype=np.float64)
         #: The body's mass (kg) and centre of mass (platform frame, m), as the kernels take them.
         self.body_table = np.concatenate([[self.body.mass], self.body.center_of_mass])
 

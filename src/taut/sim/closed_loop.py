@@ -185,7 +185,10 @@ class _References:
         i = k - self.first
         if i >= self.block.shape[0]:
             self.first, i = k, 0
-            self.block = self.record.sample(self.trajectory, np.arange(k, min(k + self.chunk, self.n_ticks)) * self.dt)
+            times = np.asarray(np.arange(k, min(k + self.chunk, self.n_ticks)) * self.dt, dtype=np.float64)
+            block = self.record.sample(self.trajectory, times)
+            assert block is not None  # sampled: a built-in trajectory
+            self.block = block
         self.row.reference[...] = self.block[i]
         return None
 

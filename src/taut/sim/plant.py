@@ -113,9 +113,12 @@ class Plant:
             sinusoids = _NO_SINUSOIDS
             frames = np.array([robot._frame_motion(self.ship_state(tau))[:5]
                                for tau in plant_kernels.stage_times(t, period, substeps)])
+        amplitude, omega, phase, starts = sinusoids
+        ends, end_geometry, bodies, body_mass, mass_diagonal = self._tables
         out = np.empty(self._size)
-        code = plant_kernels.planar_period(state, tensions, float(t), float(period), substeps, *sinusoids, frames,
-                                           *robot.gravity, *self._tables, out)
+        code = plant_kernels.planar_period(state, tensions, float(t), float(period), substeps, amplitude, omega, phase,
+                                           starts, frames, robot.gravity[0], robot.gravity[1], ends, end_geometry,
+                                           bodies, body_mass, mass_diagonal, out)
         if code != plant_kernels.OK:
             return advance_rk4(self.derivative, t, state, tensions, period, substeps)
         return out
