@@ -51,17 +51,61 @@ class Record(Protocol):
     reference_size: int
 
     def pack(self, reference: Any, out: FloatArray) -> None:
-        """Write a trajectory's value into ``out`` (``reference_size``,)."""
+        """Write a trajectory's value into ``out``.
+
+        Parameters
+        ----------
+        reference : object
+            What the trajectory returns at one instant.
+        out : (reference_size,) array
+            Overwritten.
+        """
 
     def unpack(self, packed: FloatArray, t: float) -> Any:
-        """The trajectory's value a packed reference holds, at time ``t`` (s)."""
+        """The trajectory's value a packed reference holds.
+
+        Parameters
+        ----------
+        packed : (reference_size,) array
+            A packed reference.
+        t : float
+            Its time, s.
+
+        Returns
+        -------
+        object
+        """
 
     def sample(self, trajectory: Any, times: FloatArray) -> FloatArray | None:
-        """The packed references at ``times`` (K, ``reference_size``), or None if ``trajectory`` is not a
-        built-in one (then it is called tick by tick, when the tick comes)."""
+        """The packed references at ``times``, or None if ``trajectory`` is not a built-in one (then it is
+        called tick by tick, when the tick comes).
+
+        Parameters
+        ----------
+        trajectory : callable
+            The run's trajectory.
+        times : (K,) array
+            s.
+
+        Returns
+        -------
+        (K, reference_size) array or None
+        """
 
     def columns(self, states: FloatArray, references: FloatArray) -> dict[str, NDArray[Any]]:
-        """The log's fields of K states and references (rows), in the log's order."""
+        """The log's fields of K states and references, in the log's order.
+
+        Parameters
+        ----------
+        states : (K, state size) array
+            The plant's states, one row per tick.
+        references : (K, reference_size) array
+            The packed references.
+
+        Returns
+        -------
+        dict of str to ndarray
+        """
 
 
 class PlanarRecord:
