@@ -119,12 +119,8 @@ def switching_gains_into(mass_matrix: FloatArray, disturbance_bound: FloatArray,
 
     Parameters
     ----------
-    mass_matrix : (n, n) array
-        M (kg, kg m^2).
-    disturbance_bound : (n,) array
-        Dbar (N, N m).
-    eta : (n,) array
-        Reaching margins (m/s^2, rad/s^2).
+    mass_matrix, disturbance_bound, eta : arrays
+        As :func:`switching_gains` takes them.
     out : (n,) array
         Overwritten (m/s^2 and rad/s^2).
     """

@@ -217,8 +217,30 @@ class CoordinateWaypoints:
         return self.points.min(axis=0), self.points.max(axis=0)
 
 
+class SampledMotion:
+    """A spatial reference given at many instants at once: :meth:`sample` packs it, a call reads one instant."""
+
+    def __call__(self, t: float) -> RigidMotion:
+        """The reference at time ``t`` (s)."""
+        return motion_at(self.sample(np.array([float(t)]))[0], float(t))
+
+    def sample(self, times: ArrayLike) -> FloatArray:
+        """The reference at each of ``times`` (K,), packed (K, 24) (:func:`motion_at` reads a row).
+
+        Parameters
+        ----------
+        times : array_like
+            (K,) s.
+
+        Returns
+        -------
+        ndarray
+        """
+        raise NotImplementedError
+
+
 @dataclass(frozen=True)
-class PoseWaypoints:
+class PoseWaypoints(SampledMotion):
     """Rest-to-rest moves between poses: the reference point on straight lines, the orientation on the
     geodesics of SO(3), both on one quintic profile per segment.
 
@@ -274,22 +296,7 @@ class PoseWaypoints:
             raise ValueError(f"pose waypoints are rows [x, y, z, a, b, c], got shape {points.shape}")
         return cls(np.asarray(times, dtype=float), points[:, :3], Rotation.from_euler("XYZ", points[:, 3:]))
 
-    def __call__(self, t: float) -> RigidMotion:
-        """The reference at time ``t`` (s)."""
-        return motion_at(self.sample(np.array([float(t)]))[0], float(t))
-
     def sample(self, times: ArrayLike) -> FloatArray:
-        """The reference at each of ``times`` (K,), packed (K, 24) (:func:`motion_at` reads a row).
-
-        Parameters
-        ----------
-        times : array_like
-            (K,) s.
-
-        Returns
-        -------
-        ndarray
-        """
         times = np.asarray(times, dtype=float)
         position, velocity, acceleration = self.path(times)
         k, s, ds, dds = _segment(self.path.times, times)
@@ -309,7 +316,7 @@ class PoseWaypoints:
 
 
 @dataclass(frozen=True)
-class Helix:
+class Helix(SampledMotion):
     """The reference point on a helix about a vertical axis, rest to rest on one quintic profile.
 
     ``theta = phase + 2 pi turns s``, ``p = center + (r cos theta, r sin theta, rise s)`` with
@@ -340,22 +347,7 @@ class Helix:
     rotation: FloatArray
     phase: float = 0.0
 
-    def __call__(self, t: float) -> RigidMotion:
-        """The reference at time ``t`` (s)."""
-        return motion_at(self.sample(np.array([float(t)]))[0], float(t))
-
     def sample(self, times: ArrayLike) -> FloatArray:
-        """The reference at each of ``times`` (K,), packed (K, 24) (:func:`motion_at` reads a row).
-
-        Parameters
-        ----------
-        times : array_like
-            (K,) s.
-
-        Returns
-        -------
-        ndarray
-        """
         times = np.asarray(times, dtype=float)
         s, ds, dds = quintic((times - self.start) / self.duration)
         ds, dds = ds / self.duration, dds / squared(self.duration)

@@ -21,7 +21,7 @@ rotation converted as it would be alone.
 
 from __future__ import annotations
 
-from typing import Any, Protocol
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -39,16 +39,14 @@ from taut.control.trajectory import (
 from taut.robots.spatial import RigidMotion
 from taut.typing import FloatArray
 
-#: The built-in trajectories, which take an array of times (planar) or have ``sample(times)`` (spatial).
-_PLANAR_TRAJECTORIES = (SinusoidTrajectory, CoordinateWaypoints)
-_SPATIAL_TRAJECTORIES = (PoseWaypoints, Helix)
 
-
-class Record(Protocol):
+class Record:
     """The robot kind's part of a run's log (module docstring)."""
 
     #: Length of a packed reference.
     reference_size: int
+    #: The built-in trajectories of the kind: they take an array of times at once.
+    built_in: tuple[type, ...] = ()
 
     def pack(self, reference: Any, out: FloatArray) -> None:
         """Write a trajectory's value into ``out``.
@@ -60,6 +58,7 @@ class Record(Protocol):
         out : (reference_size,) array
             Overwritten.
         """
+        raise NotImplementedError
 
     def unpack(self, packed: FloatArray, t: float) -> Any:
         """The trajectory's value a packed reference holds.
@@ -75,6 +74,7 @@ class Record(Protocol):
         -------
         object
         """
+        raise NotImplementedError
 
     def sample(self, trajectory: Any, times: FloatArray) -> FloatArray | None:
         """The packed references at ``times``, or None if ``trajectory`` is not a built-in one (then it is
@@ -91,6 +91,13 @@ class Record(Protocol):
         -------
         (K, reference_size) array or None
         """
+        if type(trajectory) not in self.built_in:
+            return None
+        return self._sampled(trajectory, np.asarray(times, dtype=float))
+
+    def _sampled(self, trajectory: Any, times: FloatArray) -> FloatArray:
+        """The packed references of a built-in trajectory at ``times``."""
+        raise NotImplementedError
 
     def columns(self, states: FloatArray, references: FloatArray) -> dict[str, NDArray[Any]]:
         """The log's fields of K states and references, in the log's order.
@@ -106,9 +113,10 @@ class Record(Protocol):
         -------
         dict of str to ndarray
         """
+        raise NotImplementedError
 
 
-class PlanarRecord:
+class PlanarRecord(Record):
     """:class:`Record` of a planar robot with ``n`` states.
 
     Parameters
@@ -120,6 +128,7 @@ class PlanarRecord:
     def __init__(self, n: int) -> None:
         self.n = n
         self.reference_size = 3 * n
+        self.built_in = (SinusoidTrajectory, CoordinateWaypoints)
 
     def pack(self, reference: tuple[FloatArray, FloatArray, FloatArray], out: FloatArray) -> None:
         """Write ``(x_d, xdot_d, xddot_d)`` into ``out`` (3 n,).
@@ -152,22 +161,7 @@ class PlanarRecord:
         n = self.n
         return packed[:n].copy(), packed[n:2 * n].copy(), packed[2 * n:3 * n].copy()
 
-    def sample(self, trajectory: Any, times: FloatArray) -> FloatArray | None:
-        """Packed references at ``times``, or None (:class:`Record`).
-
-        Parameters
-        ----------
-        trajectory : callable
-            The run's trajectory.
-        times : (K,) array
-            s.
-
-        Returns
-        -------
-        ndarray or None
-        """
-        if type(trajectory) not in _PLANAR_TRAJECTORIES:
-            return None
+    def _sampled(self, trajectory: Any, times: FloatArray) -> FloatArray:
         return np.concatenate(trajectory(times), axis=-1)
 
     def columns(self, states: FloatArray, references: FloatArray) -> dict[str, NDArray[Any]]:
@@ -189,10 +183,11 @@ class PlanarRecord:
                 "xdot_d": references[:, n:2 * n].copy(), "xddot_d": references[:, 2 * n:].copy()}
 
 
-class SpatialRecord:
+class SpatialRecord(Record):
     """:class:`Record` of a spatial platform (state ``[p, q, v, omega]``)."""
 
     reference_size = PACKED_MOTION
+    built_in = (PoseWaypoints, Helix)
 
     def pack(self, reference: RigidMotion, out: FloatArray) -> None:
         """Write ``reference`` into ``out`` (24,) (:func:`~taut.control.trajectory.pack_motion`).
@@ -222,23 +217,8 @@ class SpatialRecord:
         """
         return motion_at(packed, t)
 
-    def sample(self, trajectory: Any, times: FloatArray) -> FloatArray | None:
-        """Packed references at ``times``, or None (:class:`Record`).
-
-        Parameters
-        ----------
-        trajectory : callable
-            The run's trajectory.
-        times : (K,) array
-            s.
-
-        Returns
-        -------
-        ndarray or None
-        """
-        if type(trajectory) not in _SPATIAL_TRAJECTORIES:
-            return None
-        return trajectory.sample(times)
+    def _sampled(self, trajectory: Any, times: FloatArray) -> FloatArray:
+        return np.asarray(trajectory.sample(times), dtype=np.float64)
 
     def columns(self, states: FloatArray, references: FloatArray) -> dict[str, NDArray[Any]]:
         """``x``, ``xdot``, ``x_d``, ``xdot_d``, ``xddot_d``, ``quaternion``, ``quaternion_d``,
