@@ -19,6 +19,7 @@ import subprocess
 import sys
 import threading
 import warnings
+import zipfile
 from pathlib import Path
 
 import numpy as np
@@ -45,6 +46,15 @@ def _same_ticks(log, reference, ticks: int) -> None:
         assert np.array_equal(log[key], reference[key][:ticks], equal_nan=log[key].dtype.kind == "f"), key
 
 
+def _compressions(paths) -> set[int]:
+    """The zip compression methods of every member of the archives ``paths``."""
+    methods = set()
+    for path in paths:
+        with zipfile.ZipFile(path) as archive:
+            methods |= {member.compress_type for member in archive.infolist()}
+    return methods
+
+
 def _crane(duration: float, **overrides):
     return load_config("crane-reduced", {"simulation.duration": duration, **overrides})
 
@@ -58,6 +68,7 @@ def test_the_log_on_disk_is_the_log_in_memory_bit_for_bit(tmp_path):
     on_disk = run_closed_loop(config, tmp_path)
     assert not (tmp_path / PARTS_DIR).exists()
     assert sorted(p.name for p in tmp_path.iterdir()) == [LOG_FILE]
+    assert _compressions([tmp_path / LOG_FILE]) == {zipfile.ZIP_DEFLATED}   # stored chunks, a deflated log
     _same_ticks(on_disk.log, in_memory.log, 350)
     _same_ticks(load_log(tmp_path), in_memory.log, 350)
     _same_ticks(pickle.loads(pickle.dumps(load_log(tmp_path))), in_memory.log, 350)   # e.g. back from a worker
@@ -146,6 +157,9 @@ def test_sigkill_while_a_chunk_is_written_loses_only_that_chunk(tmp_path):
                            "--out", str(out), "--quiet", "--no-plots"], capture_output=True, text=True, timeout=120)
     assert done.returncode == -9, done.stderr
     assert list((out / PARTS_DIR).glob(temporary_glob("part-*.npz")))      # the write that was cut off
+    complete = sorted((out / PARTS_DIR).glob("part-*.npz"))
+    assert [p.name for p in complete] == ["part-00000.npz", "part-00001.npz"]
+    assert _compressions(complete) == {zipfile.ZIP_STORED}                  # chunks are stored as they are
     with pytest.warns(RuntimeWarning, match=r"\.part-00002\.npz\.\d+\.\w+\.tmp: chunk ignored, incomplete"):
         log = load_log(out)
     assert log.metadata["parts_skipped"] == 1

@@ -1,8 +1,9 @@
 """Per-tick record of a closed-loop run, written to disk as it goes.
 
 A :class:`LogWriter` buffers ticks and writes every ``flush_every`` ticks one
-chunk ``log.parts/part-NNNNN.npz``; :meth:`LogWriter.close` (call it in a
-``finally`` block) writes the remaining ticks, assembles ``log.npz`` from the
+chunk ``log.parts/part-NNNNN.npz`` (stored uncompressed: deflating floats is
+slow and saves a third); :meth:`LogWriter.close` (call it in a ``finally``
+block) writes the remaining ticks, assembles ``log.npz`` (compressed) from the
 chunks on disk and removes them.  Files hold plain arrays only (no pickles);
 the metadata is a JSON string under the key ``metadata``.
 
@@ -155,12 +156,14 @@ def _metadata_array(metadata: Mapping[str, Any]) -> NDArray[Any]:
 _Column = tuple[str, "np.dtype[Any]", tuple[int, ...], Iterable[NDArray[Any]]]
 
 
-def _write_archive(path: Path, metadata: Mapping[str, Any], columns: Iterable[_Column]) -> None:
-    """An ``.npz`` (what ``np.savez_compressed`` writes, readable by ``np.load``), atomically, one member at a
-    time and each member piece by piece, so that a column is never held whole."""
+def _write_archive(path: Path, metadata: Mapping[str, Any], columns: Iterable[_Column],
+                   compression: int = zipfile.ZIP_DEFLATED) -> None:
+    """An ``.npz`` (what ``np.savez_compressed`` writes, readable by ``np.load``; with ``zipfile.ZIP_STORED``
+    what ``np.savez`` writes), atomically, one member at a time and each member piece by piece, so that a
+    column is never held whole."""
     meta = _metadata_array(metadata)
     with atomic_write(path) as handle, \
-            zipfile.ZipFile(handle, mode="w", compression=zipfile.ZIP_DEFLATED, allowZip64=True) as archive:
+            zipfile.ZipFile(handle, mode="w", compression=compression, allowZip64=True) as archive:
         for key, dtype, shape, pieces in [(_METADATA, meta.dtype, meta.shape, [meta]), *columns]:
             header = {"descr": npy_format.dtype_to_descr(dtype), "fortran_order": False, "shape": shape}
             with archive.open(f"{key}.npy", "w", force_zip64=True) as member:
@@ -169,8 +172,10 @@ def _write_archive(path: Path, metadata: Mapping[str, Any], columns: Iterable[_C
                     member.write(np.ascontiguousarray(piece, dtype=dtype).tobytes())
 
 
-def _write_npz(path: Path, arrays: Mapping[str, NDArray[Any]], metadata: Mapping[str, Any]) -> None:
-    _write_archive(path, metadata, [(key, value.dtype, value.shape, [value]) for key, value in arrays.items()])
+def _write_npz(path: Path, arrays: Mapping[str, NDArray[Any]], metadata: Mapping[str, Any],
+               compression: int = zipfile.ZIP_DEFLATED) -> None:
+    _write_archive(path, metadata, [(key, value.dtype, value.shape, [value]) for key, value in arrays.items()],
+                   compression)
 
 
 def _column_of(paths: list[Path], key: str) -> Iterator[NDArray[Any]]:
@@ -445,7 +450,9 @@ class LogWriter:
             parts = self.folder / PARTS_DIR
             parts.mkdir(exist_ok=True)
             path = parts / f"part-{len(self._chunk_files):05d}.npz"
-            _write_npz(path, chunk, self.metadata)
+            # Stored, not compressed: deflating a crane chunk costs the loop about 45 us more per tick (68 against
+            # 24 us, the fsync included) for 35 % less disk, and a chunk lasts only until log.npz is assembled.
+            _write_npz(path, chunk, self.metadata, zipfile.ZIP_STORED)
             self._chunk_files.append(path)
         else:
             self._chunks.append(chunk)
