@@ -86,10 +86,13 @@ def test_unknown_cable_set_is_refused_listing_the_known_ones() -> None:
         from_caspr(*files("CAROCA"), cable_set="IROS")
 
 
-def test_pulleys_are_refused_naming_the_cable() -> None:
+def test_screw_driven_pulleys_are_refused_naming_the_cable(tmp_path: Path) -> None:
+    """Swivel pulleys are read (tests/test_kinematics.py); CASPR's screw-driven ones are not modelled."""
+    text = files("CAROCA")[1].read_text().replace("base_rotating_pulley>", "screw_base_rotating_pulley>")
+    (tmp_path / "cables.xml").write_text(text)
     with pytest.raises(RobotModelError, match=r"cable set 'with_rotating_pulleys', <cable_ideal name='1'>: taut "
-                                              r"models a straight cable .* found <base_rotating_pulley>"):
-        from_caspr(*files("CAROCA"), cable_set="with_rotating_pulleys")
+                                              r"models a straight cable .* found <screw_base_rotating_pulley>"):
+        from_caspr(files("CAROCA")[0], tmp_path / "cables.xml", cable_set="with_rotating_pulleys")
 
 
 @pytest.mark.parametrize(("which", "old", "new", "message"), [

@@ -482,7 +482,8 @@ class TrackingController:
         """
         model = self.model
         code: int | None
-        if type(model) is SpatialModel:
+        if type(model) is SpatialModel and model.dynamics.robot.pulleys is None:
+            # the compiled law knows straight cables only: a robot with pulleys is its own point(), below
             dynamics = model.schedule.at(t)
             spatial = dynamics.robot
             code = spatial_tracking_request(state, reference, dynamics.body_table, dynamics.body.inertia,

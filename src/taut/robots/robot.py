@@ -21,6 +21,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -33,6 +34,9 @@ from taut.robots.layout import PlanarStateLayout, rotate
 from taut.robots.routing import CableRoute, CompiledRouting
 from taut.robots.ship import ShipState
 from taut.typing import FloatArray, IntArray
+
+if TYPE_CHECKING:
+    from taut.robots.forward_kinematics import ForwardKinematicsResult
 
 
 @dataclass(frozen=True)
@@ -72,7 +76,7 @@ class PlanarRobot:
         object.__setattr__(self, "cables", tuple(self.cables))
         gravity = np.asarray(self.gravity, dtype=float)
         if gravity.shape != (2,) or not np.all(np.isfinite(gravity)):
-            raise ValueError(f"gravity must be a finite (g_y, g_z) pair in m/s^2, got {self.gravity!r}")
+            raise RobotModelError(f"gravity must be a finite (g_y, g_z) pair in m/s^2, got {self.gravity!r}")
         object.__setattr__(self, "gravity", (float(gravity[0]), float(gravity[1])))
         layout = PlanarStateLayout(tuple(b.name for b in self.bodies), tuple(b.rotates for b in self.bodies))
         object.__setattr__(self, "layout", layout)
@@ -154,6 +158,64 @@ class PlanarRobot:
             ``x`` has the wrong length, holds NaN or inf, or puts a segment at zero length.
         """
         return self.routing.structure_matrix(self.layout.shaped("x", x))
+
+    def forward_kinematics(self, lengths: ArrayLike, guess: ArrayLike | None = None,
+                           **options: Any) -> ForwardKinematicsResult:
+        """The state(s) ``x`` with these cable lengths, least squares over the cables
+        (:func:`taut.robots.forward_kinematics.planar_forward_kinematics`).
+
+        Parameters
+        ----------
+        lengths : array_like
+            (n,) or (N, n), m.
+        guess : array_like, optional
+            (n_dof,) or (N, n_dof), frame A (None: starts below the anchors).
+        **options
+            ``tolerance``, ``max_iterations``, ``restart_residual``.
+
+        Returns
+        -------
+        ForwardKinematicsResult
+        """
+        from taut.robots.forward_kinematics import planar_forward_kinematics
+
+        return planar_forward_kinematics(self, lengths, guess, **options)
+
+    def length_rates(self, x: ArrayLike, xdot: ArrayLike) -> FloatArray:
+        """``l' = -W(x)^T xdot`` (m/s) (:func:`taut.robots.kinematics.length_rates`).
+
+        Parameters
+        ----------
+        x : array_like
+            States ``(..., n_dof)``: m, rad, frame A.
+        xdot : array_like
+            Their rates ``(..., n_dof)``: m/s, rad/s.
+
+        Returns
+        -------
+        ndarray
+            ``(..., n_cables)``.
+        """
+        from taut.robots.kinematics import length_rates
+
+        return length_rates(self, x, xdot)
+
+    def length_accelerations(self, x: ArrayLike, xdot: ArrayLike, xddot: ArrayLike) -> FloatArray:
+        """``l''`` (m/s^2) of the cables (:func:`taut.robots.kinematics.length_accelerations`).
+
+        Parameters
+        ----------
+        x, xdot, xddot : array_like
+            States and their first and second rates ``(..., n_dof)``: m, rad, /s, /s^2, frame A.
+
+        Returns
+        -------
+        ndarray
+            ``(..., n_cables)``.
+        """
+        from taut.robots.kinematics import length_accelerations
+
+        return length_accelerations(self, x, xdot, xddot)
 
     # -------------------------------------------------------------- dynamics
     def mass_matrix(self) -> FloatArray:
@@ -279,10 +341,10 @@ class PlanarRobot:
     def _raise_for_shapes(self, x: FloatArray, xdot: FloatArray, tensions: FloatArray) -> None:
         """The error of :meth:`accelerations` for arguments of the wrong shape."""
         if tensions.shape != (self.n_cables,):
-            raise ValueError(f"tensions must have shape ({self.n_cables},), got {tensions.shape}")
+            raise RobotModelError(f"tensions must have shape ({self.n_cables},), got {tensions.shape}")
         for name, value in (("x", x), ("xdot", xdot)):
             if value.shape != (self.n_dof,):
-                raise ValueError(f"{name} must be a single state of shape ({self.n_dof},) "
+                raise RobotModelError(f"{name} must be a single state of shape ({self.n_dof},) "
                                  f"({', '.join(self.dof_names)}), got {value.shape}")
 
     def _frame_motion(self, ship_state: ShipState | None) -> tuple[float, float, float, float, float, float, float]:
@@ -315,7 +377,7 @@ class PlanarRobot:
         """
         x = self.layout.check_state("x", x)
         if x.ndim != 1:
-            raise ValueError("route_points takes a single pose")
+            raise RobotModelError("route_points takes a single pose")
         centres, angles = self.layout.positions(x), self.layout.angles(x)
         out = []
         for cable in self.cables:

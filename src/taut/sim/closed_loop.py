@@ -4,8 +4,12 @@ Each control period ``dt = 1 / control_rate``:
 
 1. stop if the state is non-finite or outside the workspace box;
 2. the controller (the paper's :class:`taut.control.CableController` or a
-   :class:`taut.control.tracking.TrackingController`) turns the measured
-   state and the reference of the trajectory into an allocation request;
+   :class:`taut.control.tracking.TrackingController`) turns the state it
+   sees and the reference of the trajectory into an allocation request: the
+   true state, or with a ``[sensing]`` table the estimate of the sensing
+   stage (measurement -> length observer -> forward kinematics,
+   :mod:`taut.sim.sensing`), whose observer then takes the tick's tensions
+   for its prediction;
 3. the allocator (any back-end) returns tensions, verified; a pose where W
    loses rank is a ``singular`` tick (min-norm least-squares tensions clipped
    to the bounds, counted, never silent);
@@ -204,7 +208,16 @@ def _request_stage(scenario: Scenario, row: TickRow) -> Callable[[FloatArray, An
     compiled = _own(controller, "request_for_state", "request_into")
     if compiled is not None:
         state, reference, request = row.state, row.reference, row.request
-        return lambda _state, _reference, t: compiled(t, state, reference, request)
+        if scenario.sensor is None:
+            return lambda _state, _reference, t: compiled(t, state, reference, request)
+        # with a sensing stage the controller sees the estimate, while the row keeps the true state for the log
+        seen = np.empty_like(state)
+
+        def observed(estimate: FloatArray, _reference: Any, t: float) -> int:
+            seen[...] = estimate
+            return compiled(t, seen, reference, request)
+
+        return observed
 
     def python(state: FloatArray, reference: Any, t: float) -> int:
         if reference is None:
@@ -344,6 +357,7 @@ def run_closed_loop(config: ScenarioConfig | Scenario, out_dir: str | Path | Non
     scenario.allocator.reset()
     completed, message = False, ""
     continuous = scenario.integrator == "continuous"
+    sensor = scenario.sensor
     wall_start = time.perf_counter()
     try:
         for k in range(n_ticks):
@@ -357,10 +371,13 @@ def run_closed_loop(config: ScenarioConfig | Scenario, out_dir: str | Path | Non
             row.row[0] = t
             row.state[...] = state
             reference = references(k, t)
-            if request(state, reference, t):
+            seen = state if sensor is None else sensor.observe(k, state)
+            if request(seen, reference, t):
                 raise DivergenceError(f"diverged at t = {t:.4f} s: the requested wrench is not finite "
                                       f"(|x| up to {np.max(np.abs(state[scenario.box])):.3g})")
-            ticks.commit(allocate())
+            ticks.commit(allocate(), None if sensor is None else sensor.record(state))
+            if sensor is not None:
+                sensor.apply(k, row.tensions)
             if continuous:
                 state = _advance_continuous(scenario, plant, t, state, dt)
             else:

@@ -240,7 +240,9 @@ class SpatialPlant:
         raises the error.
         """
         dynamics = self.schedule.at(t)
-        if (type(state) is np.ndarray and type(tensions) is np.ndarray and state.dtype == np.float64
+        # the compiled period knows straight cables only: a robot with pulleys goes the robot's own way
+        if (self.robot.pulleys is None and type(state) is np.ndarray and type(tensions) is np.ndarray
+                and state.dtype == np.float64
                 and tensions.dtype == np.float64 and state.shape == (13,) and tensions.shape == (self.robot.n_cables,)
                 and type(substeps) is int and substeps >= 1 and 0.0 < period < math.inf):
             out = np.empty(13)

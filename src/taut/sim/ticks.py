@@ -23,6 +23,7 @@ from __future__ import annotations
 import itertools
 import math
 from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -109,25 +110,33 @@ class TickLog:
         self.row = row
         self.block = np.empty((capacity, row.width))
         self.status: list[str] = []
+        self.extras: list[dict[str, Any]] = []
         self.columns = columns
         self.writer = writer
 
-    def commit(self, status: str) -> None:
+    def commit(self, status: str, extra: dict[str, Any] | None = None) -> None:
         """Keep the row as the next tick, with its allocation ``status``; a full block becomes a chunk.
 
         Parameters
         ----------
         status : str
             The allocation's status (or ``"singular"``).
+        extra : dict, optional
+            The tick's fields beyond the row (a sensing stage's estimate), the same keys every tick.
         """
         count = len(self.status)
         self.block[count] = self.row.row
         self.status.append(status)
+        if extra is not None:
+            self.extras.append(extra)
         if count + 1 == self.block.shape[0]:
             self.flush()
 
     def flush(self) -> None:
         """Hand the ticks kept so far to the writer as one chunk."""
         if self.status:
-            self.writer.write_chunk(self.columns(self.block[:len(self.status)], self.status))
-            self.status = []
+            fields = self.columns(self.block[:len(self.status)], self.status)
+            for key in self.extras[0] if self.extras else ():
+                fields[key] = np.asarray([extra[key] for extra in self.extras])
+            self.writer.write_chunk(fields)
+            self.status, self.extras = [], []
