@@ -25,8 +25,8 @@ ROWS: list[set[str]] = [
     {"control", "workspace"},
     {"allocation", "robots"},
     {"cables"},
-    {"settings", "layering", "io", "figures", "quantities", "budget", "optional", "atomic", "jit", "lazy",
-     "typing", "errors"},
+    {"settings", "layering", "io", "figures", "quantities", "budget", "optional", "atomic", "jit", "products",
+     "lazy", "typing", "errors"},
 ]
 FOUNDATION = len(ROWS) - 1
 ROW = {name: number for number, names in enumerate(ROWS) for name in names}

@@ -4,6 +4,8 @@ period with the tensions held (RK4; on SO(3) for the spatial one)."""
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numpy.typing import ArrayLike
 
@@ -12,8 +14,11 @@ from taut.robots.robot import PlanarRobot
 from taut.robots.ship import ShipMotion, ShipState
 from taut.robots.spatial import RigidMotion, SpatialRobot
 from taut.robots.spatial_dynamics import Payload, PayloadSchedule, SpatialDynamics
+from taut.sim import plant_kernels
 from taut.sim.integrators import advance_rigid_body, advance_rk4
 from taut.typing import FloatArray
+
+_NO_SINUSOIDS = (np.zeros(0), np.zeros(0), np.zeros(0), np.zeros(0, dtype=np.int64))
 
 
 class Plant:
@@ -32,6 +37,10 @@ class Plant:
         self.ship = ShipMotion.still() if ship is None else ship
         # The last (ship, t, ship.state(t)): RK4 asks for the midpoint twice and a step's end is the next start.
         self._last_ship_state: tuple[ShipMotion, float, ShipState] | None = None
+        self._tables = (robot.routing.ends, robot.routing.end_geometry, robot._body_index, robot._body_mass,
+                        robot.mass_diagonal)
+        self._size = 2 * robot.mass_diagonal.shape[0]
+        self._frames = np.zeros((0, plant_kernels.FRAME_COLUMNS))
 
     def derivative(self, t: float, state: ArrayLike, tensions: ArrayLike) -> FloatArray:
         """Time derivative of ``state = [x, xdot]`` (m, rad, m/s, rad/s) under ``tensions`` (N).
@@ -76,8 +85,43 @@ class Plant:
         Returns
         -------
         ndarray
+
+        Raises
+        ------
+        ValueError
+            A bad period, substep count or shape, or a non-finite stage (naming what).
+        FloatingPointError
+            If the state stops being finite.
+
+        Notes
+        -----
+        One compiled call (:func:`taut.sim.plant_kernels.planar_period`), the
+        same arithmetic as :func:`~taut.sim.integrators.advance_rk4` on
+        :meth:`derivative` and the same state to the bit; a call it cannot take
+        (a bad argument, a stage that fails) goes that way, which raises the error.
         """
-        return advance_rk4(self.derivative, t, state, tensions, period, substeps)
+        ship = self.ship
+        robot = self.robot
+        if (type(state) is not np.ndarray or type(tensions) is not np.ndarray or state.dtype != np.float64
+                or tensions.dtype != np.float64 or state.shape != (self._size,)
+                or tensions.shape != (len(robot.cables),) or type(substeps) is not int or substeps < 1
+                or not 0.0 < period < math.inf):
+            return advance_rk4(self.derivative, t, state, tensions, period, substeps)
+        sinusoids = ship._sinusoids
+        frames = self._frames
+        if sinusoids is None:
+            sinusoids = _NO_SINUSOIDS
+            frames = np.array([robot._frame_motion(self.ship_state(tau))[:5]
+                               for tau in plant_kernels.stage_times(t, period, substeps)])
+        amplitude, omega, phase, starts = sinusoids
+        ends, end_geometry, bodies, body_mass, mass_diagonal = self._tables
+        out = np.empty(self._size)
+        code = plant_kernels.planar_period(state, tensions, float(t), float(period), substeps, amplitude, omega, phase,
+                                           starts, frames, robot.gravity[0], robot.gravity[1], ends, end_geometry,
+                                           bodies, body_mass, mass_diagonal, out)
+        if code != plant_kernels.OK:
+            return advance_rk4(self.derivative, t, state, tensions, period, substeps)
+        return out
 
     def ship_state(self, t: float) -> ShipState:
         """``self.ship.state(t)``, remembered for the last ``t`` asked.
@@ -126,6 +170,7 @@ class SpatialPlant:
         self.schedule = PayloadSchedule(self.dynamics, payload)
         self._still = self.base.is_still
         self._last_base_state: tuple[float, RigidMotion] | None = None
+        self._still_tables: dict[tuple[int, int], FloatArray] = {}
 
     def base_state(self, t: float) -> RigidMotion | None:
         """``self.base.state(t)`` (None for a fixed base), remembered for the last ``t`` asked.
@@ -185,8 +230,28 @@ class SpatialPlant:
         Returns
         -------
         ndarray
+
+        Notes
+        -----
+        One compiled call (:func:`taut.sim.plant_kernels.spatial_period`), the
+        same arithmetic as :func:`~taut.sim.integrators.advance_rigid_body` on
+        the dynamics' accelerations and the same state to the bit; a call it
+        cannot take (a bad argument, a stage that fails) goes that way, which
+        raises the error.
         """
         dynamics = self.schedule.at(t)
+        # the compiled period knows straight cables only: a robot with pulleys goes the robot's own way
+        if (self.robot.pulleys is None and type(state) is np.ndarray and type(tensions) is np.ndarray
+                and state.dtype == np.float64
+                and tensions.dtype == np.float64 and state.shape == (13,) and tensions.shape == (self.robot.n_cables,)
+                and type(substeps) is int and substeps >= 1 and 0.0 < period < math.inf):
+            out = np.empty(13)
+            code = plant_kernels.spatial_period(state, tensions, float(t), float(period), substeps,
+                                                dynamics.body_table, dynamics.body.inertia, dynamics.inertia_inverse,
+                                                self._base_table(dynamics, t, period, substeps),
+                                                self.robot.frame_anchors, self.robot._platform_columns, out)
+            if code == plant_kernels.OK:
+                return out
         tensions = np.asarray(tensions, dtype=float)
 
         def acceleration(tau: float, position: FloatArray, rotation: FloatArray, twist: FloatArray) -> FloatArray:
@@ -194,3 +259,15 @@ class SpatialPlant:
             return dynamics.accelerations(position, rotation, twist, wrench, self.base_state(tau))
 
         return advance_rigid_body(acceleration, t, state, period, substeps)
+
+    def _base_table(self, dynamics: SpatialDynamics, t: float, period: float, substeps: int) -> FloatArray:
+        """The base's motion at the stages of a period (:func:`taut.sim.plant_kernels.stage_times`), as
+        :meth:`SpatialDynamics.accelerations` takes it, one row each."""
+        if self._still:
+            table = self._still_tables.get((id(dynamics), substeps))
+            if table is None:
+                row = np.concatenate(dynamics.base_terms(None))
+                table = self._still_tables[(id(dynamics), substeps)] = np.tile(row, (3 * substeps, 1))
+            return table
+        return np.array([np.concatenate(dynamics.base_terms(self.base_state(tau)))
+                         for tau in plant_kernels.stage_times(t, period, substeps)])
