@@ -2,8 +2,7 @@
 
 The source walk reads each module's syntax tree and lists every ``raise ValueError(...)``,
 ``raise TypeError(...)`` and ``raise RuntimeError(...)``: a builtin raised on purpose would reach a user who
-catches ``TautError`` as something taut did not mean.  The walk covers the packages and modules listed in
-``HELD``; each entry there has none.
+catches ``TautError`` as something taut did not mean.  The walk covers every module of the package.
 """
 
 from __future__ import annotations
@@ -18,10 +17,6 @@ from taut import errors
 
 SOURCE = Path(taut.__file__).parent
 BUILTINS = {"ValueError", "TypeError", "RuntimeError"}
-HELD = ("allocation", "cables", "analysis", "sweep", "view", "workspace", "atomic.py", "config.py",
-        "robots/robot.py", "robots/bodies.py", "robots/layout.py", "robots/routing.py", "robots/sea_state.py",
-        "robots/ship.py", "robots/base_motion.py", "robots/paper.py", "control/settings.py",
-        "control/disturbance.py", "sim/integrators.py", "service/client.py", "service/process.py")
 
 
 def bare_raises(text: str, name: str) -> list[str]:
@@ -36,11 +31,9 @@ def bare_raises(text: str, name: str) -> list[str]:
     return [line for _, line in sorted(found)]
 
 
-@pytest.mark.parametrize("entry", HELD)
-def test_no_bare_builtin_raise(entry: str) -> None:
-    where = SOURCE / entry
-    assert where.exists(), f"{entry} is not in {SOURCE}"
-    files = sorted(where.rglob("*.py")) if where.is_dir() else [where]
+def test_no_bare_builtin_raise() -> None:
+    files = sorted(SOURCE.rglob("*.py"))
+    assert len(files) > 100
     assert [line for path in files
             for line in bare_raises(path.read_text(encoding="utf-8"), str(path.relative_to(SOURCE)))] == []
 

@@ -93,6 +93,11 @@ class KinematicsError(TautError, ValueError):
     invalid (shape, NaN, negative length); the message names the argument."""
 
 
+class RobotTypeError(RobotModelError, TypeError):
+    """An argument that stands for a robot's pose is of the wrong kind (not a ``Pose``, or one pose where a
+    batch is needed)."""
+
+
 class CableModelError(TautError, ValueError):
     """A cable model cannot give what was asked: invalid properties or end points, a tension or length out of its
     range, or an equilibrium its solver did not find; the message names the argument and the cable."""
@@ -127,7 +132,8 @@ class ClusterError(TautError, RuntimeError):
 
 
 class RunLogError(TautError, ValueError):
-    """A run's log on disk cannot be read (damaged ``log.npz`` and no complete chunk); the message names the file."""
+    """A run's log cannot be written as asked (a closed writer, fields that change between ticks) or, on disk,
+    cannot be read (damaged ``log.npz`` and no complete chunk); the message names the file."""
 
 
 class ViewError(TautError, ValueError):
@@ -141,6 +147,10 @@ class ServiceError(TautError):
 
 class ServiceUnavailable(ServiceError, ConnectionError):
     """No reply from the server within the timeout (server gone, hung, or it requires CURVE keys)."""
+
+
+class ServiceEncodingError(ServiceError, TypeError):
+    """A value the service's protocol cannot carry (it carries numbers, text, bytes, lists and maps)."""
 
 
 class RequestRefused(ServiceError, ValueError):
@@ -225,7 +235,9 @@ __all__ = [
     "RankDeficientError",
     "RequestRefused",
     "RobotModelError",
+    "RobotTypeError",
     "RunLogError",
+    "ServiceEncodingError",
     "ServiceError",
     "ServiceUnavailable",
     "SolverError",

@@ -43,6 +43,7 @@ from taut.control.disturbance import (
 )
 from taut.control.settings import ControllerConfig, per_state
 from taut.control.sliding_mode import SlidingModeLaw, sliding_mode_force
+from taut.errors import ConfigError, RobotModelError
 from taut.jit import kernel
 from taut.robots.gravity import G
 from taut.robots.planar_kernels import BAD_X, OK, pose_structure_matrix
@@ -376,9 +377,9 @@ class CableController:
         unknown = [name for name in settings.uncontrolled if name not in names]
         if settings.mode == "reduced":
             if unknown:
-                raise ValueError(f"controller.uncontrolled: state(s) {unknown} not among the robot's states {names}")
+                raise ConfigError(f"controller.uncontrolled: state(s) {unknown} not among the robot's states {names}")
             if len(settings.uncontrolled) != 1:
-                raise ValueError(f"controller.uncontrolled: the reduced controller drops exactly one state (one soft "
+                raise ConfigError(f"controller.uncontrolled: the reduced controller drops exactly one state (one soft "
                                  f"term), got {list(settings.uncontrolled)}")
             self.uncontrolled: int | None = names.index(settings.uncontrolled[0])
             controlled = [i for i in range(n) if i != self.uncontrolled]
@@ -386,11 +387,11 @@ class CableController:
             self.uncontrolled = None
             controlled = list(range(n))
         else:
-            raise ValueError(f"controller.mode must be 'full' or 'reduced', got {settings.mode!r}")
+            raise ConfigError(f"controller.mode must be 'full' or 'reduced', got {settings.mode!r}")
         if settings.bound in ("printed", "eq29") and n != 6:
-            raise ValueError(f"controller.bound: {settings.bound!r} is the paper's 6-DOF formula, use 'computed'")
+            raise ConfigError(f"controller.bound: {settings.bound!r} is the paper's 6-DOF formula, use 'computed'")
         if settings.bound == "eq29" and ship_axes is None:
-            raise ValueError("controller.bound: 'eq29' needs a sinusoidal ship motion (amplitude, omega per axis)")
+            raise ConfigError("controller.bound: 'eq29' needs a sinusoidal ship motion (amplitude, omega per axis)")
         self.controlled = np.array(controlled)
         self.mass_matrix = np.asarray(robot.mass_matrix(), dtype=float)
         self.masses = np.diag(self.mass_matrix).copy()
@@ -495,7 +496,7 @@ class CableController:
         state = np.concatenate([np.asarray(x, dtype=float), np.asarray(xdot, dtype=float)])
         reference = np.concatenate([np.asarray(v, dtype=float) for v in (x_d, xdot_d, xddot_d)])
         if state.shape != (2 * n,) or reference.shape != (3 * n,):
-            raise ValueError(f"x, xdot, x_d, xdot_d and xddot_d must have {n} values each")
+            raise RobotModelError(f"x, xdot, x_d, xdot_d and xddot_d must have {n} values each")
         packed = np.empty(self.layout.size)
         self.request_into(0.0, state, reference, packed)
         return self.layout.unpack(packed)

@@ -19,6 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike
 
+from taut.errors import ConfigError
 from taut.jit import kernel
 from taut.products import inverse, matrix_vector
 from taut.typing import FloatArray, IntArray
@@ -172,20 +173,20 @@ class SlidingModeLaw:
         self.mass_matrix = np.asarray(mass_matrix, dtype=float)
         n = self.mass_matrix.shape[0]
         if self.mass_matrix.shape != (n, n):
-            raise ValueError(f"mass_matrix must be square, got shape {self.mass_matrix.shape}")
+            raise ConfigError(f"mass_matrix must be square, got shape {self.mass_matrix.shape}")
         self.controlled = np.asarray(controlled, dtype=int)
         distinct = np.unique(self.controlled).size == self.controlled.size
         if self.controlled.ndim != 1 or self.controlled.size == 0 or not distinct \
                 or self.controlled.min() < 0 or self.controlled.max() >= n:
-            raise ValueError(f"controlled must be distinct state indices in [0, {n}), got {self.controlled.tolist()}")
+            raise ConfigError(f"controlled must be distinct state indices in [0, {n}), got {self.controlled.tolist()}")
         arrays = {}
         for name, value in (("lambda_", lambda_), ("eta", eta), ("boundary_layer", boundary_layer)):
             array = np.broadcast_to(np.asarray(value, dtype=float), (n,)).copy()
             if not np.all(np.isfinite(array)):
-                raise ValueError(f"{name} must be finite")
+                raise ConfigError(f"{name} must be finite")
             arrays[name] = array
         if np.any(arrays["lambda_"] <= 0) or np.any(arrays["boundary_layer"] <= 0) or np.any(arrays["eta"] < 0):
-            raise ValueError("lambda_ and boundary_layer must be > 0 and eta >= 0")
+            raise ConfigError("lambda_ and boundary_layer must be > 0 and eta >= 0")
         self.lambda_ = arrays["lambda_"]
         self.eta = arrays["eta"]
         self.boundary_layer = arrays["boundary_layer"]

@@ -45,6 +45,7 @@ from taut.control.controller import REQUEST_NOT_FINITE, AllocationRequest, Reque
 from taut.control.settings import ComputedTorqueConfig, SlidingModeConfig, per_state
 from taut.control.sliding_mode import sliding_mode_into, switching_gains_into
 from taut.control.trajectory import PACKED_MOTION, motion_at, pack_motion
+from taut.errors import RobotModelError
 from taut.jit import kernel
 from taut.products import matrix_product, matrix_vector
 from taut.robots.planar_kernels import BAD_X, BAD_XDOT, OK, pose_bias
@@ -371,7 +372,7 @@ class SpatialModel:
             np.empty(3)
         state = np.asarray(state, dtype=float)
         if not spatial_errors(state, packed, rotation, error, error_rate, feedforward, carried):
-            raise ValueError("state: the quaternion is zero")
+            raise RobotModelError("state: the quaternion is zero")
         position, twist = state[0:3], state[7:13]
         model = self.schedule.at(reference.time)
         return TrackingPoint(error, error_rate, feedforward, model.robot.structure_matrix_at(position, rotation),

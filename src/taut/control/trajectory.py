@@ -16,6 +16,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 from scipy.spatial.transform import Rotation
 
+from taut.errors import ConfigError
 from taut.robots.spatial import RigidMotion
 from taut.typing import FloatArray, IntArray
 
@@ -85,7 +86,7 @@ class SinusoidTrajectory:
         n = arrays[0].shape
         for name, array in zip(("offset", "amplitude", "omega", "phase"), arrays):
             if array.ndim != 1 or array.shape != n or not np.all(np.isfinite(array)):
-                raise ValueError(f"trajectory {name} must be a finite 1-D array of shape {n}, got {array.shape}")
+                raise ConfigError(f"trajectory {name} must be a finite 1-D array of shape {n}, got {array.shape}")
             object.__setattr__(self, name, array)
 
     def __call__(self, t: ArrayLike) -> tuple[FloatArray, FloatArray, FloatArray]:
@@ -199,9 +200,9 @@ class CoordinateWaypoints:
     def __post_init__(self) -> None:
         times, points = np.asarray(self.times, dtype=float), np.asarray(self.points, dtype=float)
         if times.ndim != 1 or times.size < 2 or np.any(np.diff(times) <= 0) or not np.all(np.isfinite(times)):
-            raise ValueError("waypoint times must be at least two finite, strictly increasing values")
+            raise ConfigError("waypoint times must be at least two finite, strictly increasing values")
         if points.ndim != 2 or points.shape[0] != times.size or not np.all(np.isfinite(points)):
-            raise ValueError(f"waypoint points must be finite, one row per time: shape ({times.size}, n), "
+            raise ConfigError(f"waypoint points must be finite, one row per time: shape ({times.size}, n), "
                              f"got {points.shape}")
         object.__setattr__(self, "times", times)
         object.__setattr__(self, "points", points)
@@ -270,7 +271,7 @@ class PoseWaypoints(SampledMotion):
     def __post_init__(self) -> None:
         path = CoordinateWaypoints(self.times, self.positions)
         if path.points.shape[1] != 3 or len(self.rotations) != path.times.size:
-            raise ValueError(f"pose waypoints need one (3,) position and one rotation per time, got "
+            raise ConfigError(f"pose waypoints need one (3,) position and one rotation per time, got "
                              f"{path.points.shape} positions and {len(self.rotations)} rotations")
         object.__setattr__(self, "path", path)
         object.__setattr__(self, "increments", (self.rotations[1:] * self.rotations[:-1].inv()).as_rotvec())
@@ -293,7 +294,7 @@ class PoseWaypoints(SampledMotion):
         """
         points = np.asarray(points, dtype=float)
         if points.ndim != 2 or points.shape[1] != 6:
-            raise ValueError(f"pose waypoints are rows [x, y, z, a, b, c], got shape {points.shape}")
+            raise ConfigError(f"pose waypoints are rows [x, y, z, a, b, c], got shape {points.shape}")
         return cls(np.asarray(times, dtype=float), points[:, :3], Rotation.from_euler("XYZ", points[:, 3:]))
 
     def sample(self, times: ArrayLike) -> FloatArray:

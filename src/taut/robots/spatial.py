@@ -46,7 +46,7 @@ from numpy.typing import ArrayLike
 from scipy.spatial.transform import Rotation
 
 from taut.cables.properties import CableProperties
-from taut.errors import RobotModelError
+from taut.errors import RobotModelError, RobotTypeError
 from taut.jit import kernel
 from taut.products import matrix_product
 from taut.robots.cable_checks import first_coincident_pair
@@ -363,12 +363,12 @@ class Pose:
 
     def __len__(self) -> int:
         if not self.is_batch:
-            raise TypeError("a single Pose has no length")
+            raise RobotTypeError("a single Pose has no length")
         return int(self.position.shape[0])
 
     def __getitem__(self, index: Any) -> Pose:
         if not self.is_batch:
-            raise TypeError("a single Pose cannot be indexed")
+            raise RobotTypeError("a single Pose cannot be indexed")
         return Pose(self.position[index], self.rotation[index])
 
     def euler_xyz(self) -> FloatArray:
@@ -761,7 +761,7 @@ class SpatialRobot:
     @staticmethod
     def _pose(pose: Pose) -> Pose:
         if not isinstance(pose, Pose):
-            raise TypeError(f"pose must be a taut.robots.Pose, got {type(pose).__name__}")
+            raise RobotTypeError(f"pose must be a taut.robots.Pose, got {type(pose).__name__}")
         return pose
 
     def lengths(self, pose: Pose) -> FloatArray:

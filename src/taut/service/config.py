@@ -120,10 +120,10 @@ def endpoint_host(endpoint: str) -> str | None:
     if endpoint.startswith("ipc://") and len(endpoint) > len("ipc://"):
         return None
     if not endpoint.startswith("tcp://"):
-        raise ValueError(f"endpoint must be ipc://PATH or tcp://HOST:PORT, got {endpoint!r}")
+        raise ConfigError(f"endpoint must be ipc://PATH or tcp://HOST:PORT, got {endpoint!r}")
     host, sep, port = endpoint[len("tcp://"):].rpartition(":")
     if not sep or not host or not (port == "*" or (port.isdigit() and 0 < int(port) < 65536)):
-        raise ValueError(f"endpoint must be tcp://HOST:PORT with a port 1-65535 or *, got {endpoint!r}")
+        raise ConfigError(f"endpoint must be tcp://HOST:PORT with a port 1-65535 or *, got {endpoint!r}")
     return host
 
 

@@ -64,11 +64,11 @@ class OptionRule(SettingsTable):
     def _one_form(self) -> OptionRule:
         has_range = self.min is not None and self.max is not None
         if has_range == (self.choices is not None) or (self.min is None) != (self.max is None):
-            raise ValueError("give either min and max, or choices")
+            raise ConfigError("give either min and max, or choices")
         if has_range and not self.min <= self.max:  # type: ignore[operator]
-            raise ValueError(f"min {self.min} is above max {self.max}")
+            raise ConfigError(f"min {self.min} is above max {self.max}")
         if self.choices is not None and not self.choices:
-            raise ValueError("choices must not be empty")
+            raise ConfigError("choices must not be empty")
         return self
 
     def describe(self) -> str:

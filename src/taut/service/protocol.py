@@ -27,7 +27,7 @@ import numpy as np
 
 from taut.allocation.problem import TWO_NORM, AllocationProblem, QuadraticTerm
 from taut.allocation.result import AllocationResult, Status
-from taut.errors import RequestRefused, did_you_mean
+from taut.errors import RequestRefused, ServiceEncodingError, did_you_mean
 from taut.service.config import LimitsConfig
 from taut.typing import FloatArray
 
@@ -92,7 +92,7 @@ def refuse(code: str, message: str) -> RequestRefused:
 def _numpy_scalar(value: Any) -> Any:
     if isinstance(value, np.generic):
         return value.item()
-    raise TypeError(f"cannot send a value of type {type(value).__name__} (only numbers, text, bytes, "
+    raise ServiceEncodingError(f"cannot send a value of type {type(value).__name__} (only numbers, text, bytes, "
                     "lists and maps)")
 
 

@@ -56,7 +56,7 @@ from numpy.lib import format as npy_format
 from numpy.typing import NDArray
 
 from taut.atomic import atomic_write, fsync_folder, temporary_glob
-from taut.errors import RunLogError
+from taut.errors import ConfigError, RunLogError
 from taut.io import dumps_json, loads_json
 
 LOG_FILE = "log.npz"
@@ -191,7 +191,7 @@ def _column_of(paths: list[Path], key: str) -> Iterator[NDArray[Any]]:
 def _load_npz(path: Path) -> Any:
     """``np.load`` of an ``.npz`` that may be damaged (numpy leaves the file open when it is no zip archive)."""
     if not zipfile.is_zipfile(path):
-        raise ValueError("not a zip archive (no central directory: its write was cut off)")
+        raise RunLogError("not a zip archive (no central directory: its write was cut off)")
     return np.load(path, allow_pickle=False)
 
 
@@ -207,7 +207,7 @@ def _ticks(arrays: Mapping[str, NDArray[Any]], source: Path) -> int:
     """The common length of the per-tick arrays; ValueError if they disagree."""
     lengths = {key: value.shape[0] if value.ndim else -1 for key, value in arrays.items()}
     if len(set(lengths.values())) > 1 or -1 in lengths.values():
-        raise ValueError(f"{source}: fields of different lengths {lengths}")
+        raise RunLogError(f"{source}: fields of different lengths {lengths}")
     return next(iter(lengths.values()), 0)
 
 
@@ -221,9 +221,9 @@ def _member_rows(archive: Any, key: str) -> int:
         expected = member.tell() + int(np.prod(shape)) * dtype.itemsize
     stored = archive.zip.getinfo(f"{key}.npy").file_size
     if stored != expected:
-        raise ValueError(f"field {key!r} holds {stored} bytes, its header announces {expected}")
+        raise RunLogError(f"field {key!r} holds {stored} bytes, its header announces {expected}")
     if key != _METADATA and not shape:
-        raise ValueError(f"field {key!r} is not per tick (shape {shape})")
+        raise RunLogError(f"field {key!r} is not per tick (shape {shape})")
     return int(shape[0]) if shape else 0
 
 
@@ -240,9 +240,9 @@ def _open_log_file(path: Path, verify: bool = False) -> SimulationLog:
         metadata = loads_json(str(archive[_METADATA]))
         rows.pop(_METADATA)
         if rows and ("t" not in rows or len(set(rows.values())) > 1):
-            raise ValueError(f"fields of different lengths {rows}")
+            raise RunLogError(f"fields of different lengths {rows}")
         if verify and (bad := archive.zip.testzip()) is not None:
-            raise ValueError(f"member {bad} fails its CRC check")
+            raise RunLogError(f"member {bad} fails its CRC check")
     except BaseException:
         archive.close()
         raise
@@ -271,7 +271,7 @@ def _from_parts(parts: Path, reason: str) -> SimulationLog:
             arrays, part_metadata = _read_npz(path)
             _ticks(arrays, path)
             if chunks and set(arrays) != set(chunks[0]):
-                raise ValueError(f"fields {sorted(set(arrays) ^ set(chunks[0]))} differ from the other chunks")
+                raise RunLogError(f"fields {sorted(set(arrays) ^ set(chunks[0]))} differ from the other chunks")
         except _READ_ERRORS as error:
             skipped.append((path, f"unreadable ({type(error).__name__}: {error})"))
             continue
@@ -384,7 +384,7 @@ class LogWriter:
                  metadata: dict[str, Any] | None = None,
                  on_chunk: Callable[[dict[str, NDArray[Any]]], None] | None = None) -> None:
         if flush_every < 1:
-            raise ValueError(f"flush_every must be >= 1, got {flush_every}")
+            raise ConfigError(f"flush_every must be >= 1, got {flush_every}")
         self.folder = None if folder is None else Path(folder)
         self.flush_every = int(flush_every)
         self.metadata: dict[str, Any] = dict(metadata or {})
@@ -413,9 +413,9 @@ class LogWriter:
             Field name -> this tick's value (a number or an array).
         """
         if self.closed:
-            raise RuntimeError("log writer is closed")
+            raise RunLogError("log writer is closed")
         if self._buffer and set(fields) != set(self._buffer):
-            raise ValueError(f"tick fields changed: {sorted(set(fields) ^ set(self._buffer))}")
+            raise RunLogError(f"tick fields changed: {sorted(set(fields) ^ set(self._buffer))}")
         for key, value in fields.items():
             self._buffer.setdefault(key, []).append(value)
         self._n_buffered += 1
@@ -441,7 +441,7 @@ class LogWriter:
             chunk (and the writer keeps its arrays).
         """
         if self.closed:
-            raise RuntimeError("log writer is closed")
+            raise RunLogError("log writer is closed")
         self.flush()
         _ticks(chunk, Path("chunk"))
         self._write(chunk)
@@ -467,12 +467,12 @@ class LogWriter:
         """Each field's dtype over the chunks so far (e.g. the widest string) and its per-tick shape."""
         for key, value in chunk.items():
             if value.dtype.hasobject:
-                raise TypeError(f"field {key!r} holds Python objects ({value.dtype}); a log holds numbers and text")
+                raise RunLogError(f"field {key!r} holds Python objects ({value.dtype}); a log holds numbers and text")
             trailing = value.shape[1:]
             if key in self._columns:
                 dtype, shape = self._columns[key]
                 if shape != trailing:
-                    raise ValueError(f"field {key!r} changed shape per tick: {shape} -> {trailing}")
+                    raise RunLogError(f"field {key!r} changed shape per tick: {shape} -> {trailing}")
                 self._columns[key] = (np.result_type(dtype, value.dtype), shape)
             else:
                 self._columns[key] = (value.dtype, trailing)

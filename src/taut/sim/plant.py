@@ -9,6 +9,7 @@ import math
 import numpy as np
 from numpy.typing import ArrayLike
 
+from taut.errors import RobotModelError
 from taut.robots.base_motion import BaseMotion
 from taut.robots.robot import PlanarRobot
 from taut.robots.ship import ShipMotion, ShipState
@@ -61,7 +62,7 @@ class Plant:
         state = np.asarray(state, dtype=float)
         n = self.robot.mass_diagonal.shape[0]
         if state.shape != (2 * n,):
-            raise ValueError(f"state must be [x, xdot] of shape ({2 * n},), got {state.shape}")
+            raise RobotModelError(f"state must be [x, xdot] of shape ({2 * n},), got {state.shape}")
         x, xdot = state[:n], state[n:]
         xddot = self.robot.accelerations(x, xdot, tensions, self.ship_state(t))
         return np.concatenate([xdot, xddot])

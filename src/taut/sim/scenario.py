@@ -183,7 +183,7 @@ def _robot_from_config(config: ScenarioConfig) -> PlanarRobot | SpatialRobot:
 def _existing_file(key: str, path: Path) -> Path:
     """``path`` if it is a file; else a ValueError naming the config key (not an OSError traceback)."""
     if not path.is_file():
-        raise ValueError(f"{key}: no such file {str(path)!r}")
+        raise ConfigError(f"{key}: no such file {str(path)!r}")
     return path
 
 
@@ -285,7 +285,7 @@ def _planar_scenario(config: ScenarioConfig, robot: PlanarRobot) -> Scenario:
     if any(getattr(config.base, axis) for axis in type(config.base).model_fields):
         raise ConfigError("base: a planar robot's frame A moves by the [ship] table (y, z, psi)")
     if isinstance(config.trajectory, TrajectoryConfig) and len(config.trajectory.offset) != n:
-        raise ValueError(f"trajectory.offset: the robot has {n} states {robot.dof_names}, "
+        raise ConfigError(f"trajectory.offset: the robot has {n} states {robot.dof_names}, "
                          f"the scenario gives {len(config.trajectory.offset)}")
     _check_lengths(config, n, robot.dof_names, n)
     low, high = _box(config, (np.full(n, -np.inf), np.full(n, np.inf)))
@@ -352,13 +352,13 @@ def _paper_controller(c: ControllerConfig, robot: PlanarRobot, ship: ShipMotion)
         try:
             components = ship.components
         except ValueError as error:
-            raise ValueError(f"controller.bound = {c.bound!r} needs a sinusoidal ship motion "
+            raise ConfigError(f"controller.bound = {c.bound!r} needs a sinusoidal ship motion "
                              f"({error}); use bound = \"printed\" with a recorded motion") from None
         ship_bounds = ShipMotionBounds.from_components(components)
         axes = (components["y"], components["z"], components["psi"])
         if c.bound == "eq29" and any(len(parts) > 1 for parts in axes):
             # Eq. 29 is written for one sinusoid per axis; keeping only the first would under-bound D.
-            raise ValueError("controller.bound = \"eq29\" is the paper's formula for one sinusoid per ship "
+            raise ConfigError("controller.bound = \"eq29\" is the paper's formula for one sinusoid per ship "
                              "axis; this ship motion has more (use bound = \"computed\")")
         ship_axes = [(parts[0][0], parts[0][1]) if parts else (0.0, 0.0) for parts in axes]
     else:
