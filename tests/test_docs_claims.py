@@ -17,8 +17,13 @@ from taut.sim.closed_loop import build_scenario
 ROOT = Path(__file__).resolve().parents[1]
 
 
+#: The default docs/service.md gives where a session takes the server's limit instead of the allocator's.
+SERVER_MAXIMUM = "the server's maximum"
+
+
 def _documented_session_defaults() -> dict[str, object]:
-    """The `open` request's settings table of docs/service.md: key -> its default, as data."""
+    """The `open` request's settings table of docs/service.md: key -> its default, as data (or
+    :data:`SERVER_MAXIMUM`)."""
     defaults: dict[str, object] = {}
     for line in (ROOT / "docs" / "service.md").read_text().splitlines():
         if not line.startswith("| ↳ "):
@@ -26,18 +31,30 @@ def _documented_session_defaults() -> dict[str, object]:
         keys, _, default = (cell.strip() for cell in line.strip("|").split("|")[:3])
         text = default.strip("`")
         literal = {"nil": None, "true": True, "false": False}
-        value = literal[text] if text in literal else json.loads(text)
+        value = text if text == SERVER_MAXIMUM else literal[text] if text in literal else json.loads(text)
         for key in re.findall(r"`([a-z_]+)`", keys):
             defaults[key] = value
     return defaults
 
 
 def test_the_session_defaults_in_docs_service_are_the_allocators():
+    """Every default of the `open` table is the allocator's, but those it calls the server's maximum, which
+    are what the server's policy sets for a session that gives none (for every back-end it offers)."""
+    from taut.service.config import LimitsConfig
+    from taut.service.policy import Policy, taut_policy
+
     documented = _documented_session_defaults()
     assert set(documented) == set(AllocatorConfig.model_fields)
     actual = AllocatorConfig().model_dump()
+    limits = LimitsConfig()
+    policy = Policy(taut_policy(), limits.deadline, limits.time_limit, limits.rtol)
     for key, value in documented.items():
-        assert actual[key] == value, key
+        if value == SERVER_MAXIMUM:
+            for backend in policy.config.backends:
+                settings, _ = policy.settings({"backend": backend})
+                assert settings[key] == policy.limits_of(backend)[1], (key, backend)
+        else:
+            assert actual[key] == value, key
 
 
 def _carried_distance_claims(text: str) -> list[float]:
