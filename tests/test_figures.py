@@ -219,7 +219,7 @@ def test_spatial_run_figures(cogiro_log):
 @pytest.mark.slow
 def test_workspace_figures(monkeypatch):
     from taut.robots.loader import load_robot
-    from taut.robots.spatial import Pose
+    from taut.robots.pose import Pose
     from taut.workspace.grid import PositionGrid, default_bounds, grid_workspace
     from taut.workspace.plots import conventions, slices, view_3d
 

@@ -29,7 +29,7 @@ from taut.config import load_config, parse_config
 from taut.jit import COMPILED
 from taut.robots import ShipMotion, dual_stage, load_robot
 from taut.robots.base_motion import BaseMotion
-from taut.robots.spatial import RigidMotion
+from taut.robots.pose import RigidMotion
 from taut.robots.spatial_dynamics import Payload
 from taut.sim.closed_loop import build_scenario, run_closed_loop
 from taut.sim.integrators import advance_rigid_body, advance_rk4

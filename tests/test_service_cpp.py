@@ -27,7 +27,7 @@ from service_server import crane_ticks
 from system_packages import CPP_CLIENT, require
 from taut import AllocationProblem, Allocator, Status
 from taut.robots.loader import load_robot
-from taut.robots.spatial import Pose
+from taut.robots.pose import Pose
 from taut.service.process import ServerProcess
 
 pytestmark = pytest.mark.integration

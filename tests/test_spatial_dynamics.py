@@ -15,7 +15,8 @@ from scipy.spatial.transform import Rotation
 from taut.errors import RobotModelError
 from taut.robots import Pose, load_robot
 from taut.robots.base_motion import BaseMotion
-from taut.robots.spatial import SpatialRobot, euler_xyz_motion
+from taut.robots.pose import euler_xyz_motion
+from taut.robots.spatial import SpatialRobot
 from taut.robots.spatial_dynamics import MassProperties, Payload, SpatialDynamics
 from taut.sim.integrators import integrate_reference, rk4_step
 from taut.sim.plant import SpatialPlant

@@ -13,7 +13,7 @@ from scipy.spatial.transform import Rotation
 
 from taut.config import load_config, parse_config
 from taut.robots import Pose, load_robot
-from taut.robots.spatial import RigidMotion
+from taut.robots.pose import RigidMotion
 from taut.robots.spatial_dynamics import SpatialDynamics
 from taut.sim.closed_loop import build_scenario, run_closed_loop
 

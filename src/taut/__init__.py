@@ -30,7 +30,7 @@ __version__ = "0.1.0"
 _LAZY = {
     "load_robot": "taut.robots.loader",
     "from_caspr": "taut.robots.caspr",
-    "Pose": "taut.robots.spatial",
+    "Pose": "taut.robots.pose",
     "problem_at": "taut.tasks",
     "statics_at": "taut.tasks",
     "wrench_feasible": "taut.workspace.feasibility",
@@ -63,7 +63,7 @@ if TYPE_CHECKING:
     from taut.errors import TautError
     from taut.robots.caspr import from_caspr
     from taut.robots.loader import load_robot
-    from taut.robots.spatial import Pose
+    from taut.robots.pose import Pose
     from taut.sim.closed_loop import run_closed_loop
     from taut.tasks import problem_at, statics_at
     from taut.workspace.feasibility import wrench_feasible

@@ -322,7 +322,7 @@ def scene_figure(log: SimulationLog) -> Any | None:
     from matplotlib.colors import Normalize
     from matplotlib.lines import Line2D
 
-    from taut.robots.spatial import Pose
+    from taut.robots.pose import Pose
 
     meta = log.metadata
     if meta.get("robot_kind") != "spatial":

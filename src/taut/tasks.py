@@ -17,8 +17,9 @@ from numpy.typing import ArrayLike
 from taut.allocation.allocator import DEFAULT_BACKEND
 from taut.allocation.problem import AllocationProblem
 from taut.errors import RobotModelError
+from taut.robots.pose import Pose
 from taut.robots.robot import PlanarRobot
-from taut.robots.spatial import Pose, SpatialRobot
+from taut.robots.spatial import SpatialRobot
 from taut.typing import FloatArray
 
 if TYPE_CHECKING:

@@ -29,7 +29,7 @@ from scipy.spatial.transform import Rotation
 
 from taut.allocation.problem import AllocationProblem
 from taut.robots.loader import load_robot
-from taut.robots.spatial import Pose
+from taut.robots.pose import Pose
 from taut.robots.spatial_dynamics import MassProperties, SpatialDynamics
 from taut_bench.problems import BenchProblem, ProblemSet, bench_problem
 from taut_bench.sets.geometry import planar_four_cable

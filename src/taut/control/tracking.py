@@ -50,9 +50,11 @@ from taut.jit import kernel
 from taut.products import matrix_product, matrix_vector
 from taut.robots.planar_kernels import BAD_X, BAD_XDOT, OK, pose_bias
 from taut.robots.planar_kernels import pose_structure_matrix as planar_structure_matrix
+from taut.robots.pose import RigidMotion
 from taut.robots.rotation_kernels import matrix_quaternion, quaternion_rotation_vector, unit_quaternion_matrix
-from taut.robots.spatial import SPATIAL_COORDINATES, RigidMotion, pose_structure_matrix
+from taut.robots.spatial import SPATIAL_COORDINATES
 from taut.robots.spatial_dynamics import PayloadSchedule, cross, inverse_dynamics, spatial_inertia
+from taut.robots.spatial_kernels import pose_structure_matrix
 from taut.typing import FloatArray, IntArray
 
 if TYPE_CHECKING:
@@ -197,7 +199,7 @@ def spatial_tracking_request(state: FloatArray, reference: FloatArray, body: Flo
     settings, sliding_mode : array, bool
         As :func:`commanded_acceleration`.
     frame_anchors, platform_columns : arrays
-        The robot's anchors (:func:`taut.robots.spatial.pose_cables`).
+        The robot's anchors (:func:`taut.robots.spatial_kernels.pose_cables`).
     out : array
         The packed request (:class:`~taut.control.controller.RequestLayout`), overwritten.
 
@@ -332,7 +334,7 @@ class PlanarModel:
 
 class SpatialModel:
     """A spatial platform for the tracking laws: state ``[p, q, v, omega]``, reference a
-    :class:`~taut.robots.spatial.RigidMotion`, errors as in the module docstring, inverse dynamics
+    :class:`~taut.robots.pose.RigidMotion`, errors as in the module docstring, inverse dynamics
     of :class:`~taut.robots.spatial_dynamics.SpatialDynamics` on a fixed base.
 
     Parameters

@@ -3,7 +3,7 @@
 The paper's set point (section 4) is
 ``x_d = [0.35 + 0.05 sin(0.1 pi t), 0.55 + 0.1 sin(0.1 pi t), 0, 0.1 sin(0.4 pi t),
 1.6 + 0.1 sin(0.1 pi t), 0]``.  A planar trajectory returns ``(x_d, xdot_d, xddot_d)``;
-a spatial one a :class:`~taut.robots.spatial.RigidMotion` (pose, twist and its rate, base frame).
+a spatial one a :class:`~taut.robots.pose.RigidMotion` (pose, twist and its rate, base frame).
 Point-to-point moves follow the quintic ``s(tau) = 10 tau^3 - 15 tau^4 + 6 tau^5``:
 rest to rest with zero acceleration at both ends, so the wrench has no steps.
 """
@@ -17,10 +17,10 @@ from numpy.typing import ArrayLike
 from scipy.spatial.transform import Rotation
 
 from taut.errors import ConfigError
-from taut.robots.spatial import RigidMotion
+from taut.robots.pose import RigidMotion
 from taut.typing import FloatArray, IntArray
 
-#: Length of a packed :class:`~taut.robots.spatial.RigidMotion`: position (3), rotation (9, row-major), velocity,
+#: Length of a packed :class:`~taut.robots.pose.RigidMotion`: position (3), rotation (9, row-major), velocity,
 #: angular velocity, acceleration, angular acceleration (3 each); the twist and its rate are contiguous.
 PACKED_MOTION = 24
 
@@ -44,7 +44,7 @@ def pack_motion(motion: RigidMotion, out: FloatArray) -> None:
 
 
 def motion_at(packed: FloatArray, t: float) -> RigidMotion:
-    """The :class:`~taut.robots.spatial.RigidMotion` a packed row holds (its arrays copies).
+    """The :class:`~taut.robots.pose.RigidMotion` a packed row holds (its arrays copies).
 
     Parameters
     ----------

@@ -61,8 +61,8 @@ _LAZY = {
     "ShipMotion": "taut.robots.ship",
     "ShipState": "taut.robots.ship",
     "Sinusoid": "taut.robots.ship",
-    "Pose": "taut.robots.spatial",
-    "RigidMotion": "taut.robots.spatial",
+    "Pose": "taut.robots.pose",
+    "RigidMotion": "taut.robots.pose",
     "SpatialRobot": "taut.robots.spatial",
     "MassProperties": "taut.robots.spatial_dynamics",
     "Payload": "taut.robots.spatial_dynamics",
@@ -78,11 +78,12 @@ if TYPE_CHECKING:
     from taut.robots.layout import PlanarStateLayout
     from taut.robots.loader import load_robot, robot_from_dict
     from taut.robots.paper import REDUCED_DROP, SCENARIOS, dual_stage
+    from taut.robots.pose import Pose, RigidMotion
     from taut.robots.pulleys import SwivelPulleys
     from taut.robots.robot import PlanarRobot
     from taut.robots.routing import BodyPoint, CableRoute
     from taut.robots.ship import ShipMotion, ShipState, Sinusoid
-    from taut.robots.spatial import Pose, RigidMotion, SpatialRobot
+    from taut.robots.spatial import SpatialRobot
     from taut.robots.spatial_dynamics import MassProperties, Payload, SpatialDynamics
 
 __getattr__, __dir__ = lazy_exports(__name__, _LAZY, globals())

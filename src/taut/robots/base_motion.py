@@ -5,7 +5,7 @@ and the rotation ``Q = Rx(roll) Ry(pitch) Rz(yaw)`` N <- base (rad; the Euler XY
 convention of :class:`~taut.robots.Pose`).  Each axis is a sum of sinusoids or a
 recorded series (the signals of :mod:`taut.robots.ship`); velocities and
 accelerations are exact derivatives, the angular ones from
-:func:`~taut.robots.spatial.euler_xyz_motion`.
+:func:`~taut.robots.pose.euler_xyz_motion`.
 """
 
 from __future__ import annotations
@@ -16,8 +16,8 @@ from collections.abc import Sequence
 import numpy as np
 
 from taut.errors import ConfigError, RobotModelError
+from taut.robots.pose import RigidMotion, euler_xyz_motion
 from taut.robots.ship import AxisSignal, SinusoidSignal, sinusoid_signal
-from taut.robots.spatial import RigidMotion, euler_xyz_motion
 
 AXES = ("x", "y", "z", "roll", "pitch", "yaw")
 

@@ -36,7 +36,8 @@ from scipy.spatial.transform import Rotation
 
 from taut.errors import KinematicsError
 from taut.robots import kinematics_kernels as kernels
-from taut.robots.spatial import Pose, SpatialRobot
+from taut.robots.pose import Pose
+from taut.robots.spatial import SpatialRobot
 from taut.typing import BoolArray, FloatArray, IntArray
 
 if TYPE_CHECKING:

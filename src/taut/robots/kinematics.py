@@ -16,7 +16,8 @@ from numpy.typing import ArrayLike
 
 from taut.errors import KinematicsError
 from taut.robots.kinematics_kernels import SINGULAR_RATIO
-from taut.robots.spatial import Pose, SpatialRobot
+from taut.robots.pose import Pose
+from taut.robots.spatial import SpatialRobot
 from taut.typing import FloatArray
 
 if TYPE_CHECKING:

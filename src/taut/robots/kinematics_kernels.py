@@ -46,7 +46,7 @@ CONVERGED, NOT_CONVERGED, SINGULAR, UNDEFINED = 0, 1, 2, 3
 #: A Jacobian whose singular values span more than this ratio (smallest / largest) is singular.
 SINGULAR_RATIO = 1e-9
 
-#: A cable shorter than this (m) has no direction (as :data:`taut.robots.spatial.MIN_CABLE_LENGTH`).
+#: A cable shorter than this (m) has no direction (as :data:`taut.robots.spatial_kernels.MIN_CABLE_LENGTH`).
 MIN_LENGTH = 1e-9
 
 

@@ -36,57 +36,34 @@ keeping the lever ``R b_i``.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import ArrayLike
-from scipy.spatial.transform import Rotation
 
 from taut.cables.properties import CableProperties
 from taut.errors import RobotModelError, RobotTypeError
-from taut.jit import kernel
-from taut.products import matrix_product
 from taut.robots.cable_checks import first_coincident_pair
 from taut.robots.gravity import SPATIAL_GRAVITY
+from taut.robots.pose import Pose, finite_array
 from taut.robots.pulleys import CableExits, SwivelPulleys
+from taut.robots.spatial_kernels import MIN_CABLE_LENGTH, cable_lengths, structure_matrices
 from taut.typing import FloatArray
 
 if TYPE_CHECKING:
     from taut.cables.base import CableModel
     from taut.robots.forward_kinematics import ForwardKinematicsResult
 
-#: Largest ``|R^T R - I|`` entry accepted for a rotation matrix (float32 data reach ~1e-7).
-ORTHONORMAL_TOL = 1e-6
-
 #: Anchors closer than this (m) count as the same point.
 COINCIDENT_TOL = 1e-9
-
-#: A cable shorter than this (m) has no direction: the structure matrix is undefined.
-MIN_CABLE_LENGTH = 1e-9
 
 #: Names of a platform's coordinates: position (m), rotation vector (rad), base frame; also the rows of ``W``.
 SPATIAL_COORDINATES = ("x", "y", "z", "rx", "ry", "rz")
 
 #: Relative tolerance of the inertia checks (symmetry, triangle inequality).
 INERTIA_RTOL = 1e-9
-
-
-def _finite_array(name: str, value: ArrayLike, shape: tuple[int, ...] | None = None) -> FloatArray:
-    try:
-        array = np.array(value, dtype=float)
-    except (TypeError, ValueError):
-        raise RobotModelError(f"{name} must be numeric, got {value!r}") from None
-    if shape is not None and array.shape != shape:
-        raise RobotModelError(f"{name} must have shape {shape}, got {array.shape}")
-    if not np.all(np.isfinite(array)):
-        if array.ndim == 0:
-            raise RobotModelError(f"{name} contains NaN or inf: {float(array)}")
-        where = tuple(int(k) for k in np.argwhere(~np.isfinite(array))[0])
-        raise RobotModelError(f"{name} contains NaN or inf (at index {where if len(where) > 1 else where[0]})")
-    return array
 
 
 def steiner_term(mass: float, offset: ArrayLike) -> FloatArray:
@@ -138,10 +115,10 @@ def with_point_mass(mass: float, center_of_mass: FloatArray, extra: ArrayLike, p
     RobotModelError
         Naming ``names`` (the mass, the point): a negative or non-finite mass, a point that is not a finite (3,) vector.
     """
-    added = float(_finite_array(names[0], extra, ()))
+    added = float(finite_array(names[0], extra, ()))
     if added < 0.0:
         raise RobotModelError(f"{names[0]} must be >= 0 kg, got {added}")
-    at = center_of_mass if point is None else _finite_array(names[1], point, (3,))
+    at = center_of_mass if point is None else finite_array(names[1], point, (3,))
     total = mass + added
     return total, (mass * center_of_mass + added * at) / total, at
 
@@ -167,7 +144,7 @@ def check_inertia(name: str, inertia: ArrayLike) -> FloatArray:
     RobotModelError
         Naming ``name`` and what is wrong.
     """
-    tensor = _finite_array(name, inertia, (3, 3))
+    tensor = finite_array(name, inertia, (3, 3))
     scale = max(float(np.max(np.abs(tensor))), np.finfo(float).tiny)
     asymmetry = float(np.max(np.abs(tensor - tensor.T)))
     if asymmetry > INERTIA_RTOL * scale:
@@ -225,345 +202,6 @@ def tension_limits(t_min: ArrayLike, t_max: ArrayLike, cable_names: Sequence[str
         k = int(inverted[0])
         raise error(f"t_min > t_max for cable {cable_names[k]!r}: {lo[k]} > {hi[k]} N")
     return lo, hi
-
-
-@dataclass(frozen=True, init=False, eq=False)
-class Pose:
-    """Platform pose(s): position of the reference point ``P`` and rotation base <- platform.
-
-    ``Pose(position, rotation)`` with ``position`` (3,) m and ``rotation`` (3, 3)
-    is one pose; ``position`` (N, 3) with ``rotation`` (N, 3, 3) — or one (3, 3)
-    shared by all — is a batch of N poses.
-
-    Parameters
-    ----------
-    position : array_like
-        (3,) or (N, 3): ``p``, m (base frame).
-    rotation : array_like
-        (3, 3) or (N, 3, 3): ``R``, base <- platform.
-
-    Raises
-    ------
-    RobotModelError
-        On a wrong shape, NaN/inf, or a rotation that is not orthonormal with
-        determinant +1 (largest ``|R^T R - I|`` entry above ``ORTHONORMAL_TOL``).
-    """
-
-    position: FloatArray
-    rotation: FloatArray
-
-    def __init__(self, position: ArrayLike, rotation: ArrayLike) -> None:
-        position = _finite_array("position", position)
-        rotation = _finite_array("rotation", rotation)
-        if position.ndim not in (1, 2) or position.shape[-1] != 3:
-            raise RobotModelError(f"position must have shape (3,) or (N, 3), got {position.shape}")
-        if rotation.shape[-2:] != (3, 3) or rotation.ndim not in (2, 3):
-            raise RobotModelError(f"rotation must have shape (3, 3) or (N, 3, 3), got {rotation.shape}")
-        if position.ndim == 1 and rotation.ndim == 3:
-            raise RobotModelError(f"a single position (3,) needs a single rotation (3, 3), got {rotation.shape}")
-        if position.ndim == 2:
-            if rotation.ndim == 3 and rotation.shape[0] != position.shape[0]:
-                raise RobotModelError(f"{position.shape[0]} positions but {rotation.shape[0]} rotations")
-            rotation = np.broadcast_to(rotation, (position.shape[0], 3, 3))
-        error = np.abs(np.einsum("...ji,...jk->...ik", rotation, rotation) - np.eye(3)).max(axis=(-2, -1))
-        worst = int(np.argmax(error)) if error.ndim else 0
-        if np.max(error) > ORTHONORMAL_TOL:
-            where = f" (pose {worst})" if error.ndim else ""
-            raise RobotModelError(f"rotation is not orthonormal{where}: largest |R^T R - I| entry "
-                                  f"{float(np.max(error)):.3g} > {ORTHONORMAL_TOL:g}")
-        negative = np.flatnonzero(np.atleast_1d(np.linalg.det(rotation)) < 0.0)
-        if negative.size:
-            where = f" (pose {negative[0]})" if rotation.ndim == 3 else ""
-            raise RobotModelError(f"rotation has determinant -1{where}: a reflection, not a rotation")
-        position.setflags(write=False)
-        rotation = np.array(rotation)
-        rotation.setflags(write=False)
-        object.__setattr__(self, "position", position)
-        object.__setattr__(self, "rotation", rotation)
-
-    @classmethod
-    def from_rotation(cls, position: ArrayLike, rotation: Rotation) -> Pose:
-        """From a :class:`scipy.spatial.transform.Rotation` (single or stacked).
-
-        Parameters
-        ----------
-        position : array_like
-            (3,) or (N, 3), m (base frame).
-        rotation : scipy.spatial.transform.Rotation
-            Base <- platform.
-
-        Returns
-        -------
-        Pose
-        """
-        return cls(position, rotation.as_matrix())
-
-    @classmethod
-    def from_euler_xyz(cls, x: ArrayLike, y: ArrayLike, z: ArrayLike, a: ArrayLike, b: ArrayLike, c: ArrayLike,
-                       *, degrees: bool = False) -> Pose:
-        """``p = (x, y, z)`` m and ``R = Rx(a) Ry(b) Rz(c)`` (CASPR's SPATIAL_EULER_XYZ joint).
-
-        Scalars give one pose, equal-length arrays a batch.  Angles in rad
-        (``degrees=True``: degrees).  ``R = Rx(a) Ry(b) Rz(c)`` is scipy's
-        intrinsic ``"XYZ"`` sequence.
-
-        Parameters
-        ----------
-        x, y, z : array_like
-            Position of ``P``, m (base frame).
-        a, b, c : array_like
-            The Euler angles, rad (or degrees).
-        degrees : bool
-            Angles in degrees.
-
-        Returns
-        -------
-        Pose
-        """
-        position = np.stack(np.broadcast_arrays(*(np.asarray(v, dtype=float) for v in (x, y, z))), axis=-1)
-        angles = np.stack(np.broadcast_arrays(*(np.asarray(v, dtype=float) for v in (a, b, c))), axis=-1)
-        _finite_array("Euler angles (a, b, c)", angles)
-        return cls(position, Rotation.from_euler("XYZ", angles, degrees=degrees).as_matrix())
-
-    @classmethod
-    def from_quaternion(cls, position: ArrayLike, quaternion: ArrayLike, *, scalar_first: bool = False) -> Pose:
-        """From unit quaternion(s) ``(x, y, z, w)`` (``scalar_first=True``: ``(w, x, y, z)``).
-
-        The quaternion is normalised (as scipy does); a zero, NaN or inf one is an error.
-
-        Parameters
-        ----------
-        position : array_like
-            (3,) or (N, 3), m (base frame).
-        quaternion : array_like
-            (4,) or (N, 4), the rotation base <- platform.
-        scalar_first : bool
-            The scalar part comes first.
-
-        Returns
-        -------
-        Pose
-
-        Raises
-        ------
-        RobotModelError
-            A zero or non-finite quaternion.
-        """
-        q = _finite_array("quaternion", quaternion)
-        if q.shape[-1:] != (4,) or q.ndim not in (1, 2):
-            raise RobotModelError(f"quaternion must have shape (4,) or (N, 4), got {q.shape}")
-        if np.any(np.linalg.norm(q, axis=-1) == 0.0):
-            raise RobotModelError("quaternion has zero norm: it is no rotation")
-        return cls(position, Rotation.from_quat(q, scalar_first=scalar_first).as_matrix())
-
-    @property
-    def is_batch(self) -> bool:
-        """Whether this is a batch of poses (``position`` of shape (N, 3))."""
-        return self.position.ndim == 2
-
-    def __len__(self) -> int:
-        if not self.is_batch:
-            raise RobotTypeError("a single Pose has no length")
-        return int(self.position.shape[0])
-
-    def __getitem__(self, index: Any) -> Pose:
-        if not self.is_batch:
-            raise RobotTypeError("a single Pose cannot be indexed")
-        return Pose(self.position[index], self.rotation[index])
-
-    def euler_xyz(self) -> FloatArray:
-        """Angles ``(a, b, c)`` rad with ``R = Rx(a) Ry(b) Rz(c)``, shape (3,) or (N, 3)."""
-        return Rotation.from_matrix(self.rotation).as_euler("XYZ")
-
-
-@dataclass(frozen=True)
-class RigidMotion:
-    """A frame's pose and its first two time derivatives at one instant: a spatial platform's reference
-    (in the base frame), or the base frame's own motion (in the inertial frame).
-
-    Parameters
-    ----------
-    time : float
-        s.
-    position, velocity, acceleration : (3,) arrays
-        Of the frame's origin: m, m/s, m/s^2.
-    rotation : (3, 3) array
-        Of the frame (into the coordinates of the others).
-    angular_velocity, angular_acceleration : (3,) arrays
-        rad/s (``R' = [omega]x R``), rad/s^2.
-    """
-
-    time: float
-    position: FloatArray
-    rotation: FloatArray
-    velocity: FloatArray
-    angular_velocity: FloatArray
-    acceleration: FloatArray
-    angular_acceleration: FloatArray
-
-    @classmethod
-    def still(cls, time: float = 0.0) -> RigidMotion:
-        """At the origin, not turned, at rest.
-
-        Parameters
-        ----------
-        time : float
-            s.
-
-        Returns
-        -------
-        RigidMotion
-        """
-        zero = np.zeros(3)
-        return cls(time, zero, np.eye(3), zero, zero, zero, zero)
-
-    @property
-    def twist(self) -> FloatArray:
-        """``(v, omega)`` (6,)."""
-        return np.concatenate([self.velocity, self.angular_velocity])
-
-    @property
-    def twist_rate(self) -> FloatArray:
-        """``(a, alpha)`` (6,)."""
-        return np.concatenate([self.acceleration, self.angular_acceleration])
-
-
-def euler_xyz_motion(angles: ArrayLike, rates: ArrayLike,
-                     accelerations: ArrayLike) -> tuple[FloatArray, FloatArray, FloatArray]:
-    """Rotation, angular velocity and angular acceleration of ``R = Rx(a) Ry(b) Rz(c)`` moving in time.
-
-    Each elementary rotation turns about an axis the rotations before it have
-    moved: ``n_1 = e_x``, ``n_2 = Rx(a) e_y``, ``n_3 = Rx(a) Ry(b) e_z``, so
-    ``omega = a' n_1 + b' n_2 + c' n_3`` and, since ``n_k' = omega_{k-1} x n_k``
-    (``omega_{k-1}`` the angular velocity of the rotations before k),
-    ``omega' = a'' n_1 + b'' n_2 + c'' n_3 + b' (a' n_1) x n_2 + c' (a' n_1 + b' n_2) x n_3``.
-
-    Parameters
-    ----------
-    angles, rates, accelerations : (3,) or (K, 3) arrays
-        ``(a, b, c)`` (rad), their first (rad/s) and second (rad/s^2) time derivatives.
-
-    Returns
-    -------
-    (rotation, angular_velocity, angular_acceleration)
-        ``(3, 3)``/``(K, 3, 3)``, and ``(3,)``/``(K, 3)`` in the frame ``R`` maps into
-        (``R' = [omega]x R``).
-    """
-    angles = np.asarray(angles, dtype=float)
-    rate = np.asarray(rates, dtype=float)
-    acceleration = np.asarray(accelerations, dtype=float)
-    n1 = np.broadcast_to(np.array([1.0, 0.0, 0.0]), angles.shape)
-    n2 = Rotation.from_euler("X", angles[..., 0:1]).apply([0.0, 1.0, 0.0])
-    n3 = Rotation.from_euler("XY", angles[..., :2]).apply([0.0, 0.0, 1.0])
-    a, b, c = (rate[..., k : k + 1] for k in range(3))
-    omega = a * n1 + b * n2 + c * n3
-    omega_dot = (acceleration[..., 0:1] * n1 + acceleration[..., 1:2] * n2 + acceleration[..., 2:3] * n3
-                 + b * np.cross(a * n1, n2) + c * np.cross(a * n1 + b * n2, n3))
-    return Rotation.from_euler("XYZ", angles).as_matrix(), omega, omega_dot
-
-
-@kernel("f1 f2 f2 f2 w2 w1")
-def pose_cables(position: np.ndarray, rotation: np.ndarray, frame_anchors: np.ndarray,
-                platform_columns: np.ndarray, cable: np.ndarray, length: np.ndarray) -> tuple[np.ndarray, int]:
-    """The levers ``R b_i`` (3, n), and into ``cable`` and ``length`` the cable vectors ``a_i - p - R b_i``
-    (3, n) and their lengths (n,), at one pose; with the first cable shorter than :data:`MIN_CABLE_LENGTH`,
-    or -1.
-
-    Parameters
-    ----------
-    position : (3,) array
-        ``p``, m (base frame).
-    rotation : (3, 3) array
-        ``R``, base <- platform.
-    frame_anchors : (n, 3) array
-        ``a_i``, base frame, m.
-    platform_columns : (3, n) array
-        ``b_i`` as columns, platform frame, m.
-    cable, length : arrays
-        Overwritten.
-    """
-    # R b_i by BLAS, as numpy's R @ B^T: the same sums, to the bit
-    lever = matrix_product(np.ascontiguousarray(rotation), np.ascontiguousarray(platform_columns))
-    short = -1
-    for i in range(frame_anchors.shape[0]):
-        for k in range(3):
-            cable[k, i] = frame_anchors[i, k] - position[k] - lever[k, i]
-        length[i] = math.sqrt(cable[0, i] * cable[0, i] + cable[1, i] * cable[1, i] + cable[2, i] * cable[2, i])
-        if short < 0 and not length[i] >= MIN_CABLE_LENGTH:
-            short = i
-    return lever, short
-
-
-@kernel("f1 f2 f2 f2 w2")
-def pose_structure_matrix(position: np.ndarray, rotation: np.ndarray, frame_anchors: np.ndarray,
-                          platform_columns: np.ndarray, W: np.ndarray) -> int:
-    """``W`` (6, n) at one pose, column i ``[u_i; (R b_i) x u_i]`` (:meth:`SpatialRobot.structure_matrix`);
-    the first cable shorter than :data:`MIN_CABLE_LENGTH`, or -1.
-
-    Parameters
-    ----------
-    position, rotation, frame_anchors, platform_columns : arrays
-        As :func:`pose_cables`.
-    W : (6, n) array
-        Overwritten.
-    """
-    n = frame_anchors.shape[0]
-    cable, length = np.empty((3, n)), np.empty(n)
-    lever, short = pose_cables(position, rotation, frame_anchors, platform_columns, cable, length)
-    for i in range(n):
-        u0, u1, u2 = cable[0, i] / length[i], cable[1, i] / length[i], cable[2, i] / length[i]
-        W[0, i], W[1, i], W[2, i] = u0, u1, u2
-        W[3, i] = lever[1, i] * u2 - lever[2, i] * u1
-        W[4, i] = lever[2, i] * u0 - lever[0, i] * u2
-        W[5, i] = lever[0, i] * u1 - lever[1, i] * u0
-    return short
-
-
-@kernel("f2 f3 f2 f2 w3")
-def structure_matrices(positions: np.ndarray, rotations: np.ndarray, frame_anchors: np.ndarray,
-                       platform_columns: np.ndarray, W: np.ndarray) -> int:
-    """:func:`pose_structure_matrix` at K poses into ``W`` (K, 6, n); ``k n + i`` for the first pose k whose
-    cable i is too short, or -1.
-
-    Parameters
-    ----------
-    positions : (K, 3) array
-        m, base frame.
-    rotations : (K, 3, 3) array
-        Base <- platform.
-    frame_anchors, platform_columns : arrays
-        As :func:`pose_cables`.
-    W : (K, 6, n) array
-        Overwritten.
-    """
-    n = frame_anchors.shape[0]
-    for k in range(positions.shape[0]):
-        short = pose_structure_matrix(positions[k], rotations[k], frame_anchors, platform_columns, W[k])
-        if short >= 0:
-            return k * n + short
-    return -1
-
-
-@kernel("f2 f3 f2 f2 w2")
-def cable_lengths(positions: np.ndarray, rotations: np.ndarray, frame_anchors: np.ndarray,
-                  platform_columns: np.ndarray, length: np.ndarray) -> int:
-    """The cable lengths ``|a_i - p - R b_i|`` (m) at K poses into ``length`` (K, n); ``k n + i`` for the first
-    pose k whose cable i is too short, or -1.
-
-    Parameters
-    ----------
-    positions, rotations, frame_anchors, platform_columns : arrays
-        As :func:`structure_matrices`.
-    length : (K, n) array
-        Overwritten.
-    """
-    n = frame_anchors.shape[0]
-    cable = np.empty((3, n))
-    for k in range(positions.shape[0]):
-        short = pose_cables(positions[k], rotations[k], frame_anchors, platform_columns, cable, length[k])[1]
-        if short >= 0:
-            return k * n + short
-    return -1
 
 
 @dataclass(frozen=True, init=False, eq=False)
@@ -632,13 +270,13 @@ class SpatialRobot:
                  t_min: ArrayLike = 0.0, t_max: ArrayLike = np.inf, gravity: ArrayLike = SPATIAL_GRAVITY,
                  *, name: str = "robot", cable_names: Sequence[str] | None = None,
                  pulleys: SwivelPulleys | None = None, cable: CableProperties | None = None) -> None:
-        frame = _finite_array("frame_anchors", frame_anchors)
+        frame = finite_array("frame_anchors", frame_anchors)
         if frame.ndim != 2 or frame.shape[1] != 3:
             raise RobotModelError(f"frame_anchors must have shape (n, 3), got {frame.shape}")
         n = frame.shape[0]
         if n < 6:
             raise RobotModelError(f"frame_anchors: a spatial platform needs at least 6 cables, got {n}")
-        platform = _finite_array("platform_anchors", platform_anchors, (n, 3))
+        platform = finite_array("platform_anchors", platform_anchors, (n, 3))
         names = tuple(str(k + 1) for k in range(n)) if cable_names is None else tuple(cable_names)
         if len(names) != n or len(set(names)) != n or not all(isinstance(s, str) and s for s in names):
             raise RobotModelError(f"cable_names must be {n} unique non-empty strings, got {list(names)}")
@@ -653,13 +291,13 @@ class SpatialRobot:
                 shape = "coincident" if spread[0] <= COINCIDENT_TOL else "collinear"
                 raise RobotModelError(f"{label} are all {shape}: the cables cannot exert every moment on the "
                                       "platform (the structure matrix has rank < 6 at every pose)")
-        mass_value = float(_finite_array("mass", mass, ()))
+        mass_value = float(finite_array("mass", mass, ()))
         if mass_value <= 0.0:
             raise RobotModelError(f"mass must be > 0 kg, got {mass_value}")
-        com = _finite_array("center_of_mass", center_of_mass, (3,))
+        com = finite_array("center_of_mass", center_of_mass, (3,))
         tensor = None if inertia is None else check_inertia("inertia", inertia)
         lo, hi = tension_limits(t_min, t_max, names)
-        g = _finite_array("gravity", gravity, (3,))
+        g = finite_array("gravity", gravity, (3,))
         if pulleys is not None and (not isinstance(pulleys, SwivelPulleys) or pulleys.radii.shape != (n,)):
             raise RobotModelError(f"pulleys must be a taut.robots.pulleys.SwivelPulleys of {n} cables, "
                                   f"got {pulleys!r}")

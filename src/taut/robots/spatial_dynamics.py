@@ -45,7 +45,9 @@ from scipy.spatial.transform import Rotation
 from taut.errors import RobotModelError
 from taut.jit import inner, kernel
 from taut.products import matrix_product, matrix_vector
-from taut.robots.spatial import RigidMotion, SpatialRobot, _finite_array, check_inertia, steiner_term, with_point_mass
+from taut.robots.pose import RigidMotion
+from taut.robots.pose import finite_array as _finite_array
+from taut.robots.spatial import SpatialRobot, check_inertia, steiner_term, with_point_mass
 from taut.typing import FloatArray
 
 #: Slices of the state vector ``[p, q, v, omega]``.

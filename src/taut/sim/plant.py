@@ -11,9 +11,10 @@ from numpy.typing import ArrayLike
 
 from taut.errors import RobotModelError
 from taut.robots.base_motion import BaseMotion
+from taut.robots.pose import RigidMotion
 from taut.robots.robot import PlanarRobot
 from taut.robots.ship import ShipMotion, ShipState
-from taut.robots.spatial import RigidMotion, SpatialRobot
+from taut.robots.spatial import SpatialRobot
 from taut.robots.spatial_dynamics import Payload, PayloadSchedule, SpatialDynamics
 from taut.sim import plant_kernels
 from taut.sim.integrators import advance_rigid_body, advance_rk4

@@ -24,8 +24,8 @@ from taut.products import matrix_product, matrix_vector
 from taut.robots.planar_kernels import OK, accelerations
 from taut.robots.rotation_kernels import matrix_quaternion, rotation_vector_matrix, unit_quaternion_matrix
 from taut.robots.ship import sums_of_sinusoids
-from taut.robots.spatial import pose_structure_matrix
 from taut.robots.spatial_dynamics import forward_dynamics
+from taut.robots.spatial_kernels import pose_structure_matrix
 from taut.typing import FloatArray, IntArray
 
 #: Status of :func:`planar_period` when the state stops being finite (the kernels' own codes otherwise).
@@ -213,7 +213,7 @@ def spatial_period(state: FloatArray, tensions: FloatArray, t: float, period: fl
     base : (3 substeps, 12) array
         The base's motion (:data:`BASE_COLUMNS`) at :func:`stage_times`.
     frame_anchors, platform_columns : arrays
-        The robot's anchors (:func:`taut.robots.spatial.pose_cables`).
+        The robot's anchors (:func:`taut.robots.spatial_kernels.pose_cables`).
     out : (13,) array
         Overwritten with the state at ``t + period``.
 

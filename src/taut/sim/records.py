@@ -13,7 +13,7 @@ spatial
     ``x`` (position and the Euler XYZ angles of R), ``xdot`` (the twist), ``x_d``, ``xdot_d``,
     ``xddot_d`` likewise for the reference, ``quaternion``, ``quaternion_d`` (scalar last) and
     ``tracking_error`` (position error, m, and the error angle ``|log(R R_d^T)|``, rad); the reference a
-    packed :class:`~taut.robots.spatial.RigidMotion` (:func:`taut.control.trajectory.pack_motion`).
+    packed :class:`~taut.robots.pose.RigidMotion` (:func:`taut.control.trajectory.pack_motion`).
 
 The spatial fields are scipy's conversions of the whole chunk at once, each
 rotation converted as it would be alone.
@@ -36,7 +36,7 @@ from taut.control.trajectory import (
     motion_at,
     pack_motion,
 )
-from taut.robots.spatial import RigidMotion
+from taut.robots.pose import RigidMotion
 from taut.typing import FloatArray
 
 
@@ -202,7 +202,7 @@ class SpatialRecord(Record):
         pack_motion(reference, out)
 
     def unpack(self, packed: FloatArray, t: float) -> RigidMotion:
-        """The :class:`~taut.robots.spatial.RigidMotion` of a packed reference.
+        """The :class:`~taut.robots.pose.RigidMotion` of a packed reference.
 
         Parameters
         ----------

@@ -208,7 +208,7 @@ class LengthSensor:
     def __init__(self, robot: SpatialRobot, config: SensingConfig, control_rate: float, initial_state: FloatArray,
                  model_at: Callable[[float], SpatialDynamics]) -> None:
         from taut.robots.forward_kinematics import PoseTracker
-        from taut.robots.spatial import Pose
+        from taut.robots.pose import Pose
 
         period = 1.0 / control_rate
         sample_rate = control_rate if config.sample_rate is None else config.sample_rate
@@ -282,7 +282,7 @@ class LengthSensor:
             (n,) N, held over the period.
         """
         from taut.robots.kinematics import length_accelerations
-        from taut.robots.spatial import Pose
+        from taut.robots.pose import Pose
 
         position, rotation, twist = self.tracker.position, self.tracker.rotation, self.estimate[7:13]
         wrench = self.robot.structure_matrix_at(position, rotation) @ tensions

@@ -141,7 +141,8 @@ def check_trajectory(scenario: Scenario) -> TrajectoryCheck:
     -------
     TrajectoryCheck
     """
-    from taut.robots.spatial import Pose, SpatialRobot
+    from taut.robots.pose import Pose
+    from taut.robots.spatial import SpatialRobot
     from taut.workspace.feasibility import wrench_feasible
 
     robot = scenario.robot

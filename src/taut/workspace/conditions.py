@@ -63,7 +63,8 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from taut.errors import WorkspaceError
-from taut.robots.spatial import Pose, SpatialRobot
+from taut.robots.pose import Pose
+from taut.robots.spatial import SpatialRobot
 from taut.typing import BoolArray, FloatArray, IntArray
 from taut.workspace.feasibility import DEFAULT_CHUNK, FeasibilityResult, wrench_feasible
 

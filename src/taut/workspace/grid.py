@@ -35,7 +35,8 @@ from scipy import ndimage
 
 from taut.budget import Estimate
 from taut.errors import WorkspaceError
-from taut.robots.spatial import Pose, SpatialRobot
+from taut.robots.pose import Pose
+from taut.robots.spatial import SpatialRobot
 from taut.typing import BoolArray, FloatArray
 from taut.workspace.conditions import MARGIN_UNITS, evaluate_conditions, jointly
 from taut.workspace.feasibility import DEFAULT_CHUNK

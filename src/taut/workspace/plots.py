@@ -18,7 +18,8 @@ from scipy import ndimage
 from taut.atomic import save_figure
 from taut.figures import draw_cables, draw_frame, draw_platform, equal_box, new_figure
 from taut.quantities import label
-from taut.robots.spatial import Pose, SpatialRobot
+from taut.robots.pose import Pose
+from taut.robots.spatial import SpatialRobot
 from taut.workspace.grid import GridWorkspace
 
 

@@ -34,7 +34,8 @@ import numpy as np
 
 from taut.io import write_json
 from taut.robots.loader import load_robot
-from taut.robots.spatial import Pose, SpatialRobot
+from taut.robots.pose import Pose
+from taut.robots.spatial import SpatialRobot
 from taut.workspace.feasibility import wrench_feasible
 from taut.workspace.grid import PositionGrid, default_bounds
 
