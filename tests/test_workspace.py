@@ -257,6 +257,26 @@ def test_tables_round_trip_through_csv_and_parquet(tmp_path: Path, monkeypatch: 
         write_table(table, tmp_path / "x.parquet", "parquet")
 
 
+class _Unwritable:
+    """A table value whose text cannot be made: a write that fails half-way through the rows."""
+
+    def __repr__(self) -> str:
+        raise OSError("disk full")
+
+
+def test_a_table_write_that_fails_half_way_leaves_the_previous_file(tmp_path: Path) -> None:
+    """The CSV's header and first row are written before the second row fails: the old table stays whole
+    and no temporary file is left (Parquet goes through the same atomic write)."""
+    path = tmp_path / "w.csv"
+    write_table({"margin_N": np.arange(3.0)}, path, "csv")
+    before = path.read_bytes()
+    bad: dict[str, np.ndarray] = {"margin_N": np.array([1.0, _Unwritable(), 2.0], dtype=object)}
+    with pytest.raises(OSError, match="disk full"):
+        write_table(bad, path, "csv")
+    assert path.read_bytes() == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == [path.name]
+
+
 @pytest.mark.slow
 def test_cli_writes_table_summary_and_figures(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     out = tmp_path / "caroca"

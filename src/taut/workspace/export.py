@@ -14,6 +14,7 @@ from typing import Any
 
 import numpy as np
 
+from taut.atomic import atomic_write
 from taut.errors import WorkspaceError
 from taut.io import TABLE_FORMATS, default_table_format, dumps_json
 from taut.optional import require
@@ -23,7 +24,8 @@ FORMATS = TABLE_FORMATS
 
 def write_table(columns: dict[str, np.ndarray], path: Path, fmt: str | None = None,
                 summary: dict[str, Any] | None = None) -> Path:
-    """Write equal-length columns to ``path`` as Parquet or CSV.
+    """Write equal-length columns to ``path`` as Parquet or CSV, whole or not at all: a write stopped half-way
+    leaves the previous file, or none (:func:`taut.atomic.atomic_write`).
 
     CSV: a header row; booleans ``true``/``false``, floats in shortest
     round-trip form, ``inf``/``-inf``.
@@ -63,11 +65,12 @@ def write_table(columns: dict[str, np.ndarray], path: Path, fmt: str | None = No
         table = pa.table({name: np.asarray(values) for name, values in columns.items()})
         if summary is not None:
             table = table.replace_schema_metadata({"taut.summary": dumps_json(summary)})
-        pq.write_table(table, path)
+        with atomic_write(path) as handle:
+            pq.write_table(table, handle)
         return path
     names = list(columns)
     data = [np.asarray(columns[name]) for name in names]
-    with path.open("w", newline="") as handle:
+    with atomic_write(path, "w") as handle:
         writer = csv.writer(handle)
         writer.writerow(names)
         for row in zip(*(values.tolist() for values in data)):
