@@ -10,6 +10,7 @@ mismatch named).
 from __future__ import annotations
 
 import gzip
+from functools import cache
 from pathlib import Path
 from typing import Any
 
@@ -27,6 +28,32 @@ def schema() -> dict[str, Any]:
     return loaded
 
 
+def _inlined(node: Any, definitions: dict[str, Any]) -> Any:
+    """``node`` with every ``{"$ref": "#/$defs/NAME"}`` replaced by the definition it names (itself inlined);
+    the keywords beside a reference apply with it (``allOf``)."""
+    if isinstance(node, list):
+        return [_inlined(item, definitions) for item in node]
+    if not isinstance(node, dict):
+        return node
+    inlined = {key: _inlined(value, definitions) for key, value in node.items() if key not in ("$ref", "$defs")}
+    reference = node.get("$ref")
+    if reference is None:
+        return inlined
+    target = _inlined(definitions[reference.removeprefix("#/$defs/")], definitions)
+    return {**inlined, "allOf": [*inlined.get("allOf", []), target]} if inlined else target
+
+
+@cache
+def _validator() -> jsonschema.protocols.Validator:
+    """The schema's validator, made once, on the schema with its definitions inlined: the same checks without
+    a reference lookup per array element (which made validating a full run's results take several times
+    longer)."""
+    loaded = schema()
+    cls = jsonschema.validators.validator_for(loaded)
+    cls.check_schema(loaded)
+    return cls(_inlined(loaded, loaded.get("$defs", {})))
+
+
 def validate(results: dict[str, Any]) -> None:
     """Check ``results`` against :func:`schema`.
 
@@ -38,9 +65,11 @@ def validate(results: dict[str, Any]) -> None:
     Raises
     ------
     jsonschema.ValidationError
-        On the first mismatch (its path names the field).
+        The most relevant mismatch (:func:`jsonschema.exceptions.best_match`; its path names the field).
     """
-    jsonschema.validate(results, schema())
+    error = jsonschema.exceptions.best_match(_validator().iter_errors(results))
+    if error is not None:
+        raise error
 
 
 def load(path: str | Path) -> dict[str, Any]:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import pytest
 
@@ -15,19 +16,25 @@ from taut_bench.results import load
 RESULTS = max((Path(__file__).resolve().parents[1] / "results").glob("*-full"))
 
 
-@pytest.mark.slow
-def test_committed_report_is_rendered_from_the_committed_results():
-    # load() validates the results against the schema
-    assert write_report(load(RESULTS / "results.json.gz")) == (RESULTS / "report.md").read_text()
+@pytest.fixture(scope="module")
+def committed_results() -> dict[str, Any]:
+    """The committed run's results, read and validated against the schema once (the validation of the full
+    run takes most of these tests' time)."""
+    return load(RESULTS / "results.json.gz")
 
 
 @pytest.mark.slow
-def test_the_packaged_recommendation_is_the_committed_runs():
+def test_committed_report_is_rendered_from_the_committed_results(committed_results: dict[str, Any]) -> None:
+    assert write_report(committed_results) == (RESULTS / "report.md").read_text()
+
+
+@pytest.mark.slow
+def test_the_packaged_recommendation_is_the_committed_runs(committed_results: dict[str, Any]) -> None:
     """``taut backends --recommend`` reads ``taut/data/recommendation.json``: it is the committed full run's
     ``recommendation.json``, and that is what :func:`recommend` makes of the run's results."""
     packaged = load_recommendation()
     assert packaged == load_recommendation(RESULTS / "recommendation.json")
-    assert packaged == recommend(load(RESULTS / "results.json.gz"))
+    assert packaged == recommend(committed_results)
 
 
 def test_the_success_rate_of_a_backend_that_is_no_optimiser_carries_its_note():
