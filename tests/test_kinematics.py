@@ -302,6 +302,7 @@ def test_pulley_radius_to_zero_is_the_straight_model(name: str) -> None:
         assert np.abs(robot.structure_matrix(poses) - straight.structure_matrix(poses)).max() <= 10 * radius
 
 
+@pytest.mark.slow
 def test_pulley_length_against_the_tangent_point_found_by_root_finding() -> None:
     """An independent construction: on the pulley's circle (in the plane of the axis and the anchor), the
     exit point C(beta) where the free cable is tangent, ``(C - B) . (C - M) = 0``, found by brentq on the

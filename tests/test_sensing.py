@@ -125,6 +125,7 @@ def test_noise_response_matches_a_simulation_of_the_linear_loop() -> None:
             np.testing.assert_allclose(abs(worst), error_gain[0], rtol=1e-9)
 
 
+@pytest.mark.slow
 def test_cogiro_pick_with_noisy_encoders_tracks_within_the_bound() -> None:
     """cogiro-pick with 0.1 mm encoder noise (``--set sensing.length_noise=1e-4``) against the same loop with
     exact lengths, for its first 6 s (the unknown 100 kg payload is picked at 3 s): the noise's share of the
@@ -155,6 +156,7 @@ def test_cogiro_pick_with_noisy_encoders_tracks_within_the_bound() -> None:
                                noisy_log["estimation_error"][:, :3], atol=1e-15)
 
 
+@pytest.mark.slow
 def test_a_slower_delayed_encoder_still_matches_its_predicted_noise() -> None:
     """Samples at 500 Hz seen 4 ms late: the measured noise share over 2 s is within [0.5, 1.4] of the
     predicted deviation, and within its bound."""
@@ -170,6 +172,7 @@ def test_a_slower_delayed_encoder_still_matches_its_predicted_noise() -> None:
     assert np.all(np.abs(share[:, :3]).max(axis=0) <= bound["bound"][:3])
 
 
+@pytest.mark.slow
 def test_rounding_encoders_stay_within_the_worst_case_bound() -> None:
     """Encoders of one 0.35 mm count (sqrt(12) x 0.1 mm: the rounding's variance is that of 0.1 mm white noise)
     and no noise, for 3 s: rounding is not white (while a length moves less than a count between samples its
@@ -220,6 +223,7 @@ def test_the_sensing_table_in_docs_kinematics_is_the_settings() -> None:
         assert documented[key] == ("the control rate" if value is None else f"{value:g}"), key
 
 
+@pytest.mark.integration
 def test_the_command_line_setting_reaches_the_encoders_and_stays_within_the_bound(tmp_path: Path) -> None:
     """``taut simulate cogiro-pick --set sensing.length_noise=1e-4`` for 1.5 s against the same command with
     exact lengths: the log the command writes holds the estimate beside the truth, the noise's share of its

@@ -36,6 +36,9 @@ from taut.service.policy import Policy, taut_policy
 from taut.service.process import ServerProcess
 from taut.service.protocol import encode_array, pack, problem_fields, request
 
+#: Every test here but a few policy checks starts taut serve in a subprocess.
+pytestmark = pytest.mark.integration
+
 TICKS = crane_ticks()
 FEASIBLE = TICKS[5:]
 REPLY_S = 10.0
