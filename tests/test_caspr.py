@@ -10,7 +10,7 @@ import pytest
 
 from taut.errors import RobotModelError
 from taut.robots import Pose, from_caspr, load_robot
-from taut.robots.spatial import steiner_term
+from taut.robots.inertia import steiner_term
 
 CASPR = Path(__file__).parent / "data" / "caspr"
 MODELS = {"cogiro": "CoGiRo", "caroca": "CAROCA", "cable_robot_simulator": "The_Cable_Robot_Simulator"}

@@ -8,7 +8,7 @@ from scipy.spatial.transform import Rotation
 
 from taut.errors import RobotModelError
 from taut.robots import Pose, SpatialRobot, load_robot, robot_from_dict
-from taut.robots.spatial import steiner_term
+from taut.robots.inertia import steiner_term
 
 SPATIAL = ("cogiro", "ipanema3", "caroca", "cable_robot_simulator")
 

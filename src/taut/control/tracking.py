@@ -48,12 +48,13 @@ from taut.control.trajectory import PACKED_MOTION, motion_at, pack_motion
 from taut.errors import RobotModelError
 from taut.jit import kernel
 from taut.products import matrix_product, matrix_vector
+from taut.robots.newton_euler_kernels import cross, inverse_dynamics, spatial_inertia
 from taut.robots.planar_kernels import BAD_X, BAD_XDOT, OK, pose_bias
 from taut.robots.planar_kernels import pose_structure_matrix as planar_structure_matrix
 from taut.robots.pose import RigidMotion
 from taut.robots.rotation_kernels import matrix_quaternion, quaternion_rotation_vector, unit_quaternion_matrix
 from taut.robots.spatial import SPATIAL_COORDINATES
-from taut.robots.spatial_dynamics import PayloadSchedule, cross, inverse_dynamics, spatial_inertia
+from taut.robots.spatial_dynamics import PayloadSchedule
 from taut.robots.spatial_kernels import pose_structure_matrix
 from taut.typing import FloatArray, IntArray
 

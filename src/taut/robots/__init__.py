@@ -64,7 +64,7 @@ _LAZY = {
     "Pose": "taut.robots.pose",
     "RigidMotion": "taut.robots.pose",
     "SpatialRobot": "taut.robots.spatial",
-    "MassProperties": "taut.robots.spatial_dynamics",
+    "MassProperties": "taut.robots.inertia",
     "Payload": "taut.robots.spatial_dynamics",
     "SpatialDynamics": "taut.robots.spatial_dynamics",
 }
@@ -74,6 +74,7 @@ if TYPE_CHECKING:
     from taut.robots.bodies import RigidBody
     from taut.robots.caspr import from_caspr
     from taut.robots.forward_kinematics import ForwardKinematicsResult, KinematicsStatus, PoseTracker
+    from taut.robots.inertia import MassProperties
     from taut.robots.kinematics import pose_covariance
     from taut.robots.layout import PlanarStateLayout
     from taut.robots.loader import load_robot, robot_from_dict
@@ -84,7 +85,7 @@ if TYPE_CHECKING:
     from taut.robots.routing import BodyPoint, CableRoute
     from taut.robots.ship import ShipMotion, ShipState, Sinusoid
     from taut.robots.spatial import SpatialRobot
-    from taut.robots.spatial_dynamics import MassProperties, Payload, SpatialDynamics
+    from taut.robots.spatial_dynamics import Payload, SpatialDynamics
 
 __getattr__, __dir__ = lazy_exports(__name__, _LAZY, globals())
 

@@ -54,8 +54,9 @@ import numpy as np
 from taut.errors import RobotModelError
 from taut.robots.cable_checks import check_cable_count
 from taut.robots.gravity import SPATIAL_GRAVITY
+from taut.robots.inertia import steiner_term
 from taut.robots.pulleys import SwivelPulleys
-from taut.robots.spatial import SpatialRobot, steiner_term
+from taut.robots.spatial import SpatialRobot
 from taut.typing import FloatArray
 
 _INERTIA_KEYS = ("Ixx", "Iyy", "Izz", "Ixy", "Ixz", "Iyz")

@@ -42,9 +42,10 @@ from numpy.typing import ArrayLike
 from scipy.spatial.transform import Rotation
 
 from taut.errors import CableModelError, RobotModelError
+from taut.robots.inertia import with_point_mass
 from taut.robots.pose import Pose
 from taut.robots.pose import finite_array as _finite_array
-from taut.robots.spatial import SpatialRobot, with_point_mass
+from taut.robots.spatial import SpatialRobot
 from taut.typing import FloatArray
 
 #: Tolerance of the equilibrium solve (scipy's xtol on (dp m, dtheta rad)).

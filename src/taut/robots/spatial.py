@@ -45,8 +45,9 @@ from numpy.typing import ArrayLike
 
 from taut.cables.properties import CableProperties
 from taut.errors import RobotModelError, RobotTypeError
-from taut.robots.cable_checks import first_coincident_pair
+from taut.robots.cable_checks import first_coincident_pair, tension_limits
 from taut.robots.gravity import SPATIAL_GRAVITY
+from taut.robots.inertia import check_inertia, with_point_mass
 from taut.robots.pose import Pose, finite_array
 from taut.robots.pulleys import CableExits, SwivelPulleys
 from taut.robots.spatial_kernels import MIN_CABLE_LENGTH, cable_lengths, structure_matrices
@@ -61,147 +62,6 @@ COINCIDENT_TOL = 1e-9
 
 #: Names of a platform's coordinates: position (m), rotation vector (rad), base frame; also the rows of ``W``.
 SPATIAL_COORDINATES = ("x", "y", "z", "rx", "ry", "rz")
-
-#: Relative tolerance of the inertia checks (symmetry, triangle inequality).
-INERTIA_RTOL = 1e-9
-
-
-def steiner_term(mass: float, offset: ArrayLike) -> FloatArray:
-    """``m (|d|^2 I - d d^T)`` (kg m^2): what the parallel-axis theorem adds to the inertia
-    about the centre of mass to give the inertia about the point at ``d`` (m) from it.
-
-    Parameters
-    ----------
-    mass : float
-        kg.
-    offset : array_like
-        (3,) ``d``, m.
-
-    Returns
-    -------
-    ndarray
-        (3, 3).
-    """
-    d = np.asarray(offset, dtype=float)
-    return mass * (float(d @ d) * np.eye(3) - np.outer(d, d))
-
-
-def with_point_mass(mass: float, center_of_mass: FloatArray, extra: ArrayLike, point: ArrayLike | None,
-                    names: tuple[str, str] = ("payload", "payload_point")) -> tuple[float, FloatArray, FloatArray]:
-    """A body (kg, centre of mass m) with a point mass ``extra`` (kg) at ``point`` (default the centre of mass):
-    ``(total mass, joint centre of mass, the point)``.
-
-    Parameters
-    ----------
-    mass : float
-        The body's mass, kg.
-    center_of_mass : ndarray
-        (3,) its centre of mass, m.
-    extra : array_like
-        The point mass, kg.
-    point : array_like or None
-        (3,) where it sits, m (same frame as ``center_of_mass``).
-    names : tuple of str
-        The names of ``extra`` and ``point``, for messages.
-
-    Returns
-    -------
-    mass : float
-    center_of_mass : ndarray
-    point : ndarray
-
-    Raises
-    ------
-    RobotModelError
-        Naming ``names`` (the mass, the point): a negative or non-finite mass, a point that is not a finite (3,) vector.
-    """
-    added = float(finite_array(names[0], extra, ()))
-    if added < 0.0:
-        raise RobotModelError(f"{names[0]} must be >= 0 kg, got {added}")
-    at = center_of_mass if point is None else finite_array(names[1], point, (3,))
-    total = mass + added
-    return total, (mass * center_of_mass + added * at) / total, at
-
-
-def check_inertia(name: str, inertia: ArrayLike) -> FloatArray:
-    """A 3x3 rigid-body inertia tensor (kg m^2): symmetric, positive definite, and its
-    principal moments obey the triangle inequality ``I_1 + I_2 >= I_3`` (every rigid body does).
-
-    Parameters
-    ----------
-    name : str
-        The setting's name, for messages.
-    inertia : array_like
-        The tensor.
-
-    Returns
-    -------
-    ndarray
-        (3, 3).
-
-    Raises
-    ------
-    RobotModelError
-        Naming ``name`` and what is wrong.
-    """
-    tensor = finite_array(name, inertia, (3, 3))
-    scale = max(float(np.max(np.abs(tensor))), np.finfo(float).tiny)
-    asymmetry = float(np.max(np.abs(tensor - tensor.T)))
-    if asymmetry > INERTIA_RTOL * scale:
-        raise RobotModelError(f"{name} is not symmetric (largest |I - I^T| entry {asymmetry:.3g} kg m^2)")
-    moments = np.linalg.eigvalsh(0.5 * (tensor + tensor.T))
-    if moments[0] <= 0.0:
-        raise RobotModelError(f"{name} is not positive definite (principal moments {moments.tolist()} kg m^2)")
-    if moments[0] + moments[1] < moments[2] * (1.0 - INERTIA_RTOL):
-        raise RobotModelError(f"{name} is not a rigid body's: principal moments {moments.tolist()} kg m^2 "
-                              "violate the triangle inequality I1 + I2 >= I3")
-    return tensor
-
-
-def tension_limits(t_min: ArrayLike, t_max: ArrayLike, cable_names: Sequence[str],
-                   error: type[ValueError] = RobotModelError) -> tuple[FloatArray, FloatArray]:
-    """Per-cable limits (N) from scalars or sequences: ``0 <= t_min <= t_max``, ``t_min`` finite, ``t_max``
-    may be inf.
-
-    Parameters
-    ----------
-    t_min, t_max : array_like
-        A scalar for every cable or one value per cable, N.
-    cable_names : sequence of str
-        For the length and for messages.
-    error : type
-        The exception class to raise.
-
-    Returns
-    -------
-    t_min, t_max : ndarray
-        (n,) each, N.
-
-    Raises
-    ------
-    error
-        (``RobotModelError`` by default) naming ``t_min``/``t_max`` and the cable.
-    """
-    n = len(cable_names)
-    limits = []
-    for name, value in (("t_min", t_min), ("t_max", t_max)):
-        try:
-            array = np.broadcast_to(np.asarray(value, dtype=float), (n,)).copy()
-        except (TypeError, ValueError):
-            raise error(f"{name} must be a number or {n} numbers in N, got {value!r}") from None
-        bad = np.flatnonzero(np.isnan(array) | (np.isinf(array) if name == "t_min" else False))
-        if bad.size:
-            raise error(f"{name} contains NaN{' or inf' if name == 't_min' else ''} (cable {cable_names[bad[0]]!r})")
-        limits.append(array)
-    lo, hi = limits
-    if np.any(lo < 0.0):
-        k = int(np.flatnonzero(lo < 0.0)[0])
-        raise error(f"t_min must be >= 0 N (cables only pull), got {lo[k]} for cable {cable_names[k]!r}")
-    inverted = np.flatnonzero(lo > hi)
-    if inverted.size:
-        k = int(inverted[0])
-        raise error(f"t_min > t_max for cable {cable_names[k]!r}: {lo[k]} > {hi[k]} N")
-    return lo, hi
 
 
 @dataclass(frozen=True, init=False, eq=False)

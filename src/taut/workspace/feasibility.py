@@ -60,9 +60,10 @@ from numpy.typing import ArrayLike
 
 from taut.allocation.feasibility import tension_margin
 from taut.errors import WorkspaceError
+from taut.robots.cable_checks import tension_limits
 from taut.robots.pose import Pose
 from taut.robots.robot import PlanarRobot
-from taut.robots.spatial import SpatialRobot, tension_limits
+from taut.robots.spatial import SpatialRobot
 from taut.typing import BoolArray, FloatArray
 
 METHODS = ("auto", "exact", "lp")
