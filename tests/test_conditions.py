@@ -24,14 +24,13 @@ from taut.workspace.conditions import (
     evaluate_conditions,
     interference_free,
     jointly,
-    orientation_grid,
-    orientation_workspace,
     pose_metrics,
     static,
     wrench_closure,
     wrench_feasible_condition,
 )
 from taut.workspace.grid import GridWorkspace, PositionGrid, default_bounds, grid_workspace
+from taut.workspace.orientation import orientation_grid, orientation_workspace
 
 
 def random_poses(robot: SpatialRobot, count: int, seed: int, tilt: float = 0.3) -> Pose:
