@@ -10,8 +10,9 @@ The ``[allocation]`` table is the allocator's own settings model
 (:class:`~taut.allocation.allocator.AllocatorConfig`) plus the tension bounds;
 the ``[controller]`` table is one of the laws of :mod:`taut.control.settings`,
 picked by ``law`` (default ``"computed-torque"``; the paper's controller is
-``law = "dual-stage"``), and ``[trajectory]`` one of the kinds below, picked
-by ``kind`` (default ``"sinusoid"``).
+``law = "dual-stage"``), and ``[trajectory]`` one of the kinds of
+:mod:`taut.control.trajectory_settings`, picked by ``kind`` (default
+``"sinusoid"``); ``[ship]`` and ``[base]`` are :mod:`taut.robots.motion_settings`.
 
 Only ``[robot]`` and ``[trajectory]`` are required: a robot (a packaged one by
 ``name``, a file, or the paper's ``scenario``), a trajectory, and the defaults
@@ -37,17 +38,19 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from pathlib import Path
-from typing import TYPE_CHECKING, Annotated, Any, Literal
+from typing import Annotated, Any, Literal
 
-from pydantic import Field, ValidationError, ValidationInfo, field_validator, model_validator
+from pydantic import Field, ValidationError, model_validator
 
 from taut.allocation.allocator import AllocatorConfig
 from taut.control.settings import ComputedTorqueConfig, ControllerSettings, PerState
+from taut.control.trajectory_settings import TrajectoryConfig, TrajectorySettings, WaypointsConfig
 from taut.errors import ConfigError
 from taut.io import packaged_names, packaged_or_path, packaged_path, read_toml
 from taut.layering import apply_overrides, resolve_extends, tables_created
 from taut.layering import attribute as attribute_to_flags
-from taut.settings import SettingsTable, Vector3, format_validation_error, tagged_union
+from taut.robots.motion_settings import BaseConfig, ShipConfig
+from taut.settings import SettingsTable, Vector3, format_validation_error
 
 #: Scenario used by ``taut simulate`` without an argument.
 DEFAULT_SCENARIO = "crane-reduced"
@@ -87,157 +90,6 @@ class RobotConfig(SettingsTable):
             raise ConfigError("robot: give exactly one of 'name' (a packaged robot), 'file' or 'scenario' "
                              "(\"paper\" or \"crane\")")
         return self
-
-
-Sinusoid = list[float]
-
-
-def _check_sinusoids(value: list[Sinusoid]) -> list[Sinusoid]:
-    for part in value:
-        if len(part) not in (2, 3) or not all(math.isfinite(v) for v in part):
-            raise ConfigError(f"each sinusoid is [amplitude, omega] or [amplitude, omega, phase] "
-                             f"of finite numbers, got {part}")
-    return value
-
-
-#: Keys of the ``[ship]`` table that describe a sea state (they need ``spectrum``).
-SEA_STATE_KEYS = ("hs", "tp", "gamma", "seed", "components", "bins", "rao")
-
-
-class ShipConfig(SettingsTable):
-    """Motion of a planar robot's frame A: sums of sinusoids per axis (none: still), a recorded CSV
-    (t,y,z,psi), or a sea state.
-
-    The paper's ship is ``[[0.05, 1.5707963267948966]]`` on each axis (section 4).  A sea state
-    (``spectrum`` with ``hs`` and ``tp``, :mod:`taut.robots.sea_state`) replaces the sinusoids ``y``,
-    ``z``, ``psi`` (they are emptied, whether the file or its base gave them); it excludes ``csv``.  A
-    sea-state key without ``spectrum`` is an error, so that a sweep over ``ship.hs`` can never leave the
-    motion silently unchanged.
-    """
-
-    y: list[Sinusoid] = Field(default_factory=list, description="[amplitude m, omega rad/s, phase rad] per sinusoid")
-    z: list[Sinusoid] = Field(default_factory=list, description="[amplitude m, omega rad/s, phase rad] per sinusoid")
-    psi: list[Sinusoid] = Field(default_factory=list, description="[amplitude rad, omega rad/s, phase rad]")
-    csv: str | None = Field(None, description="recorded motion, relative to the scenario file")
-    spectrum: Literal["jonswap", "pierson-moskowitz"] | None = Field(
-        None, description="wave spectrum of an irregular sea, realised as a sum of sinusoids")
-    hs: float | None = Field(None, gt=0.0, validate_default=True, description="significant wave height, m")
-    tp: float | None = Field(None, gt=0.0, validate_default=True, description="peak period, s")
-    gamma: float | None = Field(None, ge=1.0, validate_default=True,
-                                description="JONSWAP peak enhancement (default 3.3)")
-    seed: int | None = Field(None, ge=0, validate_default=True, description="seed of the random phases (default 0)")
-    components: int | None = Field(None, ge=1, validate_default=True,
-                                   description="sinusoids of the realisation (default 32)")
-    bins: Literal["equal-energy", "equal-spacing"] | None = Field(
-        None, validate_default=True, description="frequency discretisation (default equal-energy)")
-    rao: str | None = Field(None, validate_default=True,
-                            description="RAO table CSV, relative to the scenario file (default: the packaged "
-                                        "illustrative ship)")
-
-    @model_validator(mode="before")
-    @classmethod
-    def _sea_state_replaces_sinusoids(cls, data: Any) -> Any:
-        if isinstance(data, Mapping) and data.get("spectrum") is not None:
-            data = {**data, "y": [], "z": [], "psi": []}
-        return data
-
-    _sinusoids = field_validator("y", "z", "psi")(_check_sinusoids)
-
-    @field_validator("spectrum")
-    @classmethod
-    def _not_with_a_record(cls, value: str | None, info: ValidationInfo) -> str | None:
-        if value is not None and info.data.get("csv") is not None:
-            raise ConfigError("a sea state and a recorded motion (ship.csv) exclude each other, give one")
-        return value
-
-    @field_validator(*SEA_STATE_KEYS)
-    @classmethod
-    def _needs_a_spectrum(cls, value: Any, info: ValidationInfo) -> Any:
-        spectrum = info.data.get("spectrum")
-        if "spectrum" not in info.data:
-            return value     # spectrum itself was refused; that error is reported
-        if spectrum is None and value is not None:
-            raise ConfigError('a sea-state setting needs ship.spectrum ("jonswap" or "pierson-moskowitz")')
-        if spectrum is not None and value is None and info.field_name in ("hs", "tp"):
-            raise ConfigError(f"required with ship.spectrum = {spectrum!r} (got no value)")
-        if spectrum == "pierson-moskowitz" and info.field_name == "gamma" and value not in (None, 1.0):
-            raise ConfigError('the Pierson-Moskowitz spectrum has gamma = 1 (use spectrum = "jonswap")')
-        return value
-
-
-class BaseConfig(SettingsTable):
-    """Motion of a spatial robot's base frame in N: sums of sinusoids per axis (none: still).
-
-    Rotation ``Rx(roll) Ry(pitch) Rz(yaw)`` (Euler XYZ, as poses).
-    """
-
-    x: list[Sinusoid] = Field(default_factory=list, description="[amplitude m, omega rad/s, phase rad] per sinusoid")
-    y: list[Sinusoid] = Field(default_factory=list, description="[amplitude m, omega rad/s, phase rad] per sinusoid")
-    z: list[Sinusoid] = Field(default_factory=list, description="[amplitude m, omega rad/s, phase rad] per sinusoid")
-    roll: list[Sinusoid] = Field(default_factory=list, description="[amplitude rad, omega rad/s, phase rad]")
-    pitch: list[Sinusoid] = Field(default_factory=list, description="[amplitude rad, omega rad/s, phase rad]")
-    yaw: list[Sinusoid] = Field(default_factory=list, description="[amplitude rad, omega rad/s, phase rad]")
-
-    _sinusoids = field_validator("x", "y", "z", "roll", "pitch", "yaw")(_check_sinusoids)
-
-class TrajectoryConfig(SettingsTable):
-    """Desired x_d(t) = offset + amplitude sin(omega t + phase), one entry per state (planar robots)."""
-
-    kind: Literal["sinusoid"] = Field("sinusoid", description="the trajectory's kind (this table's tag)")
-    offset: list[float] = Field(description="m or rad per state")
-    amplitude: list[float] = Field(description="m or rad per state")
-    omega: list[float] = Field(description="rad/s per state")
-    phase: PerState = Field(0.0, description="rad per state")
-
-
-class WaypointsConfig(SettingsTable):
-    """Rest-to-rest moves between waypoints, each on a quintic time profile (zero velocity and acceleration
-    at every waypoint); a waypoint given twice in a row is a dwell.  Before the first time the trajectory
-    holds the first point, after the last the last one.
-
-    A planar robot's point has one value per state (m, rad); a spatial robot's is a pose
-    ``[x, y, z, a, b, c]`` (m; Euler XYZ in rad, ``R = Rx(a) Ry(b) Rz(c)``), its orientation moving on
-    the geodesic of SO(3) between two waypoints.
-    """
-
-    kind: Literal["waypoints"] = Field("waypoints", description="the trajectory's kind (this table's tag)")
-    times: list[float] = Field(min_length=2, description="s, increasing")
-    points: list[list[float]] = Field(min_length=2, description="one per time")
-
-    @model_validator(mode="after")
-    def _consistent(self) -> WaypointsConfig:
-        if len(self.points) != len(self.times):
-            raise ConfigError(f"trajectory.points: {len(self.points)} points for {len(self.times)} times")
-        for k in range(1, len(self.times)):
-            if not self.times[k] > self.times[k - 1]:
-                raise ConfigError(f"trajectory.times[{k}]: {self.times[k]} s must be > trajectory.times[{k - 1}] "
-                                 f"= {self.times[k - 1]} s")
-        sizes = {len(point) for point in self.points}
-        if len(sizes) != 1:
-            raise ConfigError(f"trajectory.points: every point needs the same number of values, got {sorted(sizes)}")
-        return self
-
-
-class HelixConfig(SettingsTable):
-    """A spatial robot's reference point climbing a helix about a vertical axis, rest to rest on one
-    quintic profile from ``start`` to ``start + duration``; the orientation is held."""
-
-    kind: Literal["helix"] = Field("helix", description="the trajectory's kind (this table's tag)")
-    center: Vector3 = Field(description="axis point at the start height, m")
-    radius: float = Field(gt=0.0, description="m")
-    rise: float = Field(description="height climbed from start to end, m (negative: descends)")
-    turns: float = Field(gt=0.0, description="turns about the axis")
-    start: float = Field(0.0, ge=0.0, description="s")
-    duration: float = Field(gt=0.0, description="s")
-    orientation: Vector3 = Field(default_factory=lambda: [0.0, 0.0, 0.0], description="Euler XYZ, rad")
-    phase: float = Field(0.0, description="angle of the start point about the axis from +x, rad")
-
-
-if TYPE_CHECKING:
-    TrajectorySettings = TrajectoryConfig | WaypointsConfig | HelixConfig
-else:
-    #: The ``[trajectory]`` table: one of the kinds (``kind`` absent: sinusoid).
-    TrajectorySettings = tagged_union("kind", "sinusoid", TrajectoryConfig, WaypointsConfig, HelixConfig)
 
 
 class InitialConfig(SettingsTable):

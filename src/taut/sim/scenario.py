@@ -20,18 +20,13 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from taut.config import (
-    HelixConfig,
-    ScenarioConfig,
-    TrajectoryConfig,
-    WaypointsConfig,
-    check_length,
-)
+from taut.config import ScenarioConfig, check_length
 from taut.control import CableController, ShipMotionBounds, SinusoidTrajectory
 from taut.control.controller import RequestLayout
 from taut.control.settings import ControllerConfig
 from taut.control.tracking import PlanarModel, SpatialModel, TrackingController
 from taut.control.trajectory import CoordinateWaypoints, Helix, PoseWaypoints
+from taut.control.trajectory_settings import HelixConfig, TrajectoryConfig, WaypointsConfig
 from taut.errors import ConfigError, RobotModelError
 from taut.robots.spatial import SPATIAL_COORDINATES
 from taut.sim.plant import Plant, SpatialPlant
