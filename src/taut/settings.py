@@ -177,12 +177,13 @@ def _walk(schema: Any, location: tuple[Any, ...]) -> tuple[Any, FieldInfo | None
         if origin in (Union, types.UnionType):
             members = get_args(node)
             wanted = str(item).lower().replace("constrained-", "")
-            chosen = [m for m in members if any(getattr(meta, "tag", None) == item for meta in _strip(m)[1])
-                      or _member_name(m) == wanted]
+            chosen = [member for member in members
+                      if any(getattr(meta, "tag", None) == item for meta in _strip(member)[1])
+                      or _member_name(member) == wanted]
             if chosen or _not_a_key(item):
                 node, metadata = _strip(chosen[0]) if chosen else (None, [])
                 continue
-            others = [m for m in members if m is not type(None)]
+            others = [member for member in members if member is not type(None)]
             if len(others) != 1:
                 return None, field, []
             node, metadata = _strip(others[0])
@@ -202,7 +203,7 @@ def _walk(schema: Any, location: tuple[Any, ...]) -> tuple[Any, FieldInfo | None
         else:
             return None, field, []
     if get_origin(node) in (Union, types.UnionType):      # an optional table or list: what it is when given
-        others = [m for m in get_args(node) if m is not type(None)]
+        others = [member for member in get_args(node) if member is not type(None)]
         if len(others) == 1:
             node, extra = _strip(others[0])
             metadata = [*metadata, *extra]

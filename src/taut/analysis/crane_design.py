@@ -89,8 +89,8 @@ def one_redundancy_margin(W: FloatArray, w: FloatArray, t_min: float) -> FloatAr
     for i, j in itertools.combinations(range(n_cables), 2):
         slope = null[:, i] - null[:, j]
         ok = np.abs(slope) > _NULL_TOL
-        m = np.where(ok, (particular[:, j] - particular[:, i]) / np.where(ok, slope, 1.0), 0.0)
-        value = (particular + null * m[:, None]).min(axis=-1)
+        crossing = np.where(ok, (particular[:, j] - particular[:, i]) / np.where(ok, slope, 1.0), 0.0)
+        value = (particular + null * crossing[:, None]).min(axis=-1)
         best = np.where(ok, np.maximum(best, value), best)
     one_sign = np.all(null >= -_NULL_TOL, axis=-1) | np.all(null <= _NULL_TOL, axis=-1)
     flat = np.abs(null) <= _NULL_TOL

@@ -143,13 +143,13 @@ class _Allocation:
             return SINGULAR
         info = result.info
         interval = info.get("m_interval")
-        m = info.get("m")
+        null_coordinate = info.get("m")
         if interval is None and self.redundancy == 1:
             space = null_space_interval(W, w, self.t_min, self.t_max)
             interval = (space.m_lo, space.m_hi)
-            m = float(space.direction @ (result.tensions - space.t_particular))
+            null_coordinate = float(space.direction @ (result.tensions - space.t_particular))
         self.row.set_outcome(result.tensions, result.solve_time, time.perf_counter() - start, result.wrench_residual,
-                             interval, m)
+                             interval, null_coordinate)
         return result.status.value
 
 

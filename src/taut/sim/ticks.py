@@ -70,7 +70,7 @@ class TickRow:
         self.outcome = self.row[part[5]]
 
     def set_outcome(self, tensions: FloatArray, solve_time: float, allocation_time: float, wrench_residual: float,
-                    m_interval: tuple[float, float] | None, m: float | None) -> None:
+                    null_interval: tuple[float, float] | None, null_coordinate: float | None) -> None:
         """Write the allocation's part of the row.
 
         Parameters
@@ -81,14 +81,15 @@ class TickRow:
             The back-end call and the whole allocation, s.
         wrench_residual : float
             ``||W T - w||_inf``.
-        m_interval, m : optional
-            For r = 1 the interval of m and m (eq. 34), N; None gives NaN.
+        null_interval, null_coordinate : optional
+            For r = 1 the interval of the null-space coordinate and the coordinate (the paper's ``m``,
+            eq. 34; the log's ``m_interval`` and ``m`` columns), N; None gives NaN.
         """
         self.tensions[...] = tensions
         outcome = self.outcome
         outcome[0], outcome[1], outcome[2] = solve_time, allocation_time, wrench_residual
-        outcome[3], outcome[4] = (math.nan, math.nan) if m_interval is None else m_interval
-        outcome[5] = math.nan if m is None else m
+        outcome[3], outcome[4] = (math.nan, math.nan) if null_interval is None else null_interval
+        outcome[5] = math.nan if null_coordinate is None else null_coordinate
 
 
 class TickLog:
