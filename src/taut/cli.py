@@ -39,14 +39,18 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-EXIT_RUN_FAILED = 1
-EXIT_USAGE = 2
-EXIT_INTERRUPTED = 130
+from taut.command_line import (
+    EXIT_INTERRUPTED,
+    EXIT_RUN_FAILED,
+    missing_figures,
+    output_error,
+    output_folder,
+    usage_error,
+)
 
 
 def _error(message: str) -> int:
-    print(f"taut: error: {message}", file=sys.stderr)
-    return EXIT_USAGE
+    return usage_error("taut", message)
 
 
 def _interrupted() -> int:
@@ -106,13 +110,6 @@ class Interrupts:
         self._installed = False
 
 
-def _output_folder(text: str) -> Path:
-    """``--out``: a folder path; an empty one would silently mean the current folder."""
-    if not text.strip():
-        raise argparse.ArgumentTypeError("expects a folder path, got an empty string")
-    return Path(text)
-
-
 def _add_simulate(sub: argparse._SubParsersAction) -> None:
     parser = sub.add_parser("simulate", help="run one closed-loop scenario",
                             description="Run a closed-loop scenario (default: crane, reduced controller, "
@@ -123,7 +120,7 @@ def _add_simulate(sub: argparse._SubParsersAction) -> None:
     parser.add_argument("--backend", help="allocation back-end, e.g. interval, closed-form, osqp, qpsolvers:daqp "
                                           "(the file's allocation.options are for its own back-end and are dropped)")
     parser.add_argument("--duration", type=float, help="simulated time, s")
-    parser.add_argument("--out", type=_output_folder, default=None,
+    parser.add_argument("--out", type=output_folder, default=None,
                         help="output folder (default: runs/<scenario>)")
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", dest="settings",
                         help="override one setting, value in TOML syntax, e.g. "
@@ -148,32 +145,13 @@ def _overrides(args: argparse.Namespace) -> tuple[dict[str, object], dict[str, s
     return overrides, labels
 
 
-def _output_error(out: Path, given: bool) -> str | None:
-    """Why ``out`` cannot take the run's files (None if it can): created if missing, and written to once,
-    so that a read-only folder is refused before the run rather than failing after it."""
-    import tempfile
-
-    name = f"--out {out}" if given else f"output folder {out}"
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as error:
-        return f"{name}: cannot create the output folder: {error.strerror}"
-    try:
-        with tempfile.TemporaryFile(dir=out):
-            pass
-    except OSError as error:
-        return f"{name}: cannot write into the output folder: {error.strerror}"
-    return None
-
-
 def _simulate(args: argparse.Namespace) -> int:
     interrupts: Interrupts = getattr(args, "interrupts", None) or Interrupts()
     from tqdm import tqdm
 
     from taut.config import attribute, load_config
-    from taut.errors import MissingDependencyError, TautError
+    from taut.errors import TautError
     from taut.io import write_json
-    from taut.optional import require
     from taut.sim.closed_loop import build_scenario, run_closed_loop
     from taut.sim.trajectory_check import check_trajectory
 
@@ -198,16 +176,14 @@ def _simulate(args: argparse.Namespace) -> int:
             return _error(f"{check.message}; --allow-infeasible runs it anyway")
         print(f"taut simulate: warning: {check.message}; running it as asked "
               f"({'--allow-infeasible' if args.allow_infeasible else 'simulation.allow_infeasible'})", file=sys.stderr)
-    if not args.no_plots:
-        try:
-            require("matplotlib", "plots", "the figures of taut simulate")
-        except MissingDependencyError as error:
-            return _error(f"{error} (or pass --no-plots)")
+    problem = missing_figures("taut simulate", args.no_plots)
+    if problem is not None:
+        return _error(problem)
     name = config.name or Path(str(config.source)).stem
     out = args.out if args.out is not None else Path("runs") / name
     if interrupts.requested():
         return _interrupted()
-    problem = _output_error(out, given=args.out is not None)
+    problem = output_error(out, given=args.out is not None)
     if problem is not None:
         return _error(problem)
     # The folder holds this run's files only: a summary or a figure of an earlier run must not stand next to

@@ -16,14 +16,23 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from taut.errors import MissingDependencyError, TautError
+from taut.command_line import (
+    EXIT_INTERRUPTED,
+    EXIT_RUN_FAILED,
+    missing_extra,
+    missing_figures,
+    output_folder,
+    usage_error,
+)
+from taut.errors import TautError
 
 if TYPE_CHECKING:
     from taut.sweep.cells import Plan
     from taut.sweep.run import CellOutcome
     from taut.sweep.spec import SweepFile
 
-EXIT_LOST, EXIT_USAGE, EXIT_INTERRUPTED = 1, 2, 130
+#: Some cells were lost (their workers kept dying).
+EXIT_LOST = EXIT_RUN_FAILED
 
 
 def _count(text: str) -> int:
@@ -45,8 +54,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         The ``sweep`` sub-command's parser.
     """
     parser.add_argument("sweep", help="sweep file (TOML), or a packaged sweep: sea-states")
-    parser.add_argument("--out", default=None, help="sweep folder: part files, sweep.parquet, figures "
-                                                    "(default: runs/<sweep name>)")
+    parser.add_argument("--out", type=output_folder, default=None,
+                        help="sweep folder: part files, sweep.parquet, figures (default: runs/<sweep name>)")
     parser.add_argument("--workers", type=_count, default=None,
                         help="worker processes of the local Dask cluster (default: one per core)")
     parser.add_argument("--scheduler", default=None, metavar="ADDRESS",
@@ -62,38 +71,27 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def main(args: argparse.Namespace) -> int:
-    """Run the sweep; see the module docstring for the exit codes.
+    """Run the sweep.
 
     Parameters
     ----------
     args : argparse.Namespace
-        The parsed options.
+        The options of :func:`add_arguments`.
 
     Returns
     -------
     int
-        The exit code.
+        0 every cell recorded, 1 some lost, 2 bad input, 130 interrupted (the module docstring says when).
     """
     def fail(message: str) -> int:
-        print(f"taut sweep: error: {message}".replace("\n", " "), file=sys.stderr)
-        return EXIT_USAGE
+        return usage_error("taut sweep", message)
 
-    from taut.optional import require
-
-    try:
-        require("distributed", "sweep", "taut sweep")
-        require("pyarrow", "sweep", "taut sweep")
-        if not args.no_plots:
-            try:
-                require("matplotlib", "plots", "the figures of taut sweep")
-            except MissingDependencyError as error:
-                raise MissingDependencyError(f"{error} (or pass --no-plots)") from None
-    except MissingDependencyError as error:
-        return fail(str(error))
+    for problem in (missing_extra("distributed", "sweep", "taut sweep"),
+                    missing_extra("pyarrow", "sweep", "taut sweep"), missing_figures("taut sweep", args.no_plots)):
+        if problem is not None:
+            return fail(problem)
     if args.workers is not None and args.scheduler is not None:
         return fail("--workers is for the local cluster; an existing cluster (--scheduler) has its own")
-    if args.out is not None and not str(args.out).strip():
-        return fail("--out expects a folder path, got an empty string")
 
     import os
 

@@ -7,12 +7,10 @@ it cannot draw or plotly missing (one line naming the folder or the extra).
 from __future__ import annotations
 
 import argparse
-import sys
 from pathlib import Path
 
-from taut.errors import MissingDependencyError, ViewError
-
-EXIT_USAGE = 2
+from taut.command_line import missing_extra, usage_error
+from taut.errors import ViewError
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -29,29 +27,28 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def main(args: argparse.Namespace) -> int:
-    """Write the page; see the module docstring for the exit codes.
+    """Write the page.
 
     Parameters
     ----------
     args : argparse.Namespace
-        The parsed options.
+        The options of :func:`add_arguments`.
 
     Returns
     -------
     int
-        The exit code.
+        0 written, 2 a folder it cannot draw or plotly missing.
     """
-    from taut.optional import require
+    problem = missing_extra("plotly", "view", "taut view")
+    if problem is not None:
+        return usage_error("taut view", problem)
+    from taut.view.page import write_page
+    from taut.view.scene import load_scene
 
     try:
-        require("plotly", "view", "taut view")
-        from taut.view.page import write_page
-        from taut.view.scene import load_scene
-
         scene = load_scene(args.folder)
-    except (MissingDependencyError, ViewError) as error:
-        print(f"taut view: error: {error}", file=sys.stderr)
-        return EXIT_USAGE
+    except ViewError as error:
+        return usage_error("taut view", str(error))
     out = args.out if args.out is not None else args.folder / "view.html"
     path = write_page(scene, out)
     print(f"wrote {path} ({path.stat().st_size / 1e6:.1f} MB, works offline)")

@@ -17,13 +17,13 @@ import time
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from taut.errors import MissingDependencyError, TautError, WorkspaceError
+from taut.command_line import EXIT_INTERRUPTED, missing_extra, missing_figures, output_error, output_folder, usage_error
+from taut.errors import TautError, WorkspaceError
 from taut.io import TABLE_FORMATS, default_table_format
 
 if TYPE_CHECKING:
     import numpy as np
 
-EXIT_USAGE, EXIT_INTERRUPTED = 2, 130
 METHODS = ("auto", "exact", "lp")       # taut.workspace.feasibility.METHODS, checked there
 CONDITIONS = ("wrench-feasible", "static", "dynamic-feasible", "wrench-closure",
               "interference-free")      # taut.workspace.conditions.CONDITIONS
@@ -76,7 +76,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "centre)")
     parser.add_argument("--format", choices=FORMATS, default=None,
                         help="table format (default: parquet where pyarrow is installed, else csv)")
-    parser.add_argument("--out", default=None, help="output folder (default: runs/<robot>-workspace)")
+    parser.add_argument("--out", type=output_folder, default=None,
+                        help="output folder (default: runs/<robot>-workspace)")
     parser.add_argument("--allow-large", action="store_true",
                         help="run a grid estimated to need more than half the available memory or more than an "
                              "hour (taut.budget)")
@@ -107,17 +108,17 @@ def _numbers(option: str, tokens: list[str] | None, count: int) -> np.ndarray | 
 
 
 def main(args: argparse.Namespace) -> int:
-    """Run the analysis; see the module docstring for the exit codes.
+    """Run the analysis.
 
     Parameters
     ----------
     args : argparse.Namespace
-        The parsed options.
+        The options of :func:`add_arguments`.
 
     Returns
     -------
     int
-        The exit code.
+        0 done, 2 bad input (one line naming the argument), 130 interrupted.
     """
     import numpy as np
     from scipy.spatial.transform import Rotation
@@ -125,14 +126,12 @@ def main(args: argparse.Namespace) -> int:
 
     from taut.budget import check_budget
     from taut.io import write_json
-    from taut.optional import require
     from taut.robots.loader import load_spatial_robot
     from taut.workspace.export import write_table
     from taut.workspace.grid import PositionGrid, default_bounds, grid_workspace, volume_bracket, workspace_estimate
 
     def fail(message: str) -> int:
-        print(f"taut workspace: error: {message}".replace("\n", " "), file=sys.stderr)
-        return EXIT_USAGE
+        return usage_error("taut workspace", message)
 
     try:
         robot = load_spatial_robot(args.robot, args.cables, args.cable_set)
@@ -154,19 +153,11 @@ def main(args: argparse.Namespace) -> int:
         home = (grid.lower + grid.upper) / 2 if given is None else given
     except (TautError, ValueError, FileNotFoundError) as error:
         return fail(str(error))
-    if not args.no_plots:
-        try:
-            require("matplotlib", "plots", "the figures of taut workspace")
-        except MissingDependencyError as error:
-            return fail(f"{error} (or pass --no-plots)")
     table_format = args.format or default_table_format()
-    if table_format == "parquet":
-        try:
-            require("pyarrow", "workspace", "--format parquet")
-        except MissingDependencyError as error:
-            return fail(f"{error} (or use --format csv)")
-    if args.out is not None and not str(args.out).strip():
-        return fail("--out expects a folder path, got an empty string")
+    for problem in (missing_figures("taut workspace", args.no_plots), None if table_format != "parquet" else
+                    missing_extra("pyarrow", "workspace", "--format parquet", "or use --format csv")):
+        if problem is not None:
+            return fail(problem)
     options = {"payload": args.payload, "wrench": wrench, "wrench_box": box, "t_min": args.t_min,
                "t_max": args.t_max, "method": args.method, "conditions": conditions, "accelerations": accelerations,
                "clearance": args.clearance}
@@ -175,11 +166,10 @@ def main(args: argparse.Namespace) -> int:
         check_budget(estimate, args.allow_large)
     except TautError as error:
         return fail(str(error))
-    out = Path(args.out) if args.out is not None else Path("runs") / f"{robot.name}-workspace"
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as error:
-        return fail(f"--out {out}: cannot create the output folder: {error.strerror}")
+    out = args.out if args.out is not None else Path("runs") / f"{robot.name}-workspace"
+    problem = output_error(out, given=args.out is not None)
+    if problem is not None:
+        return fail(problem)
     total = grid.size * len(rotations)
     print(f"taut workspace: {robot.name} ({robot.n_cables} cables), {estimate.text()}, method {args.method} -> "
           f"{out}", file=sys.stderr)
