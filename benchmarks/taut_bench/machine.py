@@ -8,6 +8,8 @@ import subprocess
 from importlib import metadata
 from pathlib import Path
 
+from taut.machine import load_average
+
 #: Distributions whose versions go into every report (import name differs for some).
 PACKAGES = ("taut", "numpy", "scipy", "qpsolvers", "daqp", "quadprog", "proxsuite", "piqp", "highspy",
             "scs", "ecos", "cvxopt", "qpalm", "clarabel", "osqp", "cvxpy", "qtqp", "sip-qp-python", "pyqpmad",
@@ -22,19 +24,6 @@ def cpu_model() -> str:
             if line.startswith("model name"):
                 return line.split(":", 1)[1].strip()
     return platform.processor() or "unknown"
-
-
-def load_average() -> list[float] | None:
-    """The 1/5/15-minute load averages (``uptime``), to 2 decimals; None where the system has none.
-
-    Returns
-    -------
-    list of float or None
-    """
-    try:
-        return [round(value, 2) for value in os.getloadavg()]
-    except OSError:
-        return None
 
 
 def machine_info() -> dict:

@@ -6,7 +6,7 @@ same) once per entry of ``--order`` on a fresh local cluster of that many worker
 1, 2, 2, 1 interleaves the two counts so that a change of the machine's load during the benchmark weighs on
 both.  Per run it records the wall time from the first submission to the last result (cluster start-up
 excluded, the workers' first imports included), the cells per minute, the load average before and after
-(``os.getloadavg``), and per cell the time a worker spends outside the closed loop (parsing the config,
+(:func:`taut.machine.load_average`), and per cell the time a worker spends outside the closed loop (parsing the config,
 building the scenario, summarising: what a worker-local cache of built scenarios could save), the share
 of the workers' time spent in cells (the engine's overhead is the rest) and the share of that time the
 cells had a core (``time.process_time`` over wall time: the rest went to other processes).  Parallel
@@ -24,6 +24,7 @@ from pathlib import Path
 from typing import Any
 
 from taut.io import write_json
+from taut.machine import load_average
 
 SWEEP = """
 scenario = "crane-reduced"
@@ -69,9 +70,9 @@ def measure(workers: int, cells: int, duration: float, folder: Path) -> dict[str
     client, cluster = start_client(workers)
     try:
         client.wait_for_workers(workers, timeout=120)
-        load_before = os.getloadavg()
+        load_before = load_average()
         run = run_sweep(built, out, client=client)
-        load_after = os.getloadavg()
+        load_after = load_average()
     finally:
         client.close()
         if cluster is not None:
@@ -119,8 +120,8 @@ def main(argv: list[str] | None = None) -> int:
             last = runs[-1]
             print(f"{workers} worker(s): {last['wall_s']:.1f} s, {last['cells_per_minute']:.2f} cells/min, "
                   f"workers busy {100 * last['busy_fraction']:.1f} %, cells on a core {100 * last['cpu_share']:.1f} %, "
-                  f"CPU per cell {last['cpu_s_per_cell_median']:.2f} s, load {last['load_before'][0]:.2f} -> "
-                  f"{last['load_after'][0]:.2f}", flush=True)
+                  f"CPU per cell {last['cpu_s_per_cell_median']:.2f} s, load {last['load_before']} -> "
+                  f"{last['load_after']}", flush=True)
     rate = {count: statistics.median(r["cells_per_minute"] for r in runs if r["workers"] == count)
             for count in sorted(set(order))}
     result: dict[str, Any] = {"runs": runs, "median_cells_per_minute": rate, "cpu_count": os.cpu_count()}

@@ -33,6 +33,7 @@ from typing import Any
 import numpy as np
 
 from taut.io import write_json
+from taut.machine import load_average
 from taut.robots.loader import load_robot
 from taut.robots.pose import Pose
 from taut.robots.spatial import SpatialRobot
@@ -191,13 +192,13 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     robot = load_robot(args.robot, kind="spatial")
     positions = _positions(robot, args.poses, args.order)
-    load_before = os.getloadavg()
+    load_before = load_average()
     if args.conditions:
         result = measure_conditions(robot, positions, min(args.lp_poses, len(positions)), args.rounds)
         result |= {"robot": robot.name, "order": args.order, "load_average_before": load_before,
-                   "load_average_after": os.getloadavg(), "cpus": os.cpu_count()}
+                   "load_average_after": load_average(), "cpus": os.cpu_count()}
         print(f"{robot.name}, {result['poses']} poses ({args.order} order), {args.rounds} interleaved rounds, "
-              f"load average {load_before[0]:.2f} -> {result['load_average_after'][0]:.2f}")
+              f"load average {load_before} -> {result['load_average_after']}")
         print(f"  one LP per pose: {result['lp_per_pose_median_s'] * 1e3:.2f} ms median")
         for name, figures in result["conditions"].items():
             print(f"  {name:18s} {figures['median_s']:7.2f} s = {figures['poses_per_second']:9,.0f} poses/s, "
@@ -209,11 +210,11 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     result = measure(robot, positions, min(args.lp_poses, len(positions)), args.rounds, args.lp_all)
     result |= {"robot": robot.name, "order": args.order, "load_average_before": load_before,
-               "load_average_after": os.getloadavg(), "cpus": os.cpu_count(), "python": platform.python_version(),
+               "load_average_after": load_average(), "cpus": os.cpu_count(), "python": platform.python_version(),
                "machine": platform.machine(), "command": "python -m taut.workspace.speed " + " ".join(
                    sys.argv[1:] if argv is None else argv)}
     print(f"{robot.name}, {result['poses']} poses ({args.order} order), {args.rounds} interleaved rounds, "
-          f"load average {load_before[0]:.2f} -> {result['load_average_after'][0]:.2f} on {os.cpu_count()} CPUs")
+          f"load average {load_before} -> {result['load_average_after']} on {os.cpu_count()} CPUs")
     print(f"  exact: {result['exact_median_s']:.2f} s median for all poses = "
           f"{result['exact_poses_per_second']:,.0f} poses/s ({result['exact_lp_fallbacks']} LP fallbacks)")
     print(f"  LP:    {result['lp_per_pose_median_s'] * 1e3:.2f} ms per pose median = "
