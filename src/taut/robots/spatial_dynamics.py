@@ -123,18 +123,16 @@ class SpatialDynamics:
 
         Parameters
         ----------
-        position : array_like
-            (3,) ``p``, m (base frame).
-        rotation : array_like
-            (3, 3) ``R``, base <- platform.
-        twist : array_like
-            (6,) ``(v, omega)``, m/s and rad/s (base coordinates).
+        position, rotation, twist : array_like
+            The platform's state: ``p`` (3,), m; ``R`` (3, 3), base <- platform; ``(v, omega)`` (6,), m/s
+            and rad/s (base coordinates).
         base : RigidMotion, optional
             The base frame's motion in the inertial frame (None: fixed).
 
         Returns
         -------
         ndarray
+            (6,) N and N m about ``P``, base coordinates.
         """
         out = np.empty(6)
         bias_wrench(np.asarray(position, float), np.asarray(rotation, float), np.asarray(twist, float),
@@ -164,12 +162,9 @@ class SpatialDynamics:
 
         Parameters
         ----------
-        position : array_like
-            (3,) ``p``, m (base frame).
-        rotation : array_like
-            (3, 3) ``R``, base <- platform.
-        twist : array_like
-            (6,) ``(v, omega)``, m/s and rad/s (base coordinates).
+        position, rotation, twist : array_like
+            The platform's state: ``p`` (3,), m; ``R`` (3, 3), base <- platform; ``(v, omega)`` (6,), m/s
+            and rad/s (base coordinates).
         wrench : array_like
             (6,) N and N m about ``P``.
         base : RigidMotion, optional
@@ -178,6 +173,7 @@ class SpatialDynamics:
         Returns
         -------
         ndarray
+            (6,) m/s^2 of ``P`` and rad/s^2, base coordinates.
         """
         out = np.empty(6)
         forward_dynamics(np.asarray(position, float), np.asarray(rotation, float), np.asarray(twist, float),
@@ -191,12 +187,9 @@ class SpatialDynamics:
 
         Parameters
         ----------
-        position : array_like
-            (3,) ``p``, m (base frame).
-        rotation : array_like
-            (3, 3) ``R``, base <- platform.
-        twist : array_like
-            (6,) ``(v, omega)``, m/s and rad/s (base coordinates).
+        position, rotation, twist : array_like
+            The platform's state: ``p`` (3,), m; ``R`` (3, 3), base <- platform; ``(v, omega)`` (6,), m/s
+            and rad/s (base coordinates).
         acceleration : array_like
             (6,) ``(a, alpha)``, m/s^2 and rad/s^2.
         base : RigidMotion, optional
@@ -205,6 +198,7 @@ class SpatialDynamics:
         Returns
         -------
         ndarray
+            (6,) N and N m about ``P``: force, then moment (base coordinates).
         """
         out = np.empty(6)
         inverse_dynamics(np.asarray(position, float), np.asarray(rotation, float), np.asarray(twist, float),
