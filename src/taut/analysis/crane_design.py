@@ -60,37 +60,41 @@ def square_margin(W: FloatArray, w: FloatArray, t_min: float) -> FloatArray:
 def one_redundancy_margin(W: FloatArray, w: FloatArray, t_min: float) -> FloatArray:
     """``max_m min_i (Tbar + n m)_i - t_min`` for ``(K, n-1, n)`` full-rank ``W`` (no upper bound).
 
-    ``Tbar`` is the minimum-norm solution and ``n`` the null vector.  The
-    maximum of the concave piecewise-linear function of ``m`` sits at a
-    crossing of two of its lines unless all null components have one sign.
+    ``Tbar`` is the minimum-norm solution and ``n`` the null vector, both from
+    one SVD of each ``W``.  The maximum of the concave piecewise-linear
+    function of ``m`` sits at a crossing of two of its lines unless all null
+    components have one sign.
 
     Parameters
     ----------
     W : ndarray
         ``(K, n-1, n)`` structure matrices.
     w : ndarray
-        ``(K, n-1)`` wrenches (N, N m).
+        ``(K, n-1)`` wrenches (N, N m), or ``(J, K, n-1)``: J wrenches per
+        structure matrix, which share its SVD.
     t_min : float
         Lower tension bound, N.
 
     Returns
     -------
     ndarray
-        ``(K,)`` margins, N: ``inf`` when the null vector has one sign and no
-        zero component (m raises every tension), ``-inf`` where ``W`` is rank
-        deficient.
+        ``(K,)`` margins (``(J, K)`` for ``(J, K, n-1)`` wrenches), N: ``inf``
+        when the null vector has one sign and no zero component (m raises every
+        tension), ``-inf`` where ``W`` is rank deficient.
     """
-    _, sigma, vt = np.linalg.svd(W)
+    u, sigma, vt = np.linalg.svd(W)
     null = vt[:, -1, :]
     rank_deficient = sigma[:, -1] < 1e-12 * sigma[:, 0]
-    particular = np.einsum("kij,ki->kj", np.linalg.pinv(W).transpose(0, 2, 1), w)
+    # The minimum-norm solution V_r diag(1/sigma) U' w of the same SVD (numpy's pinv would factor again).
+    coordinates = np.einsum("kij,...ki->...kj", u, w) / np.where(rank_deficient[:, None], 1.0, sigma)
+    particular = np.einsum("kji,...kj->...ki", vt[:, :-1, :], coordinates)
     n_cables = W.shape[-1]
-    best = np.full(W.shape[0], -np.inf)
+    best = np.full(particular.shape[:-1], -np.inf)
     for i, j in itertools.combinations(range(n_cables), 2):
         slope = null[:, i] - null[:, j]
         ok = np.abs(slope) > _NULL_TOL
-        m = np.where(ok, (particular[:, j] - particular[:, i]) / np.where(ok, slope, 1.0), 0.0)
-        value = (particular + null * m[:, None]).min(axis=-1)
+        m = np.where(ok, (particular[..., j] - particular[..., i]) / np.where(ok, slope, 1.0), 0.0)
+        value = (particular + null * m[..., None]).min(axis=-1)
         best = np.where(ok, np.maximum(best, value), best)
     one_sign = np.all(null >= -_NULL_TOL, axis=-1) | np.all(null <= _NULL_TOL, axis=-1)
     flat = np.abs(null) <= _NULL_TOL
@@ -187,15 +191,18 @@ def trajectory_wrenches(robot: PlanarRobot, times: FloatArray) -> tuple[FloatArr
     return pose, static, dynamic
 
 
-def score_anchors(robot: PlanarRobot, times: FloatArray, t_min: float) -> AnchorScore:
-    """Closed-form margins of ``robot`` along the desired trajectory sampled at ``times``.
+def score_anchors(
+    robot: PlanarRobot, pose: FloatArray, static: FloatArray, dynamic: FloatArray, t_min: float
+) -> AnchorScore:
+    """Closed-form margins of ``robot`` along the desired trajectory.
 
     Parameters
     ----------
     robot : PlanarRobot
         The dual-stage robot with the anchors to score.
-    times : ndarray
-        Sample times of the paper's desired trajectory, s.
+    pose, static, dynamic : ndarray
+        ``(K, 6)`` each, from :func:`trajectory_wrenches`: the desired poses
+        (m, rad) and the static and dynamic required wrenches (N, N m).
     t_min : float
         Lower tension bound, N.
 
@@ -203,11 +210,11 @@ def score_anchors(robot: PlanarRobot, times: FloatArray, t_min: float) -> Anchor
     -------
     AnchorScore
     """
-    pose, static, dynamic = trajectory_wrenches(robot, times)
     W = robot.structure_matrix(pose)
     keep = [i for i in range(robot.n_dof) if i != robot.layout.dof_index(REDUCED_DROP)]
-    reduced_static = one_redundancy_margin(W[:, keep], static[:, keep], t_min)
-    reduced_dynamic = one_redundancy_margin(W[:, keep], dynamic[:, keep], t_min)
+    reduced_static, reduced_dynamic = one_redundancy_margin(
+        W[:, keep], np.stack([static[:, keep], dynamic[:, keep]]), t_min
+    )
     full = square_margin(W, static, t_min)
     anchors = tuple(c.anchor[0] for c in robot.cables[3:])
     return AnchorScore(
@@ -251,12 +258,14 @@ def search_crane_anchors(
     base = dual_stage("paper")
     times = np.linspace(0.0, PAPER_DURATION, n_samples)
     top = np.array([c.anchor[0] for c in base.cables[:3]])
+    # The required wrenches depend on the masses alone, not on where the cables are anchored.
+    pose, static, dynamic = trajectory_wrenches(base, times)
     scores = []
     for y4, y5, y6 in itertools.combinations(sorted(np.asarray(y_grid, dtype=float), reverse=True), 3):
         if np.min(np.abs(top[:, None] - np.array([y4, y5, y6]))) < min_spacing:
             continue
         try:
-            score = score_anchors(with_top_anchors(base, (y4, y5, y6)), times, t_min)
+            score = score_anchors(with_top_anchors(base, (y4, y5, y6)), pose, static, dynamic, t_min)
         except ValueError:
             continue  # a segment of zero length along the trajectory
         if score.full_fraction_feasible < 1.0:
