@@ -7,7 +7,9 @@ the computed bound, eq. 21) and the closed loop's compiled periods, laws and
 rotation conversions run again in a subprocess with numba's switch
 off: the same checks must hold for the same code run by the interpreter (a
 difference between the two, such as ``math.sqrt`` raising where compiled code
-returns NaN, fails here).
+returns NaN, fails here).  The tests marked slow are left out there: they are
+long runs (energy over many periods, thread storms, fuzzing) of kernels the
+quick tests of the same files already run once each.
 """
 
 from __future__ import annotations
@@ -31,7 +33,7 @@ def test_the_kernel_tests_pass_with_the_kernels_run_as_python() -> None:
     probe = subprocess.run([sys.executable, "-c", "import taut.jit; print(taut.jit.COMPILED)"], env=environment,
                            capture_output=True, text=True, timeout=120)
     assert probe.stdout.strip() == "False", probe.stderr
-    done = subprocess.run([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider",
+    done = subprocess.run([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", "-m", "not slow",
                            *[str(TESTS / name) for name in SUBSET]], env=environment, capture_output=True, text=True,
                           timeout=900, cwd=TESTS.parent)
     assert done.returncode == 0, done.stdout[-3000:] + done.stderr[-2000:]

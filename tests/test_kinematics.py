@@ -331,7 +331,8 @@ def test_pulley_length_against_the_tangent_point_found_by_root_finding() -> None
 
         # going round from the entry point, the free cable first clears the pulley where it is tangent
         betas = np.linspace(1e-9, 2 * np.pi - 1e-9, 4001)
-        values = np.array([tangency(b) for b in betas])
+        exits = radius * (1 - np.cos(betas))[:, None] * turned + radius * np.sin(betas)[:, None] * axis
+        values = np.einsum("ki,ki->k", exits - anchor, exits - centre) / radius    # tangency on the grid
         clear = np.flatnonzero(values[:-1] * values[1:] <= 0)
         beta = brentq(tangency, betas[clear[0]], betas[clear[0] + 1], xtol=1e-15) if values[0] > 0 else 0.0
         expected = radius * beta + np.linalg.norm(anchor - exit_point(beta))
