@@ -4,13 +4,21 @@ Every hot kernel of taut (the factorisation, the closed forms, the
 verification, batched allocation, the plant and controller evaluations) is
 written once, in the subset of Python and numpy that numba compiles.  An entry
 point called from Python is decorated with :func:`kernel` and its argument
-types: it is compiled for exactly those types when its module is imported (the
-first import on a machine compiles and stores the machine code in
-``__pycache__``, saying so in one line on stderr; later imports load it), so no
-control tick ever waits for a compiler.  The modules of a back-end's kernels are
-imported when the back-end is made, so only those are loaded.  A helper that
-only kernels call is decorated with :func:`inner`: it is compiled into each
-kernel that calls it, for that kernel's argument types, and never on its own.
+types: it is compiled for exactly those types and no others.  Importing its
+module loads nothing: a kernel is *loaded* (its machine code read from
+numba's cache, or, the first time on a machine, compiled and stored there,
+saying so in one line on stderr) when the object that runs it is made — the
+allocator its back-end's tick, a plant its period, a controller its law — by
+:func:`load`; a kernel called from Python or by a kernel being compiled before
+that loads itself then.  So a run loads only what it runs (a planar run none
+of the spatial kernels) and, because everything a run calls is loaded before
+its first tick, no control tick waits for a compiler or the cache.  A kernel
+loaded from the cache holds the code of the kernels it calls, so those are
+only loaded (or compiled) when they are themselves called from Python or their
+caller has to be compiled.  A helper that only kernels call is decorated with
+:func:`inner`: it is compiled into each kernel that calls it, for that
+kernel's argument types, and never on its own.  :func:`loads` lists what this
+process loaded, how, and how long it took.
 With ``NUMBA_DISABLE_JIT=1`` (numba's own switch, for a debugger or a coverage
 tool) the very same functions run as Python, many times slower: a debugging
 mode, tested (``tests/test_kernels_as_python.py``), not a way taut is run.
@@ -40,7 +48,9 @@ import functools
 import hashlib
 import os
 import sys
+import time
 from collections.abc import Callable
+from dataclasses import dataclass
 from types import ModuleType
 from typing import Any, TypeVar, cast
 
@@ -49,8 +59,62 @@ F = TypeVar("F", bound=Callable[..., Any])
 #: True when the kernels are compiled (False with ``NUMBA_DISABLE_JIT=1``).
 COMPILED = os.environ.get("NUMBA_DISABLE_JIT", "0") in ("", "0")
 
-#: The Python functions of every taut kernel and inner helper compiled in this process.
+#: The Python functions of every taut kernel and inner helper defined in this process.
 _KERNELS: set[Callable[..., Any]] = set()
+
+
+@dataclass(frozen=True)
+class Load:
+    """One kernel made ready in this process (:func:`loads`).
+
+    Parameters
+    ----------
+    name : str
+        ``module.function`` of the kernel.
+    compiled : bool
+        True when numba compiled it (a first run on this machine, or an edited source), False when its machine
+        code came from the cache.
+    seconds : float
+        Wall time of the load, s, the loads or compiles of the kernels it needed included.
+    """
+
+    name: str
+    compiled: bool
+    seconds: float
+
+
+_LOADS: list[Load] = []
+
+
+def loads() -> list[Load]:
+    """The kernels loaded in this process so far, in the order their loads finished.
+
+    Returns
+    -------
+    list of Load
+        Empty with ``NUMBA_DISABLE_JIT=1`` (nothing is compiled).
+    """
+    return list(_LOADS)
+
+
+def load(*kernels: Callable[..., Any] | ModuleType) -> None:
+    """Load ``kernels`` now (from numba's cache, else by compiling them), so that no later call waits.
+
+    A kernel already loaded costs nothing; with ``NUMBA_DISABLE_JIT=1`` this
+    does nothing.
+
+    Parameters
+    ----------
+    *kernels : callable or module
+        Functions decorated with :func:`kernel`, or modules: every kernel a module defines.
+    """
+    for target in kernels:
+        functions = [value for value in vars(target).values() if getattr(value, "__module__", None) ==
+                     target.__name__] if isinstance(target, ModuleType) else [target]
+        for function in functions:
+            ready = getattr(function, "taut_load", None)
+            if ready is not None:
+                ready()
 
 
 def _numba_type(code: str) -> Any:
@@ -125,9 +189,10 @@ def _cache_class() -> Any:
     from numba.core.caching import FunctionCache
 
     class DependencyCache(FunctionCache):
-        def __init__(self, py_func: Callable[..., Any]) -> None:
-            self._dependencies = _source_stamp(py_func)
-            super().__init__(py_func)
+        # the stamp is taken at the first look-up, when every module the kernel's code refers to is imported
+        @functools.cached_property
+        def _dependencies(self) -> bytes:
+            return _source_stamp(self._py_func)
 
         def _index_key(self, sig: Any, codegen: Any) -> Any:
             return (*super()._index_key(sig, codegen), self._dependencies)
@@ -135,8 +200,46 @@ def _cache_class() -> Any:
     return DependencyCache
 
 
+@functools.cache
+def _kernel_class() -> type:
+    """numba's CPU dispatcher for one declared signature, compiled or read from the cache on first need."""
+    from numba.core.registry import CPUDispatcher
+
+    class Kernel(CPUDispatcher):  # type: ignore[misc]
+        taut_signature: tuple[Any, ...]
+
+        def taut_load(self) -> None:
+            """Load the declared signature once, then refuse any other (numba compiles no second version)."""
+            if not self._can_compile:
+                return
+            _announce_compiles()
+            start = time.perf_counter()
+            misses = sum(self._cache_misses.values())
+            self.compile(self.taut_signature)
+            self.disable_compile()
+            compiled = sum(self._cache_misses.values()) > misses
+            _LOADS.append(Load(f"{self.py_func.__module__}.{self.py_func.__qualname__}", compiled,
+                               time.perf_counter() - start))
+
+        def get_call_template(self, args: Any, kws: Any) -> Any:
+            # a kernel being compiled calls this one: type the call against the declared signature only
+            self.taut_load()
+            return super().get_call_template(args, kws)
+
+        def _compile_for_args(self, *args: Any, **kws: Any) -> Any:
+            # the first call from Python before a load: load, then take the declared version if the arguments
+            # convert to it (later calls find it directly, without coming here)
+            self.taut_load()
+            types = [self.typeof_pyval(value) for value in args]
+            if kws or not self.typingctx.install_possible_conversions(types, self.taut_signature):
+                self._explain_matching_error(*args, **kws)
+            return self.overloads[self.taut_signature].entry_point
+
+    return Kernel
+
+
 def kernel(signature: str) -> Callable[[F], F]:
-    """Compile the decorated function for ``signature`` with numba, or leave it as Python.
+    """Compile the decorated function for ``signature`` with numba when it is first needed, or leave it as Python.
 
     Parameters
     ----------
@@ -146,14 +249,11 @@ def kernel(signature: str) -> Callable[[F], F]:
     def decorate(function: F) -> F:
         if not COMPILED:
             return function
-        import numba
-
-        _announce_compiles()
         _KERNELS.add(function)
-        dispatcher = numba.njit(nogil=True)(function)
-        dispatcher._cache = _cache_class()(function)  # type: ignore[attr-defined]
-        dispatcher.compile(tuple(_numba_type(code) for code in signature.split()))
-        dispatcher.disable_compile()
+        dispatcher = _kernel_class()(py_func=function, locals={},
+                                     targetoptions={"nopython": True, "nogil": True, "boundscheck": None})
+        dispatcher._cache = _cache_class()(function)
+        dispatcher.taut_signature = tuple(_numba_type(code) for code in signature.split())
         return cast(F, dispatcher)
 
     return decorate

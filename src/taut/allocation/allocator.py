@@ -29,6 +29,7 @@ wrench residual and the reason are in ``message``.
 from __future__ import annotations
 
 import math
+import sys
 import threading
 import time
 from collections.abc import Mapping
@@ -38,8 +39,9 @@ import numpy as np
 from numpy.typing import ArrayLike
 from pydantic import Field, field_validator
 
-from taut.allocation import feasibility, verify
+from taut.allocation import feasibility, kernels, tick, verify
 from taut.allocation.backends.base import DEFAULT_TIME_LIMIT, Backend
+from taut.allocation.backends.scaling import largest_coefficient
 from taut.allocation.fallback import least_squares_tensions
 from taut.allocation.kernels import OPTIMAL
 from taut.allocation.problem import (
@@ -88,6 +90,7 @@ from taut.allocation.tick import (
 )
 from taut.allocation.verify import RTOL_GAP, Check
 from taut.errors import BackendOptionError, ConfigError, ProblemTypeError, UnknownBackendError, UnsupportedProblemError
+from taut.jit import load
 from taut.settings import SettingsTable, validate_table
 from taut.typing import FloatArray
 
@@ -226,12 +229,16 @@ class Allocator:
         self._history_note = ""
         self._lock = threading.Lock()
         self._compiled_tick = _compiled_tick(self._backend)
+        # The kernels a tick calls from Python (its stages, a problem's preparation, an infeasible tick's
+        # tolerances, the null space of r = 1, the solvers' cost scale) and the back-end's own, loaded now, not
+        # on a tick; those they call come with them.
+        load(tick.layout, tick.prepare_tick, tick.finish_tick, kernels.prepare, kernels.quadratic, kernels.scales,
+             kernels.factorize, kernels.particular_solution, kernels.null_direction, kernels.interval_limits,
+             kernels.all_finite, largest_coefficient, sys.modules[type(self._backend).__module__])
         if self.capabilities.objectives != {TWO_NORM}:
-            # The certificates of the other objectives: their kernels loaded now, not on a tick.
-            import taut.allocation.certificate  # noqa: F401
-        # The infeasibility LP and the least-squares fallback use scipy.optimize (about 0.5 s to import):
-        # loaded with the allocator, so that no control tick pays for it, yet not by `from taut import ...`.
-        import scipy.optimize  # noqa: F401
+            import taut.allocation.certificate
+
+            load(taut.allocation.certificate)
 
     @classmethod
     def from_config(cls, table: Mapping[str, Any] | AllocatorConfig, path: str = "allocator") -> Allocator:

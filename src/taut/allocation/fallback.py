@@ -73,7 +73,7 @@ def least_squares_tensions(W: FloatArray, w: FloatArray, t_lo: FloatArray, t_hi:
             k = int(free.sum())
             stacked = np.vstack((W[:, free], np.sqrt(eps) * np.eye(k)))
             target = np.concatenate((w - W[:, fixed] @ tensions[fixed], np.zeros(k)))
-            from scipy.optimize import lsq_linear  # loaded by the Allocator already (not at the first relaxed tick)
+            from scipy.optimize import lsq_linear  # imported at the first relaxed tick (a run imports it before)
 
             outcome = lsq_linear(stacked, target, bounds=(t_lo[free], t_hi[free]), method="bvls")
             if not np.all(np.isfinite(outcome.x)):

@@ -44,7 +44,7 @@ from taut.control.disturbance import (
 from taut.control.settings import ControllerConfig, per_state
 from taut.control.sliding_mode import SlidingModeLaw, sliding_mode_force
 from taut.errors import ConfigError, RobotModelError
-from taut.jit import kernel
+from taut.jit import kernel, load
 from taut.robots.gravity import G
 from taut.robots.planar_kernels import BAD_X, OK, pose_structure_matrix
 from taut.typing import FloatArray, IntArray
@@ -428,6 +428,7 @@ class CableController:
         self._tables = (scalars, self._body_table, self.masses, self._gravity_bound, law.controlled,
                         law._abs_inverse_s, law._mass_s, law._settings, robot.routing.ends,
                         robot.routing.end_geometry, self.nominal_gravity)
+        load(dual_stage_request)  # the law of request_into loaded now, not at the first tick of a run
 
     def disturbance_bound(self, x: FloatArray, xdot: FloatArray) -> FloatArray:
         """Dbar(x, xdot) of the configured kind (N, N m).

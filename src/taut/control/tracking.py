@@ -46,7 +46,7 @@ from taut.control.settings import ComputedTorqueConfig, SlidingModeConfig, per_s
 from taut.control.sliding_mode import sliding_mode_into, switching_gains_into
 from taut.control.trajectory import PACKED_MOTION, motion_at, pack_motion
 from taut.errors import RobotModelError
-from taut.jit import kernel
+from taut.jit import kernel, load
 from taut.products import matrix_product, matrix_vector
 from taut.robots.planar_kernels import BAD_X, BAD_XDOT, OK, pose_bias
 from taut.robots.planar_kernels import pose_structure_matrix as planar_structure_matrix
@@ -421,6 +421,11 @@ class TrackingController:
         self._sliding_mode = self.boundary_layer is not None
         #: The packed form of this controller's requests (rows of W: the model's coordinates).
         self.layout = RequestLayout(n, model.n_cables, n)
+        # the compiled law of request_into loaded now, not at the first tick of a run
+        if type(model) is SpatialModel and model.dynamics.robot.pulleys is None:
+            load(spatial_tracking_request)
+        elif type(model) is PlanarModel:
+            load(planar_tracking_request)
 
     @property
     def law(self) -> str:

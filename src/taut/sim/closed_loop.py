@@ -49,7 +49,7 @@ from taut.allocation.nullspace import null_space_interval
 from taut.config import ScenarioConfig
 from taut.control.controller import REQUEST_NOT_FINITE
 from taut.errors import DivergenceError, RankDeficientError
-from taut.jit import kernel
+from taut.jit import kernel, load
 from taut.sim.integrators import integrate_reference
 from taut.sim.log import LogWriter, SimulationLog
 from taut.sim.plant import Plant, SpatialPlant
@@ -355,6 +355,10 @@ def run_closed_loop(config: ScenarioConfig | Scenario, out_dir: str | Path | Non
     allocate = _Allocation(scenario, row)
     state = scenario.initial_state.copy()
     scenario.allocator.reset()
+    load(_first_outside)
+    # The infeasibility LP and the least-squares fallback of an infeasible tick use scipy.optimize, which the
+    # allocator imports at its first infeasible tick: imported here, so that no tick of a run waits for it.
+    import scipy.optimize  # noqa: F401
     completed, message = False, ""
     continuous = scenario.integrator == "continuous"
     sensor = scenario.sensor

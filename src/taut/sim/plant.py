@@ -10,6 +10,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from taut.errors import RobotModelError
+from taut.jit import load
 from taut.robots.base_motion import BaseMotion
 from taut.robots.pose import RigidMotion
 from taut.robots.robot import PlanarRobot
@@ -43,6 +44,7 @@ class Plant:
                         robot.mass_diagonal)
         self._size = 2 * robot.mass_diagonal.shape[0]
         self._frames = np.zeros((0, plant_kernels.FRAME_COLUMNS))
+        load(plant_kernels.planar_period)   # now, not at the first period of a run
 
     def derivative(self, t: float, state: ArrayLike, tensions: ArrayLike) -> FloatArray:
         """Time derivative of ``state = [x, xdot]`` (m, rad, m/s, rad/s) under ``tensions`` (N).
@@ -173,6 +175,7 @@ class SpatialPlant:
         self._still = self.base.is_still
         self._last_base_state: tuple[float, RigidMotion] | None = None
         self._still_tables: dict[tuple[int, int], FloatArray] = {}
+        load(plant_kernels.spatial_period)  # now, not at the first period of a run
 
     def base_state(self, t: float) -> RigidMotion | None:
         """``self.base.state(t)`` (None for a fixed base), remembered for the last ``t`` asked.
