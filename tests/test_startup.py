@@ -106,3 +106,25 @@ def test_a_run_loads_its_plant_kinds_kernels_only_and_all_before_its_first_tick(
     # everything a tick calls was loaded before the first one, and no tick imported a module
     assert len(loaded) == found["before_first_tick"], loaded[found["before_first_tick"]:]
     assert found["imported_during_run"] == []
+
+
+def test_a_kernel_called_before_its_load_loads_its_declared_version_only() -> None:
+    found = _run("""
+import json
+import numpy as np
+from taut import jit
+from taut.robots.ship import sum_of_sinusoids
+amplitude, omega, phase = np.array([0.3, 0.1]), np.array([0.5, 1.7]), np.array([0.2, -1.0])
+try:
+    sum_of_sinusoids(amplitude, omega, phase, "1.0")      # loads, then refuses what does not convert to a float
+    refused = False
+except TypeError:
+    refused = True
+compiled = sum_of_sinusoids(amplitude, np.repeat(omega, 2)[::2], phase, 1.25)    # a strided view: layout "A"
+python = sum_of_sinusoids.py_func(amplitude, omega, phase, 1.25)
+print(json.dumps({"refused": refused, "same": list(compiled) == list(python),
+                  "signatures": len(sum_of_sinusoids.signatures), "loads": [load.name for load in jit.loads()]}))
+""")
+    assert found["refused"] and found["same"]
+    assert found["signatures"] == 1
+    assert found["loads"] == ["taut.robots.ship.sum_of_sinusoids"]

@@ -205,19 +205,20 @@ def _kernel_class() -> type:
     """numba's CPU dispatcher for one declared signature, compiled or read from the cache on first need."""
     from numba.core.registry import CPUDispatcher
 
-    class Kernel(CPUDispatcher):  # type: ignore[misc]
+    class Kernel(CPUDispatcher):
         taut_signature: tuple[Any, ...]
 
         def taut_load(self) -> None:
             """Load the declared signature once, then refuse any other (numba compiles no second version)."""
-            if not self._can_compile:
+            dispatcher: Any = self      # numba's private state, untyped
+            if not dispatcher._can_compile:
                 return
             _announce_compiles()
             start = time.perf_counter()
-            misses = sum(self._cache_misses.values())
-            self.compile(self.taut_signature)
-            self.disable_compile()
-            compiled = sum(self._cache_misses.values()) > misses
+            misses = sum(dispatcher._cache_misses.values())
+            dispatcher.compile(self.taut_signature)
+            dispatcher.disable_compile()
+            compiled = sum(dispatcher._cache_misses.values()) > misses
             _LOADS.append(Load(f"{self.py_func.__module__}.{self.py_func.__qualname__}", compiled,
                                time.perf_counter() - start))
 
@@ -230,10 +231,11 @@ def _kernel_class() -> type:
             # the first call from Python before a load: load, then take the declared version if the arguments
             # convert to it (later calls find it directly, without coming here)
             self.taut_load()
-            types = [self.typeof_pyval(value) for value in args]
-            if kws or not self.typingctx.install_possible_conversions(types, self.taut_signature):
-                self._explain_matching_error(*args, **kws)
-            return self.overloads[self.taut_signature].entry_point
+            dispatcher: Any = self
+            types = [dispatcher.typeof_pyval(value) for value in args]
+            if kws or not dispatcher.typingctx.install_possible_conversions(types, self.taut_signature):
+                dispatcher._explain_matching_error(*args, **kws)
+            return dispatcher.overloads[self.taut_signature].entry_point
 
     return Kernel
 
