@@ -76,7 +76,7 @@ print(json.dumps({"imported": imported, "after_import": after_import, "backends"
 _RUN = """
 import json, sys
 from taut import jit, load_config, run_closed_loop
-config = load_config("{name}", overrides={{"simulation.duration": {duration}}})
+config = load_config("{name}", overrides={{"simulation.duration": {duration}, {extra}}})
 seen = {{}}
 
 def stop():
@@ -91,14 +91,16 @@ print(json.dumps({{"loads": [load.name for load in jit.loads()], "before_first_t
 """
 
 
-@pytest.mark.parametrize(("name", "duration", "absent", "present"), [
-    ("crane-reduced", 0.05, SPATIAL, "taut.sim.plant_kernels.planar_period"),
-    ("cogiro-pick", 0.05, PLANAR, "taut.sim.plant_kernels.spatial_period"),
+@pytest.mark.parametrize(("name", "extra", "absent", "present"), [
+    ("crane-reduced", "", SPATIAL, "taut.sim.plant_kernels.planar_period"),
+    ("cogiro-pick", "", PLANAR, "taut.sim.plant_kernels.spatial_period"),
+    ("cogiro-pick", '"sensing.length_noise": 1e-4', PLANAR, "taut.robots.kinematics_kernels.solve_lengths"),
 ])
-def test_a_run_loads_its_plant_kinds_kernels_only_and_all_before_its_first_tick(name: str, duration: float,
+def test_a_run_loads_its_plant_kinds_kernels_only_and_all_before_its_first_tick(name: str, extra: str,
                                                                                  absent: tuple[str, ...],
                                                                                  present: str) -> None:
-    found = _run(_RUN.format(name=name, duration=duration))
+    duration = 0.05
+    found = _run(_RUN.format(name=name, duration=duration, extra=extra))
     assert found["completed"] and found["ticks"] == round(duration * 1000)
     loaded = found["loads"]
     assert present in loaded

@@ -35,6 +35,7 @@ from scipy.optimize import least_squares
 from scipy.spatial.transform import Rotation
 
 from taut.errors import KinematicsError
+from taut.jit import load
 from taut.robots import kinematics_kernels as kernels
 from taut.robots.pose import Pose
 from taut.robots.spatial import SpatialRobot
@@ -382,6 +383,7 @@ class PoseTracker:
         self.residual = np.zeros(robot.n_cables)
         self._count = np.zeros(1, dtype=np.int64)
         self._trial_position, self._trial_rotation = self.position.copy(), self.rotation.copy()
+        load(kernels.solve_lengths)     # now, not at the first update of a run
 
     @property
     def iterations(self) -> int:

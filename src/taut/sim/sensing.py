@@ -52,6 +52,8 @@ from scipy.spatial.transform import Rotation
 
 from taut.config import SensingConfig
 from taut.errors import ConfigError
+from taut.jit import load
+from taut.robots.kinematics import length_accelerations
 from taut.typing import FloatArray
 
 if TYPE_CHECKING:
@@ -209,6 +211,7 @@ class LengthSensor:
                  model_at: Callable[[float], SpatialDynamics]) -> None:
         from taut.robots.forward_kinematics import PoseTracker
         from taut.robots.pose import Pose
+        from taut.robots.spatial_dynamics import forward_dynamics
 
         period = 1.0 / control_rate
         sample_rate = control_rate if config.sample_rate is None else config.sample_rate
@@ -233,6 +236,7 @@ class LengthSensor:
         assert isinstance(pose, Pose)  # a spatial robot's
         self.tracker = PoseTracker(robot, pose)
         self.status = str(cold.status)
+        load(forward_dynamics)  # the prediction's (SpatialDynamics.accelerations) now, not at the first tick
         #: The state the controller sees, ``[p, q, v, omega]`` (13,).
         self.estimate: FloatArray = np.concatenate([pose.position, Rotation.from_matrix(pose.rotation).as_quat(),
                                                     np.zeros(6)])
@@ -281,7 +285,6 @@ class LengthSensor:
         tensions : ndarray
             (n,) N, held over the period.
         """
-        from taut.robots.kinematics import length_accelerations
         from taut.robots.pose import Pose
 
         position, rotation, twist = self.tracker.position, self.tracker.rotation, self.estimate[7:13]
