@@ -226,6 +226,9 @@ class Allocator:
         self._history_note = ""
         self._lock = threading.Lock()
         self._compiled_tick = _compiled_tick(self._backend)
+        # The largest redundancy the compiled tick solves, and the content of its own workspace area.
+        self._tick_redundancy = getattr(self._backend, "tick_redundancy", -1)
+        self._tick_area = getattr(self._backend, "tick_area", None) if self._compiled_tick is not None else None
         if self.capabilities.objectives != {TWO_NORM}:
             # The certificates of the other objectives: their kernels loaded now, not on a tick.
             import taut.allocation.certificate  # noqa: F401
@@ -461,7 +464,8 @@ class Allocator:
         old = self._workspaces.get((m, n))
         if old is not None and old.capacity >= terms:
             return old
-        workspace = self._workspaces[(m, n)] = Workspace(m, n, max(terms, 1))
+        area = self._tick_area(m, n) if self._tick_area is not None else None
+        workspace = self._workspaces[(m, n)] = Workspace(m, n, max(terms, 1), area)
         if old is not None:                     # more terms than before: the same tick's history, more room
             workspace.t_prev[:] = old.t_prev
             workspace.warm = old.warm
@@ -495,7 +499,8 @@ class Allocator:
             flat[CHECK], flat[TERM_GIVEN] = check, given
             flat[OBJECTIVE], flat[P] = OBJECTIVE_CODES[objective], p or 0.0
             qp.objective, qp.p, qp.terms = objective, p, workspace.term_views[count]
-            workspace.compiled = self._compiled_tick is not None and workspace.closed_form and objective == TWO_NORM
+            workspace.compiled = self._compiled_tick is not None and workspace.n - workspace.m <= \
+                self._tick_redundancy and objective == TWO_NORM
             workspace.fast = self._optimizer and objective == TWO_NORM
         qp.W, qp.w = W, w
         qp.t_warm = workspace.t_prev if workspace.warm else None
@@ -710,15 +715,20 @@ class Allocator:
 def _compiled_tick(backend: Backend) -> Any:
     """The back-end's whole tick as one compiled call (``tick``, with ``claim``), or None.
 
-    A method that is itself a kernel (the closed form) offers it; a subclass
-    that overrides the method's ``solve`` has its own solve called instead.
+    A method whose tick is a kernel (the closed form, DAQP called from inside
+    the kernel) offers it as ``tick`` (None where it has none, e.g. DAQP with
+    a warm start), with ``tick_redundancy`` the largest r it solves and
+    optionally ``tick_area(m, n)``, the initial content of its own part of the
+    workspace; a subclass that overrides the method's ``solve`` has its own
+    solve called instead.
     """
     kind = type(backend)
     owner = next((cls for cls in kind.__mro__ if "tick" in vars(cls)), None)
-    if owner is None or not callable(getattr(backend, "claim", None)) or getattr(kind, "solve", None) is not \
-            getattr(owner, "solve", None):
+    tick = getattr(backend, "tick", None)
+    if owner is None or tick is None or not callable(getattr(backend, "claim", None)) \
+            or getattr(kind, "solve", None) is not getattr(owner, "solve", None):
         return None
-    return backend.tick  # type: ignore[attr-defined]
+    return tick
 
 
 def allocate(problem: AllocationProblem, backend: str | Backend = DEFAULT_BACKEND,

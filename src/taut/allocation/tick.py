@@ -33,8 +33,9 @@ shape, the *workspace* (:func:`layout`): the settings the allocator writes
 (t_min, t_max; weights and t_ref, which the allocator writes), the
 factorisation, the rows ``[w, t_lo, w]`` and ``[w, t_hi, w]`` (so that
 ``[t_lo; w]``, DAQP's layout, and ``[w; t_lo]``, OSQP's, are views of them),
-H, f, scratch, the previous tensions, and the quadratic terms (``TERM_COUNT``
-rows).  One array is one argument: numba's dispatcher spends more per
+H, f, scratch, the previous tensions, the quadratic terms (``TERM_COUNT``
+rows) and last a compiled method's own area (:func:`method_area`: what its
+solver reads and writes, e.g. DAQP's C structures).  One array is one argument: numba's dispatcher spends more per
 argument of a call than the arithmetic of a small tick takes.
 """
 
@@ -64,12 +65,12 @@ from taut.typing import FloatArray
 #: The workspace's first entries: its shape and the settings (written by the allocator), then the figures of a
 #: tick (written by the kernels): a failed check's index and value; the units the tolerances are relative to and
 #: the tolerances; whether the rate limit tightened a bound; the verification's figures; the objective; for
-#: r = 1 the interval of m and m; a compiled method's status and one figure of its own.
+#: r = 1 the interval of m and m; a compiled method's status, one figure of its own and its iterations.
 ROWS, CABLES, TERM_CAPACITY, HAVE_PREV, MAX_RATE, CHECK, TERM_GIVEN, RESIDUAL_RTOL, BOUND_RTOL, METHOD_BOUND_RTOL, \
     OBJECTIVE, P, NULL_INFO, TERM_COUNT, INDEX, VALUE, RESIDUAL_UNIT, TENSION_UNIT, RESIDUAL_TOL, BOUND_TOL, \
-    RATE_LIMITED, RESIDUAL, VIOLATION, MARGIN, OBJECTIVE_VALUE, M_LO, M_HI, M, STATUS, EXTRA = range(30)
+    RATE_LIMITED, RESIDUAL, VIOLATION, MARGIN, OBJECTIVE_VALUE, M_LO, M_HI, M, STATUS, EXTRA, ITERATIONS = range(31)
 #: Where the tick's arrays start.
-HEAD = 30
+HEAD = 31
 
 #: Codes of :func:`finish_tick`: the tensions passed the checks, failed them, or were not finite; and of a
 #: compiled method's tick, the method gave no tensions.
@@ -160,6 +161,19 @@ def terms_of(ws: np.ndarray) -> np.ndarray:
     m, n = int(ws[ROWS]), int(ws[CABLES])
     start = layout(m, n)[10]
     return ws[start:start + int(ws[TERM_COUNT]) * (n + 2)].reshape((int(ws[TERM_COUNT]), n + 2))
+
+
+@inner
+def method_area(ws: np.ndarray) -> int:
+    """Where a compiled method's own area starts in the workspace: after the room for ``TERM_CAPACITY`` terms.
+
+    Parameters
+    ----------
+    ws : array
+        The workspace.
+    """
+    n = int(ws[CABLES])
+    return layout(int(ws[ROWS]), n)[10] + int(ws[TERM_CAPACITY]) * (n + 2)
 
 
 @kernel("f2 f1 f1 f1 f2 f1 f f c1")
@@ -369,16 +383,21 @@ class Workspace:
         Wrench rows and cables.
     capacity : int
         How many quadratic terms a tick may have.
+    area : (k,) array, optional
+        The initial content of a compiled method's area (:func:`method_area`), if its tick has one.
     """
 
-    __slots__ = ("H", "capacity", "closed_form", "compiled", "constants", "cost", "door", "f", "fast", "figures",
+    __slots__ = ("H", "capacity", "compiled", "constants", "cost", "door", "f", "fast", "figures",
                  "flat", "interval", "m", "mode", "n", "no_terms", "qp", "qr", "reference", "t_prev", "t_ref",
                  "term_views", "vector_shape", "warm", "weights", "work", "zeros")
 
-    def __init__(self, m: int, n: int, capacity: int) -> None:
+    def __init__(self, m: int, n: int, capacity: int, area: FloatArray | None = None) -> None:
         self.m, self.n, self.capacity = m, n, capacity
         _, _, vectors0, qr0, lower0, upper0, H0, f0, work0, prev0, terms0 = layout(m, n)
-        self.flat = flat = np.zeros(terms0 + capacity * (n + 2))
+        area0 = terms0 + capacity * (n + 2)
+        self.flat = flat = np.zeros(area0 + (0 if area is None else area.shape[0]))
+        if area is not None:
+            flat[area0:] = area
         flat[ROWS], flat[CABLES], flat[TERM_CAPACITY] = m, n, capacity
         t_min, t_max = flat[vectors0:vectors0 + n], flat[vectors0 + n:vectors0 + 2 * n]
         self.weights, self.t_ref = flat[vectors0 + 2 * n:vectors0 + 3 * n], flat[vectors0 + 3 * n:qr0]
@@ -398,7 +417,6 @@ class Workspace:
         self.warm = False                       # flat[HAVE_PREV] as a Python bool
         self.door = False
         self.interval = n - m == 1
-        self.closed_form = n - m <= 1
         self.vector_shape = (n,)
         qp = self.qp = QPData.__new__(QPData)
         qp.m, qp.n, qp._qr, qp._H, qp._f = m, n, self.qr, None, None

@@ -428,6 +428,8 @@ class ClosedFormBackend(FixedWorkMethod):
     #: One allocation tick in one compiled call (the allocator writes this back-end's ``bound_rtol`` into the
     #: workspace's ``METHOD_BOUND_RTOL``).
     tick = staticmethod(closed_form_tick)
+    #: The redundancies the tick solves.
+    tick_redundancy = 1
 
     @staticmethod
     def claim(redundancy: int, ws: np.ndarray, tensions: np.ndarray, y: np.ndarray,

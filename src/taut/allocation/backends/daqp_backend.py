@@ -20,6 +20,17 @@ the run, 1 either way later) and converting the start point costs more per
 call than DAQP's whole solve (docs/performance.md); each solve then starts
 from an empty working set, as ``daqp.solve`` itself does.
 
+The tick: with the installed ``daqp`` of the version whose C declarations
+taut carries (:mod:`taut.allocation.backends.daqp_tick`, ``pyproject.toml``
+declares the same range) and without the warm start, the allocator's tick is
+one compiled call that calls DAQP's C solver itself, as ``daqp.solve`` does,
+with the same settings (:meth:`DaqpBackend.tick`).  The back-end checks that
+path when it is made, on small problems solved both ways (the same exit flag,
+iterations, tensions and multipliers to the bit); with another version, with
+``NUMBA_DISABLE_JIT=1``, or when that check fails (one warning naming the
+version and what differed), each tick calls ``daqp.solve`` from Python
+(:meth:`DaqpBackend.solve`), the same answers at about twice the time.
+
 Exit flags (DAQP ``constants.h``): 1 optimal, 2 optimal with soft constraints
 relaxed (not used by taut), -1 infeasible, -2 cycling, -3 unbounded, -4
 iteration limit, -5 non-convex, -6 over-determined initial working set.
@@ -27,15 +38,22 @@ iteration limit, -5 non-convex, -6 over-determined initial working set.
 
 from __future__ import annotations
 
+import importlib.metadata
 import inspect
+import math
+import warnings
 from typing import Any
 
 import numpy as np
 
 from taut.allocation.backends.base import DEFAULT_TIME_LIMIT, Backend, SolverLimits
+from taut.allocation.kernels import OPTIMAL
 from taut.allocation.problem import AllocationProblem, QPData
 from taut.allocation.result import BackendSolution, Status
+from taut.allocation.tick import EXTRA, ITERATIONS, STATUS
 from taut.errors import BackendOptionError
+from taut.jit import COMPILED
+from taut.typing import FloatArray
 
 #: DAQP's exit flags, for messages.
 EXIT_FLAGS = {1: "optimal", 2: "soft optimal", -1: "infeasible", -2: "cycling", -3: "unbounded",
@@ -54,6 +72,10 @@ LIMITS = SolverLimits("time_limit", "iter_limit", 10000)
 
 #: ``sense`` codes: 0 inequality (a simple bound), 5 equality.
 _BOUND, _EQUALITY = 0, 5
+
+#: The DAQP release (major, minor) whose C declarations :mod:`taut.allocation.backends.daqp_tick` carries; the
+#: ``daqp`` dependency of ``pyproject.toml`` is this release.
+HEADER_VERSION = (0, 11)
 
 
 def _settings_names() -> frozenset[str]:
@@ -98,6 +120,45 @@ class DaqpBackend(Backend):
         self.warm_start = warm_start
         self._rows: tuple[Any, ...] = (None, None)
         self._check_values()
+        self._settings: Any = None
+        if not warm_start:
+            self.tick, self._settings = _compiled(options)
+
+    #: The whole tick as one compiled call (module docstring), or None: each tick calls :meth:`solve`.
+    tick: Any = None
+    #: The redundancies the tick solves.
+    tick_redundancy = math.inf
+
+    def tick_area(self, m: int, n: int) -> FloatArray:
+        """The initial content of the tick's own part of an (m, n) workspace: DAQP's settings and constraint kinds.
+
+        Parameters
+        ----------
+        m, n : int
+            Wrench rows and cables.
+        """
+        from taut.allocation.backends.daqp_tick import area
+
+        return area(self._settings, m, n)
+
+    @staticmethod
+    def claim(redundancy: int, ws: np.ndarray, tensions: np.ndarray, y: np.ndarray,
+              z: np.ndarray) -> BackendSolution:
+        """What :meth:`solve` would have returned for the tick :meth:`tick` ran.
+
+        Parameters
+        ----------
+        redundancy : int
+            r of the problem (not needed: DAQP's answer is the same for every r).
+        ws : array
+            The workspace as :meth:`tick` left it.
+        tensions : (n,) array
+            The tensions of the claim (the checked ones, or DAQP's own).
+        y, z : arrays
+            The multipliers :meth:`tick` wrote.
+        """
+        exitflag = int(ws[EXTRA])
+        return _claim(exitflag, int(ws[ITERATIONS]), tensions if ws[STATUS] == OPTIMAL else None, y, z)
 
     def _check_values(self) -> None:
         """Probe solve of ``min 1/2 |T|^2, T1 + T2 = 1, 0 <= T <= 2`` so that a mistyped value fails here."""
@@ -127,13 +188,48 @@ class DaqpBackend(Backend):
                                                **self.options)
         else:
             x, _, exitflag, info = self._solve(qp.H, qp.f, qp.W, bupper, blower, sense, **self.options)
-        iterations = info["iterations"]
-        words = _WORDS.get(exitflag) or f"daqp exitflag {exitflag} (unknown)"
-        if exitflag < 1:
-            status = Status.INFEASIBLE if exitflag == -1 else Status.FAILED
-            return BackendSolution(None, status, words, None, None, iterations)
         multipliers = info["lam"]
-        return BackendSolution(x, Status.OPTIMAL, words, multipliers[n:], multipliers[:n], iterations)
+        return _claim(exitflag, info["iterations"], x, multipliers[n:], multipliers[:n])
+
+
+def _claim(exitflag: int, iterations: int, x: FloatArray | None, y: FloatArray, z: FloatArray) -> BackendSolution:
+    """The back-end's answer from DAQP's exit flag, iterations, solution and multipliers."""
+    words = _WORDS.get(exitflag) or f"daqp exitflag {exitflag} (unknown)"
+    if exitflag < 1 or x is None:
+        status = Status.INFEASIBLE if exitflag == -1 else Status.FAILED
+        return BackendSolution(None, status, words, None, None, iterations)
+    return BackendSolution(x, Status.OPTIMAL, words, y, z, iterations)
+
+
+def _compiled(options: dict[str, Any]) -> tuple[Any, Any]:
+    """The compiled tick and its DAQP settings for ``options``, or ``(None, None)`` (with a warning why).
+
+    Only with compiled kernels, the installed ``daqp`` of the version whose
+    C declarations taut carries, and a self-check that agrees with
+    ``daqp.solve`` (:func:`taut.allocation.backends.daqp_tick.self_check`).
+    """
+    if not COMPILED:
+        return None, None                       # the debugging mode: kernels as Python cannot call C
+    version = importlib.metadata.version("daqp")
+    try:
+        release = tuple(int(part) for part in version.split(".")[:2])
+    except ValueError:
+        release = ()
+    if release != HEADER_VERSION:
+        why = f"taut carries the C declarations of daqp {'.'.join(map(str, HEADER_VERSION))}.x"
+    else:
+        try:
+            from taut.allocation.backends import daqp_tick
+
+            settings = daqp_tick.settings_of(options)
+            why = daqp_tick.self_check(settings, options)
+        except Exception as error:              # a missing symbol, a value ctypes refuses: the Python path
+            why = f"{type(error).__name__}: {error}"
+        if not why:
+            return daqp_tick.daqp_tick, settings
+    warnings.warn(f"daqp {version}: {why}; the daqp back-end calls daqp.solve from Python each tick",
+                  RuntimeWarning, stacklevel=4)
+    return None, None
 
 
 def make_backend(variant: str | None, options: dict[str, Any],
