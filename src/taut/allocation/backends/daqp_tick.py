@@ -196,6 +196,8 @@ def daqp_tick(W: np.ndarray, w: np.ndarray, t_min: np.ndarray, t_max: np.ndarray
     addresses[(problem + P_BREAK_POINTS) // 8] = 0
     ints[(problem + P_NH) // 4] = 0
     ints[(problem + P_TYPE) // 4] = 0
+    for k in range(area + RESULT, area + LAM):
+        ws[k] = 0.0                             # as daqp.solve: a problem refused in setup leaves it untouched
     addresses[(result + R_X) // 8] = base + 8 * (work0 + 3 * n)
     addresses[(result + R_LAM) // 8] = base + 8 * lam0
     _quadprog(_address(base + result), _address(base + problem), _address(base + 8 * (area + SETTINGS)))
