@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from conftest import ProblemSpec, random_infeasible_problem, random_problem
-from taut import Allocator, AllocationProblem, QuadraticTerm, Status
+from taut import AllocationProblem, Allocator, QuadraticTerm, Status
 from taut.allocation.backends.daqp_backend import HEADER_VERSION, LIMITS, DaqpBackend
 from taut.allocation.registry import make_backend
 from taut.errors import BackendOptionError

@@ -97,7 +97,7 @@ LAM = RESULT + _slots(Result)
 
 #: Byte offsets of the fields the kernel writes or reads.
 P_N, P_M, P_MS, P_H, P_F, P_A, P_BUPPER, P_BLOWER, P_SENSE, P_BREAK_POINTS, P_NH, P_TYPE = (
-    getattr(Problem, name).offset for name, _ in Problem._fields_)
+    getattr(Problem, field[0]).offset for field in Problem._fields_)
 R_X, R_LAM, R_EXITFLAG, R_ITER = Result.x.offset, Result.lam.offset, Result.exitflag.offset, Result.iter.offset
 
 #: ``sense`` codes: 0 inequality (a simple bound), 5 equality.
@@ -200,7 +200,8 @@ def daqp_tick(W: np.ndarray, w: np.ndarray, t_min: np.ndarray, t_max: np.ndarray
         ws[k] = 0.0                             # as daqp.solve: a problem refused in setup leaves it untouched
     addresses[(result + R_X) // 8] = base + 8 * (work0 + 3 * n)
     addresses[(result + R_LAM) // 8] = base + 8 * lam0
-    _quadprog(_address(base + result), _address(base + problem), _address(base + 8 * (area + SETTINGS)))
+    _quadprog(_address(base + result), _address(base + problem),  # type: ignore[call-arg]
+              _address(base + 8 * (area + SETTINGS)))  # type: ignore[call-arg]
     exitflag = ints[(result + R_EXITFLAG) // 4]
     ws[EXTRA] = exitflag
     ws[ITERATIONS] = ints[(result + R_ITER) // 4]
@@ -232,8 +233,8 @@ def settings_of(options: dict[str, Any]) -> Settings:
 
     parameters = inspect.signature(daqp.solve).parameters
     settings = Settings()
-    for name, _ in Settings._fields_:
-        setattr(settings, name, options.get(name, parameters[name].default))
+    for field in Settings._fields_:
+        setattr(settings, field[0], options.get(field[0], parameters[field[0]].default))
     return settings
 
 
@@ -246,7 +247,7 @@ def default_settings_agree() -> bool:
     defaults = Settings()
     _LIBRARY.daqp_default_settings(ctypes.byref(defaults))
     expected = settings_of({})
-    return all(getattr(defaults, name) == getattr(expected, name) for name, _ in Settings._fields_)
+    return all(getattr(defaults, field[0]) == getattr(expected, field[0]) for field in Settings._fields_)
 
 
 def area(settings: Settings, m: int, n: int) -> FloatArray:
