@@ -7,6 +7,7 @@ what is particular to calling ``daqp.solve`` directly.
 
 from __future__ import annotations
 
+import importlib.metadata
 from pathlib import Path
 
 import numpy as np
@@ -14,6 +15,7 @@ import pytest
 
 from conftest import ProblemSpec, random_infeasible_problem, random_problem
 from taut import AllocationProblem, Allocator, QuadraticTerm, Status
+from taut.allocation.backends import daqp_backend
 from taut.allocation.backends.daqp_backend import HEADER_VERSION, LIMITS, DaqpBackend
 from taut.allocation.registry import make_backend
 from taut.errors import BackendOptionError
@@ -204,8 +206,6 @@ def test_a_failed_self_check_or_another_version_falls_back_to_daqp_solve(monkeyp
     """A self-check that fails, or a daqp release other than the one whose C declarations taut carries,
     gives one warning naming the installed version and a back-end that calls ``daqp.solve``, with the same
     answers as the compiled tick."""
-    import importlib.metadata
-
     problem = _crane_ticks()[20]
     expected = _compiled().solve(problem)
     version = importlib.metadata.version("daqp")
@@ -218,8 +218,7 @@ def test_a_failed_self_check_or_another_version_falls_back_to_daqp_solve(monkeyp
     assert fallback.status is expected.status and fallback.message == expected.message
     np.testing.assert_array_equal(fallback.tensions, expected.tensions)
     monkeypatch.undo()
-    real = importlib.metadata.version
-    monkeypatch.setattr(importlib.metadata, "version", lambda name: "0.12.0" if name == "daqp" else real(name))
+    monkeypatch.setattr(daqp_backend, "installed_version", lambda: "0.12.0")
     with pytest.warns(RuntimeWarning, match=r"daqp 0.12.0: taut carries the C declarations of daqp 0.11.x"):
         assert Allocator("daqp")._compiled_tick is None
 

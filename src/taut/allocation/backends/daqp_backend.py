@@ -38,6 +38,7 @@ iteration limit, -5 non-convex, -6 over-determined initial working set.
 
 from __future__ import annotations
 
+import functools
 import importlib.metadata
 import inspect
 import math
@@ -201,6 +202,12 @@ def _claim(exitflag: int, iterations: int, x: FloatArray | None, y: FloatArray, 
     return BackendSolution(x, Status.OPTIMAL, words, y, z, iterations)
 
 
+@functools.cache
+def installed_version() -> str:
+    """The installed ``daqp``'s version (its distribution's metadata; looked up once, some ms)."""
+    return importlib.metadata.version("daqp")
+
+
 def _compiled(options: dict[str, Any]) -> tuple[Any, Any]:
     """The compiled tick and its DAQP settings for ``options``, or ``(None, None)`` (with a warning why).
 
@@ -210,7 +217,7 @@ def _compiled(options: dict[str, Any]) -> tuple[Any, Any]:
     """
     if not COMPILED:
         return None, None                       # the debugging mode: kernels as Python cannot call C
-    version = importlib.metadata.version("daqp")
+    version = installed_version()
     try:
         release = tuple(int(part) for part in version.split(".")[:2])
     except ValueError:

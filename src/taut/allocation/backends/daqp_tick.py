@@ -28,6 +28,7 @@ again in each process.
 from __future__ import annotations
 
 import ctypes
+import functools
 import inspect
 from typing import Any
 
@@ -229,13 +230,19 @@ def settings_of(options: dict[str, Any]) -> Settings:
     TypeError, ValueError, OverflowError
         A value ``ctypes`` cannot put into its field.
     """
-    import daqp
-
-    parameters = inspect.signature(daqp.solve).parameters
+    defaults = _solve_defaults()
     settings = Settings()
     for field in Settings._fields_:
-        setattr(settings, field[0], options.get(field[0], parameters[field[0]].default))
+        setattr(settings, field[0], options.get(field[0], defaults[field[0]]))
     return settings
+
+
+@functools.cache
+def _solve_defaults() -> dict[str, Any]:
+    """``daqp.solve``'s keyword defaults."""
+    import daqp
+
+    return {name: parameter.default for name, parameter in inspect.signature(daqp.solve).parameters.items()}
 
 
 def default_settings_agree() -> bool:
@@ -276,12 +283,17 @@ _PROBES = (
 )
 
 
+#: The verdicts of :func:`self_check` in this process, by settings and options (the check is deterministic).
+_VERDICTS: dict[tuple[bytes, str], str] = {}
+
+
 def self_check(settings: Settings, options: dict[str, Any]) -> str:
     """Solve the probe problems through :func:`daqp_tick` and through ``daqp.solve``; what differs, or "".
 
     Compared: the exit flag, the iterations, and for an optimum the
     tensions and the multipliers to the bit (the same C function on the same
     bytes: any difference is a layout or a setting that is not the same).
+    Checked once per process for the same settings and options (about 1 ms).
 
     Parameters
     ----------
@@ -290,6 +302,15 @@ def self_check(settings: Settings, options: dict[str, Any]) -> str:
     options : dict
         The same settings as keywords of ``daqp.solve``.
     """
+    key = (bytes(settings), repr(sorted(options.items())))
+    verdict = _VERDICTS.get(key)
+    if verdict is None:
+        verdict = _VERDICTS[key] = _differences(settings, options)
+    return verdict
+
+
+def _differences(settings: Settings, options: dict[str, Any]) -> str:
+    """:func:`self_check` itself."""
     import daqp
 
     if not default_settings_agree():
