@@ -716,11 +716,9 @@ def _compiled_tick(backend: Backend) -> Any:
     """The back-end's whole tick as one compiled call (``tick``, with ``claim``), or None.
 
     A method whose tick is a kernel (the closed form, DAQP called from inside
-    the kernel) offers it as ``tick`` (None where it has none, e.g. DAQP with
-    a warm start), with ``tick_redundancy`` the largest r it solves and
-    optionally ``tick_area(m, n)``, the initial content of its own part of the
-    workspace; a subclass that overrides the method's ``solve`` has its own
-    solve called instead.
+    the kernel) offers it (:class:`~taut.allocation.backends.base.CompiledTick`);
+    a subclass that overrides the method's ``solve`` has its own solve called
+    instead.
     """
     kind = type(backend)
     owner = next((cls for cls in kind.__mro__ if "tick" in vars(cls)), None)

@@ -60,6 +60,51 @@ class Backend(Protocol):
         ...
 
 
+class CompiledTick:
+    """A back-end whose whole allocation tick can be one compiled call (:mod:`taut.allocation.tick`).
+
+    ``tick`` is that kernel, called with the arguments of
+    :func:`taut.allocation.tick.prepare_tick` and then ``final, y, z`` (the
+    checked tensions and the multipliers it writes), returning ``-code`` for
+    a failed input check or a code of :func:`~taut.allocation.tick.finish_tick`
+    (``NO_TENSIONS``: the method gave none); None where this back-end object
+    has none (each tick then calls ``solve``).  ``tick_redundancy`` is the
+    largest r it solves.  The allocator uses it only while the back-end's
+    class does not override ``solve``: a subclass's own ``solve`` is called.
+    """
+
+    tick: Any = None
+    tick_redundancy: float = -1
+
+    def tick_area(self, m: int, n: int) -> np.ndarray | None:
+        """The initial content of the tick's own part of an (m, n) workspace (None: it needs none).
+
+        Parameters
+        ----------
+        m, n : int
+            Wrench rows and cables.
+        """
+        return None
+
+    @staticmethod
+    def claim(redundancy: int, ws: np.ndarray, tensions: np.ndarray, y: np.ndarray,
+              z: np.ndarray) -> BackendSolution:
+        """What the back-end's ``solve`` would have returned for the tick ``tick`` ran.
+
+        Parameters
+        ----------
+        redundancy : int
+            r of the problem.
+        ws : array
+            The workspace as ``tick`` left it.
+        tensions : (n,) array
+            The tensions of the claim (the checked ones, or the method's own).
+        y, z : arrays
+            The multipliers ``tick`` wrote.
+        """
+        raise NotImplementedError
+
+
 #: Wall-time budget of one back-end call, s (``Allocator(time_limit=...)``).
 DEFAULT_TIME_LIMIT = 1.0
 

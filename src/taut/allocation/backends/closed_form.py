@@ -47,7 +47,7 @@ from typing import Any
 
 import numpy as np
 
-from taut.allocation.backends.base import FixedWorkMethod, check_options
+from taut.allocation.backends.base import CompiledTick, FixedWorkMethod, check_options
 from taut.allocation.kernels import (
     FAILED,
     INFEASIBLE,
@@ -398,7 +398,7 @@ def closed_form_tick(W: np.ndarray, w: np.ndarray, t_min: np.ndarray, t_max: np.
     return code
 
 
-class ClosedFormBackend(FixedWorkMethod):
+class ClosedFormBackend(FixedWorkMethod, CompiledTick):
     """Exact solution of :class:`QPData` for redundancy 0 or 1.
 
     The allocator runs it as one compiled call per tick
@@ -428,25 +428,11 @@ class ClosedFormBackend(FixedWorkMethod):
     #: One allocation tick in one compiled call (the allocator writes this back-end's ``bound_rtol`` into the
     #: workspace's ``METHOD_BOUND_RTOL``).
     tick = staticmethod(closed_form_tick)
-    #: The redundancies the tick solves.
     tick_redundancy = 1
 
     @staticmethod
     def claim(redundancy: int, ws: np.ndarray, tensions: np.ndarray, y: np.ndarray,
               z: np.ndarray) -> BackendSolution:
-        """What :meth:`solve` would have returned for the tick :meth:`tick` ran.
-
-        Parameters
-        ----------
-        redundancy : int
-            r of the problem (0 or 1).
-        ws : array
-            The workspace as :meth:`tick` left it.
-        tensions : (n,) array
-            The tensions of the claim (the checked ones, or the closed form's own).
-        y, z : arrays
-            The multipliers :meth:`tick` wrote.
-        """
         return _claim(redundancy, int(ws[STATUS]), float(ws[M_LO]), float(ws[M_HI]), float(ws[M]),
                       float(ws[EXTRA]), tensions, y, z)
 

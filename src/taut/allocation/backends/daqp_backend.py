@@ -47,7 +47,7 @@ from typing import Any
 
 import numpy as np
 
-from taut.allocation.backends.base import DEFAULT_TIME_LIMIT, Backend, SolverLimits
+from taut.allocation.backends.base import DEFAULT_TIME_LIMIT, Backend, CompiledTick, SolverLimits
 from taut.allocation.kernels import OPTIMAL
 from taut.allocation.problem import AllocationProblem, QPData
 from taut.allocation.result import BackendSolution, Status
@@ -86,7 +86,7 @@ def _settings_names() -> frozenset[str]:
     return frozenset(inspect.signature(daqp.solve).parameters) - _OWN_ARGUMENTS
 
 
-class DaqpBackend(Backend):
+class DaqpBackend(Backend, CompiledTick):
     """DAQP on :class:`QPData`, one ``daqp.solve`` per call; stateless apart from the options and the ``sense`` arrays.
 
     Parameters
@@ -127,17 +127,10 @@ class DaqpBackend(Backend):
 
     #: The whole tick as one compiled call (module docstring), or None: each tick calls :meth:`solve`.
     tick: Any = None
-    #: The redundancies the tick solves.
     tick_redundancy = math.inf
 
     def tick_area(self, m: int, n: int) -> FloatArray:
-        """The initial content of the tick's own part of an (m, n) workspace: DAQP's settings and constraint kinds.
-
-        Parameters
-        ----------
-        m, n : int
-            Wrench rows and cables.
-        """
+        # DAQP's settings and the constraints' kinds (sense).
         from taut.allocation.backends.daqp_tick import area
 
         return area(self._settings, m, n)
@@ -145,19 +138,6 @@ class DaqpBackend(Backend):
     @staticmethod
     def claim(redundancy: int, ws: np.ndarray, tensions: np.ndarray, y: np.ndarray,
               z: np.ndarray) -> BackendSolution:
-        """What :meth:`solve` would have returned for the tick :meth:`tick` ran.
-
-        Parameters
-        ----------
-        redundancy : int
-            r of the problem (not needed: DAQP's answer is the same for every r).
-        ws : array
-            The workspace as :meth:`tick` left it.
-        tensions : (n,) array
-            The tensions of the claim (the checked ones, or DAQP's own).
-        y, z : arrays
-            The multipliers :meth:`tick` wrote.
-        """
         exitflag = int(ws[EXTRA])
         return _claim(exitflag, int(ws[ITERATIONS]), tensions if ws[STATUS] == OPTIMAL else None, y, z)
 
