@@ -14,7 +14,8 @@ import pytest
 from hypothesis import strategies as st
 
 from taut.allocation.feasibility import feasible_tensions
-from taut.allocation.problem import AllocationProblem, QPData, QuadraticTerm
+from taut.allocation.problem import AllocationProblem, QuadraticTerm
+from taut.allocation.qp_data import QPData
 
 T_MIN = 10.0  # N
 

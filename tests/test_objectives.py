@@ -16,7 +16,7 @@ import pytest
 from conftest import ProblemSpec, objective_problem
 from taut import AllocationProblem, Allocator, QuadraticTerm, Status, UnsupportedProblemError
 from taut.allocation.certificate import certificate, dual_bound
-from taut.allocation.problem import OBJECTIVE_CODES
+from taut.allocation.qp_data import OBJECTIVE_CODES
 from taut.allocation.result import BackendSolution
 from taut.errors import ProblemError
 

@@ -20,7 +20,8 @@ import pytest
 from scipy.optimize import linprog
 
 from taut.allocation.allocator import Allocator
-from taut.allocation.problem import AllocationProblem, QPData, QuadraticTerm
+from taut.allocation.problem import AllocationProblem, QuadraticTerm
+from taut.allocation.qp_data import QPData
 from taut.allocation.registry import available_backends, make_backend, spec_of
 from taut.allocation.result import Status
 from taut.errors import BackendOptionError

@@ -15,7 +15,8 @@ from __future__ import annotations
 
 from typing import Any, Protocol
 
-from taut.allocation.problem import OBJECTIVES, AllocationProblem
+from taut.allocation.problem import AllocationProblem
+from taut.allocation.qp_data import OBJECTIVES
 from taut.allocation.registry import Capabilities, capabilities, description
 from taut.allocation.result import AllocationResult
 from taut.errors import BackendError, MissingDependencyError
@@ -103,7 +104,7 @@ class TickContender(TautContender):
 
 def _arguments(problem: AllocationProblem) -> tuple[Any, ...]:
     """``solve_arrays``'s arguments for ``problem`` (see :class:`TickContender`)."""
-    from taut.allocation.problem import is_constant_vector
+    from taut.allocation.qp_data import is_constant_vector
 
     def scalar(vector: Any) -> Any:
         first = float(vector[0])

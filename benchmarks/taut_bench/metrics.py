@@ -38,7 +38,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from taut.allocation.problem import MAXIMISED, AllocationProblem
+from taut.allocation.problem import AllocationProblem
+from taut.allocation.qp_data import MAXIMISED
 
 #: Shift of the shifted geometric mean of times, in microseconds.  qpbenchmark
 #: (github.com/qpsolvers/qpbenchmark, README "Shifted geometric mean") uses

@@ -134,7 +134,7 @@ def for_objective(problem: AllocationProblem, objective: str, p: float | None = 
     problem : AllocationProblem
         A problem of a set (2-norm).
     objective : str
-        One of :data:`taut.allocation.problem.OBJECTIVES`.
+        One of :data:`taut.allocation.qp_data.OBJECTIVES`.
     p : float, optional
         The p-norm's exponent.
     """

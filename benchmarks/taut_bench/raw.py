@@ -1,7 +1,7 @@
 """Raw solver calls: each solver driven directly, without taut, on the same QP.
 
 These are the denominators of the overhead ratios.  Each adapter takes the
-:class:`~taut.allocation.problem.QPData` a back-end would see (built outside
+:class:`~taut.allocation.qp_data.QPData` a back-end would see (built outside
 the timed region) and does, inside it, only what a hand-written controller
 calling that solver would have to do each tick: put ``H, f, W, w, t_lo, t_hi``
 into the solver's native layout and call it.  Persistent adapters (osqp,
@@ -30,7 +30,7 @@ from typing import Any
 import numpy as np
 import scipy.sparse as sp
 
-from taut.allocation.problem import QPData
+from taut.allocation.qp_data import QPData
 from taut.optional import require
 
 #: Value the sparse solvers take for "no bound" (OSQP's own infinity).

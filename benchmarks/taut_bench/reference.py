@@ -27,7 +27,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from taut.allocation import allocate
-from taut.allocation.problem import MAXIMISED, AllocationProblem
+from taut.allocation.problem import AllocationProblem
+from taut.allocation.qp_data import MAXIMISED
 from taut.allocation.registry import capabilities
 from taut.errors import MissingDependencyError
 from taut_bench.metrics import Tolerances, primal_residuals, relative_gap

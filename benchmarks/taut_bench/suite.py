@@ -111,7 +111,7 @@ class Suite(SettingsTable):
     @field_validator("objectives")
     @classmethod
     def _known_objectives(cls, value: list[str]) -> list[str]:
-        from taut.allocation.problem import OBJECTIVES
+        from taut.allocation.qp_data import OBJECTIVES
 
         unknown = [name for name in value if name not in OBJECTIVES]
         if unknown:

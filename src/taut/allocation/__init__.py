@@ -18,7 +18,7 @@ _LAZY = {
     "NullSpaceInterval": "taut.allocation.nullspace",
     "null_space_interval": "taut.allocation.nullspace",
     "AllocationProblem": "taut.allocation.problem",
-    "QPData": "taut.allocation.problem",
+    "QPData": "taut.allocation.qp_data",
     "QuadraticTerm": "taut.allocation.problem",
     "available_backends": "taut.allocation.registry",
     "make_backend": "taut.allocation.registry",
@@ -32,7 +32,8 @@ if TYPE_CHECKING:
     from taut.allocation.batch import BatchAllocation, allocate_batch
     from taut.allocation.feasibility import feasible_tensions, tension_margin
     from taut.allocation.nullspace import NullSpaceInterval, null_space_interval
-    from taut.allocation.problem import AllocationProblem, QPData, QuadraticTerm
+    from taut.allocation.problem import AllocationProblem, QuadraticTerm
+    from taut.allocation.qp_data import QPData
     from taut.allocation.registry import available_backends, make_backend
     from taut.allocation.result import AllocationResult, BackendSolution, Status
 

@@ -44,14 +44,8 @@ from taut.allocation.backends.base import DEFAULT_TIME_LIMIT, Backend
 from taut.allocation.backends.scaling import largest_coefficient
 from taut.allocation.fallback import least_squares_tensions
 from taut.allocation.kernels import OPTIMAL
-from taut.allocation.problem import (
-    OBJECTIVE_CODES,
-    TWO_NORM,
-    AllocationProblem,
-    QPData,
-    input_error,
-    quadratic_terms,
-)
+from taut.allocation.problem import AllocationProblem, input_error, quadratic_terms
+from taut.allocation.qp_data import OBJECTIVE_CODES, TWO_NORM, QPData
 from taut.allocation.registry import Capabilities, capabilities, make_backend, spec_of
 from taut.allocation.result import (
     DETAIL_NOT_CERTIFIED,

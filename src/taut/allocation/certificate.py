@@ -32,7 +32,7 @@ from typing import NamedTuple
 import numpy as np
 
 from taut.allocation.kernels import INF_NORM, MAX_MARGIN, ONE_NORM, norm_objective
-from taut.allocation.problem import MAXIMISED, OBJECTIVE_CODES, QPData
+from taut.allocation.qp_data import MAXIMISED, OBJECTIVE_CODES, QPData
 from taut.allocation.verify import RTOL_GAP
 from taut.jit import kernel
 from taut.typing import FloatArray

@@ -48,7 +48,7 @@ BAD_W, BAD_W_RANK, BAD_WRENCH, NAN_T_MIN, NAN_T_MAX, INF_T_MIN, NEG_INF_T_MAX, T
 #: Status codes of the kernels (the Python side maps them to :class:`~taut.allocation.result.Status`).
 OPTIMAL, INFEASIBLE, FAILED = 0, 1, 2
 
-#: Objective codes (:data:`taut.allocation.problem.OBJECTIVE_CODES` names them).
+#: Objective codes (:data:`taut.allocation.qp_data.OBJECTIVE_CODES` names them).
 TWO_NORM, ONE_NORM, INF_NORM, MAX_MARGIN, P_NORM = range(5)
 
 

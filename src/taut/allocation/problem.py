@@ -1,4 +1,4 @@
-"""The tension-allocation problem and the QP data every back-end receives.
+"""The tension-allocation problem: its inputs checked, its objective, its QP data made on demand.
 
 A cable robot with ``n`` cables and ``m`` controlled wrench components asks for
 tensions ``T`` (N) with ``W T = w`` and ``t_min <= T <= t_max``.  Among the
@@ -43,6 +43,15 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from taut.allocation import kernels
+from taut.allocation.qp_data import (
+    CONSTANT_VECTORS,
+    OBJECTIVE_CODES,
+    OBJECTIVES,
+    TWO_NORM,
+    QPData,
+    constant_vector,
+    no_terms,
+)
 from taut.allocation.verify import ProblemScale
 from taut.errors import ProblemError, ProblemTypeError, RankDeficientError
 from taut.typing import FloatArray
@@ -52,18 +61,6 @@ from taut.typing import FloatArray
 RANK_TOL = kernels.RANK_TOL
 
 _TINY = float(np.finfo(float).tiny)
-_EMPTY_ROWS: dict[int, FloatArray] = {}
-
-#: The objectives a problem can carry (docs/allocation.md defines each), with their kernel codes.
-OBJECTIVE_CODES: dict[str, int] = {"2-norm": kernels.TWO_NORM, "1-norm": kernels.ONE_NORM,
-                                   "inf-norm": kernels.INF_NORM, "max-margin": kernels.MAX_MARGIN,
-                                   "p-norm": kernels.P_NORM}
-OBJECTIVES: tuple[str, ...] = tuple(OBJECTIVE_CODES)
-#: The default objective: ``1/2 sum c_i (T_i - T_ref,i)^2 + 1/2 sum_k rho_k (a_k . T - b_k)^2``.
-TWO_NORM = "2-norm"
-#: Objectives that are maximised (their value is a margin, larger is better); the others are minimised.
-MAXIMISED = frozenset({"max-margin"})
-
 
 def all_finite(array: FloatArray) -> bool:
     """True when every entry is finite.
@@ -104,42 +101,13 @@ def _real_array(name: str, value: object) -> FloatArray:
     return array.astype(float, copy=array.dtype != np.float64)
 
 
-#: Read-only constant vectors (a scalar bound, unit weights) shared by the problems that use them.
-_CONSTANTS: dict[tuple[int, float], FloatArray] = {}
-
-
-def _constant(n: int, value: float) -> FloatArray:
-    key = (n, value)
-    array = _CONSTANTS.get(key)
-    if array is None:
-        if len(_CONSTANTS) > 1024:               # a controller varying a scalar bound every tick
-            _CONSTANTS.clear()
-        array = np.full(n, value)
-        array.flags.writeable = False
-        _CONSTANTS[key] = array
-    return array
-
-
-def is_constant_vector(array: FloatArray, value: float) -> bool:
-    """Whether ``array`` is the shared read-only vector of ``value`` (the problems' shared vectors of a scalar).
-
-    Parameters
-    ----------
-    array : (n,) array
-        A problem's vector.
-    value : float
-        Its first entry.
-    """
-    return _CONSTANTS.get((array.shape[0], value)) is array
-
-
 def _per_cable(name: str, value: object, n: int) -> FloatArray:
     """A bound, weight or reference: a scalar for every cable, or one value per cable."""
     if type(value) is float or type(value) is int:   # not bool: a subclass of int
-        return _constant(n, float(value))
+        return constant_vector(n, float(value))
     array = _real_array(name, value)
     if array.ndim == 0:
-        return _constant(n, float(array))
+        return constant_vector(n, float(array))
     if array.shape != (n,):
         raise ProblemError(f"{name} must be a scalar or have shape ({n},), got shape {array.shape}")
     return array
@@ -231,150 +199,6 @@ class QuadraticTerm:
         return isinstance(other, QuadraticTerm) and np.array_equal(self.packed, other.packed)
 
     __hash__ = None  # type: ignore[assignment]
-
-
-class QPData:
-    """What a back-end sees: the QP ``min 1/2 T'HT + f'T, W T = w, t_lo <= T <= t_hi``.
-
-    For the default objective (``objective == "2-norm"``) the cost is
-    ``J = 1/2 sum c_i (T_i - T_ref,i)^2 + 1/2 sum rho_k (a_k . T - b_k)^2`` up to a
-    constant; QP back-ends read ``H`` and ``f`` (formed on first access),
-    closed-form and rule-based back-ends the weights, the reference and the
-    terms.  For the other objectives (``objective``, ``p``; docs/allocation.md)
-    back-ends read the weights and the reference, and max-margin the problem's
-    own bounds ``t_min``/``t_max`` (the margin is to them; ``t_lo``/``t_hi``
-    may be tighter by a rate limit and are hard bounds).  ``t_warm`` is a
-    warm-start guess (the previous tensions) or None.
-
-    Parameters
-    ----------
-    W, w : arrays
-        Structure matrix and wrench.
-    t_lo, t_hi : (n,) arrays
-        Bounds, N (possibly rate-limited).
-    terms : (k, n + 2) array, optional
-        The quadratic terms, one row ``[a_k, b_k, rho_k]`` each (default: none).
-    t_warm : (n,) array, optional
-        Warm start, N.
-    weights, t_ref : (n,) arrays, optional
-        ``c`` and ``T_ref`` (default: unit weights, zero reference).
-    qr : (n + 2, m) array, optional
-        The column-pivoted QR of ``W'`` (:func:`taut.allocation.kernels.factorize`;
-        computed on first use when not given).
-    objective : str
-        One of :data:`OBJECTIVES` (default ``"2-norm"``).
-    p : float, optional
-        The exponent of ``"p-norm"``.
-    t_min, t_max : (n,) arrays, optional
-        The problem's own bounds, N (default: ``t_lo``, ``t_hi``).
-    """
-
-    __slots__ = ("W", "_H", "_f", "_lower_rows", "_qr", "_upper_rows", "m", "n", "objective", "p", "t_hi", "t_lo",
-                 "t_max", "t_min", "t_ref", "t_warm", "terms", "w", "weights")
-
-    def __init__(self, W: FloatArray, w: FloatArray, t_lo: FloatArray, t_hi: FloatArray,
-                 terms: FloatArray | None = None, t_warm: FloatArray | None = None,
-                 weights: FloatArray | None = None, t_ref: FloatArray | None = None,
-                 qr: FloatArray | None = None, objective: str = TWO_NORM, p: float | None = None,
-                 t_min: FloatArray | None = None, t_max: FloatArray | None = None) -> None:
-        self.m, self.n = W.shape
-        n = self.n
-        self.W = W
-        self.w = w
-        self.t_lo = t_lo
-        self.t_hi = t_hi
-        self.terms = _no_terms(n) if terms is None else terms
-        self.t_warm = t_warm
-        self.weights = _constant(n, 1.0) if weights is None else weights
-        self.t_ref = _constant(n, 0.0) if t_ref is None else t_ref
-        self._qr = qr
-        self._H: FloatArray | None = None
-        self._f: FloatArray | None = None
-        self._lower_rows: FloatArray | None = None
-        self._upper_rows: FloatArray | None = None
-        self.objective = objective
-        self.p = p
-        self.t_min = t_lo if t_min is None else t_min
-        self.t_max = t_hi if t_max is None else t_max
-
-    @property
-    def term_rows(self) -> FloatArray:
-        """The rows ``a_k`` of the terms, (k, n)."""
-        return self.terms[:, :-2]
-
-    @property
-    def term_targets(self) -> FloatArray:
-        """The targets ``b_k``, (k,)."""
-        return self.terms[:, -2]
-
-    @property
-    def term_weights(self) -> FloatArray:
-        """The weights ``rho_k``, (k,)."""
-        return self.terms[:, -1]
-
-    @property
-    def H(self) -> FloatArray:
-        """``diag(c) + sum_k rho_k a_k a_k'``."""
-        if self._H is None:
-            self._form_quadratic()
-        return self._H  # type: ignore[return-value]
-
-    @property
-    def f(self) -> FloatArray:
-        """``-c T_ref - sum_k rho_k b_k a_k``."""
-        if self._f is None:
-            self._form_quadratic()
-        return self._f  # type: ignore[return-value]
-
-    def _form_quadratic(self) -> None:
-        n = self.n
-        self._H, self._f = np.empty((n, n)), np.empty(n)
-        kernels.quadratic(self.weights, self.t_ref, self.terms, self._H, self._f)
-
-    @property
-    def lower_rows(self) -> FloatArray:
-        """``[w; t_lo; w]``: the lower bounds of the rows ``[W; I; W]``.
-
-        ``lower_rows[m:]`` is ``[t_lo; w]`` (simple bounds first, DAQP's
-        layout) and ``lower_rows[:m + n]`` is ``[w; t_lo]`` (OSQP's), both
-        views, without a copy when the allocator made the QP.
-        """
-        if self._lower_rows is None:
-            self._lower_rows = np.concatenate((self.w, self.t_lo, self.w))
-        return self._lower_rows
-
-    @property
-    def upper_rows(self) -> FloatArray:
-        """``[w; t_hi; w]``: the upper bounds of the rows ``[W; I; W]`` (see :attr:`lower_rows`)."""
-        if self._upper_rows is None:
-            self._upper_rows = np.concatenate((self.w, self.t_hi, self.w))
-        return self._upper_rows
-
-    @property
-    def qr(self) -> FloatArray:
-        """The column-pivoted QR of ``W'`` (:func:`taut.allocation.kernels.factorize`)."""
-        if self._qr is None:
-            self._qr = np.empty((self.W.shape[1] + 2, self.W.shape[0]))
-            kernels.factorize(self.W, self._qr)
-        return self._qr
-
-    def quadratic_value(self, tensions: FloatArray) -> float:
-        """Value of ``1/2 T'HT + f'T`` (the constant of J is dropped).
-
-        Parameters
-        ----------
-        tensions : (n,) array
-            N.
-        """
-        return float(0.5 * tensions @ (self.H @ tensions) + self.f @ tensions)
-
-
-def _no_terms(n: int) -> FloatArray:
-    # Writable although empty: numba passes read-only arrays more slowly (and there is nothing to write).
-    rows = _EMPTY_ROWS.get(n)
-    if rows is None:
-        rows = _EMPTY_ROWS[n] = np.zeros((0, n + 2))
-    return rows
 
 
 _CHECK_MESSAGES = {
@@ -489,14 +313,14 @@ class AllocationProblem:
                 raise ProblemError(f"w must be 1-D, got shape {w.shape}")
             raise ProblemError(f"w must have shape ({m},) to match W {W.shape}, got {w.shape}")
         # A scalar bound is the common case of a control loop: look its constant vector up directly.
-        lower = _CONSTANTS.get((n, t_min)) if type(t_min) is float else None
+        lower = CONSTANT_VECTORS.get((n, t_min)) if type(t_min) is float else None
         if lower is None:
             lower = _per_cable("t_min", t_min, n)
-        upper = _CONSTANTS.get((n, t_max)) if type(t_max) is float else None
+        upper = CONSTANT_VECTORS.get((n, t_max)) if type(t_max) is float else None
         if upper is None:
             upper = _per_cable("t_max", t_max, n)
-        cost = _constant(n, 1.0) if weights is None else _per_cable("weights", weights, n)
-        reference = _constant(n, 0.0) if t_ref is None else _per_cable("t_ref", t_ref, n)
+        cost = constant_vector(n, 1.0) if weights is None else _per_cable("weights", weights, n)
+        reference = constant_vector(n, 0.0) if t_ref is None else _per_cable("t_ref", t_ref, n)
         terms_tuple, packed = _terms(terms, n)
         if objective != TWO_NORM or p is not None:    # the default needs no check (a control loop's tick)
             p = _checked_objective(objective, p, terms_tuple, cost, reference)
@@ -622,7 +446,7 @@ class AllocationProblem:
 def _terms(terms: Sequence[QuadraticTerm] | None, n: int) -> tuple[tuple[QuadraticTerm, ...], FloatArray]:
     """The terms as a tuple and packed into one (k, n + 2) array."""
     if terms is None or (type(terms) is tuple and not terms):
-        return (), _no_terms(n)
+        return (), no_terms(n)
     if type(terms) is list and len(terms) == 1 and type(terms[0]) is QuadraticTerm \
             and terms[0].packed.shape[1] == n + 2:
         return (terms[0],), terms[0].packed       # one term, the common case of a control loop
@@ -638,7 +462,7 @@ def _terms(terms: Sequence[QuadraticTerm] | None, n: int) -> tuple[tuple[Quadrat
         if term.packed.shape[1] != n + 2:
             raise ProblemError(f"terms[{k}].a must have shape ({n},), got ({term.packed.shape[1] - 2},)")
     if not checked:
-        return (), _no_terms(n)
+        return (), no_terms(n)
     if len(checked) == 1:
         return checked, checked[0].packed
     return checked, np.concatenate([term.packed for term in checked])

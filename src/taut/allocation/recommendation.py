@@ -31,7 +31,7 @@ from typing import Literal
 
 from pydantic import Field
 
-from taut.allocation.problem import OBJECTIVES
+from taut.allocation.qp_data import OBJECTIVES
 from taut.io import packaged_path, read_json
 from taut.settings import SettingsTable, validate_table
 
@@ -89,7 +89,7 @@ class Entry(SettingsTable):
     """The recommendation for one redundancy class and objective."""
 
     redundancy: RedundancyClass = Field(description="the redundancy class r = n - m")
-    objective: str = Field(description="the objective (taut.allocation.problem.OBJECTIVES)")
+    objective: str = Field(description="the objective (taut.allocation.qp_data.OBJECTIVES)")
     problems: int = Field(ge=0, description="problems of this class in the run")
     lp_feasible: int = Field(ge=0, description="of which LP-feasible")
     sets: list[str] = Field(description="the problem sets they come from")

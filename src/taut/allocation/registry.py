@@ -16,10 +16,10 @@ from dataclasses import dataclass
 from typing import Any
 
 from taut.allocation.backends.base import DEFAULT_TIME_LIMIT, Backend, check_option_values
-from taut.allocation.problem import OBJECTIVES, TWO_NORM
+from taut.allocation.qp_data import OBJECTIVES, TWO_NORM
 from taut.errors import BackendUnavailable, UnknownBackendError, did_you_mean
 
-#: Every objective (:data:`taut.allocation.problem.OBJECTIVES`).
+#: Every objective (:data:`taut.allocation.qp_data.OBJECTIVES`).
 ALL_OBJECTIVES = frozenset(OBJECTIVES)
 #: The objectives that are linear programmes.
 LP_OBJECTIVES = frozenset({"1-norm", "inf-norm", "max-margin"})
@@ -34,7 +34,7 @@ class Capabilities:
     min_redundancy, max_redundancy : int, int or None
         The redundancies ``r = n - m`` it solves (``max_redundancy=None``: any).
     objectives : frozenset of str
-        The objectives of the problems it takes (:data:`~taut.allocation.problem.OBJECTIVES`;
+        The objectives of the problems it takes (:data:`~taut.allocation.qp_data.OBJECTIVES`;
         ``"2-norm"``: the weighted QP of :class:`~taut.allocation.problem.AllocationProblem`).
         An optimiser solves each of them exactly; a method that is not an
         optimiser does not use the objective and declares all of them.

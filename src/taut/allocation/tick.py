@@ -58,7 +58,7 @@ from taut.allocation.kernels import (
     quadratic,
     scales,
 )
-from taut.allocation.problem import QPData, is_constant_vector
+from taut.allocation.qp_data import QPData, is_constant_vector
 from taut.jit import inner, kernel
 from taut.typing import FloatArray
 
@@ -374,7 +374,7 @@ class Workspace:
 
     ``flat`` is the tick's workspace (:func:`layout`), the other arrays views
     of it or vectors the array door passes.  A back-end reads the
-    :class:`~taut.allocation.problem.QPData` ``qp`` during its call only (its
+    :class:`~taut.allocation.qp_data.QPData` ``qp`` during its call only (its
     arrays are this workspace's, refilled next tick).
 
     Parameters

@@ -25,7 +25,8 @@ from typing import Any
 import msgpack
 import numpy as np
 
-from taut.allocation.problem import TWO_NORM, AllocationProblem, QuadraticTerm
+from taut.allocation.problem import AllocationProblem, QuadraticTerm
+from taut.allocation.qp_data import TWO_NORM
 from taut.allocation.result import AllocationResult, Status
 from taut.errors import RequestRefused, ServiceEncodingError, did_you_mean
 from taut.service.config import LimitsConfig

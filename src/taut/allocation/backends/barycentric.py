@@ -41,7 +41,7 @@ from taut.allocation.kernels import (
     particular_solution,
     scales,
 )
-from taut.allocation.problem import QPData
+from taut.allocation.qp_data import QPData
 from taut.allocation.result import BackendSolution, Status
 from taut.errors import BackendOptionError
 from taut.jit import kernel

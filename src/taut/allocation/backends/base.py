@@ -10,7 +10,7 @@ from typing import Any, Protocol, runtime_checkable
 import numpy as np
 
 from taut.allocation import kernels
-from taut.allocation.problem import QPData
+from taut.allocation.qp_data import QPData
 from taut.allocation.result import BackendSolution
 from taut.allocation.verify import RTOL_BOUND
 from taut.errors import BackendOptionError
@@ -18,7 +18,7 @@ from taut.errors import BackendOptionError
 
 @runtime_checkable
 class Backend(Protocol):
-    """A solver of :class:`~taut.allocation.problem.QPData`.
+    """A solver of :class:`~taut.allocation.qp_data.QPData`.
 
     A back-end object may keep state between calls (a persistent solver
     workspace, a compiled cvxpy problem, the last solution for warm starts);

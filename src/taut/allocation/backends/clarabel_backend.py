@@ -52,7 +52,7 @@ import scipy.sparse as sp
 from taut.allocation.backends.base import DEFAULT_TIME_LIMIT, Backend, SolverLimits
 from taut.allocation.backends.conic_forms import clarabel_data, conic_form, unbounded_margin
 from taut.allocation.backends.scaling import cost_scale
-from taut.allocation.problem import TWO_NORM, QPData
+from taut.allocation.qp_data import TWO_NORM, QPData
 from taut.allocation.result import BackendSolution, Status
 from taut.errors import BackendOptionError
 from taut.typing import FloatArray

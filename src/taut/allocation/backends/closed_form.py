@@ -61,7 +61,7 @@ from taut.allocation.kernels import (
     scales,
     transpose_solve,
 )
-from taut.allocation.problem import QPData
+from taut.allocation.qp_data import QPData
 from taut.allocation.result import BackendSolution, Status
 from taut.allocation.tick import (
     EXTRA,

@@ -37,7 +37,7 @@ from typing import Any
 import numpy as np
 
 from taut.allocation.feasibility import feasible_tensions
-from taut.allocation.problem import QPData
+from taut.allocation.qp_data import QPData
 from taut.allocation.result import DETAIL_UNBOUNDED, BackendSolution, Status
 from taut.allocation.verify import tension_scale
 from taut.errors import ProblemError, UnsupportedProblemError

@@ -39,7 +39,8 @@ import numpy as np
 
 from taut.allocation.backends.base import DEFAULT_TIME_LIMIT, NO_LIMITS, Backend, SolverLimits
 from taut.allocation.backends.conic_forms import unbounded_margin
-from taut.allocation.problem import AllocationProblem, QPData
+from taut.allocation.problem import AllocationProblem
+from taut.allocation.qp_data import QPData
 from taut.allocation.result import BackendSolution, Status
 from taut.errors import BackendError, BackendOptionError, SolverError, UnknownBackendError
 from taut.typing import FloatArray

@@ -49,7 +49,8 @@ import numpy as np
 
 from taut.allocation.backends.base import DEFAULT_TIME_LIMIT, Backend, CompiledTick, SolverLimits
 from taut.allocation.kernels import OPTIMAL
-from taut.allocation.problem import AllocationProblem, QPData
+from taut.allocation.problem import AllocationProblem
+from taut.allocation.qp_data import QPData
 from taut.allocation.result import BackendSolution, Status
 from taut.allocation.tick import EXTRA, ITERATIONS, STATUS
 from taut.errors import BackendOptionError

@@ -34,7 +34,7 @@ import numpy as np
 
 from taut.allocation import kernels
 from taut.allocation.backends.base import Backend, check_options
-from taut.allocation.problem import QPData
+from taut.allocation.qp_data import QPData
 from taut.allocation.result import BackendSolution, Status
 from taut.errors import BackendOptionError
 

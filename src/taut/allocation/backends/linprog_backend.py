@@ -29,7 +29,7 @@ from scipy.optimize import linprog
 
 from taut.allocation.backends.base import DEFAULT_TIME_LIMIT, Backend, SolverLimits, check_options
 from taut.allocation.backends.conic_forms import ConicForm, conic_form
-from taut.allocation.problem import QPData
+from taut.allocation.qp_data import QPData
 from taut.allocation.result import DETAIL_UNBOUNDED, BackendSolution, Status
 from taut.errors import BackendOptionError
 from taut.typing import FloatArray

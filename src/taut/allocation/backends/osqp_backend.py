@@ -31,7 +31,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from taut.allocation.backends.base import DEFAULT_TIME_LIMIT, Backend, SolverLimits
-from taut.allocation.problem import QPData
+from taut.allocation.qp_data import QPData
 from taut.allocation.result import BackendSolution, Status
 from taut.errors import BackendOptionError
 from taut.typing import FloatArray
@@ -75,7 +75,7 @@ class _DensePattern:
         """(Px, Ax, q, l, u) of ``qp`` in this pattern's order (reused buffers).
 
         ``l = [w; t_lo]`` and ``u = [w; t_hi]`` are views of the QP's rows
-        (:attr:`~taut.allocation.problem.QPData.lower_rows`), kept while the
+        (:attr:`~taut.allocation.qp_data.QPData.lower_rows`), kept while the
         rows are the same arrays (an allocator's, tick after tick).
         """
         np.take(qp.H, self._p_flat, out=self.Px)

@@ -1,6 +1,6 @@
 """``qpsolvers:<solver>``: any QP solver that qpsolvers finds installed.
 
-The QP of :class:`~taut.allocation.problem.QPData` maps one to one onto
+The QP of :class:`~taut.allocation.qp_data.QPData` maps one to one onto
 ``qpsolvers.Problem(P=H, q=f, A=W, b=w, lb=t_lo, ub=t_hi)``.  qpsolvers'
 multipliers already follow taut's convention (checked numerically in
 ``tests/test_solver_backends.py``): its dual residual is
@@ -44,7 +44,8 @@ import scipy.sparse as sp
 from taut.allocation.backends.base import DEFAULT_TIME_LIMIT, NO_LIMITS, Backend, SolverLimits
 from taut.allocation.backends.scaling import cost_scale
 from taut.allocation.kernels import all_finite
-from taut.allocation.problem import AllocationProblem, QPData
+from taut.allocation.problem import AllocationProblem
+from taut.allocation.qp_data import QPData
 from taut.allocation.result import BackendSolution, Status
 from taut.errors import BackendError, BackendOptionError, BackendUnavailable, UnknownBackendError
 from taut.typing import FloatArray

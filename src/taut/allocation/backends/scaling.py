@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from taut.allocation.problem import QPData
+from taut.allocation.qp_data import QPData
 from taut.jit import kernel
 
 
