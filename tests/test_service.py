@@ -29,7 +29,8 @@ from taut.cli import main
 from taut.errors import ConfigError, ProblemTypeError
 from taut.service import Client, RemoteSession
 from taut.service.process import ServerProcess
-from taut.service.protocol import encode_array, pack, problem_fields, request
+from taut.service.protocol import encode_array, pack, request
+from taut.service.solve_request import problem_fields
 
 pytestmark = pytest.mark.integration
 
@@ -392,7 +393,8 @@ def test_a_client_killed_mid_request_affects_no_other_session(server, client):
         sys.path.insert(0, {str(Path(__file__).parent)!r})
         from service_server import crane_ticks
         from taut.service import Client
-        from taut.service.protocol import pack, problem_fields, request
+        from taut.service.protocol import pack, request
+        from taut.service.solve_request import problem_fields
         client = Client({server.endpoint!r}, timeout=10)
         session = client.open_session(backend="osqp")
         socket = client._socket

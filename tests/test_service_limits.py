@@ -34,7 +34,8 @@ from taut.service import Client
 from taut.service.config import parse_server_config
 from taut.service.policy import Policy, taut_policy
 from taut.service.process import ServerProcess
-from taut.service.protocol import encode_array, pack, problem_fields, request
+from taut.service.protocol import encode_array, pack, request
+from taut.service.solve_request import problem_fields
 
 #: Every test here but a few policy checks starts taut serve in a subprocess.
 pytestmark = pytest.mark.integration

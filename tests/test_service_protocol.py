@@ -22,18 +22,9 @@ from conftest import ProblemSpec, problems, random_problem
 from taut.allocation.allocator import AllocatorConfig
 from taut.service.config import LimitsConfig
 from taut.service.dispatch import Dispatcher
-from taut.service.protocol import (
-    ERROR_CODES,
-    OPERATIONS,
-    RESULT_FIELDS,
-    SOLVE_FIELDS,
-    encode_array,
-    pack,
-    problem_fields,
-    request,
-    solve_problem,
-    unpack,
-)
+from taut.service.protocol import ERROR_CODES, OPERATIONS, encode_array, pack, request, unpack
+from taut.service.solve_reply import RESULT_FIELDS
+from taut.service.solve_request import SOLVE_FIELDS, problem_fields, solve_problem
 
 LIMITS = LimitsConfig(sessions=8, message_bytes=65536, n=16, m=8)
 

@@ -194,7 +194,8 @@ def round_trips(problems: list[AllocationProblem], endpoints: dict[str, str], ec
     import zmq
 
     from taut.service import Client
-    from taut.service.protocol import pack, problem_fields, request
+    from taut.service.protocol import pack, request
+    from taut.service.solve_request import problem_fields
 
     local = Allocator(settings.backend)
     built = Allocator(settings.backend)
@@ -284,16 +285,9 @@ def breakdown(problems: list[AllocationProblem], backend: str, repeats: int = 20
     """
     from taut.service.config import LimitsConfig
     from taut.service.dispatch import Dispatcher
-    from taut.service.protocol import (
-        pack,
-        problem_fields,
-        reply,
-        request,
-        result_fields,
-        result_from_reply,
-        solve_problem,
-        unpack,
-    )
+    from taut.service.protocol import pack, request, unpack
+    from taut.service.solve_reply import ReplyEncoder, result_from_reply
+    from taut.service.solve_request import SolveDecoder, problem_fields
 
     dispatcher = Dispatcher(LimitsConfig())
     opened = dispatcher.handle(pack(request("open", 1, settings={"backend": backend})))
@@ -303,18 +297,23 @@ def breakdown(problems: list[AllocationProblem], backend: str, repeats: int = 20
     problem = problems[len(problems) // 2]
     payload = pack(request("solve", 2, session=session, **problem_fields(problem)))
     message = unpack(payload, 1 << 20)
+    decoder, encoder = SolveDecoder(dispatcher.limits), ReplyEncoder()
+    fields = decoder.decode(message)
     result = local.solve(fresh_copy(problem))
-    answer = reply(2, **result_fields(result))
-    limits = dispatcher.limits
+    answer = encoder.solve_reply(2, result, time.perf_counter())
+    door = Allocator(backend)
     steps: dict[str, Callable[[], Any]] = {
         "client: encode the problem (problem_fields + msgpack)":
             lambda: pack(request("solve", 2, session=session, **problem_fields(problem))),
         "server: msgpack decode": lambda: unpack(payload, 1 << 20),
-        "server: decode arrays and build the AllocationProblem (validation, SVD)":
-            lambda: solve_problem(message, limits),
-        "server: Allocator.solve on a fresh problem": lambda: local.solve(fresh_copy(problem)),
-        "server: the whole request (decode, solve, encode)": lambda: dispatcher.handle(payload),
-        "server: encode the result": lambda: reply(2, **result_fields(result)),
+        "server: decode the fields into the session's arrays": lambda: decoder.decode(message),
+        "server: Allocator.solve_arrays on them (what a session calls)":
+            lambda: door.solve_arrays(fields.W, fields.w, fields.t_min, fields.t_max, fields.term_a, fields.term_b,
+                                      fields.rho, fields.weights, fields.t_ref),
+        "in-process Allocator.solve on a fresh problem (the reference)": lambda: local.solve(fresh_copy(problem)),
+        "server: encode the reply": lambda: encoder.solve_reply(2, result, 0.0),
+        "server: the whole request (dispatcher: decode, solve, encode)": lambda: dispatcher.handle(payload),
+        "server: the CPU clock read once per request (time.thread_time)": time.thread_time,
         "client: decode the result": lambda: result_from_reply(unpack(answer, 1 << 20)),
         "(building a fresh problem, not in a round trip's server part)": lambda: fresh_copy(problem),
     }
@@ -383,7 +382,7 @@ def _client_process(endpoint: str, backend: str, encoded: list[dict[str, Any]], 
     """
     from taut.service import Client
     from taut.service.config import LimitsConfig
-    from taut.service.protocol import solve_problem
+    from taut.service.solve_request import solve_problem
 
     problems = [solve_problem(fields, LimitsConfig()) for fields in encoded]
 
@@ -424,7 +423,8 @@ def paced_echo(echo_endpoint: str, problems: list[AllocationProblem], settings: 
     """
     import zmq
 
-    from taut.service.protocol import pack, problem_fields, request
+    from taut.service.protocol import pack, request
+    from taut.service.solve_request import problem_fields
 
     payloads = [pack(request("solve", 1, session="0" * 32, **problem_fields(p))) for p in problems]
     socket: zmq.Socket[bytes] = zmq.Context.instance().socket(zmq.DEALER)
@@ -487,7 +487,7 @@ def _run_clients(endpoint: str, settings: ServiceBenchSettings, problems: list[A
                  seconds: float, rate_hz: float | None) -> list[dict[str, Any]]:
     context = multiprocessing.get_context("spawn")
     ready, go, results = context.Barrier(count + 1), context.Event(), context.Queue()
-    from taut.service.protocol import problem_fields
+    from taut.service.solve_request import problem_fields
 
     encoded = [problem_fields(problem) for problem in problems]
     workers = [context.Process(target=_client_process, args=(endpoint, settings.backend, encoded, ready, go,

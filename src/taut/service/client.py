@@ -35,6 +35,8 @@ from taut.allocation.result import AllocationResult
 from taut.errors import ConfigError, ProblemTypeError, RequestRefused, ServiceError, ServiceUnavailable
 from taut.service import protocol
 from taut.service.keys import secure_client_socket
+from taut.service.solve_reply import result_from_reply
+from taut.service.solve_request import problem_fields
 
 
 class Client:
@@ -262,10 +264,10 @@ class RemoteSession:
         """
         if not isinstance(problem, AllocationProblem):
             raise ProblemTypeError(f"solve needs an AllocationProblem, got {type(problem).__name__}")
-        reply = self.client.request("solve", session=self._session_id(), **protocol.problem_fields(problem))
+        reply = self.client.request("solve", session=self._session_id(), **problem_fields(problem))
         self.server_time = reply.get("server_time")
         try:
-            return protocol.result_from_reply(reply)
+            return result_from_reply(reply)
         except (KeyError, TypeError, ValueError) as error:
             raise ServiceError(f"{self.client.endpoint}: malformed solve reply ({type(error).__name__}: "
                                f"{error})") from None

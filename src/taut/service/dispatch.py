@@ -118,7 +118,7 @@ class Dispatcher:
                     return None
                 answer = entry.session.solve(message, request_id, received)
                 entry.solves += 1
-                return self._in_time(entry, answer, op, request_id, spent)
+                return self._in_time(entry, answer, op, request_id, received, spent)
             if op == "open":
                 return self._open(message, request_id, received, spent, client, envelope or [])
             if op == "info":
@@ -133,7 +133,7 @@ class Dispatcher:
                 return protocol.reply(request_id)
             entry.session.allocator.reset()
             log.info("session %s reset (previous tensions and warm start dropped)", entry.id[:8])
-            return self._in_time(entry, protocol.reply(request_id), op, request_id, spent)
+            return self._in_time(entry, protocol.reply(request_id), op, request_id, received, spent)
         except RequestRefused as error:
             return protocol.error_reply(request_id, error)
         except Exception as error:  # a bug in one request must not stop the server
@@ -145,14 +145,20 @@ class Dispatcher:
         """The deadline of a session's open, s: ``limits.open_deadline``, or its back-end's deadline if longer."""
         return max(self.limits.open_deadline, entry.deadline)
 
-    def _in_time(self, entry: Entry, answer: bytes, op: str, request_id: int | str | None, spent: float) -> bytes:
+    def _in_time(self, entry: Entry, answer: bytes, op: str, request_id: int | str | None, received: float,
+                 spent: float) -> bytes:
         """``answer``, or ``deadline`` (and the session closed) if a request served here took too long.
 
         Judged by this thread's CPU time since ``spent`` (``time.thread_time``), not the wall clock: what
-        the request itself cost, not how long the machine's other processes kept the thread waiting.
+        the request itself cost, not how long the machine's other processes kept the thread waiting.  The
+        CPU time is read only when the wall clock since ``received`` (``time.perf_counter``, taken before
+        ``spent``) is over the deadline: it cannot be more than that (reading it is a system call, about
+        2.5 µs here, where the wall clock costs 0.1 µs).
         """
-        took = time.thread_time() - spent
         deadline = self._open_deadline(entry) if op == "open" else entry.deadline
+        if time.perf_counter() - received <= deadline:
+            return answer
+        took = time.thread_time() - spent
         if took <= deadline:
             return answer
         log.warning("session %s (backend %s, served in-process) took %.3g s of CPU for one %s, over its deadline "
@@ -185,7 +191,7 @@ class Dispatcher:
             entry = Entry(session_id, client, session.allocator.backend_name, n, m, deadline, session=session)
             self.sessions.add(entry)
             answer = protocol.reply(request_id, session=session_id, backend=entry.backend, n=n, m=m)
-            return self._in_time(entry, answer, "open", request_id, spent)
+            return self._in_time(entry, answer, "open", request_id, received, spent)
         pending = Pending(envelope, client, "open", request_id,
                           request_frame(received, OPEN, open_body(session_id, request_id, settings, n, m)))
         try:

@@ -9,24 +9,23 @@ fields or ``code`` (one of :data:`ERROR_CODES`) and a one-line ``message``.
 An array is the map ``{"shape": [d0, ...], "data": <bin>}``: ``data`` holds
 ``prod(shape)`` float64 values, little-endian, row-major (C order).
 
-The decoding functions here trust nothing: whatever the bytes, they either
-return validated values or raise :class:`~taut.errors.RequestRefused` with a
-code and a message naming the field.
+This module holds what every operation shares: the envelope, the error
+replies, the values and arrays; the fields of a solve request and of its reply
+are :mod:`taut.service.solve_request` and :mod:`taut.service.solve_reply`.
+The decoding functions trust nothing: whatever the bytes, they either return
+validated values or raise :class:`~taut.errors.RequestRefused` with a code and
+a message naming the field.
 """
 
 from __future__ import annotations
 
-import inspect
 import math
-import time
 from collections.abc import Mapping
 from typing import Any
 
 import msgpack
 import numpy as np
 
-from taut.allocation.problem import TWO_NORM, AllocationProblem, QuadraticTerm
-from taut.allocation.result import AllocationResult, Status
 from taut.errors import RequestRefused, ServiceEncodingError, did_you_mean
 from taut.service.config import LimitsConfig
 from taut.typing import FloatArray
@@ -63,12 +62,12 @@ ERROR_CODES: dict[str, str] = {
 #: Operations a server answers.
 OPERATIONS = ("open", "solve", "reset", "close", "info")
 
-#: Keys of a solve request besides v, op, id.
-SOLVE_FIELDS = ("session", "W", "w", "t_min", "t_max", "weights", "t_ref", "terms", "objective", "p")
-
-_ENVELOPE = ("v", "op", "id")
-_ARRAY_KEYS = frozenset({"shape", "data"})
-_FLOAT64_LE = np.dtype("<f8")
+#: The keys every request may carry.
+ENVELOPE = ("v", "op", "id")
+#: The keys of an array map.
+ARRAY_KEYS = frozenset({"shape", "data"})
+#: The arrays' element type on the wire.
+FLOAT64_LE = np.dtype("<f8")
 
 
 def refuse(code: str, message: str) -> RequestRefused:
@@ -145,14 +144,24 @@ def unpack(payload: bytes, max_bytes: int) -> dict[str, Any]:
         raise refuse("bad-message", f"payload is not one MessagePack value ({type(error).__name__}: "
                                     f"{error})") from None
     if not isinstance(message, dict):
-        raise refuse("bad-message", f"payload must be a MessagePack map, got {_kind(message)}")
+        raise refuse("bad-message", f"payload must be a MessagePack map, got {value_kind(message)}")
     if not all(isinstance(key, str) for key in message):
         raise refuse("bad-message", "every key of the message map must be text")
     return message
 
 
-def _kind(value: Any) -> str:
-    """A value's type in the protocol's words."""
+def value_kind(value: Any) -> str:
+    """A value's type in the protocol's words (``nil``, ``int``, ``bin``, ``map``, ...), for messages.
+
+    Parameters
+    ----------
+    value : Any
+        A decoded MessagePack value.
+
+    Returns
+    -------
+    str
+    """
     if value is None:
         return "nil"
     if isinstance(value, bool):
@@ -215,7 +224,7 @@ def operation(message: Mapping[str, Any]) -> str:
                                     f"got {version!r}")
     if "id" in message and message["id"] is not None and request_id(message) is None:
         raise refuse("bad-field", f"id: must be an int, a str of at most 64 characters or nil, got "
-                                  f"{_kind(message['id'])}")
+                                  f"{value_kind(message['id'])}")
     op = message.get("op")
     if op not in OPERATIONS:
         raise refuse("unknown-op", f"op: must be one of {', '.join(OPERATIONS)}, got {op!r}")
@@ -240,7 +249,7 @@ def check_keys(message: Mapping[str, Any], op: str, allowed: tuple[str, ...]) ->
         ``bad-field``, naming the key.
     """
     for key in message:
-        if key not in _ENVELOPE and key not in allowed:
+        if key not in ENVELOPE and key not in allowed:
             raise refuse("bad-field", f"{op}.{key}: unknown key{did_you_mean(key, allowed)} (a {op} request "
                                       f"takes {', '.join(allowed) or 'no fields'})")
 
@@ -269,7 +278,7 @@ def session_field(message: Mapping[str, Any], op: str) -> str:
     value = message.get("session")
     if not isinstance(value, str) or not 0 < len(value) <= 64:
         raise refuse("bad-field", f"{op}.session: must be the session id (str) the open reply gave, got "
-                                  f"{_kind(value)}")
+                                  f"{value_kind(value)}")
     return value
 
 
@@ -296,7 +305,7 @@ def open_fields(message: Mapping[str, Any], limits: LimitsConfig) -> tuple[dict[
     check_keys(message, "open", ("settings", "n", "m"))
     settings = message.get("settings", {})
     if not isinstance(settings, dict):
-        raise refuse("bad-field", f"open.settings: must be a map of Allocator settings, got {_kind(settings)}")
+        raise refuse("bad-field", f"open.settings: must be a map of Allocator settings, got {value_kind(settings)}")
     sizes = []
     for name, largest in (("n", limits.n), ("m", limits.m)):
         value = message.get(name)
@@ -325,7 +334,7 @@ def encode_array(array: np.ndarray) -> dict[str, Any]:
     dict
         ``{"shape": [...], "data": bytes}``.
     """
-    values = np.ascontiguousarray(array, dtype=_FLOAT64_LE)
+    values = np.ascontiguousarray(array, dtype=FLOAT64_LE)
     return {"shape": list(values.shape), "data": values.tobytes()}
 
 
@@ -365,10 +374,10 @@ def decode_array(value: Any, field: str, ndim: int, largest: tuple[float, ...]) 
                 count *= size
             else:
                 if len(data) == 8 * count:
-                    values = np.frombuffer(data, dtype=_FLOAT64_LE).astype(np.float64)  # native, writable
+                    values = np.frombuffer(data, dtype=FLOAT64_LE).astype(np.float64)  # native, writable
                     return values if ndim == 1 else values.reshape(shape)
     if not isinstance(value, dict) or set(value) != {"shape", "data"}:
-        keys = f"keys {sorted(map(str, value))}" if isinstance(value, dict) else _kind(value)
+        keys = f"keys {sorted(map(str, value))}" if isinstance(value, dict) else value_kind(value)
         raise refuse("bad-field", f"{field}: must be an array map {{shape, data}}, got {keys}")
     shape, data = value["shape"], value["data"]
     if (not isinstance(shape, list) or len(shape) != ndim
@@ -378,243 +387,33 @@ def decode_array(value: Any, field: str, ndim: int, largest: tuple[float, ...]) 
         if size > limit:
             raise refuse("too-large", f"{field}.shape[{axis}] = {size} exceeds the server's limit of {limit}")
     if not isinstance(data, bytes):
-        raise refuse("bad-field", f"{field}.data: must be bin (raw float64 bytes), got {_kind(data)}")
+        raise refuse("bad-field", f"{field}.data: must be bin (raw float64 bytes), got {value_kind(data)}")
     raise refuse("bad-field", f"{field}: shape {shape} needs {8 * math.prod(shape)} bytes of float64 data, got "
                               f"{len(data)}")
 
 
-def _number(value: Any, field: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise refuse("bad-field", f"{field}: must be a number, got {_kind(value)}")
-    return float(value)
-
-
-def _number_or_vector(value: Any, field: str, largest: int) -> float | FloatArray:
-    if isinstance(value, dict):
-        return decode_array(value, field, 1, (largest,))
-    return _number(value, field)
-
-
-#: Every key a solve request may have.
-_SOLVE_KEYS = frozenset((*_ENVELOPE, *SOLVE_FIELDS))
-#: The per-cable fields of a solve request and their names in messages.
-_PER_CABLE_FIELDS = (("t_min", "solve.t_min"), ("t_max", "solve.t_max"), ("weights", "solve.weights"),
-                     ("t_ref", "solve.t_ref"))
-_TERM_KEYS = frozenset({"a", "b", "rho"})
-
-
-def solve_problem(message: Mapping[str, Any], limits: LimitsConfig) -> AllocationProblem:
-    """The :class:`AllocationProblem` of a solve request.
+def number(value: Any, field: str) -> float:
+    """A number field (an int or a float, not a bool) as a float.
 
     Parameters
     ----------
-    message : Mapping
-        The decoded request.
-    limits : LimitsConfig
-        The server's size limits.
+    value : Any
+        The decoded value.
+    field : str
+        The field's name, for the message.
 
     Returns
     -------
-    AllocationProblem
+    float
 
     Raises
     ------
     RequestRefused
-        ``bad-field`` (a field's type or encoding), ``too-large`` (beyond the
-        limits), ``bad-problem`` (the allocator's own checks: NaN, shapes,
-        bound order, rank).
+        ``bad-field``, naming the field.
     """
-    # Every control tick comes through here: the common case is checked in its cheapest form, and the
-    # messages naming what is wrong are made only when something is.
-    if not _SOLVE_KEYS.issuperset(message):
-        check_keys(message, "solve", SOLVE_FIELDS)
-    for name in ("W", "w"):
-        if name not in message:
-            raise refuse("bad-field", f"solve.{name}: required field is missing")
-    largest_m, largest_n = limits.m, limits.n
-    # Sizes are checked against the limits here and against W by AllocationProblem (the field named).
-    W = decode_array(message["W"], "solve.W", 2, (largest_m, largest_n))
-    w = decode_array(message["w"], "solve.w", 1, (largest_m,))
-    per_cable: dict[str, Any] = {}
-    for name, field in _PER_CABLE_FIELDS:
-        value = message.get(name)
-        if value is not None:
-            per_cable[name] = value if type(value) is float else _number_or_vector(value, field, largest_n)
-    terms_field = message.get("terms")
-    terms: list[QuadraticTerm] = []
-    if terms_field is not None:
-        if type(terms_field) is not list:
-            raise refuse("bad-field", f"solve.terms: must be an array of {{a, b, rho}} maps, got "
-                                      f"{_kind(terms_field)}")
-        if len(terms_field) > largest_n:
-            raise refuse("too-large", f"solve.terms: {len(terms_field)} terms exceed the server's limit of "
-                                      f"{largest_n} (limits.n)")
-        for k, term in enumerate(terms_field):
-            if type(term) is not dict or term.keys() != _TERM_KEYS:
-                raise refuse("bad-field", f"solve.terms[{k}]: must be a map with exactly the keys a, b, rho")
-            a = decode_array(term["a"], f"solve.terms[{k}].a", 1, (largest_n,))
-            b, rho = term["b"], term["rho"]
-            if type(b) is not float:
-                b = _number(b, f"solve.terms[{k}].b")
-            if type(rho) is not float:
-                rho = _number(rho, f"solve.terms[{k}].rho")
-            try:
-                terms.append(QuadraticTerm(a, b, rho))
-            except (ValueError, TypeError) as error:
-                raise refuse("bad-problem", f"solve.terms[{k}]: {error}") from None
-    objective = message.get("objective", TWO_NORM)
-    if type(objective) is not str:
-        raise refuse("bad-field", f"solve.objective: must be a string, got {_kind(objective)}")
-    exponent = message.get("p")
-    try:
-        return AllocationProblem(W=W, w=w, terms=terms, objective=objective,
-                                 p=None if exponent is None else _number(exponent, "solve.p"), **per_cable)
-    except (ValueError, TypeError) as error:  # taut's ProblemError and its kin name the argument
-        raise refuse("bad-problem", f"solve: {error}") from None
-
-
-def _number_or_array(values: FloatArray) -> float | dict[str, Any]:
-    """One number when every entry of a per-cable vector is the same (the usual bounds and weights), else the
-    array."""
-    data = values.tobytes()   # the same bits for every cable (-0.0 and 0.0 differ: sent as an array, exactly)
-    return float(values[0]) if data == data[:8] * values.shape[0] else encode_array(values)
-
-
-def problem_fields(problem: AllocationProblem) -> dict[str, Any]:
-    """The solve request fields of a problem (the inverse of :func:`solve_problem`; the objective only when it
-    is not the default 2-norm, so that a 2-norm request is what it always was).
-
-    Parameters
-    ----------
-    problem : AllocationProblem
-        The problem.
-
-    Returns
-    -------
-    dict
-    """
-    fields: dict[str, Any] = {
-        "W": encode_array(problem.W),
-        "w": encode_array(problem.w),
-        "t_min": _number_or_array(problem.t_min),
-        "t_max": _number_or_array(problem.t_max),
-        "weights": _number_or_array(problem.weights),
-        "t_ref": _number_or_array(problem.t_ref),
-        "terms": [{"a": encode_array(term.a), "b": term.b, "rho": term.rho} for term in problem.terms or ()],
-    }
-    if problem.objective != TWO_NORM:
-        fields["objective"] = problem.objective
-        if problem.p is not None:
-            fields["p"] = problem.p
-    return fields
-
-
-def _plain(value: Any) -> Any:
-    """A back-end's ``info`` value as MessagePack-able data (arrays as array maps)."""
-    if isinstance(value, np.ndarray):
-        return encode_array(value)
-    if isinstance(value, np.generic):
-        return value.item()
-    if isinstance(value, (list, tuple)):
-        return [_plain(item) for item in value]
-    if isinstance(value, dict):
-        return {str(key): _plain(item) for key, item in value.items()}
-    if value is None or isinstance(value, (bool, int, float, str, bytes)):
-        return value
-    return str(value)
-
-
-def _unplain(value: Any) -> Any:
-    """Inverse of :func:`_plain` on the client (sequences come back as tuples)."""
-    if isinstance(value, dict):
-        if value.keys() == _ARRAY_KEYS and isinstance(value["data"], bytes) and isinstance(value["shape"], list):
-            return decode_array(value, "reply", len(value["shape"]), (math.inf,) * len(value["shape"]))
-        return {key: _unplain(item) for key, item in value.items()}
-    if isinstance(value, list):
-        return tuple(_unplain(item) for item in value)
-    return value
-
-
-#: The fields of a solve reply: the arguments of AllocationResult, so that the reply follows the result as it
-#: grows.
-RESULT_FIELDS = tuple(inspect.signature(AllocationResult).parameters)
-
-
-def result_fields(result: AllocationResult) -> dict[str, Any]:
-    """The solve reply fields of an :class:`AllocationResult` (arrays as array maps, status as text).
-
-    Parameters
-    ----------
-    result : AllocationResult
-        A verified result.
-
-    Returns
-    -------
-    dict
-    """
-    fields: dict[str, Any] = {}
-    for name in RESULT_FIELDS:
-        value = getattr(result, name)
-        kind = type(value)
-        # The types of nearly every field, sent as they are; the rest through the general conversion.
-        if kind is float or kind is str or kind is int or value is None:
-            fields[name] = value
-        elif kind is np.ndarray:
-            fields[name] = encode_array(value)
-        elif kind is Status:
-            fields[name] = value.value
-        else:
-            fields[name] = _plain(value)
-    return fields
-
-
-def solve_reply(request_id: int | str | None, result: AllocationResult, received: float) -> bytes:
-    """A solve reply's bytes: the result's fields and ``server_time`` (s since ``received``, taken last).
-
-    Parameters
-    ----------
-    request_id : int or str or None
-        The request's id, echoed.
-    result : AllocationResult
-        The verified result.
-    received : float
-        ``time.perf_counter()`` when the server took the request.
-
-    Returns
-    -------
-    bytes
-    """
-    fields = result_fields(result)
-    return pack({"v": PROTOCOL_VERSION, "id": request_id, "ok": True, **fields,
-                 "server_time": time.perf_counter() - received})
-
-
-def result_from_reply(reply: Mapping[str, Any]) -> AllocationResult:
-    """The :class:`AllocationResult` of a solve reply (client side; fields it does not know are ignored).
-
-    Parameters
-    ----------
-    reply : Mapping
-        The decoded solve reply.
-
-    Returns
-    -------
-    AllocationResult
-
-    Raises
-    ------
-    TypeError, ValueError
-        A reply without a required field, or with values of the wrong kind.
-    """
-    values: dict[str, Any] = {}
-    for name in RESULT_FIELDS:
-        if name in reply:
-            value = reply[name]
-            kind = type(value)
-            # The types of nearly every field, taken as they are; the rest through the general conversion.
-            values[name] = value if kind is float or kind is str or kind is int or value is None else _unplain(value)
-    values["status"] = Status(values.get("status"))
-    return AllocationResult(**values)
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise refuse("bad-field", f"{field}: must be a number, got {value_kind(value)}")
+    return float(value)
 
 
 def request(op: str, request_id: int | str | None = None, **fields: Any) -> dict[str, Any]:

@@ -21,13 +21,15 @@ import time
 from collections import Counter, OrderedDict
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
+from math import inf
 from typing import Any
 
 from taut.allocation.allocator import Allocator
-from taut.errors import BackendUnavailable, ConfigError, UnsupportedProblemError
-from taut.service import protocol
+from taut.errors import BackendUnavailable, ConfigError, ProblemError, UnsupportedProblemError
 from taut.service.config import LimitsConfig
 from taut.service.protocol import refuse
+from taut.service.solve_reply import ReplyEncoder
+from taut.service.solve_request import SolveDecoder
 
 log = logging.getLogger("taut.serve")
 
@@ -72,9 +74,16 @@ class Session:
         self.n = n
         self.m = m
         self.limits = limits
+        self._solve_arrays = allocator.solve_arrays
+        self._decoder = SolveDecoder(limits)
+        self._encoder = ReplyEncoder()
 
     def solve(self, message: Mapping[str, Any], request_id: int | str | None, received: float) -> bytes:
         """The reply to a solve request.
+
+        A control loop's tick (the 2-norm, at most one quadratic term) goes through the allocator's array door,
+        ``Allocator.solve_arrays``, on the decoder's arrays; any other request through ``Allocator.solve`` on
+        its :class:`~taut.allocation.problem.AllocationProblem`.  Both give what ``Allocator.solve`` gives.
 
         Parameters
         ----------
@@ -95,16 +104,30 @@ class Session:
         RequestRefused
             ``bad-field``, ``too-large``, ``bad-problem``, ``unsupported-problem``.
         """
-        problem = protocol.solve_problem(message, self.limits)
-        for name, declared, actual in (("n", self.n, problem.n), ("m", self.m, problem.m)):
-            if declared is not None and declared != actual:
-                raise refuse("bad-problem", f"solve.W: shape {problem.W.shape} gives {name} = {actual}, but the "
-                                            f"session was opened with {name} = {declared}")
+        request = self._decoder.decode(message)
+        if self.n is not None or self.m is not None:
+            self._check_shape(request.W.shape)
         try:
-            result = self.allocator.solve(problem)
+            if request.door:
+                result = self._solve_arrays(request.W, request.w, 0.0 if request.t_min is None else request.t_min,
+                                            inf if request.t_max is None else request.t_max, request.term_a,
+                                            request.term_b if request.term_a is not None else None, request.rho,
+                                            request.weights, request.t_ref)
+            else:
+                result = self.allocator.solve(request.problem())
         except UnsupportedProblemError as error:
             raise refuse("unsupported-problem", f"solve: {error}") from None
-        return protocol.solve_reply(request_id, result, received)
+        except ProblemError as error:
+            request.problem()   # the problem's own message, naming the field (a term's as solve.terms[k])
+            raise refuse("bad-problem", f"solve: {error}") from None
+        return self._encoder.solve_reply(request_id, result, received)
+
+    def _check_shape(self, shape: tuple[int, ...]) -> None:
+        """Refuse a W of another shape than the session's declared n and m."""
+        for name, declared, actual in (("n", self.n, shape[1]), ("m", self.m, shape[0])):
+            if declared is not None and declared != actual:
+                raise refuse("bad-problem", f"solve.W: shape {shape} gives {name} = {actual}, but the session was "
+                                            f"opened with {name} = {declared}")
 
 
 @dataclass

@@ -1,0 +1,119 @@
+"""Solve replies of ``taut serve``: an :class:`AllocationResult` as reply bytes, and back on the client.
+
+The reply of a solve holds the fields of ``AllocationResult`` (taken from its
+signature, so that the reply follows the result as it grows), ``server_time``
+and the envelope.  A session's :class:`ReplyEncoder` writes it with one
+MessagePack call of a packer it keeps: arrays (tensions, multipliers, those in
+``info``) become array maps in the packer's hook for what MessagePack has no
+type for, the status is text already (``Status`` is a ``str``).
+"""
+
+from __future__ import annotations
+
+import inspect
+import math
+import time
+from collections.abc import Mapping
+from operator import attrgetter
+from typing import Any
+
+import msgpack
+import numpy as np
+
+from taut.allocation.result import AllocationResult, Status
+from taut.service.protocol import ARRAY_KEYS, PROTOCOL_VERSION, decode_array, encode_array
+
+#: The fields of a solve reply: the arguments of AllocationResult, so that the reply follows the result as it
+#: grows.
+RESULT_FIELDS = tuple(inspect.signature(AllocationResult).parameters)
+
+_RESULT_VALUES = attrgetter(*RESULT_FIELDS)
+
+
+def wire_value(value: Any) -> Any:
+    """A value of a result that MessagePack has no type for, as protocol data (the packer's ``default``).
+
+    Arrays become array maps (float64), numpy scalars numbers, anything else
+    its text (a back-end's ``info`` may hold objects of its own).
+
+    Parameters
+    ----------
+    value : Any
+        A value MessagePack cannot pack as it is.
+
+    Returns
+    -------
+    Any
+    """
+    if isinstance(value, np.ndarray):
+        return encode_array(value)
+    if isinstance(value, np.generic):
+        return value.item()
+    return str(value)
+
+
+class ReplyEncoder:
+    """Writes the solve replies of one session (one at a time: its packer is reused from reply to reply)."""
+
+    def __init__(self) -> None:
+        self._pack = msgpack.Packer(use_bin_type=True, default=wire_value).pack
+
+    def solve_reply(self, request_id: int | str | None, result: AllocationResult, received: float) -> bytes:
+        """A solve reply's bytes: the result's fields and ``server_time`` (s since ``received``, taken last).
+
+        Parameters
+        ----------
+        request_id : int or str or None
+            The request's id, echoed.
+        result : AllocationResult
+            The verified result.
+        received : float
+            ``time.perf_counter()`` when the server took the request.
+
+        Returns
+        -------
+        bytes
+        """
+        reply: dict[str, Any] = {"v": PROTOCOL_VERSION, "id": request_id, "ok": True}
+        reply.update(zip(RESULT_FIELDS, _RESULT_VALUES(result)))
+        reply["server_time"] = time.perf_counter() - received
+        return self._pack(reply)
+
+
+def _from_wire(value: Any) -> Any:
+    """A reply's value as the result holds it (array maps as arrays, sequences as tuples)."""
+    if isinstance(value, dict):
+        if value.keys() == ARRAY_KEYS and isinstance(value["data"], bytes) and isinstance(value["shape"], list):
+            return decode_array(value, "reply", len(value["shape"]), (math.inf,) * len(value["shape"]))
+        return {key: _from_wire(item) for key, item in value.items()}
+    if isinstance(value, list):
+        return tuple(_from_wire(item) for item in value)
+    return value
+
+
+def result_from_reply(reply: Mapping[str, Any]) -> AllocationResult:
+    """The :class:`AllocationResult` of a solve reply (client side; fields it does not know are ignored).
+
+    Parameters
+    ----------
+    reply : Mapping
+        The decoded solve reply.
+
+    Returns
+    -------
+    AllocationResult
+
+    Raises
+    ------
+    TypeError, ValueError
+        A reply without a required field, or with values of the wrong kind.
+    """
+    values: dict[str, Any] = {}
+    for name in RESULT_FIELDS:
+        if name in reply:
+            value = reply[name]
+            kind = type(value)
+            # The types of nearly every field, taken as they are; the rest through the general conversion.
+            values[name] = value if kind is float or kind is str or kind is int or value is None else _from_wire(value)
+    values["status"] = Status(values.get("status"))
+    return AllocationResult(**values)

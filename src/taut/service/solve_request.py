@@ -1,0 +1,288 @@
+"""Solve requests of ``taut serve``: decoded into the arrays a session keeps, and encoded by clients.
+
+A control loop sends one solve per tick, with the same shapes tick after
+tick.  A session's :class:`SolveDecoder` copies each tick's array bytes into
+arrays it made for those shapes on the first tick (``W``, ``w``, the term's
+row, per-cable vectors), checks the fields in their cheapest form, and makes
+the message naming the field only when one is wrong.  The session passes the
+arrays to ``Allocator.solve_arrays`` when the request is the control loop's
+tick (the 2-norm with at most one quadratic term: :attr:`SolveRequest.door`),
+and otherwise builds the :class:`~taut.allocation.problem.AllocationProblem`
+of them (:meth:`SolveRequest.problem`) for ``Allocator.solve``; the allocator's
+own checks name what is wrong with the values (NaN, bound order, rank).
+
+:func:`problem_fields` is the inverse, for clients: the request fields of an
+``AllocationProblem``.
+"""
+
+from __future__ import annotations
+
+import sys
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+
+from taut.allocation.problem import TWO_NORM, AllocationProblem, QuadraticTerm
+from taut.service.config import LimitsConfig
+from taut.service.protocol import (
+    ENVELOPE,
+    FLOAT64_LE,
+    check_keys,
+    decode_array,
+    encode_array,
+    number,
+    refuse,
+    value_kind,
+)
+from taut.typing import FloatArray
+
+#: Keys of a solve request besides v, op, id.
+SOLVE_FIELDS = ("session", "W", "w", "t_min", "t_max", "weights", "t_ref", "terms", "objective", "p")
+
+#: Every key a solve request may have.
+_SOLVE_KEYS = frozenset((*ENVELOPE, *SOLVE_FIELDS))
+#: The per-cable fields of a solve request and their names in messages.
+_PER_CABLE_FIELDS = (("t_min", "solve.t_min"), ("t_max", "solve.t_max"), ("weights", "solve.weights"),
+                     ("t_ref", "solve.t_ref"))
+_TERM_KEYS = frozenset({"a", "b", "rho"})
+#: Arrays one decoder keeps (a client changing shapes every tick makes it start afresh).
+_MOST_BUFFERS = 32
+#: Whether the wire's little-endian float64 bytes are this machine's float64 (then copied as bytes).
+_NATIVE = sys.byteorder == "little"
+
+
+class SolveRequest:
+    """The decoded fields of one solve request (the arrays are its decoder's, refilled by its next decode).
+
+    Attributes
+    ----------
+    W : (m, n) array
+        Structure matrix.
+    w : (m,) array
+        Wrench.
+    t_min, t_max, weights, t_ref : float, (n,) array or None
+        Per-cable fields as sent (None: not sent, the allocator's default).
+    term_a : (n,) array or None
+        The row of the one quadratic term of a :attr:`door` request.
+    term_b, rho : float
+        Its target and weight.
+    terms : list of QuadraticTerm
+        The terms of a request that is not a :attr:`door` request.
+    objective : str
+        The objective's name.
+    p : float or None
+        The p-norm's exponent.
+    door : bool
+        Whether ``Allocator.solve_arrays`` takes the request (2-norm, no ``p``,
+        at most one term); otherwise :meth:`problem` is solved.
+    """
+
+    __slots__ = ("W", "door", "objective", "p", "rho", "t_max", "t_min", "t_ref", "term_a", "term_b", "terms", "w",
+                 "weights")
+
+    def __init__(self) -> None:
+        self.W = self.w = np.empty(0)
+        self.t_min = self.t_max = self.weights = self.t_ref = None
+        self.term_a: FloatArray | None = None
+        self.term_b = self.rho = 0.0
+        self.terms: list[QuadraticTerm] = []
+        self.objective = TWO_NORM
+        self.p: float | None = None
+        self.door = True
+
+    def problem(self) -> AllocationProblem:
+        """The :class:`AllocationProblem` of the request.
+
+        Returns
+        -------
+        AllocationProblem
+
+        Raises
+        ------
+        RequestRefused
+            ``bad-problem``, with the problem's own message (NaN, shapes, bound order, rank).
+        """
+        terms = self.terms if self.term_a is None else [_term(self.term_a, self.term_b, self.rho, 0)]
+        per_cable = {name: value for name, value in (("t_min", self.t_min), ("t_max", self.t_max),
+                                                     ("weights", self.weights), ("t_ref", self.t_ref))
+                     if value is not None}
+        try:
+            return AllocationProblem(W=self.W, w=self.w, terms=terms, objective=self.objective, p=self.p,
+                                     **per_cable)
+        except (ValueError, TypeError) as error:  # taut's ProblemError and its kin name the argument
+            raise refuse("bad-problem", f"solve: {error}") from None
+
+
+def _term(a: FloatArray, b: float, rho: float, k: int) -> QuadraticTerm:
+    try:
+        return QuadraticTerm(a, b, rho)
+    except (ValueError, TypeError) as error:
+        raise refuse("bad-problem", f"solve.terms[{k}]: {error}") from None
+
+
+class SolveDecoder:
+    """The decoder of one session's solve requests: fields checked, array bytes copied into kept arrays.
+
+    Parameters
+    ----------
+    limits : LimitsConfig
+        The server's size limits (``n``, ``m``).
+    """
+
+    def __init__(self, limits: LimitsConfig) -> None:
+        self.largest_m, self.largest_n = limits.m, limits.n
+        self._buffers: dict[tuple[str, int, int], tuple[FloatArray, memoryview]] = {}
+        self._request = SolveRequest()
+
+    def _array(self, value: Any, field: str, ndim: int, largest: tuple[float, ...]) -> FloatArray:
+        """The array of ``field`` (``decode_array``'s checks and messages), in this decoder's array of its shape."""
+        if type(value) is dict and len(value) == 2:
+            shape, data = value.get("shape"), value.get("data")
+            if type(shape) is list and len(shape) == ndim and type(data) is bytes:
+                count = 1
+                for size, limit in zip(shape, largest):
+                    if type(size) is not int or not 0 <= size <= limit:
+                        break
+                    count *= size
+                else:
+                    if len(data) == 8 * count:
+                        key = (field, shape[0], shape[-1])
+                        kept = self._buffers.get(key)
+                        if kept is None:
+                            if len(self._buffers) >= _MOST_BUFFERS:
+                                self._buffers.clear()
+                            array = np.empty(shape)
+                            kept = self._buffers[key] = (array, memoryview(array).cast("B"))
+                        array, raw = kept
+                        if _NATIVE:
+                            raw[:] = data
+                        else:
+                            np.copyto(array, np.frombuffer(data, dtype=FLOAT64_LE).reshape(shape))
+                        return array
+        return decode_array(value, field, ndim, largest)   # raises, naming what is wrong
+
+    def decode(self, message: Mapping[str, Any]) -> SolveRequest:
+        """The fields of a solve request.
+
+        Parameters
+        ----------
+        message : Mapping
+            The decoded request.
+
+        Returns
+        -------
+        SolveRequest
+            This decoder's (its arrays are refilled by the next call).
+
+        Raises
+        ------
+        RequestRefused
+            ``bad-field`` (a field's type or encoding), ``too-large`` (beyond
+            the limits), ``bad-problem`` (a term the allocator refuses).
+        """
+        # Every control tick comes through here: the common case is checked in its cheapest form, and the
+        # messages naming what is wrong are made only when something is.
+        if not _SOLVE_KEYS.issuperset(message):
+            check_keys(message, "solve", SOLVE_FIELDS)
+        if "W" not in message or "w" not in message:
+            raise refuse("bad-field", f"solve.{'W' if 'W' not in message else 'w'}: required field is missing")
+        largest_m, largest_n = self.largest_m, self.largest_n
+        terms_field = message.get("terms")
+        if terms_field is not None:
+            if type(terms_field) is not list:
+                raise refuse("bad-field", f"solve.terms: must be an array of {{a, b, rho}} maps, got "
+                                          f"{value_kind(terms_field)}")
+            if len(terms_field) > largest_n:
+                raise refuse("too-large", f"solve.terms: {len(terms_field)} terms exceed the server's limit of "
+                                          f"{largest_n} (limits.n)")
+        objective = message.get("objective", TWO_NORM)
+        if type(objective) is not str:
+            raise refuse("bad-field", f"solve.objective: must be a string, got {value_kind(objective)}")
+        exponent = message.get("p")
+        request = self._request
+        request.objective = objective
+        request.p = None if exponent is None else number(exponent, "solve.p")
+        request.door = door = objective == TWO_NORM and exponent is None and (terms_field is None
+                                                                               or len(terms_field) <= 1)
+        # Sizes are checked against the limits here and against W by the allocator (the field named).
+        request.W = self._array(message["W"], "solve.W", 2, (largest_m, largest_n))
+        request.w = self._array(message["w"], "solve.w", 1, (largest_m,))
+        for name, field in _PER_CABLE_FIELDS:
+            value = message.get(name)
+            if value is not None and type(value) is not float:
+                value = self._array(value, field, 1, (largest_n,)) if type(value) is dict else number(value, field)
+            setattr(request, name, value)
+        request.term_a, request.terms = None, []
+        for k, term in enumerate(terms_field or ()):
+            if type(term) is not dict or term.keys() != _TERM_KEYS:
+                raise refuse("bad-field", f"solve.terms[{k}]: must be a map with exactly the keys a, b, rho")
+            b, rho = term["b"], term["rho"]
+            if type(b) is not float:
+                b = number(b, f"solve.terms[{k}].b")
+            if type(rho) is not float:
+                rho = number(rho, f"solve.terms[{k}].rho")
+            if door:
+                request.term_a = self._array(term["a"], "solve.terms[0].a", 1, (largest_n,))
+                request.term_b, request.rho = b, rho
+            else:
+                request.terms.append(_term(decode_array(term["a"], f"solve.terms[{k}].a", 1, (largest_n,)), b, rho, k))
+        return request
+
+
+def solve_problem(message: Mapping[str, Any], limits: LimitsConfig) -> AllocationProblem:
+    """The :class:`AllocationProblem` of a solve request's fields (arrays of its own).
+
+    Parameters
+    ----------
+    message : Mapping
+        The decoded request (or its fields, :func:`problem_fields`).
+    limits : LimitsConfig
+        The server's size limits.
+
+    Returns
+    -------
+    AllocationProblem
+
+    Raises
+    ------
+    RequestRefused
+        ``bad-field``, ``too-large``, ``bad-problem`` (the problem's own checks).
+    """
+    return SolveDecoder(limits).decode(message).problem()
+
+
+def _number_or_array(values: FloatArray) -> float | dict[str, Any]:
+    """One number when every entry of a per-cable vector is the same (the usual bounds and weights), else the
+    array."""
+    data = values.tobytes()   # the same bits for every cable (-0.0 and 0.0 differ: sent as an array, exactly)
+    return float(values[0]) if data == data[:8] * values.shape[0] else encode_array(values)
+
+
+def problem_fields(problem: AllocationProblem) -> dict[str, Any]:
+    """The solve request fields of a problem (the inverse of :func:`solve_problem`; the objective only when it
+    is not the default 2-norm, so that a 2-norm request is what it always was).
+
+    Parameters
+    ----------
+    problem : AllocationProblem
+        The problem.
+
+    Returns
+    -------
+    dict
+    """
+    fields: dict[str, Any] = {
+        "W": encode_array(problem.W),
+        "w": encode_array(problem.w),
+        "t_min": _number_or_array(problem.t_min),
+        "t_max": _number_or_array(problem.t_max),
+        "weights": _number_or_array(problem.weights),
+        "t_ref": _number_or_array(problem.t_ref),
+        "terms": [{"a": encode_array(term.a), "b": term.b, "rho": term.rho} for term in problem.terms or ()],
+    }
+    if problem.objective != TWO_NORM:
+        fields["objective"] = problem.objective
+        if problem.p is not None:
+            fields["p"] = problem.p
+    return fields
