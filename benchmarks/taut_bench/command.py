@@ -54,6 +54,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "default daqp)")
     parser.add_argument("--paced-seconds", type=float, default=None, metavar="S",
                         help="with --service: how long each paced run lasts (default 60 s, 2 s with --quick)")
+    parser.add_argument("--baseline", default=None, metavar="SRC",
+                        help="with --service: also serve the taut of another tree's src folder (PYTHONPATH) over "
+                             "ipc and measure it in the same round-trip loops, as path 'ipc (baseline)'")
 
 
 def _usage(message: str) -> int:
@@ -171,10 +174,11 @@ def _service(args: argparse.Namespace) -> int:
     backend = args.backends[0] if args.backends else "daqp"
     settings = (service.ServiceBenchSettings.quick(backend) if args.quick
                 else service.ServiceBenchSettings(backend=backend))
-    if args.paced_seconds is not None:
-        try:
-            settings = validate_table(service.ServiceBenchSettings,
-                                      {**settings.model_dump(), "paced_seconds": args.paced_seconds}, "--paced-seconds")
-        except ConfigError as error:
-            return _usage(str(error))
+    for flag, key, value in (("--paced-seconds", "paced_seconds", args.paced_seconds),
+                             ("--baseline", "baseline", args.baseline)):
+        if value is not None:
+            try:
+                settings = validate_table(service.ServiceBenchSettings, {**settings.model_dump(), key: value}, flag)
+            except ConfigError as error:
+                return _usage(str(error))
     return service.main(Path(args.out), settings)

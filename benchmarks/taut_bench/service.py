@@ -61,6 +61,8 @@ class ServiceBenchSettings(SettingsTable):
     paced_seconds: float = Field(60.0, gt=0.0, description="duration of each paced run (part 3), s")
     paced_clients: tuple[int, ...] = Field((1, 4), min_length=1, description="client processes of the paced runs")
     rate_hz: float = Field(1000.0, gt=0.0, description="request rate of each paced client, Hz")
+    baseline: str | None = Field(None, description="another tree's src folder: its taut serve is measured over ipc "
+                                                   "in the same loops as this one's (path 'ipc (baseline)')")
 
     @classmethod
     def quick(cls, backend: str = "daqp") -> ServiceBenchSettings:
@@ -77,6 +79,9 @@ class ServiceBenchSettings(SettingsTable):
         """
         return cls(backend=backend, ticks=40, rounds=5, hot_burst=20, throughput_seconds=1.0, client_counts=(1, 4),
                    paced_seconds=2.0, paced_clients=(1,))
+
+#: The round-trip path of the server started from ``ServiceBenchSettings.baseline``.
+BASELINE = "ipc (baseline)"
 
 
 def crane_problems(ticks: int) -> list[AllocationProblem]:
@@ -164,6 +169,14 @@ def _build_and_solve(allocator: Allocator, problem: AllocationProblem) -> Any:
     return allocator.solve(fresh_copy(problem))
 
 
+def _array_door(allocator: Allocator, problem: AllocationProblem) -> Any:
+    """``Allocator.solve_arrays`` on the problem's arrays, as a session calls it (one term, scalar bounds)."""
+    term = problem.terms[0] if problem.terms else None
+    return allocator.solve_arrays(problem.W, problem.w, float(problem.t_min[0]), float(problem.t_max[0]),
+                                  None if term is None else term.a, None if term is None else term.b,
+                                  1.0 if term is None else term.rho)
+
+
 def round_trips(problems: list[AllocationProblem], endpoints: dict[str, str], echo_endpoint: str,
                 settings: ServiceBenchSettings, burst: int = 1) -> dict[str, Any]:
     """Part 1: interleaved round trips (in-process, each endpoint, the echo), with a correctness check.
@@ -199,6 +212,7 @@ def round_trips(problems: list[AllocationProblem], endpoints: dict[str, str], ec
 
     local = Allocator(settings.backend)
     built = Allocator(settings.backend)
+    door = Allocator(settings.backend)
     clients = {name: Client(endpoint, timeout=5.0) for name, endpoint in endpoints.items()}
     sessions = {name: client.open_session(backend=settings.backend) for name, client in clients.items()}
     echo: zmq.Socket[bytes] = zmq.Context.instance().socket(zmq.DEALER)
@@ -212,7 +226,8 @@ def round_trips(problems: list[AllocationProblem], endpoints: dict[str, str], ec
         echo.send(payloads[k])
         return echo.recv()
 
-    paths = ["in-process", "in-process incl. building the problem", *endpoints, "zmq echo (ipc)"]
+    paths = ["in-process", "in-process incl. building the problem", "in-process Allocator.solve_arrays", *endpoints,
+             "zmq echo (ipc)"]
     samples: dict[str, list[float]] = {path: [] for path in paths}
     server_times: dict[str, list[float]] = {name: [] for name in sessions}
     worst_difference = 0.0
@@ -226,6 +241,7 @@ def round_trips(problems: list[AllocationProblem], endpoints: dict[str, str], ec
             problem = problems[k]
             calls["in-process"].append(partial(local.solve, fresh_copy(problem)))
             calls["in-process incl. building the problem"].append(partial(_build_and_solve, built, problem))
+            calls["in-process Allocator.solve_arrays"].append(partial(_array_door, door, problem))
             calls["zmq echo (ipc)"].append(partial(echo_call, k))
             for name, session in sessions.items():
                 calls[name].append(partial(session.solve, fresh_copy(problem)))
@@ -577,17 +593,21 @@ def targets(results: dict[str, Any]) -> list[dict[str, Any]]:
     """
     rows = []
     for part, loop in (("round_trips", "interleaved tick by tick"), ("hot_round_trips", "hot loop")):
-        if part not in results or "ipc" not in results[part]["table"]:
+        if part not in results:
             continue
         trips = results[part]
-        pairs = (("server's part (server_time) − in-process Allocator.solve",
-                  trips["server_time"]["ipc"]["median"], trips["table"]["in-process"]["median"], 15.0),
-                 ("ipc round trip − bare ZeroMQ echo", trips["table"]["ipc"]["median"],
-                  trips["table"]["zmq echo (ipc)"]["median"], 40.0))
-        for name, measured, floor, allowance in pairs:
-            rows.append({"target": name, "loop": loop, "median_us": measured, "floor_median_us": floor,
-                         "difference_us": measured - floor, "allowance_us": allowance,
-                         "met": measured - floor <= allowance})
+        for server in ("ipc", BASELINE):
+            if server not in trips["table"]:
+                continue
+            label = "" if server == "ipc" else " (baseline)"
+            pairs = ((f"server's part (server_time) − in-process Allocator.solve{label}",
+                      trips["server_time"][server]["median"], trips["table"]["in-process"]["median"], 15.0),
+                     (f"ipc round trip − bare ZeroMQ echo{label}", trips["table"][server]["median"],
+                      trips["table"]["zmq echo (ipc)"]["median"], 40.0))
+            for name, measured, floor, allowance in pairs:
+                rows.append({"target": name, "loop": loop, "median_us": measured, "floor_median_us": floor,
+                             "difference_us": measured - floor, "allowance_us": allowance,
+                             "met": measured - floor <= allowance})
     return rows
 
 
@@ -616,12 +636,16 @@ def run(settings: ServiceBenchSettings, log: Callable[[str], None] = print) -> d
         (root / "tcp").mkdir()
         servers = {"ipc": ServerProcess(root / "ipc", f"ipc://{root / 'ipc' / 'taut.ipc'}", lifetime=lifetime),
                    "tcp": ServerProcess(root / "tcp", "tcp://127.0.0.1:*", lifetime=lifetime)}
+        if settings.baseline is not None:
+            (root / "baseline").mkdir()
+            servers[BASELINE] = ServerProcess(root / "baseline", f"ipc://{root / 'baseline' / 'taut.ipc'}",
+                                              lifetime=lifetime, environment={"PYTHONPATH": settings.baseline})
         echo, echo_endpoint = _start_echo(f"ipc://{root / 'echo.ipc'}", lifetime)
         try:
-            endpoints = {name: server.start().endpoint for name, server in servers.items()}
+            endpoints = {name: server.start(timeout=120.0).endpoint for name, server in servers.items()}
             results: dict[str, Any] = {"machine": machine_info(), "backend": settings.backend,
                                        "problems": f"{len(problems)} ticks of crane-trajectory (5x6, psi_b term)",
-                                       "endpoints": endpoints}
+                                       "endpoints": endpoints, "baseline": settings.baseline}
             for part, burst in (("round_trips", 1), ("hot_round_trips", settings.hot_burst)):
                 log(f"round trips: {settings.rounds} rounds x {len(problems)} ticks, {burst} at a time per path")
                 load_before = load_average()
@@ -676,8 +700,10 @@ def report(results: dict[str, Any]) -> str:
     -------
     str
     """
+    baseline = results.get("baseline")
     lines = [f"# taut serve benchmark ({results['backend']}, {results['problems']})", "",
              f"Machine: {results['machine']['cpu']}, {results['machine']['cores']} cores.", "",
+             *([f"Path `{BASELINE}`: the taut serve of {baseline}, in the same loops.", ""] if baseline else []),
              *_round_trip_lines(results["round_trips"], "Round trip of one solve, interleaved tick by tick"),
              *_round_trip_lines(results["hot_round_trips"],
                                 f"Round trip of one solve, hot loop ({results['hot_round_trips']['burst']} ticks "

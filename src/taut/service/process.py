@@ -8,11 +8,13 @@ the process that started it dies.
 
 from __future__ import annotations
 
+import os
 import re
 import signal
 import subprocess
 import sys
 import time
+from collections.abc import Mapping
 from pathlib import Path
 
 from taut.errors import ServiceError, ServiceUnavailable
@@ -31,10 +33,15 @@ class ServerProcess:
         ``server.toml`` text (``bind`` is given by ``bind``).
     lifetime : float
         Seconds after which the server stops by itself.
+    environment : Mapping, optional
+        Variables added to this process's environment for the server's (e.g. ``PYTHONPATH`` to serve another
+        tree's taut).
     """
 
-    def __init__(self, folder: Path, bind: str, config: str = "", lifetime: float = 300.0) -> None:
+    def __init__(self, folder: Path, bind: str, config: str = "", lifetime: float = 300.0,
+                 environment: Mapping[str, str] | None = None) -> None:
         self.folder = Path(folder)
+        self.environment = {**os.environ, **environment} if environment else None
         self.bind = bind
         self.lifetime = lifetime
         self.config_path = self.folder / "server.toml"
@@ -65,7 +72,7 @@ class ServerProcess:
             self.process = subprocess.Popen(
                 [sys.executable, "-m", "taut.cli", "serve", "--config", str(self.config_path), "--bind", self.bind,
                  "--stop-after", str(self.lifetime)],
-                stdout=subprocess.DEVNULL, stderr=log, cwd=self.folder)
+                stdout=subprocess.DEVNULL, stderr=log, cwd=self.folder, env=self.environment)
         deadline = time.monotonic() + timeout
         while time.monotonic() < deadline:
             match = re.search(r"listening on (\S+)", self.log())

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
+from itertools import repeat
 from typing import Any
 
 import msgpack
@@ -145,7 +146,7 @@ def unpack(payload: bytes, max_bytes: int) -> dict[str, Any]:
                                     f"{error})") from None
     if not isinstance(message, dict):
         raise refuse("bad-message", f"payload must be a MessagePack map, got {value_kind(message)}")
-    if not all(isinstance(key, str) for key in message):
+    if not all(map(isinstance, message, repeat(str))):
         raise refuse("bad-message", "every key of the message map must be text")
     return message
 

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import inspect
 import math
+import sys
 import time
 from collections.abc import Mapping
 from operator import attrgetter
@@ -28,6 +29,8 @@ from taut.service.protocol import ARRAY_KEYS, PROTOCOL_VERSION, decode_array, en
 RESULT_FIELDS = tuple(inspect.signature(AllocationResult).parameters)
 
 _RESULT_VALUES = attrgetter(*RESULT_FIELDS)
+#: float64 in this machine's byte order, when that is the wire's (little-endian); else None.
+_NATIVE_FLOAT64 = np.dtype(np.float64) if sys.byteorder == "little" else None
 
 
 def wire_value(value: Any) -> Any:
@@ -45,6 +48,10 @@ def wire_value(value: Any) -> Any:
     -------
     Any
     """
+    if type(value) is np.ndarray:
+        if value.dtype is _NATIVE_FLOAT64 and value.ndim == 1:   # tensions, multipliers: their bytes as they are
+            return {"shape": [value.shape[0]], "data": value.tobytes()}
+        return encode_array(value)
     if isinstance(value, np.ndarray):
         return encode_array(value)
     if isinstance(value, np.generic):
