@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import re
 import struct
+import time
 from pathlib import Path
 
 import msgpack
@@ -18,13 +19,15 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from conftest import ProblemSpec, problems, random_problem
-from taut.allocation.allocator import AllocatorConfig
+from conftest import ProblemSpec, problems, random_infeasible_problem, random_problem
+from taut.allocation.allocator import Allocator, AllocatorConfig
+from taut.allocation.result import Status
+from taut.errors import UnsupportedProblemError
 from taut.service.config import LimitsConfig
 from taut.service.dispatch import Dispatcher
 from taut.service.protocol import ERROR_CODES, OPERATIONS, encode_array, pack, request, unpack
-from taut.service.solve_reply import RESULT_FIELDS
-from taut.service.solve_request import SOLVE_FIELDS, problem_fields, solve_problem
+from taut.service.solve_reply import RESULT_FIELDS, result_from_reply
+from taut.service.solve_request import SOLVE_FIELDS, SolveDecoder, problem_fields, solve_problem
 
 LIMITS = LimitsConfig(sessions=8, message_bytes=65536, n=16, m=8)
 
@@ -162,3 +165,112 @@ def test_docs_give_taut_policy_as_it_is():
             deadline += f" (time_limit ≤ {entry.time_limit:g})"
         expected.append(f"| `{name}` | {entry.isolation} | {deadline} | {options} |")
     assert rows == expected
+
+
+def _ticks() -> list:
+    """A session's sequence of 4x5 ticks (r = 1) taking every way through the server: the array door (no term,
+    one term), the problem (two terms, per-cable weights and reference), an infeasible tick (the LP and the
+    fallback), and a tick of another shape in between (the decoder's and the allocator's other arrays)."""
+    specs = [ProblemSpec(m=4, r=1), ProblemSpec(m=4, r=1, n_terms=1), ProblemSpec(m=4, r=1, n_terms=2),
+             ProblemSpec(m=4, r=1, weighted=True), ProblemSpec(m=4, r=1, n_terms=1, finite_max=False)]
+    ticks = [random_problem(seed, specs[seed % len(specs)]) for seed in range(20)]
+    ticks.insert(7, random_infeasible_problem(3, 4, 1))
+    ticks.insert(12, random_problem(40, ProblemSpec(m=3, r=2, n_terms=1)))
+    return ticks
+
+
+@pytest.mark.parametrize("backend", ["daqp", "closed-form", "qpsolvers:daqp"])
+def test_a_session_answers_every_tick_exactly_as_an_in_process_allocator(backend):
+    """Each reply, tick after tick of one session with a rate limit (so the previous tensions the session keeps
+    shape every answer), equals the in-process ``Allocator.solve`` of the same settings on the same problems:
+    status, tensions and multipliers bit for bit, every figure, message, back-end and info (the closed form
+    refuses r = 2 in both)."""
+    dispatcher = Dispatcher(LIMITS)
+    opened = unpack(dispatcher.handle(pack(request("open", 1, settings={"backend": backend, "max_rate": 80.0}))),
+                    1 << 20)
+    local = Allocator(backend, max_rate=80.0)
+    seen = set()
+    for k, problem in enumerate(_ticks()):
+        reply = unpack(dispatcher.handle(pack(request("solve", k, session=opened["session"],
+                                                      **problem_fields(problem)))), 1 << 20)
+        try:
+            expected = local.solve(problem)
+        except UnsupportedProblemError:
+            assert reply["code"] == "unsupported-problem", reply
+            continue
+        assert reply["ok"], reply
+        remote = result_from_reply(reply)
+        assert remote.status is expected.status, (k, remote.message, expected.message)
+        seen.add(remote.status)
+        for name in ("tensions", "eq_multipliers", "bound_multipliers"):
+            mine, theirs = getattr(remote, name), getattr(expected, name)
+            assert (mine is None and theirs is None) or np.array_equal(mine, theirs), (k, name)
+        for name in ("wrench_residual", "bound_violation", "margin", "objective", "backend", "message", "detail",
+                     "iterations"):
+            assert getattr(remote, name) == getattr(expected, name), (k, name)
+        assert remote.info == {key: tuple(value) if isinstance(value, list) else value
+                               for key, value in expected.info.items()}, k
+    assert {Status.OPTIMAL, Status.RELAXED} <= seen, seen   # the door, the problem, and the fallback were taken
+
+
+def test_a_tick_cannot_see_the_arrays_of_the_one_before():
+    """The decoder refills the same arrays every tick: the problem it gives for a tick is that tick's, whatever
+    came before (a shorter term list, absent fields back to their defaults)."""
+    decoder = SolveDecoder(LIMITS)
+    first = random_problem(1, ProblemSpec(m=4, r=1, n_terms=1, weighted=True))
+    second = random_problem(2, ProblemSpec(m=4, r=1))
+    decoder.decode(problem_fields(first))
+    fields = problem_fields(second)
+    del fields["weights"], fields["t_ref"], fields["terms"]
+    decoded = decoder.decode(fields)
+    assert decoded.door and decoded.term_a is None and decoded.weights is None and decoded.t_ref is None
+    rebuilt = decoded.problem()
+    for name in ("W", "w", "t_min", "t_max", "weights", "t_ref"):
+        assert np.array_equal(getattr(rebuilt, name), getattr(second, name)), name
+    assert len(rebuilt.terms) == 0
+
+
+def test_a_control_tick_takes_the_array_door_and_anything_else_the_problem(monkeypatch):
+    """A 2-norm tick with at most one term goes through ``Allocator.solve_arrays`` without an
+    ``AllocationProblem``; two terms or another objective through ``Allocator.solve`` (the only doors)."""
+    dispatcher = Dispatcher(LIMITS)
+    session = unpack(dispatcher.handle(pack(request("open", 1, settings={"backend": "daqp"}))), 1 << 20)["session"]
+    calls = []
+    monkeypatch.setattr(Allocator, "solve", lambda self, problem: calls.append(problem) or 1 / 0)
+    tick = random_problem(4, ProblemSpec(m=4, r=1, n_terms=1))
+    reply = unpack(dispatcher.handle(pack(request("solve", 2, session=session, **problem_fields(tick)))), 1 << 20)
+    assert reply["ok"] and reply["status"] == "optimal" and calls == [], reply
+    two_terms = random_problem(4, ProblemSpec(m=4, r=1, n_terms=2))
+    reply = unpack(dispatcher.handle(pack(request("solve", 3, session=session, **problem_fields(two_terms)))),
+                   1 << 20)
+    assert reply["code"] == "internal" and len(calls) == 1 and len(calls[0].terms) == 2, reply
+
+
+def test_an_in_process_request_is_judged_by_the_cpu_time_it_took_not_the_wall_clock(monkeypatch):
+    """With a 5 ms deadline: a solve that waits 30 ms without computing (the machine's other processes had the
+    core) is answered; one that computes for 30 ms is answered ``deadline`` and its session closed."""
+    dispatcher = Dispatcher(LimitsConfig(deadline=0.005, time_limit=0.005, message_bytes=65536, n=16, m=8))
+    session = unpack(dispatcher.handle(pack(request("open", 1, settings={"backend": "daqp"}))), 1 << 20)["session"]
+    payload = pack(request("solve", 2, session=session, **problem_fields(random_problem(5, ProblemSpec(m=4, r=1)))))
+    solve = Allocator.solve_arrays
+
+    def waits(self, *args, **kwargs):
+        time.sleep(0.03)
+        return solve(self, *args, **kwargs)
+
+    def computes(self, *args, **kwargs):
+        end = time.thread_time() + 0.03
+        while time.thread_time() < end:
+            pass
+        return solve(self, *args, **kwargs)
+
+    monkeypatch.setattr(Allocator, "solve_arrays", waits)
+    entry = dispatcher.sessions.get(session)
+    entry.session._solve_arrays = entry.session.allocator.solve_arrays
+    reply = unpack(dispatcher.handle(payload), 1 << 20)
+    assert reply["ok"] and reply["server_time"] > 0.03, reply
+    monkeypatch.setattr(Allocator, "solve_arrays", computes)
+    entry.session._solve_arrays = entry.session.allocator.solve_arrays
+    reply = unpack(dispatcher.handle(payload), 1 << 20)
+    assert reply["code"] == "deadline" and "over the server's deadline of 0.005 s" in reply["message"], reply
+    assert unpack(dispatcher.handle(payload), 1 << 20)["code"] == "unknown-session"
