@@ -18,6 +18,7 @@ own checks name what is wrong with the values (NaN, bound order, rank).
 from __future__ import annotations
 
 import sys
+from math import copysign
 from collections.abc import Mapping
 from typing import Any
 
@@ -42,9 +43,10 @@ SOLVE_FIELDS = ("session", "W", "w", "t_min", "t_max", "weights", "t_ref", "term
 
 #: Every key a solve request may have.
 _SOLVE_KEYS = frozenset((*ENVELOPE, *SOLVE_FIELDS))
-#: The per-cable fields of a solve request and their names in messages.
-_PER_CABLE_FIELDS = (("t_min", "solve.t_min"), ("t_max", "solve.t_max"), ("weights", "solve.weights"),
-                     ("t_ref", "solve.t_ref"))
+#: The per-cable fields of a solve request, their names in messages, and the number that is the allocator's
+#: default (taken as not sent: the allocator then skips writing it into its workspace every tick).
+_PER_CABLE_FIELDS = (("t_min", "solve.t_min", None), ("t_max", "solve.t_max", None),
+                     ("weights", "solve.weights", 1.0), ("t_ref", "solve.t_ref", 0.0))
 _TERM_KEYS = frozenset({"a", "b", "rho"})
 #: Arrays one decoder keeps (a client changing shapes every tick makes it start afresh).
 _MOST_BUFFERS = 32
@@ -208,10 +210,12 @@ class SolveDecoder:
         # Sizes are checked against the limits here and against W by the allocator (the field named).
         request.W = self._array(message["W"], "solve.W", 2, (largest_m, largest_n))
         request.w = self._array(message["w"], "solve.w", 1, (largest_m,))
-        for name, field in _PER_CABLE_FIELDS:
+        for name, field, default in _PER_CABLE_FIELDS:
             value = message.get(name)
             if value is not None and type(value) is not float:
                 value = self._array(value, field, 1, (largest_n,)) if type(value) is dict else number(value, field)
+            if type(value) is float and value == default and copysign(1.0, value) == 1.0:  # -0.0 stays as sent
+                value = None
             setattr(request, name, value)
         request.term_a, request.terms = None, []
         for k, term in enumerate(terms_field or ()):
