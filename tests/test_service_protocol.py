@@ -274,3 +274,12 @@ def test_an_in_process_request_is_judged_by_the_cpu_time_it_took_not_the_wall_cl
     reply = unpack(dispatcher.handle(payload), 1 << 20)
     assert reply["code"] == "deadline" and "over the server's deadline of 0.005 s" in reply["message"], reply
     assert unpack(dispatcher.handle(payload), 1 << 20)["code"] == "unknown-session"
+
+
+@pytest.mark.parametrize("shape", [[0, 6], [4, 0], [0, 0]])
+def test_an_empty_w_is_refused_as_a_problem_not_a_failure_of_the_server(shape):
+    """Arrays of no entries decode (there is nothing to copy) and the problem's checks refuse them."""
+    message = request("solve", 2, session=SESSION, W={"shape": shape, "data": b""},
+                      w={"shape": [shape[0]], "data": bytes(8 * shape[0])})
+    reply = _check_reply(msgpack.packb(message, use_bin_type=True))
+    assert reply["ok"] is False and reply["code"] == "bad-problem", reply

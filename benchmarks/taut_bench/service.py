@@ -324,8 +324,7 @@ def breakdown(problems: list[AllocationProblem], backend: str, repeats: int = 20
         "server: msgpack decode": lambda: unpack(payload, 1 << 20),
         "server: decode the fields into the session's arrays": lambda: decoder.decode(message),
         "server: Allocator.solve_arrays on them (what a session calls)":
-            lambda: door.solve_arrays(fields.W, fields.w, fields.t_min, fields.t_max, fields.term_a, fields.term_b,
-                                      fields.rho, fields.weights, fields.t_ref),
+            lambda: door.solve_arrays(*fields.door_arguments()),
         "in-process Allocator.solve on a fresh problem (the reference)": lambda: local.solve(fresh_copy(problem)),
         "server: encode the reply": lambda: encoder.solve_reply(2, result, 0.0),
         "server: the whole request (dispatcher: decode, solve, encode)": lambda: dispatcher.handle(payload),

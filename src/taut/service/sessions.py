@@ -21,7 +21,6 @@ import time
 from collections import Counter, OrderedDict
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
-from math import inf
 from typing import Any
 
 from taut.allocation.allocator import Allocator
@@ -109,10 +108,7 @@ class Session:
             self._check_shape(request.W.shape)
         try:
             if request.door:
-                result = self._solve_arrays(request.W, request.w, 0.0 if request.t_min is None else request.t_min,
-                                            inf if request.t_max is None else request.t_max, request.term_a,
-                                            request.term_b if request.term_a is not None else None, request.rho,
-                                            request.weights, request.t_ref)
+                result = self._solve_arrays(*request.door_arguments())
             else:
                 result = self.allocator.solve(request.problem())
         except UnsupportedProblemError as error:

@@ -18,8 +18,8 @@ own checks name what is wrong with the values (NaN, bound order, rank).
 from __future__ import annotations
 
 import sys
-from math import copysign
 from collections.abc import Mapping
+from math import copysign, inf
 from typing import Any
 
 import numpy as np
@@ -84,14 +84,30 @@ class SolveRequest:
                  "weights")
 
     def __init__(self) -> None:
-        self.W = self.w = np.empty(0)
-        self.t_min = self.t_max = self.weights = self.t_ref = None
+        self.W: FloatArray = np.empty((0, 0))
+        self.w: FloatArray = np.empty(0)
+        self.t_min: float | FloatArray | None = None
+        self.t_max: float | FloatArray | None = None
+        self.weights: float | FloatArray | None = None
+        self.t_ref: float | FloatArray | None = None
         self.term_a: FloatArray | None = None
         self.term_b = self.rho = 0.0
         self.terms: list[QuadraticTerm] = []
         self.objective = TWO_NORM
         self.p: float | None = None
         self.door = True
+
+    def door_arguments(self) -> tuple[Any, ...]:
+        """The arguments of ``Allocator.solve_arrays`` for a :attr:`door` request (its defaults for fields not sent).
+
+        Returns
+        -------
+        tuple
+            ``(W, w, t_min, t_max, term_a, term_b, rho, weights, t_ref)``.
+        """
+        given = self.term_a is not None
+        return (self.W, self.w, 0.0 if self.t_min is None else self.t_min, inf if self.t_max is None else self.t_max,
+                self.term_a, self.term_b if given else None, self.rho, self.weights, self.t_ref)
 
     def problem(self) -> AllocationProblem:
         """The :class:`AllocationProblem` of the request.
@@ -106,7 +122,7 @@ class SolveRequest:
             ``bad-problem``, with the problem's own message (NaN, shapes, bound order, rank).
         """
         terms = self.terms if self.term_a is None else [_term(self.term_a, self.term_b, self.rho, 0)]
-        per_cable = {name: value for name, value in (("t_min", self.t_min), ("t_max", self.t_max),
+        per_cable: dict[str, Any] = {name: value for name, value in (("t_min", self.t_min), ("t_max", self.t_max),
                                                      ("weights", self.weights), ("t_ref", self.t_ref))
                      if value is not None}
         try:
@@ -148,14 +164,14 @@ class SolveDecoder:
                         break
                     count *= size
                 else:
-                    if len(data) == 8 * count:
+                    if count and len(data) == 8 * count:   # (a view of no bytes cannot be cast; made below)
                         key = (field, shape[0], shape[-1])
                         kept = self._buffers.get(key)
                         if kept is None:
                             if len(self._buffers) >= _MOST_BUFFERS:
                                 self._buffers.clear()
                             array = np.empty(shape)
-                            kept = self._buffers[key] = (array, memoryview(array).cast("B"))
+                            kept = self._buffers[key] = (array, array.data.cast("B"))
                         array, raw = kept
                         if _NATIVE:
                             raw[:] = data
