@@ -339,6 +339,38 @@ def encode_array(array: np.ndarray) -> dict[str, Any]:
     return {"shape": list(values.shape), "data": values.tobytes()}
 
 
+def checked_array(value: Any, ndim: int, largest: tuple[float, ...]) -> tuple[list[int], bytes] | None:
+    """``(shape, data)`` of an array map that passes every check of :func:`decode_array`, else None.
+
+    The checks of every control tick's arrays, in their cheapest form.
+
+    Parameters
+    ----------
+    value : Any
+        The array map (``shape``, ``data``).
+    ndim : int
+        The dimensions it must have.
+    largest : tuple of float
+        The largest size per axis.
+
+    Returns
+    -------
+    tuple or None
+        Its shape and its data bytes (8 per entry).
+    """
+    if type(value) is dict and len(value) == 2:
+        shape, data = value.get("shape"), value.get("data")
+        if type(shape) is list and len(shape) == ndim and type(data) is bytes:
+            count = 1
+            for size, limit in zip(shape, largest):
+                if type(size) is not int or not 0 <= size <= limit:
+                    return None
+                count *= size
+            if len(data) == 8 * count:
+                return shape, data
+    return None
+
+
 def decode_array(value: Any, field: str, ndim: int, largest: tuple[float, ...]) -> FloatArray:
     """A float64 array from its protocol map, checked against ``ndim`` and the largest size per axis.
 
@@ -364,19 +396,12 @@ def decode_array(value: Any, field: str, ndim: int, largest: tuple[float, ...]) 
         or the data's length is not 8 bytes per entry; ``too-large`` beyond
         ``largest``.
     """
-    if type(value) is dict and len(value) == 2:
-        shape, data = value.get("shape"), value.get("data")
-        # The checks of every control tick, in their cheapest form; the reason is worked out below.
-        if type(shape) is list and len(shape) == ndim and type(data) is bytes:
-            count = 1
-            for size, limit in zip(shape, largest):
-                if type(size) is not int or not 0 <= size <= limit:
-                    break
-                count *= size
-            else:
-                if len(data) == 8 * count:
-                    values = np.frombuffer(data, dtype=FLOAT64_LE).astype(np.float64)  # native, writable
-                    return values if ndim == 1 else values.reshape(shape)
+    checked = checked_array(value, ndim, largest)
+    if checked is not None:
+        shape, data = checked
+        values = np.frombuffer(data, dtype=FLOAT64_LE).astype(np.float64)  # native, writable
+        return values if ndim == 1 else values.reshape(shape)
+    # The reason, worked out only now that something is wrong.
     if not isinstance(value, dict) or set(value) != {"shape", "data"}:
         keys = f"keys {sorted(map(str, value))}" if isinstance(value, dict) else value_kind(value)
         raise refuse("bad-field", f"{field}: must be an array map {{shape, data}}, got {keys}")

@@ -30,6 +30,7 @@ from taut.service.protocol import (
     ENVELOPE,
     FLOAT64_LE,
     check_keys,
+    checked_array,
     decode_array,
     encode_array,
     number,
@@ -155,30 +156,23 @@ class SolveDecoder:
 
     def _array(self, value: Any, field: str, ndim: int, largest: tuple[float, ...]) -> FloatArray:
         """The array of ``field`` (``decode_array``'s checks and messages), in this decoder's array of its shape."""
-        if type(value) is dict and len(value) == 2:
-            shape, data = value.get("shape"), value.get("data")
-            if type(shape) is list and len(shape) == ndim and type(data) is bytes:
-                count = 1
-                for size, limit in zip(shape, largest):
-                    if type(size) is not int or not 0 <= size <= limit:
-                        break
-                    count *= size
-                else:
-                    if count and len(data) == 8 * count:   # (a view of no bytes cannot be cast; made below)
-                        key = (field, shape[0], shape[-1])
-                        kept = self._buffers.get(key)
-                        if kept is None:
-                            if len(self._buffers) >= _MOST_BUFFERS:
-                                self._buffers.clear()
-                            array = np.empty(shape)
-                            kept = self._buffers[key] = (array, array.data.cast("B"))
-                        array, raw = kept
-                        if _NATIVE:
-                            raw[:] = data
-                        else:
-                            np.copyto(array, np.frombuffer(data, dtype=FLOAT64_LE).reshape(shape))
-                        return array
-        return decode_array(value, field, ndim, largest)   # raises, naming what is wrong
+        checked = checked_array(value, ndim, largest)
+        if checked is not None and checked[1]:       # (a view of no bytes cannot be cast: decoded below)
+            shape, data = checked
+            key = (field, shape[0], shape[-1])
+            kept = self._buffers.get(key)
+            if kept is None:
+                if len(self._buffers) >= _MOST_BUFFERS:
+                    self._buffers.clear()
+                array = np.empty(shape)
+                kept = self._buffers[key] = (array, array.data.cast("B"))
+            array, raw = kept
+            if _NATIVE:
+                raw[:] = data
+            else:
+                np.copyto(array, np.frombuffer(data, dtype=FLOAT64_LE).reshape(shape))
+            return array
+        return decode_array(value, field, ndim, largest)   # no entries, or raises naming what is wrong
 
     def decode(self, message: Mapping[str, Any]) -> SolveRequest:
         """The fields of a solve request.
