@@ -633,7 +633,8 @@ def test_bench_round_trips_compare_the_same_answers(server, tmp_path):
         echo.wait(10)
     assert trips["samples_per_path"] == 12 and trips["status_mismatches"] == 0
     assert trips["max_tension_difference_N"] <= 1e-9
-    assert set(trips["table"]) == {"in-process", "in-process incl. building the problem", "ipc", "zmq echo (ipc)"}
+    assert set(trips["table"]) == {"in-process", "in-process incl. building the problem",
+                                   "in-process Allocator.solve_arrays", "ipc", "zmq echo (ipc)"}
 
 
 def test_without_pyzmq_taut_serve_names_the_extra_in_one_line():

@@ -257,7 +257,7 @@ def round_trips(problems: list[AllocationProblem], endpoints: dict[str, str], ec
                     server_time = sessions[path].server_time
                     assert server_time is not None, "every solve reply carries server_time"
                     server_times[path].append(server_time)
-        for name in sessions:
+        for name in (*sessions, "in-process Allocator.solve_arrays"):
             for remote, local_result in zip(results[name], results["in-process"], strict=True):
                 worst_difference = max(worst_difference, float(np.max(np.abs(
                     remote.tensions - local_result.tensions))))
@@ -675,7 +675,7 @@ def _round_trip_lines(trips: dict[str, Any], title: str) -> list[str]:
     for path, row in trips["table"].items():
         lines.append(f"| {path} | {row['median']:.1f} | {row['p99']:.1f} | {row['p999']:.1f} | "
                      f"{row['max']:.0f} |")
-    lines += ["", f"{trips['samples_per_path']} samples per path; service tensions vs in-process: max |ΔT| = "
+    lines += ["", f"{trips['samples_per_path']} samples per path; service and solve_arrays tensions vs in-process: max |ΔT| = "
                   f"{trips['max_tension_difference_N']:.3g} N, {trips['status_mismatches']} status mismatches.", "",
               "| overhead (round trip − in-process solve) | median µs | p99 µs | paired median µs | paired p99 µs "
               "| server's part median µs | p99 µs |",

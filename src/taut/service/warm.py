@@ -29,7 +29,9 @@ _W = np.array([[1.0, -1.0, 0.6, -0.6], [0.8, 0.8, 0.8, 0.8]])
 
 
 def warm_up(backends: Iterable[str] = ("closed-form:pott",), give_up: Callable[[], bool] = lambda: False) -> None:
-    """Build each back-end and solve a feasible and an infeasible planar problem with it (r = 1 or 2).
+    """Build each back-end and solve a feasible and an infeasible planar problem with it (r = 1 or 2), through
+    both doors a session uses: ``Allocator.solve`` and ``Allocator.solve_arrays`` with one quadratic term (a
+    kernel's first call with a kind of argument loads it).
 
     Parameters
     ----------
@@ -46,6 +48,7 @@ def warm_up(backends: Iterable[str] = ("closed-form:pott",), give_up: Callable[[
             allocator = Allocator(name)
             W = _W[:, :3] if allocator.capabilities.max_redundancy == 1 else _W
             allocator.solve(AllocationProblem(W=W, w=[10.0, 981.0], t_min=10.0, t_max=t_max))
+            allocator.solve_arrays(W.copy(), np.array([10.0, 981.0]), 10.0, t_max, W[0].copy(), 1.0, 0.01)
 
 
 warm_up()
