@@ -29,7 +29,8 @@ from taut.cli import main
 from taut.errors import ConfigError, ProblemTypeError
 from taut.service import Client, RemoteSession
 from taut.service.process import ServerProcess
-from taut.service.protocol import encode_array, pack, problem_fields, request
+from taut.service.protocol import encode_array, pack, request
+from taut.service.solve_request import problem_fields
 
 pytestmark = pytest.mark.integration
 
@@ -392,7 +393,8 @@ def test_a_client_killed_mid_request_affects_no_other_session(server, client):
         sys.path.insert(0, {str(Path(__file__).parent)!r})
         from service_server import crane_ticks
         from taut.service import Client
-        from taut.service.protocol import pack, problem_fields, request
+        from taut.service.protocol import pack, request
+        from taut.service.solve_request import problem_fields
         client = Client({server.endpoint!r}, timeout=10)
         session = client.open_session(backend="osqp")
         socket = client._socket
@@ -631,7 +633,8 @@ def test_bench_round_trips_compare_the_same_answers(server, tmp_path):
         echo.wait(10)
     assert trips["samples_per_path"] == 12 and trips["status_mismatches"] == 0
     assert trips["max_tension_difference_N"] <= 1e-9
-    assert set(trips["table"]) == {"in-process", "in-process incl. building the problem", "ipc", "zmq echo (ipc)"}
+    assert set(trips["table"]) == {"in-process", "in-process incl. building the problem",
+                                   "in-process Allocator.solve_arrays", "ipc", "zmq echo (ipc)"}
 
 
 def test_without_pyzmq_taut_serve_names_the_extra_in_one_line():
