@@ -676,7 +676,8 @@ def _round_trip_lines(trips: dict[str, Any], title: str) -> list[str]:
         lines.append(f"| {path} | {row['median']:.1f} | {row['p99']:.1f} | {row['p999']:.1f} | "
                      f"{row['max']:.0f} |")
     lines += ["", f"{trips['samples_per_path']} samples per path; service and solve_arrays tensions vs in-process: "
-                  f"max |ΔT| = {trips['max_tension_difference_N']:.3g} N, {trips['status_mismatches']} status mismatches.", "",
+                  f"max |ΔT| = {trips['max_tension_difference_N']:.3g} N, "
+                  f"{trips['status_mismatches']} status mismatches.", "",
               "| overhead (round trip − in-process solve) | median µs | p99 µs | paired median µs | paired p99 µs "
               "| server's part median µs | p99 µs |",
               "| --- | ---: | ---: | ---: | ---: | ---: | ---: |"]
