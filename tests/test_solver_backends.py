@@ -556,6 +556,28 @@ def test_cvxpy_compiles_once_per_structure(name):
     assert backend.build_count == 2
 
 
+@pytest.mark.skipif(not _module_exists("cvxpy"), reason="needs cvxpy (taut[cvxpy])")
+def test_cvxpy_infinite_duals_give_no_multipliers_not_nan_ones(monkeypatch):
+    """A solver at the edge of its options may report infinite duals on both sides of a bound (seen with SCS at
+    the ends of its policy ranges): inf - inf made NaN bound multipliers that were passed on.  Now the answer
+    keeps its verified tensions and reports no multipliers, and nothing warns."""
+    import warnings
+
+    from taut.allocation.backends import cvxpy_backend
+
+    problem = _sequence(1)[0]
+    reference = Allocator("cvxpy").solve(problem)
+    assert reference.status is Status.OPTIMAL and np.all(np.isfinite(reference.bound_multipliers))
+    monkeypatch.setattr(cvxpy_backend, "_dual", lambda constraint, size: np.full(size, np.inf))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", RuntimeWarning)
+        result = Allocator("cvxpy").solve(problem)
+    assert result.status is Status.OPTIMAL
+    assert result.eq_multipliers is None and result.bound_multipliers is None
+    assert "multipliers are not finite" in result.message
+    np.testing.assert_allclose(result.tensions, reference.tensions, rtol=0, atol=1e-9 * np.abs(reference.tensions).max())
+
+
 @pytest.mark.parametrize("name, stop_early", [
     ("osqp", {"max_iter": 3, "polishing": False}),
     ("clarabel", {"max_iter": 2}),

@@ -463,10 +463,15 @@ class CvxpyBackend(Backend):
             return unbounded_margin(qp, f"{problem.status}: the margin grows without limit")
         T = handles.tensions.value
         if status in (Status.OPTIMAL, Status.INACCURATE) and T is not None and np.all(np.isfinite(T)):
-            return BackendSolution(np.array(T, dtype=float), status, message,
-                                   eq_multipliers=_dual(handles.equality, qp.m),
-                                   bound_multipliers=self._bound_multipliers(handles, qp.n),
-                                   iterations=iterations)
+            eq_multipliers: FloatArray | None = _dual(handles.equality, qp.m)
+            bound_multipliers: FloatArray | None = self._bound_multipliers(handles, qp.n)
+            if not (np.all(np.isfinite(eq_multipliers)) and np.all(np.isfinite(bound_multipliers))):
+                # A solver at the edge of its options may give infinite duals on both sides of a bound: no
+                # multipliers at all rather than NaN ones passed on (nothing certifies an optimum with them).
+                eq_multipliers = bound_multipliers = None
+                message += "; the solver's multipliers are not finite: none reported"
+            return BackendSolution(np.array(T, dtype=float), status, message, eq_multipliers=eq_multipliers,
+                                   bound_multipliers=bound_multipliers, iterations=iterations)
         if status in (Status.OPTIMAL, Status.INACCURATE):
             status, message = Status.FAILED, message + "; no finite solution"
         return BackendSolution(None, status, message, iterations=iterations)
@@ -474,10 +479,11 @@ class CvxpyBackend(Backend):
     @staticmethod
     def _bound_multipliers(handles: ProblemHandles, n: int) -> FloatArray:
         z = np.zeros(n)
-        if handles.lower_constraint is not None:
-            z[handles.lower_index] -= _dual(handles.lower_constraint, handles.lower_index.size)
-        if handles.upper_constraint is not None:
-            z[handles.upper_index] += _dual(handles.upper_constraint, handles.upper_index.size)
+        with np.errstate(invalid="ignore"):     # inf - inf: non-finite multipliers, refused by the caller
+            if handles.lower_constraint is not None:
+                z[handles.lower_index] -= _dual(handles.lower_constraint, handles.lower_index.size)
+            if handles.upper_constraint is not None:
+                z[handles.upper_index] += _dual(handles.upper_constraint, handles.upper_index.size)
         return z
 
     def reset(self) -> None:
