@@ -575,7 +575,8 @@ def test_cvxpy_infinite_duals_give_no_multipliers_not_nan_ones(monkeypatch):
     assert result.status is Status.OPTIMAL
     assert result.eq_multipliers is None and result.bound_multipliers is None
     assert "multipliers are not finite" in result.message
-    np.testing.assert_allclose(result.tensions, reference.tensions, rtol=0, atol=1e-9 * np.abs(reference.tensions).max())
+    np.testing.assert_allclose(result.tensions, reference.tensions, rtol=0,
+                               atol=1e-9 * np.abs(reference.tensions).max())
 
 
 @pytest.mark.parametrize("name, stop_early", [

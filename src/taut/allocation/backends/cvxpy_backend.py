@@ -463,15 +463,16 @@ class CvxpyBackend(Backend):
             return unbounded_margin(qp, f"{problem.status}: the margin grows without limit")
         T = handles.tensions.value
         if status in (Status.OPTIMAL, Status.INACCURATE) and T is not None and np.all(np.isfinite(T)):
-            eq_multipliers: FloatArray | None = _dual(handles.equality, qp.m)
-            bound_multipliers: FloatArray | None = self._bound_multipliers(handles, qp.n)
-            if not (np.all(np.isfinite(eq_multipliers)) and np.all(np.isfinite(bound_multipliers))):
-                # A solver at the edge of its options may give infinite duals on both sides of a bound: no
-                # multipliers at all rather than NaN ones passed on (nothing certifies an optimum with them).
-                eq_multipliers = bound_multipliers = None
-                message += "; the solver's multipliers are not finite: none reported"
-            return BackendSolution(np.array(T, dtype=float), status, message, eq_multipliers=eq_multipliers,
-                                   bound_multipliers=bound_multipliers, iterations=iterations)
+            eq_multipliers = _dual(handles.equality, qp.m)
+            bound_multipliers = self._bound_multipliers(handles, qp.n)
+            if np.all(np.isfinite(eq_multipliers)) and np.all(np.isfinite(bound_multipliers)):
+                return BackendSolution(np.array(T, dtype=float), status, message, eq_multipliers=eq_multipliers,
+                                       bound_multipliers=bound_multipliers, iterations=iterations)
+            # A solver at the edge of its options may give infinite duals on both sides of a bound: no
+            # multipliers at all rather than NaN ones passed on (nothing certifies an optimum with them).
+            return BackendSolution(np.array(T, dtype=float), status,
+                                   message + "; the solver's multipliers are not finite: none reported",
+                                   iterations=iterations)
         if status in (Status.OPTIMAL, Status.INACCURATE):
             status, message = Status.FAILED, message + "; no finite solution"
         return BackendSolution(None, status, message, iterations=iterations)
