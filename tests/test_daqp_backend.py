@@ -7,6 +7,7 @@ what is particular to calling ``daqp.solve`` directly.
 
 from __future__ import annotations
 
+import ctypes
 import importlib.metadata
 from pathlib import Path
 
@@ -200,6 +201,22 @@ def test_self_check_fails_on_settings_that_are_not_the_options():
     assert daqp_tick.self_check(daqp_tick.settings_of(options), options) == ""
     why = daqp_tick.self_check(daqp_tick.settings_of({**options, "iter_limit": 1}), options)
     assert "exit flag -4" in why
+
+
+def test_a_settings_structure_grown_at_its_end_is_refused_without_writing_past_the_declared_one(monkeypatch):
+    """A DAQP release whose settings structure grew at its end writes its defaults past the declared
+    structure: into the zeroed guard after it, which the check finds written, so the layout is refused."""
+    library = daqp_tick._LIBRARY
+    size = ctypes.sizeof(daqp_tick.Settings)
+
+    class Grown:
+        def daqp_default_settings(self, buffer: ctypes.Array) -> None:
+            library.daqp_default_settings(buffer)
+            buffer[size] = b"\x01"       # one more field, written where the declared structure ends
+
+    assert daqp_tick.default_settings_agree()
+    monkeypatch.setattr(daqp_tick, "_LIBRARY", Grown())
+    assert not daqp_tick.default_settings_agree()
 
 
 def test_a_failed_self_check_or_another_version_falls_back_to_daqp_solve(monkeypatch):

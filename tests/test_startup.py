@@ -27,9 +27,10 @@ pytestmark = pytest.mark.skipif(not COMPILED, reason="what is loaded is numba's 
 #: Kernels a planar run must not load (the spatial robots', the spatial plant's and the spatial laws).
 SPATIAL = ("taut.robots.spatial_kernels.", "taut.robots.spatial_dynamics.", "taut.robots.rotation_kernels.",
            "taut.sim.plant_kernels.spatial_period", "taut.control.tracking.spatial")
-#: Back-ends whose ticks are checked to load nothing (each method family once; 2 x 3 problems, r = 1).
-BACKENDS = ("daqp", "closed-form", "closed-form:pott", "closed-form:improved", "interval", "osqp", "clarabel",
-            "qpsolvers:daqp")
+#: Back-ends whose ticks are checked to load nothing (each method family once; 2 x 3 problems, r = 1); the
+#: puncture method before the closed forms whose kernels it calls.
+BACKENDS = ("daqp", "puncture", "closed-form", "closed-form:pott", "closed-form:improved", "interval", "osqp",
+            "clarabel", "qpsolvers:daqp")
 
 #: (scenario, overrides) of the runs, the planar one first: no spatial kernel is loaded before it.
 RUNS = (("crane-reduced", {}), ("cogiro-pick", {}), ("cogiro-pick", {"sensing.length_noise": 1e-4}))
@@ -144,3 +145,35 @@ def test_a_run_loads_everything_before_its_first_tick(found: dict[str, Any], ind
     # everything a tick calls was loaded before the first one, and no tick imported a module
     assert run["during"] == []
     assert run["imported_during"] == []
+
+
+_THREADS = """
+import threading
+from taut import Allocator, jit
+
+barrier, errors, allocators = threading.Barrier(4), [], []
+
+def make():
+    barrier.wait()
+    try:
+        allocators.append(Allocator("closed-form"))
+    except Exception as error:
+        errors.append(repr(error))
+
+threads = [threading.Thread(target=make) for _ in range(4)]
+for thread in threads:
+    thread.start()
+for thread in threads:
+    thread.join()
+names = [load.name for load in jit.loads()]
+print(len(allocators), errors[:1], len(names) == len(set(names)))
+"""
+
+
+def test_threads_making_allocators_at_once_load_each_kernel_once() -> None:
+    """Four threads make their first allocators at the same moment in a fresh interpreter: each kernel is loaded
+    once, by one of them, and every thread gets its allocator (before, the first thread's load disabled numba's
+    compiling while the others were inside it: 'compilation disabled' in three of four)."""
+    run = subprocess.run([sys.executable, "-c", _THREADS], capture_output=True, text=True, timeout=600)
+    assert run.returncode == 0, run.stderr
+    assert run.stdout.split() == ["4", "[]", "True"], run.stdout

@@ -106,11 +106,11 @@ def load(*kernels: Callable[..., Any] | ModuleType) -> None:
     Parameters
     ----------
     *kernels : callable or module
-        Functions decorated with :func:`kernel`, or modules: every kernel a module defines.
+        Functions decorated with :func:`kernel`, or modules: every kernel a module defines or imports (a
+        back-end's module calls both from Python).
     """
     for target in kernels:
-        functions = [value for value in vars(target).values() if getattr(value, "__module__", None) ==
-                     target.__name__] if isinstance(target, ModuleType) else [target]
+        functions = list(vars(target).values()) if isinstance(target, ModuleType) else [target]
         for function in functions:
             ready = getattr(function, "taut_load", None)
             if ready is not None:
@@ -213,14 +213,21 @@ def _kernel_class() -> type:
             dispatcher: Any = self      # numba's private state, untyped
             if not dispatcher._can_compile:
                 return
-            _announce_compiles()
-            start = time.perf_counter()
-            misses = sum(dispatcher._cache_misses.values())
-            dispatcher.compile(self.taut_signature)
-            dispatcher.disable_compile()
-            compiled = sum(dispatcher._cache_misses.values()) > misses
-            _LOADS.append(Load(f"{self.py_func.__module__}.{self.py_func.__qualname__}", compiled,
-                               time.perf_counter() - start))
+            from numba.core.compiler_lock import global_compiler_lock
+
+            # numba's own (reentrant) compiler lock: threads loading one kernel at once load it once, and the
+            # loads of the kernels it calls, made while it compiles, take the same lock without waiting on it
+            with global_compiler_lock:
+                if not dispatcher._can_compile:      # another thread loaded it while this one waited
+                    return
+                _announce_compiles()
+                start = time.perf_counter()
+                misses = sum(dispatcher._cache_misses.values())
+                dispatcher.compile(self.taut_signature)
+                dispatcher.disable_compile()
+                compiled = sum(dispatcher._cache_misses.values()) > misses
+                _LOADS.append(Load(f"{self.py_func.__module__}.{self.py_func.__qualname__}", compiled,
+                                   time.perf_counter() - start))
 
         def get_call_template(self, args: Any, kws: Any) -> Any:
             # a kernel being compiled calls this one: type the call against the declared signature only

@@ -249,10 +249,17 @@ def default_settings_agree() -> bool:
     """Whether DAQP's own ``daqp_default_settings``, written into :class:`Settings`, gives ``daqp.solve``'s defaults.
 
     Each field in its place: a field added, dropped or moved in the library
-    shifts the ones after it, which then read another's default.
+    shifts the ones after it, which then read another's default.  The library
+    writes into a buffer of twice the declared size, zeroed: a structure that
+    grew at its end writes past the declared size, into the guard, not into
+    memory Python owns, and a guard that is no longer zero refuses it.
     """
-    defaults = Settings()
-    _LIBRARY.daqp_default_settings(ctypes.byref(defaults))
+    size = ctypes.sizeof(Settings)
+    buffer = (ctypes.c_char * (2 * size))()
+    _LIBRARY.daqp_default_settings(buffer)
+    if any(buffer[size:]):
+        return False
+    defaults = Settings.from_buffer_copy(buffer, 0)
     expected = settings_of({})
     return all(getattr(defaults, field[0]) == getattr(expected, field[0]) for field in Settings._fields_)
 
