@@ -50,6 +50,7 @@ from taut.config import ScenarioConfig
 from taut.control.controller import REQUEST_NOT_FINITE
 from taut.errors import DivergenceError, RankDeficientError
 from taut.jit import kernel, load
+from taut.robots.planar_kernels import OK
 from taut.sim.integrators import integrate_reference
 from taut.sim.log import LogWriter, SimulationLog
 from taut.sim.plant import Plant, SpatialPlant
@@ -57,7 +58,7 @@ from taut.sim.scenario import Scenario, build_scenario
 from taut.sim.summary import INTERRUPTED, RunSummary
 from taut.sim.ticks import TickLog, TickRow
 from taut.sim.trajectory_check import check_trajectory
-from taut.typing import FloatArray
+from taut.typing import FloatArray, IntArray
 
 __all__ = ["INTERRUPTED", "SINGULAR", "RunResult", "Scenario", "build_scenario", "run_closed_loop"]
 
@@ -116,18 +117,19 @@ class _Allocation:
         self.allocator = scenario.allocator
         self.t_min, self.t_max = scenario.t_min, scenario.t_max
         self.row = row
-        self.views = row.views
+        views = row.views
+        self.W, self.w, self.has_term, self.term_a = views["W"], views["w"], views["has_term"], views["term_a"]
+        self.term_b, self.rho = views["term_b"], views["rho"]
         self.redundancy = row.request_layout.cables - row.request_layout.rows
 
     def __call__(self) -> str:
         """Allocate the row's request; the status."""
         start = time.perf_counter()
-        views = self.views
-        W, w = views["W"], views["w"]
+        W, w = self.W, self.w
         try:
-            if views["has_term"][0]:
+            if self.has_term[0]:
                 result: AllocationResult = self.allocator.solve_arrays(
-                    W, w, self.t_min, self.t_max, views["term_a"], float(views["term_b"][0]), float(views["rho"][0]))
+                    W, w, self.t_min, self.t_max, self.term_a, float(self.term_b[0]), float(self.rho[0]))
             else:
                 result = self.allocator.solve_arrays(W, w, self.t_min, self.t_max)
         except RankDeficientError:
@@ -259,28 +261,37 @@ def _row(scenario: Scenario) -> TickRow:
     return TickRow(scenario.initial_state.shape[0], scenario.record.reference_size, scenario.request_layout)
 
 
-@kernel("f1 f1 f1 f1")
-def _first_outside(state: FloatArray, box: FloatArray, low: FloatArray, high: FloatArray) -> int:
-    """-2 if ``state`` is not finite, else the first index of ``box`` (the state's box coordinates) outside
-    ``[low, high]``, -1 when none is."""
+@kernel("f1 i1 f1 f1")
+def _first_outside(state: FloatArray, box: IntArray, low: FloatArray, high: FloatArray) -> int:
+    """-2 if ``state`` is not finite, else the first ``i`` with ``state[box[i]]`` (the state's box coordinates)
+    outside ``[low[i], high[i]]``, -1 when none is."""
     for value in state:
         if not math.isfinite(value):
             return -2
     for i in range(box.shape[0]):
-        if box[i] < low[i] or box[i] > high[i]:
+        if state[box[i]] < low[i] or state[box[i]] > high[i]:
             return i
     return -1
 
 
-def _check_state(scenario: Scenario, t: float, state: FloatArray) -> None:
-    x = state[scenario.box]
-    i = _first_outside(state, x, scenario.workspace_min, scenario.workspace_max)
-    if i == -2:
-        raise DivergenceError(f"diverged at t = {t:.4f} s: the state is not finite")
-    if i >= 0:
-        names = scenario.box_names
-        raise DivergenceError(f"diverged at t = {t:.4f} s: {names[i]} = {x[i]:.4g} left the workspace box "
-                         f"[{scenario.workspace_min[i]:.4g}, {scenario.workspace_max[i]:.4g}]")
+class _StateCheck:
+    """The state check: a :class:`~taut.errors.DivergenceError` for a state that is not finite or outside the
+    workspace box (one compiled call while it is neither)."""
+
+    def __init__(self, scenario: Scenario) -> None:
+        self.scenario = scenario
+        self.box = np.arange(scenario.initial_state.shape[0], dtype=np.int64)[scenario.box]
+        self.low, self.high = scenario.workspace_min, scenario.workspace_max
+
+    def __call__(self, t: float, state: FloatArray) -> None:
+        """Raise if ``state`` (at ``t``, s) is not finite or outside the box."""
+        i = _first_outside(state, self.box, self.low, self.high)
+        if i == -2:
+            raise DivergenceError(f"diverged at t = {t:.4f} s: the state is not finite")
+        if i >= 0:
+            names = self.scenario.box_names
+            raise DivergenceError(f"diverged at t = {t:.4f} s: {names[i]} = {state[self.box[i]]:.4g} left the "
+                                  f"workspace box [{self.low[i]:.4g}, {self.high[i]:.4g}]")
 
 
 def _advance_continuous(scenario: Scenario, plant: Plant | SpatialPlant, t: float, state: FloatArray,
@@ -354,14 +365,20 @@ def run_closed_loop(config: ScenarioConfig | Scenario, out_dir: str | Path | Non
     request = _request_stage(scenario, row)
     allocate = _Allocation(scenario, row)
     state = scenario.initial_state.copy()
+    check = _StateCheck(scenario)
+    continuous = scenario.integrator == "continuous"
+    # a built-in plant's compiled period on the row's state and tensions (into its own buffer), else advance()
+    compiled = None if continuous else _own(plant, "advance", "compiled_period")
+    advanced = np.empty_like(state)
+    step = None if compiled is None else compiled(row.state, row.tensions, dt, scenario.substeps, advanced)
     scenario.allocator.reset()
     load(_first_outside)
     # The infeasibility LP and the least-squares fallback of an infeasible tick use scipy.optimize, which the
     # allocator imports at its first infeasible tick: imported here, so that no tick of a run waits for it.
     import scipy.optimize  # noqa: F401
     completed, message = False, ""
-    continuous = scenario.integrator == "continuous"
     sensor = scenario.sensor
+    times = row.row
     wall_start = time.perf_counter()
     try:
         for k in range(n_ticks):
@@ -371,9 +388,9 @@ def run_closed_loop(config: ScenarioConfig | Scenario, out_dir: str | Path | Non
             t = k * dt
             # the stages of a tick (taut.sim.ticks): the state the controller sees, the reference, the request,
             # the allocation, the log, the plant's period
-            _check_state(scenario, t, state)
-            row.row[0] = t
+            times[0] = t
             row.state[...] = state
+            check(t, state)
             reference = references(k, t)
             seen = state if sensor is None else sensor.observe(k, state)
             if request(seen, reference, t):
@@ -382,13 +399,17 @@ def run_closed_loop(config: ScenarioConfig | Scenario, out_dir: str | Path | Non
             ticks.commit(allocate(), None if sensor is None else sensor.record(state))
             if sensor is not None:
                 sensor.apply(k, row.tensions)
-            if continuous:
+            if step is not None and step(t) == OK:
+                state = advanced
+            elif continuous:
                 state = _advance_continuous(scenario, plant, t, state, dt)
             else:
                 # The state and the tensions going in are finite and well-formed (checked above), so a
                 # ValueError from the plant here can only be a non-finite intermediate RK4 stage.
                 try:
-                    state = plant.advance(t, state, row.tensions, dt, scenario.substeps)
+                    # after a compiled period that failed (it wrote into its buffer), from the row's state
+                    state = plant.advance(t, state if step is None else row.state.copy(), row.tensions, dt,
+                                          scenario.substeps)
                 except (FloatingPointError, ValueError) as error:
                     raise DivergenceError(f"diverged between t = {t:.4f} s and {t + dt:.4f} s: {error}") from None
             if progress is not None:

@@ -5,6 +5,8 @@ period with the tensions held (RK4; on SO(3) for the spatial one)."""
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -104,28 +106,68 @@ class Plant:
         :meth:`derivative` and the same state to the bit; a call it cannot take
         (a bad argument, a stage that fails) goes that way, which raises the error.
         """
-        ship = self.ship
         robot = self.robot
         if (type(state) is not np.ndarray or type(tensions) is not np.ndarray or state.dtype != np.float64
                 or tensions.dtype != np.float64 or state.shape != (self._size,)
                 or tensions.shape != (len(robot.cables),) or type(substeps) is not int or substeps < 1
                 or not 0.0 < period < math.inf):
             return advance_rk4(self.derivative, t, state, tensions, period, substeps)
-        sinusoids = ship._sinusoids
-        frames = self._frames
-        if sinusoids is None:
-            sinusoids = _NO_SINUSOIDS
+        frames = None
+        if self.ship._sinusoids is None:
             frames = np.array([robot._frame_motion(self.ship_state(tau))[:5]
                                for tau in plant_kernels.stage_times(t, period, substeps)])
-        amplitude, omega, phase, starts = sinusoids
-        ends, end_geometry, bodies, body_mass, mass_diagonal = self._tables
         out = np.empty(self._size)
-        code = plant_kernels.planar_period(state, tensions, float(t), float(period), substeps, amplitude, omega, phase,
-                                           starts, frames, robot.gravity[0], robot.gravity[1], ends, end_geometry,
-                                           bodies, body_mass, mass_diagonal, out)
-        if code != plant_kernels.OK:
+        if plant_kernels.planar_period(state, tensions, float(t), float(period), substeps,
+                                       *self._period_tables(frames), out) != plant_kernels.OK:
             return advance_rk4(self.derivative, t, state, tensions, period, substeps)
         return out
+
+    def _period_tables(self, frames: FloatArray | None) -> tuple[Any, ...]:
+        """:func:`~taut.sim.plant_kernels.planar_period`'s arguments after ``substeps``, but ``out``: the ship's
+        sinusoids, or ``frames`` (frame A's motion at the stages) for any other motion."""
+        robot = self.robot
+        amplitude, omega, phase, starts = _NO_SINUSOIDS if frames is not None else self.ship._sinusoids
+        return (amplitude, omega, phase, starts, self._frames if frames is None else frames, robot.gravity[0],
+                robot.gravity[1], *self._tables)
+
+    def compiled_period(self, state: FloatArray, tensions: FloatArray, period: float, substeps: int,
+                        out: FloatArray) -> Callable[[float], int] | None:
+        """:meth:`advance` bound to a loop's buffers: ``step(t)`` writes into ``out`` the state one period after
+        ``t`` from the one ``state`` holds then, ``tensions`` held, and returns the compiled period's code.
+
+        Parameters
+        ----------
+        state : (2 n_dof,) float array
+            Read at each call: ``[x, xdot]``, m, rad, m/s, rad/s, frame A.
+        tensions : (n,) float array
+            Read at each call, N.
+        period : float
+            The control period, s.
+        substeps : int
+            RK4 steps per period.
+        out : (2 n_dof,) float array
+            Written at each call (not ``state``: a failed period leaves it partly written).
+
+        Returns
+        -------
+        callable or None
+            ``step(t) -> code``: :data:`~taut.robots.planar_kernels.OK`, else the period failed and
+            :meth:`advance` says why.  None when frame A's motion is not the ship's sinusoids or a buffer is
+            not what the kernel takes; then :meth:`advance` is the way.
+
+        Notes
+        -----
+        The same kernel call as :meth:`advance`'s, without its per-call checks (they are made here, once),
+        so the state is the same to the bit.
+        """
+        if (self.ship._sinusoids is None or any(type(a) is not np.ndarray or a.dtype != np.float64 or a.ndim != 1
+                                                for a in (state, tensions, out))
+                or state.shape != (self._size,) or out.shape != (self._size,) or out is state
+                or tensions.shape != (len(self.robot.cables),) or type(substeps) is not int or substeps < 1
+                or not 0.0 < period < math.inf):
+            return None
+        kernel, period, tables = plant_kernels.planar_period, float(period), (*self._period_tables(None), out)
+        return lambda t: kernel(state, tensions, t, period, substeps, *tables)
 
     def ship_state(self, t: float) -> ShipState:
         """``self.ship.state(t)``, remembered for the last ``t`` asked.
@@ -251,11 +293,9 @@ class SpatialPlant:
                 and tensions.dtype == np.float64 and state.shape == (13,) and tensions.shape == (self.robot.n_cables,)
                 and type(substeps) is int and substeps >= 1 and 0.0 < period < math.inf):
             out = np.empty(13)
-            code = plant_kernels.spatial_period(state, tensions, float(t), float(period), substeps,
-                                                dynamics.body_table, dynamics.body.inertia, dynamics.inertia_inverse,
-                                                self._base_table(dynamics, t, period, substeps),
-                                                self.robot.frame_anchors, self.robot._platform_columns, out)
-            if code == plant_kernels.OK:
+            tables = self._period_tables(dynamics, t, period, substeps)
+            if plant_kernels.spatial_period(state, tensions, float(t), float(period), substeps, *tables,
+                                            out) == plant_kernels.OK:
                 return out
         tensions = np.asarray(tensions, dtype=float)
 
@@ -264,6 +304,56 @@ class SpatialPlant:
             return dynamics.accelerations(position, rotation, twist, wrench, self.base_state(tau))
 
         return advance_rigid_body(acceleration, t, state, period, substeps)
+
+    def compiled_period(self, state: FloatArray, tensions: FloatArray, period: float, substeps: int,
+                        out: FloatArray) -> Callable[[float], int] | None:
+        """:meth:`advance` bound to a loop's buffers: ``step(t)`` writes into ``out`` the state one period after
+        ``t`` from the one ``state`` holds then, ``tensions`` and the body held, and returns the compiled
+        period's code.
+
+        Parameters
+        ----------
+        state : (13,) float array
+            Read at each call: ``[p, q, v, omega]``, m, unit quaternion (scalar last), m/s, rad/s, base frame.
+        tensions : (n,) float array
+            Read at each call, N.
+        period : float
+            The control period, s.
+        substeps : int
+            Steps per period.
+        out : (13,) float array
+            Written at each call (not ``state``: a failed period leaves it written).
+
+        Returns
+        -------
+        callable or None
+            ``step(t) -> code``: :data:`~taut.robots.planar_kernels.OK`, else the period failed and
+            :meth:`advance` says why.  None for a robot with pulleys or a buffer the kernel does not take;
+            then :meth:`advance` is the way.
+
+        Notes
+        -----
+        The same kernel call as :meth:`advance`'s, without its per-call checks (made here, once), so the
+        state is the same to the bit.
+        """
+        if (self.robot.pulleys is not None or any(type(a) is not np.ndarray or a.dtype != np.float64 or a.ndim != 1
+                                                   for a in (state, tensions, out))
+                or state.shape != (13,) or out.shape != (13,) or out is state
+                or tensions.shape != (self.robot.n_cables,) or type(substeps) is not int or substeps < 1
+                or not 0.0 < period < math.inf):
+            return None
+        kernel, at, tables, period = plant_kernels.spatial_period, self.schedule.at, self._period_tables, float(period)
+
+        def step(t: float) -> int:
+            return kernel(state, tensions, t, period, substeps, *tables(at(t), t, period, substeps), out)
+
+        return step
+
+    def _period_tables(self, dynamics: SpatialDynamics, t: float, period: float, substeps: int) -> tuple[Any, ...]:
+        """:func:`~taut.sim.plant_kernels.spatial_period`'s arguments after ``substeps``, but ``out``."""
+        return (dynamics.body_table, dynamics.body.inertia, dynamics.inertia_inverse,
+                self._base_table(dynamics, t, period, substeps), self.robot.frame_anchors,
+                self.robot._platform_columns)
 
     def _base_table(self, dynamics: SpatialDynamics, t: float, period: float, substeps: int) -> FloatArray:
         """The base's motion at the stages of a period (:func:`taut.sim.plant_kernels.stage_times`), as
