@@ -51,10 +51,20 @@ def main(name: str, duration: float) -> dict[str, Any]:
     closed_loop.run_closed_loop(build_scenario(load_config(name, {"simulation.duration": 0.05})))
     scenario = build_scenario(load_config(name, {"simulation.duration": duration}))
     times: dict[str, list[float]] = {}
-    scenario.plant.advance = timed(times, "plant", scenario.plant.advance)  # type: ignore[method-assign]
-    original = (closed_loop._check_state, closed_loop._request_stage, closed_loop._References.__call__,
-                closed_loop._Allocation.__call__, TickLog.commit)
-    closed_loop._check_state = timed(times, "check_state", closed_loop._check_state)
+    plant_kind = type(scenario.plant)
+    original = (plant_kind.advance, plant_kind.compiled_period, closed_loop._StateCheck.__call__,
+                closed_loop._request_stage, closed_loop._References.__call__, closed_loop._Allocation.__call__,
+                TickLog.commit)
+    # the plant's period as the loop calls it: its compiled period bound to the row, or advance()
+    plant_kind.advance = timed(times, "plant", plant_kind.advance)  # type: ignore[method-assign]
+    bind = plant_kind.compiled_period
+
+    def compiled_period(self: Any, *args: Any) -> Any:
+        step = bind(self, *args)
+        return None if step is None else timed(times, "plant", step)
+
+    plant_kind.compiled_period = compiled_period  # type: ignore[method-assign]
+    closed_loop._StateCheck.__call__ = timed(times, "check_state", closed_loop._StateCheck.__call__)  # type: ignore
     stage = closed_loop._request_stage
     closed_loop._request_stage = lambda *args: timed(times, "controller", stage(*args))  # type: ignore[assignment]
     closed_loop._References.__call__ = timed(times, "reference", closed_loop._References.__call__)  # type: ignore
@@ -65,8 +75,9 @@ def main(name: str, duration: float) -> dict[str, Any]:
         result = closed_loop.run_closed_loop(scenario)
         wall, cpu = time.perf_counter() - wall, time.process_time() - cpu
     finally:
-        (closed_loop._check_state, closed_loop._request_stage, closed_loop._References.__call__,
-         closed_loop._Allocation.__call__, TickLog.commit) = original
+        (plant_kind.advance, plant_kind.compiled_period, closed_loop._StateCheck.__call__,  # type: ignore
+         closed_loop._request_stage, closed_loop._References.__call__, closed_loop._Allocation.__call__,
+         TickLog.commit) = original
     ticks = result.summary["n_ticks"]
     out: dict[str, Any] = {"scenario": name, "ticks": ticks, "tick_wall_us": wall / ticks * 1e6,
                            "tick_cpu_us": cpu / ticks * 1e6, "realtime_factor": duration / wall,

@@ -89,7 +89,8 @@ class Interrupts:
 
     def poll(self) -> int:
         """Take a pending SIGINT; the number taken so far."""
-        if self._previous_mask is not None:
+        # sigpending is one system call, the mask's unblocking and blocking two: a run polls every tick
+        if self._previous_mask is not None and signal.SIGINT in signal.sigpending():
             signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})   # runs the handler for a pending one
             signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
         return self.count

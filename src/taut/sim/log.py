@@ -9,8 +9,10 @@ the metadata is a JSON string under the key ``metadata``.
 
 What survives what
     Every file is written under a temporary name in its folder and renamed
-    into place (:func:`taut.atomic.atomic_write`), so a chunk or ``log.npz``
-    on disk is always complete: a run killed at any instant (SIGKILL, a power
+    into place (:func:`taut.atomic.atomic_write`; a chunk's fsyncs and rename,
+    :func:`taut.atomic.finish_write`, by a thread while the run goes on, one
+    chunk at a time, its failure raised at the next chunk or at
+    :meth:`LogWriter.close`), so a chunk or ``log.npz`` on disk is always complete: a run killed at any instant (SIGKILL, a power
     cut after the fsync) leaves its complete chunks, and at most one
     temporary file, which :func:`load_log` ignores, saying so.
     :func:`load_log` prefers ``log.npz`` and falls back to the chunks when it
@@ -47,15 +49,16 @@ import warnings
 import zipfile
 import zlib
 from collections.abc import Callable, Iterable, Iterator, Mapping
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import IO, Any
 
 import numpy as np
 from numpy.lib import format as npy_format
 from numpy.typing import NDArray
 
-from taut.atomic import atomic_write, fsync_folder, temporary_glob
+from taut.atomic import atomic_write, finish_write, fsync_folder, open_temporary, temporary_glob
 from taut.errors import ConfigError, RunLogError
 from taut.io import dumps_json, loads_json
 
@@ -164,9 +167,15 @@ def _write_archive(path: Path, metadata: Mapping[str, Any], columns: Iterable[_C
     """An ``.npz`` (what ``np.savez_compressed`` writes, readable by ``np.load``; with ``zipfile.ZIP_STORED``
     what ``np.savez`` writes), atomically, one member at a time and each member piece by piece, so that a
     column is never held whole."""
+    with atomic_write(path) as handle:
+        _archive_into(handle, metadata, columns, compression)
+
+
+def _archive_into(handle: IO[Any], metadata: Mapping[str, Any], columns: Iterable[_Column],
+                  compression: int) -> None:
+    """:func:`_write_archive` into an open binary file."""
     meta = _metadata_array(metadata)
-    with atomic_write(path) as handle, \
-            zipfile.ZipFile(handle, mode="w", compression=compression, allowZip64=True) as archive:
+    with zipfile.ZipFile(handle, mode="w", compression=compression, allowZip64=True) as archive:
         for key, dtype, shape, pieces in [(_METADATA, meta.dtype, meta.shape, [meta]), *columns]:
             header = {"descr": npy_format.dtype_to_descr(dtype), "fortran_order": False, "shape": shape}
             with archive.open(f"{key}.npy", "w", force_zip64=True) as member:
@@ -177,8 +186,11 @@ def _write_archive(path: Path, metadata: Mapping[str, Any], columns: Iterable[_C
 
 def _write_npz(path: Path, arrays: Mapping[str, NDArray[Any]], metadata: Mapping[str, Any],
                compression: int = zipfile.ZIP_DEFLATED) -> None:
-    _write_archive(path, metadata, [(key, value.dtype, value.shape, [value]) for key, value in arrays.items()],
-                   compression)
+    _write_archive(path, metadata, _npz_columns(arrays), compression)
+
+
+def _npz_columns(arrays: Mapping[str, NDArray[Any]]) -> list[_Column]:
+    return [(key, value.dtype, value.shape, [value]) for key, value in arrays.items()]
 
 
 def _column_of(paths: list[Path], key: str) -> Iterator[NDArray[Any]]:
@@ -395,6 +407,8 @@ class LogWriter:
         self._chunk_files: list[Path] = []
         self._columns: dict[str, tuple[np.dtype[Any], tuple[int, ...]]] = {}
         self._rows = 0
+        self._committer: ThreadPoolExecutor | None = None
+        self._commit: Future[None] | None = None
         self.log: SimulationLog
         self.closed = False
         if self.folder is not None:
@@ -453,15 +467,34 @@ class LogWriter:
             parts = self.folder / PARTS_DIR
             parts.mkdir(exist_ok=True)
             path = parts / f"part-{len(self._chunk_files):05d}.npz"
-            # Stored, not compressed: deflating a crane chunk costs the loop about 45 us more per tick (68 against
-            # 24 us, the fsync included) for 35 % less disk, and a chunk lasts only until log.npz is assembled.
-            _write_npz(path, chunk, self.metadata, zipfile.ZIP_STORED)
+            # One chunk's commit in flight at a time (so one temporary file at most), its failure raised here.
+            self._finish_commit()
+            handle, temporary = open_temporary(path)
+            try:
+                # Stored, not compressed: deflating a crane chunk costs the loop about 45 us more per tick for
+                # 35 % less disk, and a chunk lasts only until log.npz is assembled.
+                _archive_into(handle, self.metadata, _npz_columns(chunk), zipfile.ZIP_STORED)
+            except BaseException:
+                handle.close()
+                temporary.unlink(missing_ok=True)
+                raise
+            # The fsyncs and the rename (finish_write) wait on the disk, not on the loop: a thread does them
+            # while the run goes on (the rename still follows the fsync of the data).
+            if self._committer is None:
+                self._committer = ThreadPoolExecutor(1, thread_name_prefix="taut-log")
+            self._commit = self._committer.submit(finish_write, handle, temporary, path)
             self._chunk_files.append(path)
         else:
             self._chunks.append(chunk)
         self._rows += len(next(iter(chunk.values())))
         if self.on_chunk is not None:
             self.on_chunk(chunk)
+
+    def _finish_commit(self) -> None:
+        """Wait for the chunk file being committed, if any; raise its failure."""
+        commit, self._commit = self._commit, None
+        if commit is not None:
+            commit.result()
 
     def _track_columns(self, chunk: dict[str, NDArray[Any]]) -> None:
         """Each field's dtype over the chunks so far (e.g. the widest string) and its per-tick shape."""
@@ -487,6 +520,12 @@ class LogWriter:
         if self.closed:
             return self.log
         self.flush()
+        try:
+            self._finish_commit()
+        finally:
+            if self._committer is not None:
+                self._committer.shutdown()
+                self._committer = None
         if self.folder is None:
             arrays = ({key: np.concatenate([c[key] for c in self._chunks]) for key in self._chunks[0]}
                       if self._chunks else {})
