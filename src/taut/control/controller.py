@@ -25,9 +25,9 @@ out of ``b``.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -501,6 +501,18 @@ class CableController:
         packed = np.empty(self.layout.size)
         self.request_into(0.0, state, reference, packed)
         return self.layout.unpack(packed)
+
+    def compiled_law(self) -> tuple[Callable[..., int], tuple[Any, ...]] | None:
+        """The compiled call :meth:`request_into` makes and its arguments between the reference and the packed
+        request, when that call is all of it (the computed disturbance bound); None otherwise.
+
+        Returns
+        -------
+        (kernel, tuple) or None
+            :func:`dual_stage_request` and its tables: ``kernel(state, reference, *tables, packed)`` is
+            :meth:`request_into`'s code for a finite pose (a positive code is a pose it refuses).
+        """
+        return (dual_stage_request, self._tables) if self.settings.bound == "computed" else None
 
     def request_into(self, t: float, state: FloatArray, reference: FloatArray, packed: FloatArray) -> int:
         """:meth:`request` of the plant state ``[x, xdot]`` and the packed reference ``[x_d, xdot_d, xddot_d]``

@@ -49,8 +49,10 @@ from taut.allocation.nullspace import null_space_interval
 from taut.config import ScenarioConfig
 from taut.control.controller import REQUEST_NOT_FINITE
 from taut.errors import DivergenceError, RankDeficientError
-from taut.jit import kernel, load
+from taut.jit import load
 from taut.robots.planar_kernels import OK
+from taut.sim import between as compiled
+from taut.sim.between import first_outside
 from taut.sim.integrators import integrate_reference
 from taut.sim.log import LogWriter, SimulationLog
 from taut.sim.plant import Plant, SpatialPlant
@@ -58,7 +60,7 @@ from taut.sim.scenario import Scenario, build_scenario
 from taut.sim.summary import INTERRUPTED, RunSummary
 from taut.sim.ticks import TickLog, TickRow
 from taut.sim.trajectory_check import check_trajectory
-from taut.typing import FloatArray, IntArray
+from taut.typing import FloatArray
 
 __all__ = ["INTERRUPTED", "SINGULAR", "RunResult", "Scenario", "build_scenario", "run_closed_loop"]
 
@@ -257,21 +259,37 @@ def _columns(scenario: Scenario, row: TickRow) -> Callable[[FloatArray, list[str
     return columns
 
 
+def _between(scenario: Scenario, row: TickRow, ticks: TickLog, references: _References, check: _StateCheck,
+             advanced: FloatArray) -> Callable[[int, float], int] | None:
+    """The stages between two allocations as one compiled call (:mod:`taut.sim.between`), when every one of
+    them is the built-in kind it compiles: the planar plant on the ship's sinusoids, the paper's controller
+    with its computed bound, a built-in trajectory, no sensing, RK4; else None (the loop's stages)."""
+    plant, controller = scenario.plant, scenario.controller
+    dt = 1.0 / scenario.control_rate
+    law = _own(controller, "request_into", "compiled_law")
+    if (not isinstance(plant, Plant) or _own(plant, "advance", "compiled_period") is None or law is None
+            or _own(controller, "request_for_state", "request_into") is None or not references.sampled
+            or scenario.sensor is not None or scenario.integrator != "rk4"
+            or plant.compiled_period(row.state, row.tensions, dt, scenario.substeps, advanced) is None):
+        return None
+    bound = law()
+    if bound is None or bound[0] is not compiled.dual_stage_request:
+        return None
+    load(compiled.planar_between)
+    tables = (*plant._period_tables(None), *bound[1])
+    parts = np.array([getattr(row.parts[name], end) for name in ("state", "reference", "request", "tensions")
+                      for end in ("start", "stop")], dtype=np.int64)
+    data, substeps, kernel = row.row, scenario.substeps, compiled.planar_between
+
+    def between(k: int, t: float) -> int:
+        return kernel(data, ticks.block, len(ticks.status), t, (k + 1) * dt, advanced, parts, check.box, check.low,
+                      check.high, references.block, k + 1 - references.first, dt, substeps, *tables)
+
+    return between
+
+
 def _row(scenario: Scenario) -> TickRow:
     return TickRow(scenario.initial_state.shape[0], scenario.record.reference_size, scenario.request_layout)
-
-
-@kernel("f1 i1 f1 f1")
-def _first_outside(state: FloatArray, box: IntArray, low: FloatArray, high: FloatArray) -> int:
-    """-2 if ``state`` is not finite, else the first ``i`` with ``state[box[i]]`` (the state's box coordinates)
-    outside ``[low[i], high[i]]``, -1 when none is."""
-    for value in state:
-        if not math.isfinite(value):
-            return -2
-    for i in range(box.shape[0]):
-        if state[box[i]] < low[i] or state[box[i]] > high[i]:
-            return i
-    return -1
 
 
 class _StateCheck:
@@ -285,7 +303,7 @@ class _StateCheck:
 
     def __call__(self, t: float, state: FloatArray) -> None:
         """Raise if ``state`` (at ``t``, s) is not finite or outside the box."""
-        i = _first_outside(state, self.box, self.low, self.high)
+        i = first_outside(state, self.box, self.low, self.high)
         if i == -2:
             raise DivergenceError(f"diverged at t = {t:.4f} s: the state is not finite")
         if i >= 0:
@@ -368,17 +386,19 @@ def run_closed_loop(config: ScenarioConfig | Scenario, out_dir: str | Path | Non
     check = _StateCheck(scenario)
     continuous = scenario.integrator == "continuous"
     # a built-in plant's compiled period on the row's state and tensions (into its own buffer), else advance()
-    compiled = None if continuous else _own(plant, "advance", "compiled_period")
+    bind = None if continuous else _own(plant, "advance", "compiled_period")
     advanced = np.empty_like(state)
-    step = None if compiled is None else compiled(row.state, row.tensions, dt, scenario.substeps, advanced)
+    step = None if bind is None else bind(row.state, row.tensions, dt, scenario.substeps, advanced)
+    between = _between(scenario, row, ticks, references, check, advanced)
     scenario.allocator.reset()
-    load(_first_outside)
+    load(first_outside)
     # The infeasibility LP and the least-squares fallback of an infeasible tick use scipy.optimize, which the
     # allocator imports at its first infeasible tick: imported here, so that no tick of a run waits for it.
     import scipy.optimize  # noqa: F401
     completed, message = False, ""
     sensor = scenario.sensor
     times = row.row
+    prepared = False
     wall_start = time.perf_counter()
     try:
         for k in range(n_ticks):
@@ -387,16 +407,29 @@ def run_closed_loop(config: ScenarioConfig | Scenario, out_dir: str | Path | Non
                 break
             t = k * dt
             # the stages of a tick (taut.sim.ticks): the state the controller sees, the reference, the request,
-            # the allocation, the log, the plant's period
-            times[0] = t
-            row.state[...] = state
-            check(t, state)
-            reference = references(k, t)
-            seen = state if sensor is None else sensor.observe(k, state)
-            if request(seen, reference, t):
-                raise DivergenceError(f"diverged at t = {t:.4f} s: the requested wrench is not finite "
-                                      f"(|x| up to {np.max(np.abs(state[scenario.box])):.3g})")
-            ticks.commit(allocate(), None if sensor is None else sensor.record(state))
+            # the allocation, the log, the plant's period; those after the allocation and those before the next
+            # one's in one compiled call when they are all built in (between), which prepares the next tick
+            if not prepared:
+                times[0] = t
+                row.state[...] = state
+                check(t, state)
+                reference = references(k, t)
+                seen = state if sensor is None else sensor.observe(k, state)
+                if request(seen, reference, t):
+                    raise DivergenceError(f"diverged at t = {t:.4f} s: the requested wrench is not finite "
+                                          f"(|x| up to {np.max(np.abs(state[scenario.box])):.3g})")
+            status = allocate()
+            if between is not None:
+                code = between(k, t)
+                ticks.commit(status, copied=True)
+                prepared = code == compiled.PREPARED
+                if code != compiled.PERIOD_FAILED:
+                    state = advanced
+                    if progress is not None:
+                        progress(1)
+                    continue
+            else:
+                ticks.commit(status, None if sensor is None else sensor.record(state))
             if sensor is not None:
                 sensor.apply(k, row.tensions)
             if step is not None and step(t) == OK:

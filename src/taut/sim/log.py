@@ -12,9 +12,10 @@ What survives what
     into place (:func:`taut.atomic.atomic_write`; a chunk's fsyncs and rename,
     :func:`taut.atomic.finish_write`, by a thread while the run goes on, one
     chunk at a time, its failure raised at the next chunk or at
-    :meth:`LogWriter.close`), so a chunk or ``log.npz`` on disk is always complete: a run killed at any instant (SIGKILL, a power
-    cut after the fsync) leaves its complete chunks, and at most one
-    temporary file, which :func:`load_log` ignores, saying so.
+    :meth:`LogWriter.close`), so a chunk or ``log.npz`` on disk is always
+    complete: a run killed at any instant (SIGKILL, a power cut after the
+    fsync) leaves its complete chunks, and at most one temporary file, which
+    :func:`load_log` ignores, saying so.
     :func:`load_log` prefers ``log.npz`` and falls back to the chunks when it
     is missing, unreadable or shorter than they are.
 

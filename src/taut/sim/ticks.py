@@ -115,7 +115,7 @@ class TickLog:
         self.columns = columns
         self.writer = writer
 
-    def commit(self, status: str, extra: dict[str, Any] | None = None) -> None:
+    def commit(self, status: str, extra: dict[str, Any] | None = None, copied: bool = False) -> None:
         """Keep the row as the next tick, with its allocation ``status``; a full block becomes a chunk.
 
         Parameters
@@ -124,9 +124,12 @@ class TickLog:
             The allocation's status (or ``"singular"``).
         extra : dict, optional
             The tick's fields beyond the row (a sensing stage's estimate), the same keys every tick.
+        copied : bool
+            The row is in the block already, as its next row (:func:`taut.sim.between.planar_between`).
         """
         count = len(self.status)
-        self.block[count] = self.row.row
+        if not copied:
+            self.block[count] = self.row.row
         self.status.append(status)
         if extra is not None:
             self.extras.append(extra)
