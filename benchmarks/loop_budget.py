@@ -3,7 +3,10 @@
 The run is the ordinary one (:func:`taut.sim.closed_loop.run_closed_loop` on a packaged scenario); each stage
 of its tick (:mod:`taut.sim.ticks`) is wrapped in a timer: the state check, the reference, the controller's
 request, the allocation (``Allocator.solve_arrays``, with the LP and the fallback of infeasible ticks), the log
-(the row's copy, and a chunk's conversion to the log's fields when the block is full), and the plant's period.
+(the row's copy, and a chunk's conversion to the log's fields when the block is full), and the plant's period;
+with the built-in planar plant and the paper's controller, "between" is the one compiled call that does the row's
+copy, the period and the next tick's check, reference and request (``taut.sim.between``), and the stages timed
+one by one are then only those of the first tick and of the ticks it leaves to them.
 "other" is the loop's own work (the row's time and state, the stop check, the loop itself).  A short run goes
 first, so no figure holds an import or a compile.
 
@@ -54,7 +57,7 @@ def main(name: str, duration: float) -> dict[str, Any]:
     plant_kind = type(scenario.plant)
     original = (plant_kind.advance, plant_kind.compiled_period, closed_loop._StateCheck.__call__,
                 closed_loop._request_stage, closed_loop._References.__call__, closed_loop._Allocation.__call__,
-                TickLog.commit)
+                TickLog.commit, closed_loop._between)
     # the plant's period as the loop calls it: its compiled period bound to the row, or advance()
     plant_kind.advance = timed(times, "plant", plant_kind.advance)  # type: ignore[method-assign]
     bind = plant_kind.compiled_period
@@ -64,6 +67,13 @@ def main(name: str, duration: float) -> dict[str, Any]:
         return None if step is None else timed(times, "plant", step)
 
     plant_kind.compiled_period = compiled_period  # type: ignore[method-assign]
+    fused = closed_loop._between
+
+    def between(*args: Any) -> Any:
+        call = fused(*args)
+        return None if call is None else timed(times, "between", call)
+
+    closed_loop._between = between  # type: ignore[assignment]
     closed_loop._StateCheck.__call__ = timed(times, "check_state", closed_loop._StateCheck.__call__)  # type: ignore
     stage = closed_loop._request_stage
     closed_loop._request_stage = lambda *args: timed(times, "controller", stage(*args))  # type: ignore[assignment]
@@ -77,15 +87,18 @@ def main(name: str, duration: float) -> dict[str, Any]:
     finally:
         (plant_kind.advance, plant_kind.compiled_period, closed_loop._StateCheck.__call__,  # type: ignore
          closed_loop._request_stage, closed_loop._References.__call__, closed_loop._Allocation.__call__,
-         TickLog.commit) = original
+         TickLog.commit, closed_loop._between) = original
     ticks = result.summary["n_ticks"]
     out: dict[str, Any] = {"scenario": name, "ticks": ticks, "tick_wall_us": wall / ticks * 1e6,
                            "tick_cpu_us": cpu / ticks * 1e6, "realtime_factor": duration / wall,
                            "load_average": os.getloadavg()[0]}
     for label, values in times.items():
+        if not values:          # a stage the compiled call between allocations took over
+            continue
         micro = np.array(values) * 1e6
         out[label] = {"median_us": float(np.median(micro)), "mean_us_per_tick": float(micro.sum() / ticks)}
-    out["other_us_per_tick"] = out["tick_wall_us"] - sum(out[label]["mean_us_per_tick"] for label in times)
+    out["other_us_per_tick"] = out["tick_wall_us"] - sum(out[label]["mean_us_per_tick"] for label in times
+                                                         if label in out)
     return out
 
 
