@@ -131,7 +131,8 @@ def planar_period(state: FloatArray, tensions: FloatArray, t: float, period: flo
                 for i in range(size):
                     stage[i] = y[i] + weight * k[s - 1, i]
             if sinusoids:
-                _frame_motion(amplitude, omega, phase, starts, times[s], row)
+                if s != 2:          # the third stage is at the second's instant: its frame motion is in the row
+                    _frame_motion(amplitude, omega, phase, starts, times[s], row)
             else:
                 index = 3 * step + (s + 1) // 2
                 for c in range(FRAME_COLUMNS):
