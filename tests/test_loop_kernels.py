@@ -31,6 +31,7 @@ from taut.robots import ShipMotion, dual_stage, load_robot
 from taut.robots.base_motion import BaseMotion
 from taut.robots.pose import RigidMotion
 from taut.robots.spatial_dynamics import Payload
+from taut.sim import closed_loop
 from taut.sim.closed_loop import build_scenario, run_closed_loop
 from taut.sim.integrators import advance_rigid_body, advance_rk4
 from taut.sim.plant import Plant, SpatialPlant
@@ -295,3 +296,36 @@ def test_the_compiled_loop_and_the_loop_as_python_give_one_log(tmp_path):
     assert len(results["compiled"].files) > 40
     for key in results["compiled"].files:
         np.testing.assert_array_equal(results["compiled"][key], results["python"][key], err_msg=key)
+
+
+@pytest.mark.parametrize("case", ["diverges", "stopped"])
+def test_the_compiled_call_between_allocations_is_the_loops_stages_to_the_bit(monkeypatch, case):
+    """The crane's run with the stages between two allocations as one compiled call (taut.sim.between) and
+    with the loop's compiled stages called one by one: one log, bit for bit, field by field (the wall-clock
+    timings aside), and one stop reason, through the transient's relaxed ticks and either a state leaving
+    the workspace box (psi_b, within +-0.01 rad, at about 0.1 s; the compiled call leaves that tick to the
+    stages, which raise) or a stop asked for before tick 137."""
+    overrides = {"simulation.duration": 0.2}
+    if case == "diverges":
+        overrides.update({"simulation.workspace_min": [-3.0, -1.0, -0.01, -3.0, -1.0, -1.5],
+                          "simulation.workspace_max": [3.0, 5.0, 0.01, 3.0, 5.0, 1.5]})
+    calls = []
+    fused = closed_loop._between
+
+    def counted(*args):
+        between = fused(*args)
+        assert between is not None, "the crane's stages are all built in"
+        return lambda k, t: calls.append(k) or between(k, t)
+
+    results = []
+    for between in (counted, lambda *args: None):
+        monkeypatch.setattr(closed_loop, "_between", between)
+        stop = (lambda ticks=iter(range(10**6)): next(ticks) == 137) if case == "stopped" else None
+        results.append(run_closed_loop(load_config("crane-reduced", overrides), stop=stop, allow_infeasible=True))
+    first, second = results
+    assert first.message == second.message and not first.completed
+    assert ("psi_b = " in first.message) if case == "diverges" else first.interrupted
+    assert len(first.log) == len(second.log) == (137 if case == "stopped" else len(calls)) and len(calls) > 50
+    for field in first.log.arrays:
+        if field not in TIMINGS:
+            np.testing.assert_array_equal(first.log[field], second.log[field], err_msg=field)
