@@ -25,6 +25,10 @@ from taut.typing import FloatArray
 
 _NO_SINUSOIDS = (np.zeros(0), np.zeros(0), np.zeros(0), np.zeros(0, dtype=np.int64))
 
+# The compiled periods, called with their tables unpacked from a tuple.
+_planar_period: Callable[..., int] = plant_kernels.planar_period
+_spatial_period: Callable[..., int] = plant_kernels.spatial_period
+
 
 class Plant:
     """``d/dt [x, xdot] = [xdot, M^-1 (W(x) T - D(x, xdot, X_A(t)))]`` (eq. 14).
@@ -117,8 +121,8 @@ class Plant:
             frames = np.array([robot._frame_motion(self.ship_state(tau))[:5]
                                for tau in plant_kernels.stage_times(t, period, substeps)])
         out = np.empty(self._size)
-        if plant_kernels.planar_period(state, tensions, float(t), float(period), substeps,
-                                       *self._period_tables(frames), out) != plant_kernels.OK:
+        if _planar_period(state, tensions, float(t), float(period), substeps, *self._period_tables(frames),
+                          out) != plant_kernels.OK:
             return advance_rk4(self.derivative, t, state, tensions, period, substeps)
         return out
 
@@ -126,7 +130,8 @@ class Plant:
         """:func:`~taut.sim.plant_kernels.planar_period`'s arguments after ``substeps``, but ``out``: the ship's
         sinusoids, or ``frames`` (frame A's motion at the stages) for any other motion."""
         robot = self.robot
-        amplitude, omega, phase, starts = _NO_SINUSOIDS if frames is not None else self.ship._sinusoids
+        sinusoids = self.ship._sinusoids
+        amplitude, omega, phase, starts = _NO_SINUSOIDS if frames is not None or sinusoids is None else sinusoids
         return (amplitude, omega, phase, starts, self._frames if frames is None else frames, robot.gravity[0],
                 robot.gravity[1], *self._tables)
 
@@ -166,7 +171,7 @@ class Plant:
                 or tensions.shape != (len(self.robot.cables),) or type(substeps) is not int or substeps < 1
                 or not 0.0 < period < math.inf):
             return None
-        kernel, period, tables = plant_kernels.planar_period, float(period), (*self._period_tables(None), out)
+        kernel, period, tables = _planar_period, float(period), (*self._period_tables(None), out)
         return lambda t: kernel(state, tensions, t, period, substeps, *tables)
 
     def ship_state(self, t: float) -> ShipState:
@@ -294,8 +299,8 @@ class SpatialPlant:
                 and type(substeps) is int and substeps >= 1 and 0.0 < period < math.inf):
             out = np.empty(13)
             tables = self._period_tables(dynamics, t, period, substeps)
-            if plant_kernels.spatial_period(state, tensions, float(t), float(period), substeps, *tables,
-                                            out) == plant_kernels.OK:
+            if _spatial_period(state, tensions, float(t), float(period), substeps, *tables,
+                               out) == plant_kernels.OK:
                 return out
         tensions = np.asarray(tensions, dtype=float)
 
@@ -342,7 +347,7 @@ class SpatialPlant:
                 or tensions.shape != (self.robot.n_cables,) or type(substeps) is not int or substeps < 1
                 or not 0.0 < period < math.inf):
             return None
-        kernel, at, tables, period = plant_kernels.spatial_period, self.schedule.at, self._period_tables, float(period)
+        kernel, at, tables, period = _spatial_period, self.schedule.at, self._period_tables, float(period)
 
         def step(t: float) -> int:
             return kernel(state, tensions, t, period, substeps, *tables(at(t), t, period, substeps), out)
