@@ -13,6 +13,7 @@ write cut where it was seen to be cut:
 from __future__ import annotations
 
 import json
+import os
 import pickle
 import shutil
 import subprocess
@@ -270,3 +271,37 @@ def test_a_new_run_clears_the_summary_and_figures_of_an_earlier_one(tmp_path):
     assert main(["simulate", "crane-full", "--duration", "0.01", "--no-plots", "--quiet", "--out", str(tmp_path)]) == 0
     assert sorted(p.name for p in tmp_path.iterdir()) == [LOG_FILE, "summary.json"]
     assert json.loads((tmp_path / "summary.json").read_text())["n_ticks"] == 10
+
+
+def test_every_chunk_is_fsynced_with_its_folder_and_a_failed_fsync_is_raised(tmp_path, monkeypatch):
+    """A chunk is renamed into place when written and made durable by the writer's thread: each chunk file
+    and the parts folder are fsync'ed before the writer closes, and an fsync that fails (a full or failing
+    disk) is raised by the writer (at the next chunk or at close), never lost in the thread."""
+    from taut.sim import log as log_module
+
+    synced: list[str] = []
+    real_fsync = os.fsync
+
+    def fsync(descriptor: int) -> None:
+        synced.append(os.readlink(f"/proc/self/fd/{descriptor}"))
+        real_fsync(descriptor)
+
+    monkeypatch.setattr(log_module.os, "fsync", fsync)
+    writer = LogWriter(tmp_path, flush_every=10)
+    for k in range(25):
+        writer.append(t=k * 1e-3)
+    assert len(writer.close()) == 25
+    parts = str(tmp_path / PARTS_DIR)
+    assert [name for name in synced if name.startswith(parts + "/part-")] == \
+        [f"{parts}/part-{i:05d}.npz" for i in range(3)]
+    assert synced.count(parts) == 3
+
+    def failing(descriptor: int) -> None:
+        raise OSError(5, "Input/output error")
+
+    monkeypatch.setattr(log_module.os, "fsync", failing)
+    writer = LogWriter(tmp_path / "again", flush_every=10)
+    for k in range(15):
+        writer.append(t=k * 1e-3)
+    with pytest.raises(OSError, match="Input/output error"):
+        writer.close()

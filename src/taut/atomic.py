@@ -79,54 +79,12 @@ def atomic_write(path: str | Path, mode: Literal["wb", "w"] = "wb", durable: boo
         The folder cannot be written (the temporary file is removed).
     """
     path = Path(path)
-    handle, temporary = open_temporary(path, mode)
-    try:
-        yield handle
-    except BaseException:
-        handle.close()
-        temporary.unlink(missing_ok=True)
-        raise
-    finish_write(handle, temporary, path, durable)
-
-
-def open_temporary(path: Path, mode: Literal["wb", "w"] = "wb") -> tuple[IO[Any], Path]:
-    """The first half of :func:`atomic_write`: a new temporary file for ``path``, open for writing.
-
-    Parameters
-    ----------
-    path : Path
-        The file to be written; its folder must exist.
-    mode : {"wb", "w"}
-        ``"wb"`` (binary) or ``"w"`` (UTF-8 text).
-
-    Returns
-    -------
-    (file object, Path)
-        The open file and its name; hand both to :func:`finish_write` (or close it and remove it).
-    """
     temporary = temporary_name(path)
     # Exclusive creation ("x"), permissions from the umask as for any new file (mkstemp would give 0o600).
     handle: IO[Any] = open(temporary, "x", encoding="utf-8") if mode == "w" else open(temporary, "xb")
-    return handle, temporary
-
-
-def finish_write(handle: IO[Any], temporary: Path, path: Path, durable: bool = True) -> None:
-    """The second half of :func:`atomic_write`: the written temporary file flushed (fsync'ed when
-    ``durable``), closed and renamed to ``path``, then the folder fsync'ed; removed if a step fails.
-
-    Parameters
-    ----------
-    handle : file object
-        The open temporary file (:func:`open_temporary`), written.
-    temporary : Path
-        Its name.
-    path : Path
-        The file it becomes.
-    durable : bool
-        As for :func:`atomic_write`.
-    """
     try:
         with handle:
+            yield handle
             handle.flush()
             if durable:
                 os.fsync(handle.fileno())

@@ -9,13 +9,16 @@ the metadata is a JSON string under the key ``metadata``.
 
 What survives what
     Every file is written under a temporary name in its folder and renamed
-    into place (:func:`taut.atomic.atomic_write`; a chunk's fsyncs and rename,
-    :func:`taut.atomic.finish_write`, by a thread while the run goes on, one
-    chunk at a time, its failure raised at the next chunk or at
-    :meth:`LogWriter.close`), so a chunk or ``log.npz`` on disk is always
-    complete: a run killed at any instant (SIGKILL, a power cut after the
-    fsync) leaves its complete chunks, and at most one temporary file, which
-    :func:`load_log` ignores, saying so.
+    into place (:func:`taut.atomic.atomic_write`), so a chunk or ``log.npz``
+    on disk is always complete: a run killed at any instant (SIGKILL, a power
+    cut after the fsync) leaves its complete chunks, and at most one
+    temporary file, which :func:`load_log` ignores, saying so.  A chunk is
+    renamed into place as soon as it is written and fsync'ed (with its
+    folder) by a thread while the run goes on, one chunk at a time, a failure
+    raised at the next chunk or at :meth:`LogWriter.close`: a power cut
+    before that fsync can leave a damaged chunk under its name, which
+    :func:`load_log` finds (every member's CRC) and skips, saying so, as it
+    skips any unreadable chunk; ``log.npz`` is fsync'ed before its rename.
     :func:`load_log` prefers ``log.npz`` and falls back to the chunks when it
     is missing, unreadable or shorter than they are.
 
@@ -45,6 +48,7 @@ r = 1), ``psi_b`` (K,), ``psi_target`` (K,), and the allocation inputs
 
 from __future__ import annotations
 
+import os
 import shutil
 import warnings
 import zipfile
@@ -59,7 +63,7 @@ import numpy as np
 from numpy.lib import format as npy_format
 from numpy.typing import NDArray
 
-from taut.atomic import atomic_write, finish_write, fsync_folder, open_temporary, temporary_glob
+from taut.atomic import atomic_write, fsync_folder, temporary_glob, temporary_name
 from taut.errors import ConfigError, RunLogError
 from taut.io import dumps_json, loads_json
 
@@ -192,6 +196,16 @@ def _write_npz(path: Path, arrays: Mapping[str, NDArray[Any]], metadata: Mapping
 
 def _npz_columns(arrays: Mapping[str, NDArray[Any]]) -> list[_Column]:
     return [(key, value.dtype, value.shape, [value]) for key, value in arrays.items()]
+
+
+def _make_durable(path: Path) -> None:
+    """fsync a file written in full and renamed into place, then its folder (the rename)."""
+    descriptor = os.open(path, os.O_RDONLY)
+    try:
+        os.fsync(descriptor)
+    finally:
+        os.close(descriptor)
+    fsync_folder(path.parent)
 
 
 def _column_of(paths: list[Path], key: str) -> Iterator[NDArray[Any]]:
@@ -468,22 +482,22 @@ class LogWriter:
             parts = self.folder / PARTS_DIR
             parts.mkdir(exist_ok=True)
             path = parts / f"part-{len(self._chunk_files):05d}.npz"
-            # One chunk's commit in flight at a time (so one temporary file at most), its failure raised here.
+            # One chunk made durable at a time, the failure of the last raised here.
             self._finish_commit()
-            handle, temporary = open_temporary(path)
+            temporary = temporary_name(path)
             try:
-                # Stored, not compressed: deflating a crane chunk costs the loop about 45 us more per tick for
-                # 35 % less disk, and a chunk lasts only until log.npz is assembled.
-                _archive_into(handle, self.metadata, _npz_columns(chunk), zipfile.ZIP_STORED)
+                with open(temporary, "xb") as handle:
+                    # Stored, not compressed: deflating a crane chunk costs the loop about 45 us more per tick
+                    # for 35 % less disk, and a chunk lasts only until log.npz is assembled.
+                    _archive_into(handle, self.metadata, _npz_columns(chunk), zipfile.ZIP_STORED)
+                os.replace(temporary, path)
             except BaseException:
-                handle.close()
                 temporary.unlink(missing_ok=True)
                 raise
-            # The fsyncs and the rename (finish_write) wait on the disk, not on the loop: a thread does them
-            # while the run goes on (the rename still follows the fsync of the data).
+            # Its fsyncs wait on the disk, not on the loop: a thread makes it durable while the run goes on.
             if self._committer is None:
                 self._committer = ThreadPoolExecutor(1, thread_name_prefix="taut-log")
-            self._commit = self._committer.submit(finish_write, handle, temporary, path)
+            self._commit = self._committer.submit(_make_durable, path)
             self._chunk_files.append(path)
         else:
             self._chunks.append(chunk)
@@ -520,8 +534,8 @@ class LogWriter:
         """
         if self.closed:
             return self.log
-        self.flush()
         try:
+            self.flush()
             self._finish_commit()
         finally:
             if self._committer is not None:
