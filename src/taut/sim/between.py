@@ -84,11 +84,18 @@ def planar_between(row: FloatArray, block: FloatArray, count: int, t: float, t_n
     box, low, high : arrays
         :func:`first_outside`'s.
     references : (K, reference size) array
-        The packed references of a chunk of ticks; ``references[reference_index]`` is tick k+1's if the
-        index is inside it.
-    period, substeps, amplitude ... mass_diagonal
-        :func:`~taut.sim.plant_kernels.planar_period`'s, between the tensions and ``out``.
-    scalars ... nominal_gravity
+        The packed references of a chunk of ticks.
+    reference_index : int
+        Tick k+1's row of ``references``, if it is inside it.
+    period : float
+        The control period, s.
+    substeps : int
+        RK4 steps per period.
+    amplitude, omega, phase, starts, frames, gravity_y, gravity_z, ends, end_geometry, bodies, body_mass, \
+mass_diagonal
+        :func:`~taut.sim.plant_kernels.planar_period`'s, between ``substeps`` and ``out``.
+    scalars, bound_bodies, masses, gravity_bound, controlled, abs_inverse, mass, settings, law_ends, \
+law_end_geometry, nominal_gravity
         :func:`~taut.control.controller.dual_stage_request`'s, between the reference and ``out``.
 
     Returns
