@@ -30,7 +30,7 @@ from typing import Any
 
 import numpy as np
 
-from taut.allocation.allocator import DEFAULT_BACKEND
+from taut.allocation.allocator_settings import DEFAULT_BACKEND
 from taut.allocation.registry import capabilities
 from taut_bench import raw
 from taut_bench.contenders import make_contender

@@ -42,7 +42,7 @@ from typing import Annotated, Any, Literal
 
 from pydantic import Field, ValidationError, model_validator
 
-from taut.allocation.allocator import AllocatorConfig
+from taut.allocation.allocator_settings import AllocatorConfig
 from taut.control.settings import ComputedTorqueConfig, ControllerSettings, PerState
 from taut.control.trajectory_settings import TrajectoryConfig, TrajectorySettings, WaypointsConfig
 from taut.errors import ConfigError

@@ -14,7 +14,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import ArrayLike
 
-from taut.allocation.allocator import DEFAULT_BACKEND
+from taut.allocation.allocator_settings import DEFAULT_BACKEND
 from taut.allocation.problem import AllocationProblem
 from taut.errors import RobotModelError
 from taut.robots.pose import Pose

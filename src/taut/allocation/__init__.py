@@ -9,7 +9,7 @@ from taut.lazy import lazy_exports
 #: Public name -> the module that defines it.
 _LAZY = {
     "Allocator": "taut.allocation.allocator",
-    "AllocatorConfig": "taut.allocation.allocator",
+    "AllocatorConfig": "taut.allocation.allocator_settings",
     "allocate": "taut.allocation.allocator",
     "BatchAllocation": "taut.allocation.batch",
     "allocate_batch": "taut.allocation.batch",
@@ -28,7 +28,8 @@ _LAZY = {
 }
 
 if TYPE_CHECKING:
-    from taut.allocation.allocator import Allocator, AllocatorConfig, allocate
+    from taut.allocation.allocator import Allocator, allocate
+    from taut.allocation.allocator_settings import AllocatorConfig
     from taut.allocation.batch import BatchAllocation, allocate_batch
     from taut.allocation.feasibility import feasible_tensions, tension_margin
     from taut.allocation.nullspace import NullSpaceInterval, null_space_interval

@@ -33,60 +33,47 @@ import sys
 import threading
 import time
 from collections.abc import Mapping
-from typing import Any, Literal
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike
-from pydantic import Field, field_validator
 
-from taut.allocation import feasibility, kernels, tick, verify
-from taut.allocation.backends.base import DEFAULT_TIME_LIMIT, Backend
+from taut.allocation import kernels, tick, verify
+from taut.allocation.allocator_settings import DEFAULT_BACKEND, DEFAULT_FALLBACK, AllocatorConfig
+from taut.allocation.backends.base import DEFAULT_TIME_LIMIT, Backend, compiled_tick
 from taut.allocation.backends.scaling import largest_coefficient
-from taut.allocation.fallback import least_squares_tensions
 from taut.allocation.kernels import OPTIMAL
 from taut.allocation.problem import AllocationProblem, input_error, quadratic_terms
-from taut.allocation.qp_data import OBJECTIVE_CODES, TWO_NORM, QPData
+from taut.allocation.qp_data import OBJECTIVE_CODES, TWO_NORM
 from taut.allocation.registry import Capabilities, capabilities, make_backend, spec_of
-from taut.allocation.result import (
-    DETAIL_NOT_CERTIFIED,
-    DETAIL_RATE_LIMIT,
-    DETAIL_TIME_LIMIT,
-    AllocationResult,
-    BackendSolution,
-    Status,
-)
+from taut.allocation.result import AllocationResult, BackendSolution, Status
 from taut.allocation.tick import (
     BOUND_RTOL,
-    BOUND_TOL,
     CHECK,
     HAVE_PREV,
     INDEX,
-    MARGIN,
     MAX_RATE,
     METHOD_BOUND_RTOL,
-    NOT_FINITE,
     NULL_INFO,
     OBJECTIVE,
     PASSED,
-    RATE_LIMITED,
-    RESIDUAL,
     RESIDUAL_RTOL,
-    RESIDUAL_TOL,
     STATUS,
-    TENSION_UNIT,
     TERM_GIVEN,
     VALUE,
-    VIOLATION,
     P,
     Workspace,
     finish_tick,
     prepare_tick,
 )
-from taut.allocation.verify import RTOL_GAP, Check
+from taut.allocation.verdict import Policy, result, verified
+from taut.allocation.verify import RTOL_GAP
 from taut.errors import BackendOptionError, ConfigError, ProblemTypeError, UnknownBackendError, UnsupportedProblemError
 from taut.jit import load
-from taut.settings import SettingsTable, validate_table
+from taut.settings import validate_table
 from taut.typing import FloatArray
+
+__all__ = ["DEFAULT_BACKEND", "DEFAULT_FALLBACK", "Allocator", "AllocatorConfig", "allocate"]
 
 _FLOAT64 = np.dtype(np.float64)
 
@@ -97,52 +84,18 @@ _DOOR_TERM: tuple[bool, bool, str, float | None, int] = (True, True, TWO_NORM, N
 _DOOR_BARE: tuple[bool, bool, str, float | None, int] = (True, False, TWO_NORM, None, 0)
 _OPTIMAL = Status.OPTIMAL
 
-#: The project's default back-end (``Allocator()``, ``allocate()``, the packaged scenarios).
-DEFAULT_BACKEND = "daqp"
-
-#: What ``Allocator()`` and ``allocate()`` do when no feasible T exists: return the bounded
-#: least-squares tensions as ``relaxed`` (``"none"``: the same tensions, status ``infeasible``).
-DEFAULT_FALLBACK: Literal["none", "least-squares"] = "least-squares"
-
-
-class AllocatorConfig(SettingsTable):
-    """Validated settings of an :class:`Allocator`: its keyword arguments, or a TOML table.
-
-    Unknown or mistyped keys are errors (a ``true`` where a number belongs
-    too); a scenario's ``[allocation]`` table extends this model, so every
-    allocator setting can be set from a scenario file.
-    """
-
-    backend: str = Field(DEFAULT_BACKEND, description="back-end name, see taut.available_backends()")
-    options: dict[str, Any] = Field(default_factory=dict, description="the back-end's own options")
-    fallback: Literal["none", "least-squares"] = Field(DEFAULT_FALLBACK, description="see DEFAULT_FALLBACK")
-    max_rate: float | None = Field(None, gt=0.0, description="largest tension change per tick, N")
-    rtol_residual: float = Field(verify.RTOL_RESIDUAL, gt=0.0, description="relative wrench residual tolerance")
-    rtol_bound: float = Field(verify.RTOL_BOUND, gt=0.0, description="relative bound violation tolerance")
-    rtol_gap: float = Field(RTOL_GAP, gt=0.0,
-                            description="relative duality-gap tolerance certifying optima other than the 2-norm's")
-    null_space_info: bool = Field(True, description="fill info['m_interval'] and info['m'] for r = 1")
-    time_limit: float = Field(DEFAULT_TIME_LIMIT, gt=0.0,
-                              description="wall-time budget of one back-end call, s; a call over it is 'failed'")
-
-    @field_validator("backend")
-    @classmethod
-    def _known_family(cls, value: str) -> str:
-        spec_of(value)  # the family must exist; the back-end itself is built by the Allocator
-        return value
-
 
 class _Setting:
-    """An allocator setting the kernels read: kept on the allocator, written into its workspaces when set."""
+    """An allocator setting: kept in its :class:`~taut.allocation.verdict.Policy`, written into its workspaces."""
 
     def __set_name__(self, owner: type, name: str) -> None:
-        self.name = "_" + name
+        self.name = name
 
     def __get__(self, allocator: Any, owner: type | None = None) -> Any:
-        return self if allocator is None else getattr(allocator, self.name)
+        return self if allocator is None else getattr(allocator._policy, self.name)
 
     def __set__(self, allocator: Any, value: Any) -> None:
-        setattr(allocator, self.name, value)
+        setattr(allocator._policy, self.name, value)
         allocator._write_settings()
 
 
@@ -212,17 +165,11 @@ class Allocator:
         self.backend_name: str = self._backend.name
         self._workspaces: dict[tuple[int, int], Workspace] = {}
         self._last: Workspace | None = None       # the workspace of the last tick: its previous tensions
-        self.fallback = settings.fallback
-        self.max_rate = settings.max_rate
-        self.rtol_residual = settings.rtol_residual
-        self.rtol_bound = settings.rtol_bound
-        self.rtol_gap = settings.rtol_gap
-        self._optimizer = self.capabilities.optimizer
-        self.null_space_info = settings.null_space_info
-        self.time_limit = settings.time_limit
-        self._history_note = ""
+        self._policy = Policy(self.backend_name, self.capabilities.optimizer, settings.fallback,
+                              settings.time_limit, settings.rtol_gap, settings.max_rate, settings.null_space_info,
+                              settings.rtol_residual, settings.rtol_bound)
         self._lock = threading.Lock()
-        self._compiled_tick = _compiled_tick(self._backend)
+        self._compiled_tick = compiled_tick(self._backend)
         # The kernels a tick calls from Python (its stages, a problem's preparation, an infeasible tick's
         # tolerances, the null space of r = 1, the solvers' cost scale) and the back-end's own, loaded now, not
         # on a tick; those they call come with them.
@@ -312,10 +259,12 @@ class Allocator:
         last = self._last
         return last.t_prev.copy() if last is not None and last.warm else None
 
-    _max_rate: float | None
-    _rtol_residual: float
-    _rtol_bound: float
-    _null_space_info: bool
+    #: What an infeasible problem's result is (:data:`DEFAULT_FALLBACK`).
+    fallback = _Setting()
+    #: Wall-time budget of one back-end call, s.
+    time_limit = _Setting()
+    #: Duality-gap tolerance certifying optima other than the 2-norm's (:mod:`taut.allocation.certificate`).
+    rtol_gap = _Setting()
     #: Largest change of any tension between two calls, N per tick (None: no rate limit).
     max_rate = _Setting()
     #: Relative tolerance of the wrench residual (:mod:`taut.allocation.verify`).
@@ -327,13 +276,13 @@ class Allocator:
 
     def _write_settings(self, *workspaces: Workspace) -> None:
         """The settings the kernels read, into the given workspaces (all of them without any)."""
+        policy = self._policy
         for workspace in workspaces or tuple(self._workspaces.values()):
             flat = workspace.flat
-            rate = getattr(self, "_max_rate", None)
-            flat[MAX_RATE] = math.inf if rate is None else rate
-            flat[RESIDUAL_RTOL] = getattr(self, "_rtol_residual", verify.RTOL_RESIDUAL)
-            flat[BOUND_RTOL] = getattr(self, "_rtol_bound", verify.RTOL_BOUND)
-            flat[NULL_INFO] = 1.0 if getattr(self, "_null_space_info", True) else 0.0
+            flat[MAX_RATE] = math.inf if policy.max_rate is None else policy.max_rate
+            flat[RESIDUAL_RTOL] = policy.rtol_residual
+            flat[BOUND_RTOL] = policy.rtol_bound
+            flat[NULL_INFO] = 1.0 if policy.null_space_info else 0.0
             flat[METHOD_BOUND_RTOL] = getattr(self._backend, "bound_rtol", verify.RTOL_BOUND)
 
     def reset(self) -> None:
@@ -342,7 +291,7 @@ class Allocator:
             for workspace in self._workspaces.values():
                 workspace.flat[HAVE_PREV] = 0.0
                 workspace.warm = False
-            self._history_note = ""
+            self._policy.note = ""
             self._backend.reset()
 
     def solve(self, problem: AllocationProblem) -> AllocationResult:
@@ -489,9 +438,9 @@ class Allocator:
         without ``check`` the workspace holds the problem's factorisation; with
         one term given it is ``term_a, term_b, rho`` (the array door's) and
         ``terms`` is not read.  The common case, a verified optimum, is written
-        out here; everything else goes through :meth:`_verified`.
+        out here; everything else goes through :func:`taut.allocation.verdict.verified`.
         """
-        flat = workspace.flat
+        flat, policy = workspace.flat, self._policy
         if workspace is not self._last:
             self._switch(workspace)
         qp = workspace.qp
@@ -502,7 +451,7 @@ class Allocator:
             qp.objective, qp.p, qp.terms = objective, p, workspace.term_views[count]
             workspace.compiled = self._compiled_tick is not None and workspace.n - workspace.m <= \
                 self._tick_redundancy and objective == TWO_NORM
-            workspace.fast = self._optimizer and objective == TWO_NORM
+            workspace.fast = policy.optimizer and objective == TWO_NORM
         qp.W, qp.w = W, w
         qp.t_warm = workspace.t_prev if workspace.warm else None
         if workspace.compiled:
@@ -513,13 +462,13 @@ class Allocator:
             solve_time = time.perf_counter() - start
             if code < 0:
                 raise input_error(-code, int(flat[INDEX]), float(flat[VALUE]), t_min, t_max)
-            if code == PASSED and flat[STATUS] == OPTIMAL and self._optimizer and solve_time <= self.time_limit:
+            if code == PASSED and flat[STATUS] == OPTIMAL and policy.optimizer and solve_time <= policy.time_limit:
                 solution = self._backend.claim(n - m, flat, final, y, z)   # type: ignore[attr-defined]
-                return self._result(workspace, final, _OPTIMAL, solve_time, self.backend_name, solution.message,
-                                    solution)
+                return result(policy, workspace, final, _OPTIMAL, solve_time, policy.backend_name,
+                              solution.message, solution)
             qp._H = qp._f = None                # not formed by a compiled method's tick
             solution = self._backend.claim(n - m, flat, workspace.work[3].copy(), y, z)  # type: ignore[attr-defined]
-            return self._verified(workspace, qp, solution, solve_time)
+            return verified(policy, workspace, qp, solution, solve_time)
         code = prepare_tick(W, w, t_min, t_max, terms, term_a, term_b, rho, flat)
         if code:
             raise input_error(code, int(flat[INDEX]), float(flat[VALUE]), t_min, t_max)
@@ -531,7 +480,7 @@ class Allocator:
         except Exception as error:
             solution = BackendSolution(None, Status.FAILED, f"back-end raised {type(error).__name__}: {error}")
         solve_time = time.perf_counter() - start
-        if solution.status is _OPTIMAL and workspace.fast and solve_time <= self.time_limit:
+        if solution.status is _OPTIMAL and workspace.fast and solve_time <= policy.time_limit:
             tensions = solution.tensions
             try:
                 # A back-end's tensions are its answer to this call: checked (and clipped) in place.
@@ -539,9 +488,9 @@ class Allocator:
             except TypeError:                   # not a writable float64 vector: the general way
                 passed = False
             if passed:
-                return self._result(workspace, tensions, _OPTIMAL, solve_time,  # type: ignore[arg-type]
-                                    self.backend_name, solution.message, solution)
-        return self._verified(workspace, qp, solution, solve_time)
+                return result(policy, workspace, tensions, _OPTIMAL, solve_time,  # type: ignore[arg-type]
+                              policy.backend_name, solution.message, solution)
+        return verified(policy, workspace, qp, solution, solve_time)
 
     def _switch(self, workspace: Workspace) -> None:
         """Carry the previous tensions over to the workspace of another shape (the same cables), or restart."""
@@ -552,182 +501,9 @@ class Allocator:
             workspace.t_prev[:] = last.t_prev  # type: ignore[union-attr]
         elif last is not None and last.warm:
             # A new cable count: the previous tensions belong to another robot or cable set.
-            self._history_note = (f"previous tensions were for {last.n} cables, this problem has {workspace.n}: "
-                                  f"warm start and rate limit restart from here")
+            self._policy.note = (f"previous tensions were for {last.n} cables, this problem has {workspace.n}: "
+                                 f"warm start and rate limit restart from here")
         workspace.flat[HAVE_PREV] = 1.0 if workspace.warm else 0.0
-
-    def _verified(self, workspace: Workspace, qp: QPData, solution: BackendSolution,
-                  solve_time: float) -> AllocationResult:
-        """The back-end's answer checked (module docstring, steps 2-5)."""
-        late = solve_time > self.time_limit
-        if late:
-            solution = BackendSolution(solution.tensions, Status.FAILED,
-                                       f"over the time budget: the back-end took {solve_time:.3g} s, time_limit = "
-                                       f"{self.time_limit:g} s ({solution.message})", info=solution.info)
-        tensions = solution.tensions
-        check = None
-        if tensions is not None:
-            if type(tensions) is not np.ndarray or tensions.dtype is not _FLOAT64:
-                tensions = np.asarray(tensions, dtype=float)
-            code = NOT_FINITE
-            if tensions.ndim == 1 and tensions.shape[0] == qp.n:
-                # A back-end's tensions are its answer to this call: checked (and clipped) in place.
-                final = tensions if tensions.flags.writeable else tensions.copy()
-                code = self._finish(workspace, qp, tensions, final)
-            if code == NOT_FINITE:
-                solution.message += f" [tensions of shape {tensions.shape} or non-finite rejected]"
-                tensions = None
-            else:
-                solution.tensions = tensions = final
-                status = solution.status
-                if code == PASSED and status is Status.OPTIMAL and self._optimizer and qp.objective == TWO_NORM:
-                    return self._result(workspace, tensions, Status.OPTIMAL, solve_time, self.backend_name,
-                                        solution.message, solution)
-                if code == PASSED and (status is Status.OPTIMAL or status is Status.FEASIBLE):
-                    status, detail, message = self._verdict(workspace, qp, tensions, solution)
-                    result = self._result(workspace, tensions, status, solve_time, self.backend_name, message,
-                                          solution)
-                    result.detail = detail
-                    return result
-                check = self._figures(workspace)
-        result = self._recover(workspace, qp, solution, tensions, check, solve_time)
-        if late:
-            # A late answer missed its deadline: failed, whatever its tensions are worth (the LP's
-            # verdict on an infeasible problem stands).
-            if result.status is Status.INACCURATE:
-                result.status = Status.FAILED
-            result.detail = DETAIL_TIME_LIMIT
-        return result
-
-    @staticmethod
-    def _finish(workspace: Workspace, qp: QPData, tensions: FloatArray, final: FloatArray) -> int:
-        """Step 3 of the tick (:func:`taut.allocation.tick.finish_tick`) on ``tensions``, into ``final``."""
-        return finish_tick(tensions, final, workspace.flat)
-
-    @staticmethod
-    def _figures(workspace: Workspace) -> Check:
-        """The verification's figures of the last :meth:`_finish` and their tolerances."""
-        flat = workspace.flat
-        return Check(float(flat[RESIDUAL]), float(flat[VIOLATION]), float(flat[MARGIN]), float(flat[RESIDUAL_TOL]),
-                     float(flat[BOUND_TOL]))
-
-    def _checked(self, workspace: Workspace, qp: QPData, tensions: FloatArray) -> tuple[FloatArray, Check]:
-        """Finite tensions of a fallback checked like a back-end's (they are the next tick's previous ones)."""
-        final = np.empty(qp.n)
-        self._finish(workspace, qp, tensions, final)
-        return final, self._figures(workspace)
-
-    def _verdict(self, workspace: Workspace, qp: QPData, tensions: FloatArray,
-                 solution: BackendSolution) -> tuple[Status, str, str]:
-        """``(status, detail, message)`` of tensions that passed the checks: optimal only when certified.
-
-        A method that does not optimise (capabilities ``optimizer`` False) or
-        that says ``feasible`` is ``feasible``; an optimiser's claimed optimum of
-        an objective other than the 2-norm needs the duality gap of its
-        multipliers (:mod:`taut.allocation.certificate`).
-        """
-        message = solution.message
-        if solution.status is Status.FEASIBLE:
-            return Status.FEASIBLE, solution.detail, message
-        if not self._optimizer:
-            return Status.FEASIBLE, "", f"{message} (a method that does not optimise: feasible, not optimal)"
-        if qp.objective == TWO_NORM:
-            return Status.OPTIMAL, "", message
-        if solution.eq_multipliers is None:
-            return Status.FEASIBLE, DETAIL_NOT_CERTIFIED, f"{message}; no multipliers to certify the optimum"
-        from taut.allocation.certificate import certificate  # loaded with the allocator if its back-end needs it
-
-        proof = certificate(qp, tensions, solution.eq_multipliers, solution.bound_multipliers,
-                            float(workspace.flat[TENSION_UNIT]))
-        if proof.passed(self.rtol_gap):
-            return Status.OPTIMAL, "", f"{message}; {proof.describe()}"
-        return Status.FEASIBLE, DETAIL_NOT_CERTIFIED, (f"{message}; optimum not certified: {proof.describe()} "
-                                                       f"(rtol_gap {self.rtol_gap:g})")
-
-    def _recover(self, workspace: Workspace, qp: QPData, solution: BackendSolution, tensions: FloatArray | None,
-                 check: Check | None, solve_time: float) -> AllocationResult:
-        """Status and tensions when the back-end's answer is not a verified optimum."""
-        claim = solution.message or "(no message)"
-        if check is not None and not check.passed:
-            reason = f"back-end claimed {solution.status.value} ({claim}) but {check.describe()}"
-        elif check is not None:
-            reason = f"back-end reported {solution.status.value} ({claim}); its tensions pass the checks"
-        else:
-            reason = f"back-end reported {solution.status.value} without usable tensions ({claim})"
-        try:
-            verdict = feasibility.feasible_tensions(qp.W, qp.w, qp.t_lo, qp.t_hi)
-        except Exception as error:
-            best = least_squares_tensions(qp.W, qp.w, qp.t_lo, qp.t_hi)
-            final, _ = self._checked(workspace, qp, best.tensions)
-            return self._result(workspace, final, Status.FAILED, solve_time, f"{self.backend_name}+least-squares",
-                                f"{reason}; the feasibility LP gave no verdict ({type(error).__name__}: {error}); "
-                                f"tensions from {best.message}", solution)
-        if verdict.feasible:
-            if check is not None and tensions is not None:   # a check is made of tensions only
-                if check.bound_violation > 0.0:
-                    # Bounds (slack, rating, rate limit) matter more to the plant than the last
-                    # digits of the wrench: clip, and report the residual of the clipped tensions.
-                    tensions, check = self._checked(workspace, qp, np.clip(tensions, qp.t_lo, qp.t_hi))
-                    reason += "; tensions clipped to the bounds"
-                return self._result(workspace, tensions, Status.INACCURATE, solve_time, self.backend_name,
-                                    f"{reason}; the LP finds the problem feasible", solution)
-            assert verdict.tensions is not None  # a feasible verdict comes with its point
-            final, _ = self._checked(workspace, qp, np.clip(verdict.tensions, qp.t_lo, qp.t_hi))
-            return self._result(workspace, final, Status.FAILED, solve_time, self.backend_name,
-                                f"{reason}; the LP finds the problem feasible: its feasible point "
-                                f"(not optimal) is returned", solution)
-        best = least_squares_tensions(qp.W, qp.w, qp.t_lo, qp.t_hi)
-        status = Status.RELAXED if self.fallback == "least-squares" else Status.INFEASIBLE
-        if not best.ok:
-            status = Status.FAILED
-        detail = ""
-        why = f"infeasible (confirmed by LP: {verdict.message})"
-        if workspace.flat[RATE_LIMITED] and feasibility.feasible_tensions(qp.W, qp.w, qp.t_min, qp.t_max).feasible:
-            detail = DETAIL_RATE_LIMIT
-            why = (f"infeasible only because of the rate limit (max_rate = {self.max_rate:g} N per tick around "
-                   f"the previous tensions; the wrench is feasible within t_min/t_max, confirmed by LP)")
-        final, _ = self._checked(workspace, qp, best.tensions)
-        result = self._result(workspace, final, status, solve_time, f"{self.backend_name}+least-squares",
-                              f"{reason}; {why}; tensions from {best.message}", solution)
-        result.detail = detail
-        return result
-
-    def _result(self, workspace: Workspace, tensions: FloatArray, status: Status, solve_time: float, backend: str,
-                message: str, solution: BackendSolution) -> AllocationResult:
-        """The result of the tensions :meth:`_finish` checked last (its figures, objective and interval)."""
-        info = solution.info  # the back-end's fresh dict for this call, extended in place
-        own = tensions is solution.tensions
-        if not own:
-            info.pop("m", None)  # the back-end's m and multipliers belong to tensions that were replaced
-        if self._history_note:
-            message = f"{message}; {self._history_note}"
-            self._history_note = ""
-        workspace.warm = True                   # finish_tick kept the tensions as the previous ones
-        residual, violation, margin, value, m_lo, m_hi, m = workspace.figures.tolist()
-        interval = None
-        if workspace.interval and self._null_space_info and ("m_interval" not in info or "m" not in info):
-            interval = (m_lo, m_hi, m)
-        return AllocationResult._verified(
-            tensions, status, residual, violation, margin, value, solve_time, backend, message, solution.iterations,
-            solution.eq_multipliers if own else None, solution.bound_multipliers if own else None, info, "",
-            interval)
-
-
-def _compiled_tick(backend: Backend) -> Any:
-    """The back-end's whole tick as one compiled call (``tick``, with ``claim``), or None.
-
-    A method whose tick is a kernel (the closed form, DAQP called from inside
-    the kernel) offers it (:class:`~taut.allocation.backends.base.CompiledTick`);
-    a subclass that overrides the method's ``solve`` has its own solve called
-    instead.
-    """
-    kind = type(backend)
-    owner = next((cls for cls in kind.__mro__ if "tick" in vars(cls)), None)
-    tick = getattr(backend, "tick", None)
-    if owner is None or tick is None or not callable(getattr(backend, "claim", None)) \
-            or getattr(kind, "solve", None) is not getattr(owner, "solve", None):
-        return None
-    return tick
 
 
 def allocate(problem: AllocationProblem, backend: str | Backend = DEFAULT_BACKEND,

@@ -105,6 +105,32 @@ class CompiledTick:
         raise NotImplementedError
 
 
+def compiled_tick(backend: Backend) -> Any:
+    """The back-end's whole tick as one compiled call (its ``tick``, with ``claim``), or None.
+
+    A method whose tick is a kernel (the closed form, DAQP called from inside
+    the kernel) offers it (:class:`CompiledTick`); a subclass that overrides
+    the method's ``solve`` has its own solve called instead.
+
+    Parameters
+    ----------
+    backend : Backend
+        The allocator's back-end.
+
+    Returns
+    -------
+    callable or None
+        The kernel :class:`CompiledTick` describes.
+    """
+    kind = type(backend)
+    owner = next((cls for cls in kind.__mro__ if "tick" in vars(cls)), None)
+    tick = getattr(backend, "tick", None)
+    if owner is None or tick is None or not callable(getattr(backend, "claim", None)) \
+            or getattr(kind, "solve", None) is not getattr(owner, "solve", None):
+        return None
+    return tick
+
+
 #: Wall-time budget of one back-end call, s (``Allocator(time_limit=...)``).
 DEFAULT_TIME_LIMIT = 1.0
 
