@@ -7,7 +7,7 @@ value came from (the file, or the ``--set``/``--duration``/``--backend`` flag)
 and the key path (``controller.lambda``).  Units are given per field.
 
 The ``[allocation]`` table is the allocator's own settings model
-(:class:`~taut.allocation.allocator.AllocatorConfig`) plus the tension bounds;
+(:class:`~taut.allocation.allocator_settings.AllocatorConfig`) plus the tension bounds;
 the ``[controller]`` table is one of the laws of :mod:`taut.control.settings`,
 picked by ``law`` (default ``"computed-torque"``; the paper's controller is
 ``law = "dual-stage"``), and ``[trajectory]`` one of the kinds of
@@ -122,7 +122,7 @@ class PayloadConfig(SettingsTable):
 
 
 class AllocationConfig(AllocatorConfig):
-    """The allocator's settings (:class:`~taut.allocation.allocator.AllocatorConfig`) and the tension bounds."""
+    """The allocator's settings (:class:`~taut.allocation.allocator_settings.AllocatorConfig`) and the tension bounds."""
 
     t_min: float | None = Field(None, lt=math.inf, allow_inf_nan=True,
                                 description="N; -inf for the unbounded full-actuation solve; default: a spatial "
