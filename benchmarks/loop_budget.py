@@ -19,7 +19,6 @@ Usage: ``python benchmarks/loop_budget.py [SCENARIO] [DURATION_S]`` (default ``c
 from __future__ import annotations
 
 import json
-import os
 import sys
 import time
 from collections.abc import Callable
@@ -29,6 +28,7 @@ import numpy as np
 
 import taut.sim.closed_loop as closed_loop
 from taut.config import load_config
+from taut.machine import load_average
 from taut.sim.scenario import build_scenario
 from taut.sim.ticks import TickLog
 
@@ -70,7 +70,7 @@ def main(name: str, duration: float) -> dict[str, Any]:
     ticks = result.summary["n_ticks"]
     out: dict[str, Any] = {"scenario": name, "ticks": ticks, "tick_wall_us": wall / ticks * 1e6,
                            "tick_cpu_us": cpu / ticks * 1e6, "realtime_factor": duration / wall,
-                           "load_average": os.getloadavg()[0]}
+                           "load_average": load_average()}
     for label, values in times.items():
         micro = np.array(values) * 1e6
         out[label] = {"median_us": float(np.median(micro)), "mean_us_per_tick": float(micro.sum() / ticks)}

@@ -13,6 +13,7 @@ import shlex
 import sys
 import tempfile
 from pathlib import Path
+from typing import Any
 
 from tqdm import tqdm
 
@@ -52,11 +53,25 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "Allocator, throughput with 1/4/16 clients, paced 1 kHz clients (writes service.json "
                              "and service.md; --quick for a short run; the first of --backends is the back-end, "
                              "default daqp)")
-    parser.add_argument("--paced-seconds", type=float, default=None, metavar="S",
-                        help="with --service: how long each paced run lasts (default 60 s, 2 s with --quick)")
+    parser.add_argument("--paced-s", type=float, default=None, metavar="S",
+                        help="with --service: how long each paced run lasts, s (default 60, 2 with --quick)")
+    parser.add_argument("--paced-seconds", action=_SpeltOtherwise, nargs="?", help=argparse.SUPPRESS,
+                        spelling="--paced-s")
     parser.add_argument("--baseline", default=None, metavar="SRC",
                         help="with --service: also serve the taut of another tree's src folder (PYTHONPATH) over "
                              "ipc and measure it in the same round-trip loops, as path 'ipc (baseline)'")
+
+
+class _SpeltOtherwise(argparse.Action):
+    """An option spelt outside the house vocabulary (durations end in ``-s``): refused, naming the option."""
+
+    def __init__(self, *args: Any, spelling: str, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        self.spelling = spelling
+
+    def __call__(self, parser: argparse.ArgumentParser, namespace: argparse.Namespace, values: Any,
+                 option_string: str | None = None) -> None:
+        parser.error(f"{option_string}: unknown option, did you mean {self.spelling}?")
 
 
 def _usage(message: str) -> int:
@@ -174,7 +189,7 @@ def _service(args: argparse.Namespace) -> int:
     backend = args.backends[0] if args.backends else "daqp"
     settings = (service.ServiceBenchSettings.quick(backend) if args.quick
                 else service.ServiceBenchSettings(backend=backend))
-    for flag, key, value in (("--paced-seconds", "paced_seconds", args.paced_seconds),
+    for flag, key, value in (("--paced-s", "paced_s", args.paced_s),
                              ("--baseline", "baseline", args.baseline)):
         if value is not None:
             try:

@@ -14,7 +14,7 @@ Three parts, all on the 5x6 crane problems of the ``crane-trajectory`` set
    round trip within 40 us of the echo (medians).  A breakdown times each step
    of a round trip on its own.
 2. **Throughput** with 1, 4 and 16 client processes solving as fast as they can.
-3. **Paced clients**: 1 and 4 client processes at 1 kHz for ``paced_seconds``
+3. **Paced clients**: 1 and 4 client processes at 1 kHz for ``paced_s``
    each, counting replies later than 1 ms.
 
 Every server is a ``taut serve`` subprocess on loopback or ipc with a bounded
@@ -55,10 +55,10 @@ class ServiceBenchSettings(SettingsTable):
     ticks: int = Field(150, ge=1, description="crane problems taken from the closed loop")
     rounds: int = Field(40, ge=1, description="passes over the ticks in the interleaved round trips (part 1)")
     hot_burst: int = Field(50, ge=2, description="ticks each path solves back to back in the hot loop of part 1")
-    throughput_seconds: float = Field(5.0, gt=0.0, description="duration of each throughput run (part 2), s")
+    throughput_s: float = Field(5.0, gt=0.0, description="duration of each throughput run (part 2), s")
     client_counts: tuple[int, ...] = Field((1, 4, 16), min_length=1,
                                            description="client processes of the throughput runs")
-    paced_seconds: float = Field(60.0, gt=0.0, description="duration of each paced run (part 3), s")
+    paced_s: float = Field(60.0, gt=0.0, description="duration of each paced run (part 3), s")
     paced_clients: tuple[int, ...] = Field((1, 4), min_length=1, description="client processes of the paced runs")
     rate_hz: float = Field(1000.0, gt=0.0, description="request rate of each paced client, Hz")
     baseline: str | None = Field(None, description="another tree's src folder: its taut serve is measured over ipc "
@@ -77,8 +77,8 @@ class ServiceBenchSettings(SettingsTable):
         -------
         ServiceBenchSettings
         """
-        return cls(backend=backend, ticks=40, rounds=5, hot_burst=20, throughput_seconds=1.0, client_counts=(1, 4),
-                   paced_seconds=2.0, paced_clients=(1,))
+        return cls(backend=backend, ticks=40, rounds=5, hot_burst=20, throughput_s=1.0, client_counts=(1, 4),
+                   paced_s=2.0, paced_clients=(1,))
 
 #: The round-trip path of the server started from ``ServiceBenchSettings.baseline``.
 BASELINE = "ipc (baseline)"
@@ -452,7 +452,7 @@ def paced_echo(echo_endpoint: str, problems: list[AllocationProblem], settings: 
         return True
 
     load_before = load_average()
-    outcome = _drive(call, settings.paced_seconds, settings.rate_hz)
+    outcome = _drive(call, settings.paced_s, settings.rate_hz)
     socket.close()
     return _paced_row("zmq echo (ipc), the floor", 1, [outcome], settings, load_before)
 
@@ -479,7 +479,7 @@ def paced_in_process(problems: list[AllocationProblem], settings: ServiceBenchSe
         current[:] = [fresh_copy(problems[k % len(problems)])]
 
     load_before = load_average()
-    outcome = _drive(lambda k: local.solve(current[0]).ok, settings.paced_seconds, settings.rate_hz, prepare)
+    outcome = _drive(lambda k: local.solve(current[0]).ok, settings.paced_s, settings.rate_hz, prepare)
     return _paced_row(f"in-process Allocator.solve, {settings.backend}", 1, [outcome], settings, load_before)
 
 
@@ -490,7 +490,7 @@ def _paced_row(name: str, count: int, collected: list[dict[str, Any]], settings:
     late = int(np.sum(latencies > LATE_S)) + unsent
     ticks = int(latencies.size) + unsent
     server = [value for item in collected for value in item.get("server_times", [])]
-    return {"name": name, "clients": count, "rate_hz": settings.rate_hz, "seconds": settings.paced_seconds,
+    return {"name": name, "clients": count, "rate_hz": settings.rate_hz, "seconds": settings.paced_s,
             "server_time": _summary(server) if server else None, "unsent": unsent,
             "ticks": ticks, "late_replies": late, "late_fraction": late / ticks,
             "ticks_started_late": sum(item["late_start"] for item in collected),
@@ -538,7 +538,7 @@ def throughput(endpoint: str, settings: ServiceBenchSettings, problems: list[All
     rows = []
     for count in settings.client_counts:
         load_before = load_average()
-        collected = _run_clients(endpoint, settings, problems, count, settings.throughput_seconds, None)
+        collected = _run_clients(endpoint, settings, problems, count, settings.throughput_s, None)
         latencies = np.concatenate([np.asarray(item["latencies"]) for item in collected])
         total = sum(len(item["latencies"]) for item in collected)
         server = [value for item in collected for value in item["server_times"]]
@@ -569,7 +569,7 @@ def paced(endpoint: str, settings: ServiceBenchSettings, problems: list[Allocati
     rows = []
     for count in settings.paced_clients:
         load_before = load_average()
-        collected = _run_clients(endpoint, settings, problems, count, settings.paced_seconds, settings.rate_hz)
+        collected = _run_clients(endpoint, settings, problems, count, settings.paced_s, settings.rate_hz)
         rows.append(_paced_row(f"taut serve (ipc), {settings.backend}", count, collected, settings, load_before))
     return rows
 
@@ -628,7 +628,7 @@ def run(settings: ServiceBenchSettings, log: Callable[[str], None] = print) -> d
 
     problems = crane_problems(settings.ticks)
     started = time.time()
-    lifetime = 600.0 + settings.paced_seconds * len(settings.paced_clients) * 2
+    lifetime = 600.0 + settings.paced_s * len(settings.paced_clients) * 2
     with tempfile.TemporaryDirectory(prefix="taut-bench-service-") as folder:
         root = Path(folder)
         (root / "ipc").mkdir()
@@ -655,7 +655,7 @@ def run(settings: ServiceBenchSettings, log: Callable[[str], None] = print) -> d
             results["breakdown_us"] = breakdown(problems, settings.backend)
             log(f"throughput with {settings.client_counts} clients over ipc")
             results["throughput"] = throughput(endpoints["ipc"], settings, problems)
-            log(f"paced clients {settings.paced_clients} at {settings.rate_hz:g} Hz for {settings.paced_seconds:g} s")
+            log(f"paced clients {settings.paced_clients} at {settings.rate_hz:g} Hz for {settings.paced_s:g} s")
             results["paced"] = [paced_echo(echo_endpoint, problems, settings), paced_in_process(problems, settings),
                                 *paced(endpoints["ipc"], settings, problems)]
         finally:

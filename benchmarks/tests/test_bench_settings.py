@@ -45,5 +45,22 @@ def test_the_service_bench_sizes_are_a_strict_table():
         validate_table(ServiceBenchSettings, {"ticks": "5"})
     with pytest.raises(ConfigError, match=r"rounds: must be >= 1 \(got 0\)"):
         validate_table(ServiceBenchSettings, {"rounds": 0})
-    with pytest.raises(ConfigError, match=r"paced_seconds: must be > 0 s \(got -1.0\)"):
-        validate_table(ServiceBenchSettings, {"paced_seconds": -1.0})
+    with pytest.raises(ConfigError, match=r"paced_s: must be > 0 s \(got -1.0\)"):
+        validate_table(ServiceBenchSettings, {"paced_s": -1.0})
+    with pytest.raises(ConfigError, match=r"paced_seconds: unknown key, did you mean 'paced_s'\?"):
+        validate_table(ServiceBenchSettings, {"paced_seconds": 10.0})
+
+
+def test_a_duration_flag_spelt_outside_the_vocabulary_is_refused_naming_the_flag(capsys):
+    """``--paced-seconds`` is not a flag (durations end in ``-s``): a usage error naming ``--paced-s``."""
+    import argparse
+
+    from taut_bench.command import add_arguments
+
+    parser = argparse.ArgumentParser(prog="taut bench")
+    add_arguments(parser)
+    assert parser.parse_args(["--service", "--paced-s", "3"]).paced_s == 3.0
+    with pytest.raises(SystemExit) as stopped:
+        parser.parse_args(["--service", "--paced-seconds", "3"])
+    assert stopped.value.code == 2
+    assert "--paced-seconds: unknown option, did you mean --paced-s?" in capsys.readouterr().err
