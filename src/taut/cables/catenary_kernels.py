@@ -167,10 +167,8 @@ def solve_forces(X: float, Z: float, length: float, weight: float, stiffness: fl
         Horizontal span and rise of the anchor above the platform end, m.
     length : float
         ``L0``, m.
-    weight : float
-        ``w``, N/m (> 0).
-    stiffness : float
-        ``EA``, N.
+    weight, stiffness : float
+        The cable's ``w`` (N/m, > 0) and ``EA`` (N).
 
     Returns
     -------
@@ -221,10 +219,8 @@ def solve_state(X: float, Z: float, tension: float, weight: float,
         Horizontal span and rise of the anchor above the platform end, m.
     tension : float
         ``T_b``, N (> 0).
-    weight : float
-        ``w``, N/m (> 0).
-    stiffness : float
-        ``EA``, N.
+    weight, stiffness : float
+        The cable's ``w`` (N/m, > 0) and ``EA`` (N).
 
     Returns
     -------
@@ -272,18 +268,10 @@ def catenary_forces(X: np.ndarray, Z: np.ndarray, length: np.ndarray, weight: np
 
     Parameters
     ----------
-    X, Z : ndarray
-        Spans, m.
-    length : ndarray
-        ``L0``, m.
-    weight : ndarray
-        ``w``, N/m.
-    stiffness : ndarray
-        ``EA``, N.
-    H, V : ndarray
-        Output forces, N.
-    status : ndarray
-        Output outcome codes.
+    X, Z, length, weight, stiffness : ndarray
+        The cables: spans and ``L0`` (m), ``w`` (N/m), ``EA`` (N).
+    H, V, status : ndarray
+        Output: the forces (N) and the outcome codes.
     """
     for i in range(X.shape[0]):
         H[i], V[i], status[i] = solve_forces(X[i], Z[i], length[i], weight[i], stiffness[i])
@@ -296,20 +284,10 @@ def catenary_states(X: np.ndarray, Z: np.ndarray, tension: np.ndarray, weight: n
 
     Parameters
     ----------
-    X, Z : ndarray
-        Spans, m.
-    tension : ndarray
-        ``T_b``, N.
-    weight : ndarray
-        ``w``, N/m.
-    stiffness : ndarray
-        ``EA``, N.
-    H, V : ndarray
-        Output forces, N.
-    length : ndarray
-        Output ``L0``, m.
-    status : ndarray
-        Output outcome codes.
+    X, Z, tension, weight, stiffness : ndarray
+        The cables: spans (m), ``T_b`` (N), ``w`` (N/m), ``EA`` (N).
+    H, V, length, status : ndarray
+        Output: the forces (N), ``L0`` (m) and the outcome codes.
     """
     for i in range(X.shape[0]):
         H[i], V[i], length[i], status[i] = solve_state(X[i], Z[i], tension[i], weight[i], stiffness[i])
@@ -322,16 +300,8 @@ def catenary_sags(X: np.ndarray, Z: np.ndarray, H: np.ndarray, V: np.ndarray, le
 
     Parameters
     ----------
-    X, Z : ndarray
-        Spans, m.
-    H, V : ndarray
-        Forces on the platform ends, N.
-    length : ndarray
-        ``L0``, m.
-    weight : ndarray
-        ``w``, N/m.
-    stiffness : ndarray
-        ``EA``, N.
+    X, Z, H, V, length, weight, stiffness : ndarray
+        The cables: spans (m), forces on the platform ends (N), ``L0`` (m), ``w`` (N/m), ``EA`` (N).
     sag : ndarray
         Output, m.
     """
@@ -352,14 +322,8 @@ def catenary_flexibilities(H: np.ndarray, V: np.ndarray, length: np.ndarray, wei
 
     Parameters
     ----------
-    H, V : ndarray
-        Forces on the platform ends, N.
-    length : ndarray
-        ``L0``, m.
-    weight : ndarray
-        ``w``, N/m.
-    stiffness : ndarray
-        ``EA``, N.
+    H, V, length, weight, stiffness : ndarray
+        The cables: forces on the platform ends (N), ``L0`` (m), ``w`` (N/m), ``EA`` (N).
     fxx, fxz, fzz : ndarray
         Output, m/N.
     """
@@ -384,16 +348,9 @@ def catenary_energies(X: np.ndarray, Z: np.ndarray, H: np.ndarray, V: np.ndarray
 
     Parameters
     ----------
-    X, Z : ndarray
-        The spans the forces were solved for, m.
-    H, V : ndarray
-        Forces on the platform ends, N.
-    length : ndarray
-        ``L0``, m.
-    weight : ndarray
-        ``w``, N/m.
-    stiffness : ndarray
-        ``EA``, N.
+    X, Z, H, V, length, weight, stiffness : ndarray
+        The cables: the spans the forces were solved for (m), the forces on the platform ends (N), ``L0`` (m),
+        ``w`` (N/m), ``EA`` (N).
     energy : ndarray
         Output, J.
     """
