@@ -122,7 +122,7 @@ class PayloadConfig(SettingsTable):
 
 
 class AllocationConfig(AllocatorConfig):
-    """The allocator's settings (:class:`~taut.allocation.allocator_settings.AllocatorConfig`) and the tension bounds."""
+    """The allocator's settings (:class:`~taut.allocation.allocator_settings.AllocatorConfig`), the tension bounds."""
 
     t_min: float | None = Field(None, lt=math.inf, allow_inf_nan=True,
                                 description="N; -inf for the unbounded full-actuation solve; default: a spatial "

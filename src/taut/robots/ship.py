@@ -64,7 +64,11 @@ class ShipState:
 
 
 class AxisSignal(Protocol):
-    """One axis of the ship motion: value and first two derivatives at time ``t``."""
+    """One axis of the ship motion: value and first two derivatives at time ``t``.
+
+    The signals taut builds (:class:`SinusoidSignal`, :class:`SplineSignal`) derive from it and take the
+    documentation of ``evaluate`` from here; any object with such a method is one.
+    """
 
     def evaluate(self, t: float) -> tuple[float, float, float]:
         """Value and first two time derivatives at time ``t``.
@@ -171,7 +175,7 @@ def sums_of_sinusoids(amplitude: FloatArray, omega: FloatArray, phase: FloatArra
 
 
 @dataclass(frozen=True)
-class SinusoidSignal:
+class SinusoidSignal(AxisSignal):
     """A sum of sinusoids (an empty sum is a motionless axis).
 
     Parameters
@@ -190,18 +194,6 @@ class SinusoidSignal:
         object.__setattr__(self, "columns", (amplitude, omega, phase))
 
     def evaluate(self, t: float) -> tuple[float, float, float]:
-        """The sum and its first two time derivatives at time ``t``.
-
-        Parameters
-        ----------
-        t : float
-            s.
-
-        Returns
-        -------
-        value, rate, acceleration : float
-            m, m/s, m/s^2 (rad, rad/s, rad/s^2 for ``psi``).
-        """
         amplitude, omega, phase = self.columns
         return sum_of_sinusoids(amplitude, omega, phase, float(t))
 
@@ -233,8 +225,9 @@ def sinusoid_signal(name: str, parts: Sequence[Sequence[float]]) -> SinusoidSign
     return SinusoidSignal(tuple(components))
 
 
-class SplineSignal:
-    """A recorded axis, interpolated by a C2 cubic spline (natural ends); outside the record it errs.
+class SplineSignal(AxisSignal):
+    """A recorded axis, interpolated by a C2 cubic spline (natural ends); outside the record it errs
+    (``evaluate`` raises :class:`~taut.errors.ConfigError` naming the axis and the record's span).
 
     Parameters
     ----------
@@ -266,23 +259,6 @@ class SplineSignal:
         self._spline = CubicSpline(times, values, bc_type="natural")
 
     def evaluate(self, t: float) -> tuple[float, float, float]:
-        """The spline and its first two time derivatives at time ``t``.
-
-        Parameters
-        ----------
-        t : float
-            s.
-
-        Returns
-        -------
-        value, rate, acceleration : float
-            m, m/s, m/s^2 (rad, rad/s, rad/s^2 for ``psi``).
-
-        Raises
-        ------
-        ConfigError
-            ``t`` outside the record.
-        """
         if not self.t_start <= t <= self.t_end:
             raise ConfigError(f"{self.name}: t = {t} s is outside the record [{self.t_start}, {self.t_end}] s")
         return float(self._spline(t)), float(self._spline(t, 1)), float(self._spline(t, 2))
