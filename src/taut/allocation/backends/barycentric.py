@@ -27,11 +27,10 @@ so it does not jump between vertices as an LP optimum does.
 from __future__ import annotations
 
 import math
-from typing import Any
 
 import numpy as np
 
-from taut.allocation.backends.base import FixedWorkMethod, check_options
+from taut.allocation.backends.base import FixedWorkMethod, method_without_variants
 from taut.allocation.kernels import (
     FAILED,
     INFEASIBLE,
@@ -217,17 +216,5 @@ class BarycentricMethod(FixedWorkMethod):
         return BackendSolution(None, Status.FAILED, "barycentric needs finite bounds", info=info)
 
 
-def make_backend(variant: str | None, options: dict[str, Any], time_limit: float = 1.0) -> BarycentricMethod:
-    """Registry hook: ``barycentric`` takes no variant; option ``centroid``.
-
-    Parameters
-    ----------
-    variant : None
-        No variants.
-    options : dict
-        ``{"centroid": "area" | "vertices"}``.
-    time_limit : float
-        Unused: a fixed amount of work.
-    """
-    check_options("barycentric", options, {"centroid": str})
-    return BarycentricMethod(**options)
+#: The registry hook: ``barycentric`` takes no variant.
+make_backend = method_without_variants("barycentric", BarycentricMethod, {"centroid": str})

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any, Protocol, runtime_checkable
 
@@ -297,3 +297,38 @@ def check_options(backend: str, options: dict[str, Any], allowed: dict[str, type
             raise BackendOptionError(
                 f"option {key!r} of back-end {backend!r} must be {allowed[key]}, got {type(value).__name__}"
             )
+
+
+#: A family's registry hook, ``make_backend(variant, options, time_limit)`` (see ``BackendSpec.module``).
+BackendHook = Callable[[str | None, dict[str, Any], float], Backend]
+
+
+def method_without_variants(name: str, method: Callable[..., Backend],
+                            allowed: dict[str, type | tuple[type, ...]]) -> BackendHook:
+    """The registry hook (``make_backend``) of a method that has no variants and does a fixed amount of work.
+
+    The hook checks the options against ``allowed`` (:func:`check_options`)
+    and builds ``method(**options)``; its ``time_limit`` is not used, since
+    the method's work is bounded by construction.  A variant never reaches it
+    (the registry refuses ``name:<variant>`` of a family without variants).
+
+    Parameters
+    ----------
+    name : str
+        The back-end's name, for messages.
+    method : callable
+        The back-end class, called with the options as keywords.
+    allowed : dict
+        Option name -> the type (or tuple of types) its value must have.
+
+    Returns
+    -------
+    callable
+        ``make_backend(variant, options, time_limit)``.
+    """
+
+    def make_backend(variant: str | None, options: dict[str, Any], time_limit: float = DEFAULT_TIME_LIMIT) -> Backend:
+        check_options(name, options, allowed)
+        return method(**options)
+
+    return make_backend

@@ -33,7 +33,7 @@ from typing import Any
 import numpy as np
 
 from taut.allocation import kernels
-from taut.allocation.backends.base import Backend, check_options
+from taut.allocation.backends.base import Backend, method_without_variants
 from taut.allocation.qp_data import QPData
 from taut.allocation.result import BackendSolution, Status
 from taut.errors import BackendOptionError
@@ -102,17 +102,5 @@ class IntervalBackend(Backend):
         return float(qp.term_weights @ (slopes * misses)) / curvature
 
 
-def make_backend(variant: str | None, options: dict[str, Any], time_limit: float = 1.0) -> IntervalBackend:
-    """Registry hook: ``interval`` takes no variant; option ``rule``.
-
-    Parameters
-    ----------
-    variant : None
-        No variants.
-    options : dict
-        ``{"rule": "target" | "min-norm" | "center"}``.
-    time_limit : float
-        Unused: the rule is a few vector operations.
-    """
-    check_options("interval", options, {"rule": str})
-    return IntervalBackend(**options)
+#: The registry hook: ``interval`` takes no variant.
+make_backend = method_without_variants("interval", IntervalBackend, {"rule": str})

@@ -23,11 +23,9 @@ CASPR computes the entry point from the lower bounds only (correct when
 
 from __future__ import annotations
 
-from typing import Any
-
 import numpy as np
 
-from taut.allocation.backends.base import FixedWorkMethod, check_options
+from taut.allocation.backends.base import FixedWorkMethod, method_without_variants
 from taut.allocation.backends.closed_form import improved_closed_form, pott_closed_form
 from taut.allocation.kernels import OPTIMAL, particular_solution
 from taut.allocation.qp_data import QPData
@@ -127,17 +125,5 @@ class PunctureMethod(FixedWorkMethod):
                                f"form)", info={"s": share})
 
 
-def make_backend(variant: str | None, options: dict[str, Any], time_limit: float = 1.0) -> PunctureMethod:
-    """Registry hook: ``puncture`` takes no variant; options ``closed_form`` and ``bound_rtol``.
-
-    Parameters
-    ----------
-    variant : None
-        No variants.
-    options : dict
-        ``{"closed_form": "pott" | "improved", "bound_rtol": float}``.
-    time_limit : float
-        Unused: a fixed amount of work.
-    """
-    check_options("puncture", options, {"closed_form": str, "bound_rtol": (float, int)})
-    return PunctureMethod(**options)
+#: The registry hook: ``puncture`` takes no variant.
+make_backend = method_without_variants("puncture", PunctureMethod, {"closed_form": str, "bound_rtol": (float, int)})
