@@ -85,18 +85,8 @@ def _time_panels(fig: Any, log: SimulationLog, values: FloatArray, unit: str) ->
     return [(early_ax, early), (late_ax, t >= split)]
 
 
-def states_figure(log: SimulationLog) -> Any:
-    """States (solid) against the desired trajectory (dashed), one panel per state (Figs. 4 and 6).
-
-    Parameters
-    ----------
-    log : SimulationLog
-        The run's log.
-
-    Returns
-    -------
-    matplotlib.figure.Figure
-    """
+def _states_figure(log: SimulationLog) -> Any:
+    """States (solid) against the desired trajectory (dashed), one panel per state (Figs. 4 and 6)."""
     names = log.metadata["dof_names"]
     controlled = set(log.metadata.get("controlled", range(len(names))))
     t = log["t"]
@@ -144,18 +134,8 @@ def _limit_lines(axes: list[Any], log: SimulationLog, values: FloatArray) -> lis
     return handles
 
 
-def tensions_figure(log: SimulationLog) -> Any:
-    """Cable tensions with the tension limits (Figs. 5 and 7); a start-up transient in a panel of its own.
-
-    Parameters
-    ----------
-    log : SimulationLog
-        The run's log.
-
-    Returns
-    -------
-    matplotlib.figure.Figure
-    """
+def _tensions_figure(log: SimulationLog) -> Any:
+    """Cable tensions with the tension limits (Figs. 5 and 7); a start-up transient in a panel of its own."""
     t, tensions = log["t"], log["tensions"]
     fig = new_figure(9.5, 4.2)
     panels = _time_panels(fig, log, tensions, quantity("tensions").shown_unit)
@@ -178,18 +158,10 @@ def tensions_figure(log: SimulationLog) -> Any:
     return fig
 
 
-def null_space_figure(log: SimulationLog) -> Any | None:
+def _null_space_figure(log: SimulationLog) -> Any | None:
     """Feasible interval [m_lo, m_hi] of the null-space coordinate over time with the chosen m (Fig. 8).
 
-    Parameters
-    ----------
-    log : SimulationLog
-        The run's log.
-
-    Returns
-    -------
-    matplotlib.figure.Figure or None
-        None when the run has no r = 1 interval (full actuation).
+    None when the run has no r = 1 interval (full actuation).
     """
     interval = log["m_interval"]
     if not np.any(np.isfinite(interval)):
@@ -227,18 +199,10 @@ def null_space_figure(log: SimulationLog) -> Any | None:
     return fig
 
 
-def psi_b_figure(log: SimulationLog) -> Any | None:
+def _psi_b_figure(log: SimulationLog) -> Any | None:
     """The orientation psi_b of the upper stage, with the paper's ±20° band.
 
-    Parameters
-    ----------
-    log : SimulationLog
-        The run's log.
-
-    Returns
-    -------
-    matplotlib.figure.Figure or None
-        None when the run logs no psi_b (not a dual-stage robot).
+    None when the run logs no psi_b (not a dual-stage robot).
     """
     psi = log["psi_b"]
     if not np.any(np.isfinite(psi)):
@@ -258,18 +222,10 @@ def psi_b_figure(log: SimulationLog) -> Any | None:
     return fig
 
 
-def tracking_figure(log: SimulationLog) -> Any | None:
+def _tracking_figure(log: SimulationLog) -> Any | None:
     """The tracking error a run logs (a spatial platform: position error, orientation error angle).
 
-    Parameters
-    ----------
-    log : SimulationLog
-        The run's log.
-
-    Returns
-    -------
-    matplotlib.figure.Figure or None
-        None when the run logs none (a planar run: states.png shows x against x_d).
+    None when the run logs none (a planar run: states.png shows x against x_d).
     """
     if "tracking_error" not in log:
         return None
@@ -305,19 +261,11 @@ def _mark_payload(ax: Any, log: SimulationLog) -> None:
                         color="tab:purple")
 
 
-def scene_figure(log: SimulationLog) -> Any | None:
+def _scene_figure(log: SimulationLog) -> Any | None:
     """3-D, equal scales: the frame (posts, anchors), the cables coloured by tension and the platform at
     the start, the payload's pick and the end, and the reference point's desired and actual paths.
 
-    Parameters
-    ----------
-    log : SimulationLog
-        The run's log.
-
-    Returns
-    -------
-    matplotlib.figure.Figure or None
-        None for a planar run.
+    None for a planar run.
     """
     from matplotlib.colors import Normalize
     from matplotlib.lines import Line2D
@@ -365,12 +313,15 @@ def scene_figure(log: SimulationLog) -> Any | None:
 
 
 #: What draws each figure of :data:`FIGURES`.
-_DRAWERS = dict(zip(FIGURES, (states_figure, tensions_figure, null_space_figure, psi_b_figure, tracking_figure,
-                              scene_figure)))
+_DRAWERS = dict(zip(FIGURES, (_states_figure, _tensions_figure, _null_space_figure, _psi_b_figure, _tracking_figure,
+                              _scene_figure)))
 
 
 def run_figures(log: SimulationLog) -> dict[str, Any]:
     """Every figure a run has data for, by file name (:data:`FIGURES`).
+
+    Each is a matplotlib figure of the log, drawn only where the run logs what it shows: ``null_space.png`` for
+    r = 1, ``psi_b.png`` for the dual-stage robot, ``tracking.png`` and ``scene.png`` for spatial runs.
 
     Parameters
     ----------
