@@ -574,7 +574,26 @@ def test_cvxpy_infinite_duals_give_no_multipliers_not_nan_ones(monkeypatch):
         result = Allocator("cvxpy").solve(problem)
     assert result.status is Status.OPTIMAL
     assert result.eq_multipliers is None and result.bound_multipliers is None
-    assert "multipliers are not finite" in result.message
+    assert "multipliers are missing or not finite" in result.message
+    np.testing.assert_allclose(result.tensions, reference.tensions, rtol=0,
+                               atol=1e-9 * np.abs(reference.tensions).max())
+
+
+@pytest.mark.skipif(not _module_exists("cvxpy"), reason="needs cvxpy (taut[cvxpy])")
+def test_cvxpy_missing_duals_give_no_multipliers_not_zero_ones(monkeypatch):
+    """A solver that returns no dual for a constraint (cvxpy's ``dual_value`` None) must not make zero
+    multipliers out of it: zeros on the equality rows would pass as a wrong certificate.  The answer keeps its
+    verified tensions and reports no multipliers."""
+    from cvxpy.constraints.constraint import Constraint
+
+    problem = _sequence(1)[0]
+    reference = Allocator("cvxpy").solve(problem)
+    assert reference.status is Status.OPTIMAL and np.any(reference.eq_multipliers != 0)
+    monkeypatch.setattr(Constraint, "dual_value", property(lambda constraint: None))
+    result = Allocator("cvxpy").solve(problem)
+    assert result.status is Status.OPTIMAL
+    assert result.eq_multipliers is None and result.bound_multipliers is None
+    assert "multipliers are missing or not finite" in result.message
     np.testing.assert_allclose(result.tensions, reference.tensions, rtol=0,
                                atol=1e-9 * np.abs(reference.tensions).max())
 

@@ -468,10 +468,11 @@ class CvxpyBackend(Backend):
             if np.all(np.isfinite(eq_multipliers)) and np.all(np.isfinite(bound_multipliers)):
                 return BackendSolution(np.array(T, dtype=float), status, message, eq_multipliers=eq_multipliers,
                                        bound_multipliers=bound_multipliers, iterations=iterations)
-            # A solver at the edge of its options may give infinite duals on both sides of a bound: no
-            # multipliers at all rather than NaN ones passed on (nothing certifies an optimum with them).
+            # A solver at the edge of its options may give infinite duals on both sides of a bound, and one
+            # may give none for a constraint: no multipliers at all rather than NaN or made-up zero ones
+            # passed on (nothing certifies an optimum with them).
             return BackendSolution(np.array(T, dtype=float), status,
-                                   message + "; the solver's multipliers are not finite: none reported",
+                                   message + "; the solver's multipliers are missing or not finite: none reported",
                                    iterations=iterations)
         if status in (Status.OPTIMAL, Status.INACCURATE):
             status, message = Status.FAILED, message + "; no finite solution"
@@ -494,8 +495,9 @@ class CvxpyBackend(Backend):
 
 
 def _dual(constraint: Any, size: int) -> FloatArray:
+    # A missing dual is NaN, never zero: zero would be a wrong multiplier that every check accepts.
     value = constraint.dual_value
-    return np.zeros(size) if value is None else np.asarray(value, dtype=float).reshape(size)
+    return np.full(size, np.nan) if value is None else np.asarray(value, dtype=float).reshape(size)
 
 
 def variant_error(variant: str) -> BackendError:
