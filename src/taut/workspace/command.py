@@ -209,10 +209,11 @@ def main(args: argparse.Namespace) -> int:
         return fail(str(error))
     write_json(out / "summary.json", summary)
     if not args.no_plots:
-        from taut.workspace.plots import slices_figure, view_3d_figure
+        from taut.atomic import save_figure
+        from taut.workspace.plots import slices, view_3d
 
-        slices_figure(workspace, out / "slices.png")
-        view_3d_figure(workspace, out / "workspace_3d.png")
+        save_figure(slices(workspace), out / "slices.png", dpi=110)
+        save_figure(view_3d(workspace), out / "workspace_3d.png", dpi=110)
     low, high = workspace.volume_bounds
     print(f"volume {workspace.volume:.3f} m^3 (grid step {grid.step:g} m; bounds {low:.3f} .. {high:.3f} m^3), "
           f"{summary['feasible_cells']} of {grid.size} cells feasible, {total / elapsed:,.0f} poses/s "

@@ -64,28 +64,8 @@ def _frame_axes(ax: Axes3D, origin: np.ndarray, rotation: np.ndarray, length: fl
         ax.text(*(origin + 1.1 * length * rotation[:, k]), f"{name}{label}", color=colour, fontsize=8)
 
 
-def conventions_figure(robot: SpatialRobot, pose: Pose, path: Path) -> Path:
-    """The robot at ``pose`` with the base and platform frames and one cable's vectors labelled.
-
-    Parameters
-    ----------
-    robot : SpatialRobot
-        The robot.
-    pose : Pose
-        Its pose.
-    path : Path
-        The PNG file to write.
-
-    Returns
-    -------
-    Path
-    """
-    save_figure(conventions(robot, pose), path, dpi=120)
-    return path
-
-
 def conventions(robot: SpatialRobot, pose: Pose) -> Figure:
-    """The figure of :func:`conventions_figure`.
+    """The robot at ``pose`` with the base and platform frames and one cable's vectors labelled.
 
     Parameters
     ----------
@@ -121,28 +101,9 @@ def conventions(robot: SpatialRobot, pose: Pose) -> Figure:
     return fig
 
 
-def slices_figure(workspace: GridWorkspace, path: Path, count: int = 4) -> Path:
-    """Horizontal slices of the capacity margin (infeasible cells grey) at ``count`` heights.
-
-    Parameters
-    ----------
-    workspace : GridWorkspace
-        The computed workspace.
-    path : Path
-        The PNG file to write.
-    count : int
-        How many heights.
-
-    Returns
-    -------
-    Path
-    """
-    save_figure(slices(workspace, count), path, dpi=110)
-    return path
-
-
 def slices(workspace: GridWorkspace, count: int = 4) -> Figure:
-    """The figure of :func:`slices_figure`: two columns of slices, sized to the grid's aspect ratio.
+    """Horizontal slices of the capacity margin (infeasible cells grey) at ``count`` heights, in two columns
+    sized to the grid's aspect ratio.
 
     Parameters
     ----------
@@ -195,28 +156,9 @@ def slices(workspace: GridWorkspace, count: int = 4) -> Figure:
     return fig
 
 
-def view_3d_figure(workspace: GridWorkspace, path: Path, max_points: int = 20000) -> Path:
-    """The workspace's boundary cells in 3-D (coloured by height) with the robot at the feasible centroid.
-
-    Parameters
-    ----------
-    workspace : GridWorkspace
-        The computed workspace.
-    path : Path
-        The PNG file to write.
-    max_points : int
-        At most this many boundary cells are drawn (a seeded random subset).
-
-    Returns
-    -------
-    Path
-    """
-    save_figure(view_3d(workspace, max_points), path, dpi=110)
-    return path
-
-
 def view_3d(workspace: GridWorkspace, max_points: int = 20000) -> Figure:
-    """The figure of :func:`view_3d_figure`, with a colour bar of the height.
+    """The workspace's boundary cells in 3-D (coloured by height, with its colour bar) with the robot at the
+    feasible centroid.
 
     Parameters
     ----------
@@ -273,10 +215,11 @@ def main(argv: list[str] | None = None) -> int:
     out = Path((argv if argv is not None else sys.argv[1:] or ["docs/figures"])[0])
     out.mkdir(parents=True, exist_ok=True)
     robot = load_robot("cogiro", kind="spatial")
-    conventions_figure(robot, Pose.from_euler_xyz(3.0, 1.5, 2.5, 0.15, -0.1, 0.3), out / "spatial_conventions.png")
+    save_figure(conventions(robot, Pose.from_euler_xyz(3.0, 1.5, 2.5, 0.15, -0.1, 0.3)),
+                out / "spatial_conventions.png", dpi=120)
     workspace = grid_workspace(robot, PositionGrid.covering(*default_bounds(robot), 0.2))
-    slices_figure(workspace, out / "cogiro_workspace_slices.png")
-    view_3d_figure(workspace, out / "cogiro_workspace_3d.png")
+    save_figure(slices(workspace), out / "cogiro_workspace_slices.png", dpi=110)
+    save_figure(view_3d(workspace), out / "cogiro_workspace_3d.png", dpi=110)
     return 0
 
 
