@@ -46,12 +46,9 @@ def missing_extra(module: str, extra: str, purpose: str, instead: str | None = N
 
     Parameters
     ----------
-    module : str
-        Import name (``"matplotlib"``).
-    extra : str
-        The extra of taut that brings it (``"plots"``).
-    purpose : str
-        What needs it (``"the figures of taut sweep"``).
+    module, extra, purpose : str
+        The import name (``"matplotlib"``), the extra of taut that brings it (``"plots"``) and what needs it,
+        for the message (``"the figures of taut simulate"``).
     instead : str, optional
         What the user may do instead (``"or pass --no-plots"``), added in parentheses.
 

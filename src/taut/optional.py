@@ -36,12 +36,9 @@ def require(module: str, extra: str, purpose: str) -> ModuleType:
 
     Parameters
     ----------
-    module : str
-        Import name (``"matplotlib"``).
-    extra : str
-        The extra of taut that brings it (``"plots"``).
-    purpose : str
-        What needs it, for the message (``"the figures of taut simulate"``).
+    module, extra, purpose : str
+        The import name (``"matplotlib"``), the extra of taut that brings it (``"plots"``) and what needs it,
+        for the message (``"the figures of taut simulate"``).
 
     Returns
     -------
