@@ -121,10 +121,8 @@ def feasible_tensions(W: ArrayLike, w: ArrayLike, t_lo: ArrayLike, t_hi: ArrayLi
 
     Parameters
     ----------
-    W : (m, n) array
-        Structure matrix.
-    w : (m,) array
-        Wrench.
+    W, w : (m, n), (m,) arrays
+        Structure matrix and wrench.
     t_lo, t_hi : float or (n,) arrays
         Bounds in N (may be infinite).
 
@@ -154,10 +152,8 @@ def tension_margin(W: ArrayLike, w: ArrayLike, t_lo: ArrayLike, t_hi: ArrayLike 
 
     Parameters
     ----------
-    W : (m, n) array
-        Structure matrix.
-    w : (m,) array
-        Wrench.
+    W, w : (m, n), (m,) arrays
+        Structure matrix and wrench.
     t_lo, t_hi : float or (n,) arrays
         Bounds in N; infinite entries impose nothing.
     upper : {"shrink", "hard", "ignore"}
