@@ -149,6 +149,29 @@ def test_fallback_none_is_flagged_infeasible_with_the_same_best_effort() -> None
     assert np.allclose(none.tensions, relaxed.tensions)
 
 
+@pytest.mark.parametrize("backend", ["closed-form", "daqp"])
+def test_settings_changed_after_construction_act_on_the_next_solve(backend: str) -> None:
+    """An allocator's settings are attributes a caller may change between ticks: the fallback, the rate
+    limit and the verification's tolerance each change the next result as a new allocator with them would."""
+    allocator = Allocator(backend, fallback="none")
+    assert allocator.solve(INFEASIBLE).status is Status.INFEASIBLE
+    allocator.fallback = "least-squares"
+    assert allocator.solve(INFEASIBLE).status is Status.RELAXED
+
+    allocator = Allocator(backend)
+    first = allocator.solve(FEASIBLE)
+    allocator.max_rate = 1.0
+    moved = allocator.solve(AllocationProblem(W=FEASIBLE.W, w=1.5 * FEASIBLE.w, t_min=FEASIBLE.t_min,
+                                              t_max=FEASIBLE.t_max))
+    assert np.max(np.abs(moved.tensions - first.tensions)) <= 1.0 * (1.0 + 1e-9)
+    assert moved.status is not Status.OPTIMAL    # 1 N per tick cannot reach 1.5 times the wrench
+
+    liar = Allocator(LyingBackend(error=1e-7 * FEASIBLE.t_max.max()))
+    assert liar.solve(FEASIBLE).status is Status.OPTIMAL          # within the default 1e-6
+    liar.rtol_residual = 1e-9
+    assert liar.solve(FEASIBLE).status is Status.INACCURATE
+
+
 def test_least_squares_pins_cables_with_equal_bounds() -> None:
     W = np.array([[1.0, 1.0, 1.0]])
     best = least_squares_tensions(W, np.array([100.0]), np.array([5.0, 0.0, 0.0]), np.array([5.0, 10.0, 10.0]))
