@@ -21,12 +21,12 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from taut.allocation import kernels
-from taut.allocation.backends.closed_form import closed_form_into
+from taut.allocation.backends.closed_form import closed_form_into, line_optimum
 from taut.allocation.kernels import RANK_TOL, check_tensions, factorize, scales
 from taut.allocation.result import Status
 from taut.allocation.verify import RTOL_BOUND, RTOL_RESIDUAL
 from taut.errors import ProblemError, UnsupportedProblemError
-from taut.jit import kernel
+from taut.jit import inner, kernel
 from taut.typing import FloatArray
 
 #: ``BatchAllocation.status[k]`` indexes this tuple.
@@ -118,12 +118,128 @@ def _terms(term_a: ArrayLike | None, term_b: ArrayLike | None, rho: ArrayLike, n
 
 
 
+#: Smallest ratio of the LU's pivots ``min |U_jj| / max |U_jj|`` with which a problem takes the LU path; below
+#: it the problem takes the pivoted QR (four decades above its rank test, :data:`~taut.allocation.kernels.RANK_TOL`).
+LU_RATIO_TOL = 1e-6
+
+
+@inner
+def line_basis(W: np.ndarray, w: np.ndarray, lu: np.ndarray, order: np.ndarray, T: np.ndarray,
+               direction: np.ndarray, z: np.ndarray) -> float:
+    """``T_bar = W^+ w`` and the unit null vector n of an m x (m + 1) W from an LU of ``W'`` with cable pivoting.
+
+    ``W'`` with its rows (the cables) reordered, ``W'[order] = L U`` (Gaussian
+    elimination with partial pivoting: at each step the cable with the
+    largest remaining entry, so ``|L| <= 1``), splits the cables into m basic
+    ones and one free one (``order[m]``).  With ``z = T[order]``, ``W T = w``
+    reads ``U'L'z = w``: ``U'u = w``, ``L_1'z_B = u`` with ``z_free = 0`` is
+    a solution ``T_p`` and ``L_1'z_B = -l`` with ``z_free = 1`` (l the free
+    row of L) spans the kernel (the signed m x m minors of W up to a common
+    factor, Cramer's rule).  n is that vector normalised, signed as
+    :func:`~taut.allocation.kernels.null_direction` signs it (its largest
+    component positive), and ``T_bar = T_p - n (n'T_p)``, the minimum-norm
+    solution (eq. 32), so the line ``T_bar + n m`` is parametrised exactly as
+    the QR of the single tick parametrises it.
+
+    Parameters
+    ----------
+    W : (m, m + 1) array
+        Structure matrix.
+    w : (m,) array
+        Wrench.
+    lu : (m + 1, m) array
+        Overwritten with L (below the diagonal) and U.
+    order : (m + 1,) int array
+        Overwritten with the cable order.
+    T, direction : (m + 1,) arrays
+        Overwritten with ``T_bar`` (N) and n (only when the pivots pass).
+    z : (2, m + 1) array
+        Scratch.
+
+    Returns
+    -------
+    float
+        ``min |U_jj| / max |U_jj|`` (0 for a zero pivot or a NaN); T and n are
+        written only when it exceeds :data:`LU_RATIO_TOL`.
+    """
+    m, n = W.shape
+    for j in range(n):
+        order[j] = j
+        for i in range(m):
+            lu[j, i] = W[i, j]
+    largest, smallest = 0.0, math.inf
+    for j in range(m):
+        pivot, size = j, abs(lu[j, j])
+        for p in range(j + 1, n):
+            if abs(lu[p, j]) > size:
+                pivot, size = p, abs(lu[p, j])
+        if not size > 0.0:
+            return 0.0
+        if pivot != j:
+            for i in range(m):
+                lu[j, i], lu[pivot, i] = lu[pivot, i], lu[j, i]
+            order[j], order[pivot] = order[pivot], order[j]
+        largest = max(largest, size)
+        smallest = min(smallest, size)
+        head = lu[j, j]
+        for p in range(j + 1, n):
+            factor = lu[p, j] / head
+            lu[p, j] = factor
+            for i in range(j + 1, m):
+                lu[p, i] -= factor * lu[j, i]
+    ratio = smallest / largest
+    if not ratio > LU_RATIO_TOL:
+        return ratio
+    particular, null = z[0], z[1]
+    for i in range(m):                       # U'u = w, U' lower triangular
+        total = w[i]
+        for k in range(i):
+            total -= lu[k, i] * particular[k]
+        particular[i] = total / lu[i, i]
+    particular[m] = 0.0
+    null[m] = 1.0
+    for i in range(m - 1, -1, -1):           # L_1'z_B = u and L_1'z_B = -l, L_1' unit upper triangular
+        total_p = particular[i]
+        total_n = -lu[m, i]
+        for k in range(i + 1, m):
+            total_p -= lu[k, i] * particular[k]
+            total_n -= lu[k, i] * null[k]
+        particular[i] = total_p
+        null[i] = total_n
+    norm = 0.0
+    for i in range(n):
+        norm += null[i] * null[i]
+    norm = math.sqrt(norm)
+    high, low = -math.inf, math.inf
+    for i in range(n):
+        value = null[i] / norm
+        direction[order[i]] = value
+        high = max(high, value)
+        low = min(low, value)
+    sign = -1.0 if high + low < 0.0 else 1.0
+    along = 0.0
+    for i in range(n):
+        direction[i] *= sign
+        T[order[i]] = particular[i]
+    for i in range(n):
+        along += direction[i] * T[i]
+    for i in range(n):
+        T[i] -= along * direction[i]
+    return ratio
+
+
 @kernel("f3 f2 f2 f2 f2 f2 f3 f f w2 wi1 w1 w1 w1 w1 w1")
 def batch_closed_form(W: np.ndarray, w: np.ndarray, t_lo: np.ndarray, t_hi: np.ndarray, weights: np.ndarray,
                       t_ref: np.ndarray, terms: np.ndarray, rtol_residual: float, rtol_bound: float,
                       tensions: np.ndarray, status: np.ndarray, residual: np.ndarray, violation: np.ndarray,
                       m_lo: np.ndarray, m_hi: np.ndarray, m_chosen: np.ndarray) -> None:
-    """:func:`closed_form` and :func:`check_tensions` on K problems of one shape, one after the other.
+    """The closed form and :func:`check_tensions` on K problems of one shape, one after the other.
+
+    For r = 1 a problem whose LU passes (:func:`line_basis`) takes its ``T_bar``
+    and n from the LU, then :func:`line_optimum`, the single tick's 1-D
+    optimum; any other problem (r = 0, a pivot ratio at or below
+    :data:`LU_RATIO_TOL`) takes the single tick's path, the pivoted QR with its
+    rank test and :func:`closed_form_into`.
 
     Parameters
     ----------
@@ -145,23 +261,33 @@ def batch_closed_form(W: np.ndarray, w: np.ndarray, t_lo: np.ndarray, t_hi: np.n
     """
     K, m, n = W.shape
     qr = np.empty((n + 2, m))
+    lu = np.empty((n, m))
+    order = np.empty(n, dtype=np.int64)
+    z = np.empty((2, n))
     y = np.empty(m)
-    z = np.empty(n)
+    multipliers = np.empty(n)
     work = np.empty((3, n))
     tiny = np.finfo(np.float64).tiny
     for k in range(K):
         T = tensions[k]
-        ratio = factorize(W[k], qr)
-        if not ratio > RANK_TOL:
-            for i in range(n):
-                T[i] = 0.0
-            status[k] = FAILED
-            residual[k], violation[k], m_lo[k], m_hi[k], m_chosen[k] = math.nan, math.nan, math.nan, math.nan, math.nan
-            continue
+        fast = n == m + 1 and line_basis(W[k], w[k], lu, order, T, work[1], z) > LU_RATIO_TOL
+        if not fast:
+            ratio = factorize(W[k], qr)
+            if not ratio > RANK_TOL:
+                for i in range(n):
+                    T[i] = 0.0
+                status[k] = FAILED
+                residual[k], violation[k] = math.nan, math.nan
+                m_lo[k], m_hi[k], m_chosen[k] = math.nan, math.nan, math.nan
+                continue
         wrench, matrix, tension = scales(W[k], w[k], t_lo[k], t_hi[k])
         bound_tol = rtol_bound * max(tension, tiny)
-        code, low, high, chosen, _ = closed_form_into(qr, w[k], t_lo[k], t_hi[k], weights[k], t_ref[k], terms[k],
-                                                      bound_tol, False, T, y, z, work)
+        if fast:
+            code, low, high, chosen, _, _ = line_optimum(T, work[1], t_lo[k], t_hi[k], weights[k], t_ref[k],
+                                                         terms[k], work)
+        else:
+            code, low, high, chosen, _ = closed_form_into(qr, w[k], t_lo[k], t_hi[k], weights[k], t_ref[k],
+                                                          terms[k], bound_tol, False, T, y, multipliers, work)
         res, vio, _, passed = check_tensions(W[k], w[k], t_lo[k], t_hi[k], T,
                                              rtol_residual * max(wrench, matrix * tension, tiny), bound_tol)
         residual[k], violation[k], m_lo[k], m_hi[k], m_chosen[k] = res, vio, low, high, chosen

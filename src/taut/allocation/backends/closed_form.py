@@ -79,11 +79,78 @@ from taut.allocation.tick import (
     verify,
 )
 from taut.errors import BackendError, UnknownBackendError
-from taut.jit import kernel
+from taut.jit import inner, kernel
 
 _TINY = np.finfo(np.float64).tiny
 
 _OPTIONS: dict[str, type | tuple[type, ...]] = {"bound_rtol": (float, int)}
+
+
+@inner
+def line_optimum(T: np.ndarray, direction: np.ndarray, t_lo: np.ndarray, t_hi: np.ndarray, weights: np.ndarray,
+                 t_ref: np.ndarray, terms: np.ndarray, work: np.ndarray) -> tuple[int, float, float, float, float, int]:
+    """The r = 1 optimum on the line ``T = T_bar + n m`` (eqs. 33-34): ``T <- T_bar + n m_opt``.
+
+    ``J(m) = 1/2 (n'Hn) m^2 + n'(H T_bar + f) m + const`` is minimised at
+    ``m* = -n'(H T_bar + f) / n'Hn`` (``n'Hn > 0``: H is positive definite),
+    clipped to the interval of :func:`~taut.allocation.kernels.interval_limits`.
+    Any factorisation that gives ``T_bar`` and the unit null vector n may call
+    it: the single tick's QR and the batch's LU share it.
+
+    Parameters
+    ----------
+    T : (n,) array
+        ``T_bar`` on entry (N); overwritten with ``T_bar + n m_opt``, or with
+        the unclipped ``T_bar + n m*`` when the interval is empty.
+    direction : (n,) array
+        The unit null vector n.
+    t_lo, t_hi, weights, t_ref : (n,) arrays
+        Bounds (N), cost weights c and references (N).
+    terms : (k, n + 2) array
+        ``[a_k, b_k, rho_k]`` per row.
+    work : (3, n) array
+        Scratch; on return row 0 holds the gradient ``H T_bar + f`` and row 2 ``H n``.
+
+    Returns
+    -------
+    (status, m_lo, m_hi, m_opt, m_free, active)
+        ``OPTIMAL`` or ``INFEASIBLE`` (an empty interval), the interval (N),
+        the chosen and the unclipped m, and the cable whose bound sets the
+        clipped end (-1 when m* is inside the interval).
+    """
+    n = T.shape[0]
+    gradient = work[0]
+    m_lo, m_hi, cable_lo, cable_hi = interval_limits(T, direction, t_lo, t_hi)
+    gradient_at(T, weights, t_ref, terms, gradient)
+    # H n: the gradient's change per unit of m (the terms' targets do not enter it).
+    Hn = work[2]
+    for i in range(n):
+        Hn[i] = weights[i] * direction[i]
+    for k in range(terms.shape[0]):
+        slope = 0.0
+        for i in range(n):
+            slope += terms[k, i] * direction[i]
+        slope *= terms[k, n + 1]
+        for i in range(n):
+            Hn[i] += slope * terms[k, i]
+    slope0 = 0.0
+    curvature = 0.0
+    for i in range(n):
+        slope0 += direction[i] * gradient[i]
+        curvature += direction[i] * Hn[i]
+    m_free = -slope0 / curvature
+    if m_lo > m_hi:
+        # No feasible m: T is the unclipped optimum of J(m) (outside the bounds, finite, flagged).
+        for i in range(n):
+            T[i] += direction[i] * m_free
+        return INFEASIBLE, m_lo, m_hi, m_free, m_free, -1
+    m_opt = min(max(m_free, m_lo), m_hi)
+    for i in range(n):
+        T[i] += direction[i] * m_opt
+    active = -1
+    if m_opt != m_free:
+        active = cable_lo if m_free < m_lo else cable_hi
+    return OPTIMAL, m_lo, m_hi, m_opt, m_free, active
 
 
 @kernel("f2 f1 f1 f1 f1 f1 f2 f b w1 w1 w1 w2")
@@ -120,39 +187,15 @@ def closed_form_into(qr: np.ndarray, w: np.ndarray, t_lo: np.ndarray, t_hi: np.n
         return OPTIMAL, math.nan, math.nan, math.nan, worst
     direction = work[1]
     null_direction(qr, direction)
-    m_lo, m_hi, cable_lo, cable_hi = interval_limits(T, direction, t_lo, t_hi)
-    gradient_at(T, weights, t_ref, terms, gradient)
-    # H n: the gradient's change per unit of m (the terms' targets do not enter it).
-    Hn = work[2]
-    for i in range(n):
-        Hn[i] = weights[i] * direction[i]
-    for k in range(terms.shape[0]):
-        slope = 0.0
-        for i in range(n):
-            slope += terms[k, i] * direction[i]
-        slope *= terms[k, n + 1]
-        for i in range(n):
-            Hn[i] += slope * terms[k, i]
-    slope0 = 0.0
-    curvature = 0.0
-    for i in range(n):
-        slope0 += direction[i] * gradient[i]
-        curvature += direction[i] * Hn[i]
-    m_free = -slope0 / curvature
-    if m_lo > m_hi:
-        # No feasible m: T is the unclipped optimum of J(m) (outside the bounds, finite, flagged).
-        for i in range(n):
-            T[i] += direction[i] * m_free
+    code, m_lo, m_hi, m_opt, m_free, active = line_optimum(T, direction, t_lo, t_hi, weights, t_ref, terms, work)
+    if code == INFEASIBLE:
         return INFEASIBLE, m_lo, m_hi, m_free, m_free
-    m_opt = min(max(m_free, m_lo), m_hi)
-    for i in range(n):
-        T[i] += direction[i] * m_opt
+    Hn = work[2]
     if multipliers:
         for i in range(n):
             gradient[i] += Hn[i] * m_opt
             z[i] = 0.0
-        if m_opt != m_free:
-            active = cable_lo if m_free < m_lo else cable_hi
+        if active >= 0:
             slope = 0.0
             for i in range(n):
                 slope += direction[i] * gradient[i]
