@@ -4,10 +4,24 @@
 t_lo <= T <= t_hi`` with the closed forms of
 :mod:`taut.allocation.backends.closed_form`: ``T = W^-1 w`` for r = 0 and the
 1-D quadratic in the null-space variable m clipped to its interval (eqs.
-31-34) for r = 1, and verifies each answer with the allocator's own check.
-It runs the very kernels a single ``Allocator.solve`` with ``closed-form``
-runs (:mod:`taut.allocation.kernels`), one problem after the other inside one
-compiled loop, so its answers are the per-call back-end's.
+31-34) for r = 1, and verifies each answer with the allocator's own check
+(:func:`~taut.allocation.kernels.check_tensions`, the tolerances of
+:mod:`taut.allocation.verify`), all in one compiled call.
+
+Only the factorisation differs from a single tick's, because its job
+differs: a tick factorises one W (a column-pivoted Householder QR of ``W'``,
+which also gives the multipliers and the rank test), the batch factorises
+many.  For r = 1 it takes ``T_bar`` and the null vector from Gaussian
+elimination with partial pivoting on :data:`LANES` problems side by side
+(:func:`lane_lines`), a loop over the problems innermost that numba
+vectorises, and with less arithmetic than the QR and its two applications of Q; the line
+``T_bar + n m``, its interval, the 1-D optimum
+(:func:`~taut.allocation.backends.closed_form.line_optimum`) and the check
+are the tick's own kernels.  A problem whose LU is not clearly well
+conditioned (:data:`LU_RATIO_TOL`) and every r = 0 problem take the tick's
+QR path, with its rank test, so rank-deficient problems are FAILED as per
+call.  The two factorisations agree to the rounding of a backward-stable
+solve (``tests/test_batch.py`` derives the bound).
 
 Status codes (``BatchAllocation.status``): see :data:`STATUS_CODES`.
 """
@@ -118,114 +132,132 @@ def _terms(term_a: ArrayLike | None, term_b: ArrayLike | None, rho: ArrayLike, n
 
 
 
+#: Problems factorised together, one per lane (the inner loops run over the lanes, which numba vectorises).
+LANES = 32
 #: Smallest ratio of the LU's pivots ``min |U_jj| / max |U_jj|`` with which a problem takes the LU path; below
 #: it the problem takes the pivoted QR (four decades above its rank test, :data:`~taut.allocation.kernels.RANK_TOL`).
 LU_RATIO_TOL = 1e-6
 
 
 @inner
-def line_basis(W: np.ndarray, w: np.ndarray, lu: np.ndarray, order: np.ndarray, T: np.ndarray,
-               direction: np.ndarray, z: np.ndarray) -> float:
-    """``T_bar = W^+ w`` and the unit null vector n of an m x (m + 1) W from an LU of ``W'`` with cable pivoting.
+def lane_lines(W: np.ndarray, w: np.ndarray, first: int, count: int, order: np.ndarray, A: np.ndarray,
+               inverse: np.ndarray, particular: np.ndarray, null: np.ndarray, lane: np.ndarray) -> None:
+    """``T_bar = W^+ w`` and the unit null vector n of ``count`` problems of r = 1 at once, one per lane.
 
-    ``W'`` with its rows (the cables) reordered, ``W'[order] = L U`` (Gaussian
-    elimination with partial pivoting: at each step the cable with the
-    largest remaining entry, so ``|L| <= 1``), splits the cables into m basic
-    ones and one free one (``order[m]``).  With ``z = T[order]``, ``W T = w``
-    reads ``U'L'z = w``: ``U'u = w``, ``L_1'z_B = u`` with ``z_free = 0`` is
-    a solution ``T_p`` and ``L_1'z_B = -l`` with ``z_free = 1`` (l the free
-    row of L) spans the kernel (the signed m x m minors of W up to a common
-    factor, Cramer's rule).  n is that vector normalised, signed as
+    Gaussian elimination on each ``W_k'`` (n x m) with partial pivoting over
+    its rows, the cables (at step j the cable with the largest remaining
+    entry, so ``|L| <= 1``): ``W_k'[order] = L U``.  It splits the cables into
+    m basic ones and the free one ``order[m]``.  With ``z = T[order]``,
+    ``W T = w`` reads ``U'L'z = w``: ``U'u = w`` and ``L_1'z_B = u`` with
+    ``z_free = 0`` give a solution ``T_p``, and ``L_1'z_B = -l`` with
+    ``z_free = 1`` (l the free row of L) spans the kernel (the vector of
+    signed m x m minors of W divided by the free cable's minor: Cramer's
+    rule).  n is that vector normalised and signed as
     :func:`~taut.allocation.kernels.null_direction` signs it (its largest
-    component positive), and ``T_bar = T_p - n (n'T_p)``, the minimum-norm
-    solution (eq. 32), so the line ``T_bar + n m`` is parametrised exactly as
-    the QR of the single tick parametrises it.
+    component positive), and ``T_bar = T_p - n (n'T_p)`` is the minimum-norm
+    solution (eq. 32): the line ``T_bar + n m`` in the single tick's
+    parametrisation.  The problems sit side by side (the last axis of every
+    array is the lane), so each step is a loop over the lanes with no branch
+    that depends on a lane, which numba vectorises; a row swap is a per-lane
+    exchange.
 
     Parameters
     ----------
-    W : (m, m + 1) array
-        Structure matrix.
-    w : (m,) array
-        Wrench.
-    lu : (m + 1, m) array
-        Overwritten with L (below the diagonal) and U.
-    order : (m + 1,) int array
-        Overwritten with the cable order.
-    T, direction : (m + 1,) arrays
-        Overwritten with ``T_bar`` (N) and n (only when the pivots pass).
-    z : (2, m + 1) array
-        Scratch.
-
-    Returns
-    -------
-    float
-        ``min |U_jj| / max |U_jj|`` (0 for a zero pivot or a NaN); T and n are
-        written only when it exceeds :data:`LU_RATIO_TOL`.
+    W, w : (K, m, m + 1), (K, m) arrays
+        The batch.
+    first, count : int
+        The lanes hold problems ``first .. first + count - 1``.
+    order : (m + 1, LANES) int array
+        Overwritten: ``order[j, b]``, the cable of row j of lane b.
+    A, inverse : (m + 1, m, LANES), (m, LANES) arrays
+        Scratch: the lanes' L and U, the reciprocals of U's diagonal.
+    particular, null : (m + 1, LANES) arrays
+        Overwritten with ``T_bar`` (N) and n, cable ``order[j, b]`` in row j.
+    lane : (7, LANES) array
+        Overwritten: row 0 is 1.0 for a lane whose LU is accepted (pivot
+        ratio ``min |U_jj| / max |U_jj|`` above :data:`LU_RATIO_TOL`, every
+        result finite), else 0.0; rows 1-6 scratch.
     """
-    m, n = W.shape
+    m = W.shape[1]
+    n = m + 1
+    largest, smallest, best, scale, along, total = lane[1], lane[2], lane[3], lane[4], lane[5], lane[6]
     for j in range(n):
-        order[j] = j
         for i in range(m):
-            lu[j, i] = W[i, j]
-    largest, smallest = 0.0, math.inf
+            for b in range(count):
+                A[j, i, b] = W[first + b, i, j]
+        for b in range(count):
+            order[j, b] = j
+    for b in range(count):
+        largest[b], smallest[b] = 0.0, math.inf
     for j in range(m):
-        pivot, size = j, abs(lu[j, j])
+        # Partial pivoting per lane: the cable with the largest remaining entry, swapped into row j.
+        for b in range(count):
+            best[b], scale[b] = j, abs(A[j, j, b])
         for p in range(j + 1, n):
-            if abs(lu[p, j]) > size:
-                pivot, size = p, abs(lu[p, j])
-        if not size > 0.0:
-            return 0.0
-        if pivot != j:
+            for b in range(count):
+                size = abs(A[p, j, b])
+                best[b] = p if size > scale[b] else best[b]
+                scale[b] = max(scale[b], size)
+        for b in range(count):
+            pivot = int(best[b])
             for i in range(m):
-                lu[j, i], lu[pivot, i] = lu[pivot, i], lu[j, i]
-            order[j], order[pivot] = order[pivot], order[j]
-        largest = max(largest, size)
-        smallest = min(smallest, size)
-        head = lu[j, j]
+                A[j, i, b], A[pivot, i, b] = A[pivot, i, b], A[j, i, b]
+            order[j, b], order[pivot, b] = order[pivot, b], order[j, b]
+        for b in range(count):
+            size = abs(A[j, j, b])
+            largest[b] = max(largest[b], size)
+            smallest[b] = min(smallest[b], size)
+            # A zero pivot rejects the lane (its ratio is 0); 1 keeps the arithmetic finite meanwhile.
+            inverse[j, b] = 1.0 / (A[j, j, b] if size > 0.0 else 1.0)
         for p in range(j + 1, n):
-            factor = lu[p, j] / head
-            lu[p, j] = factor
+            for b in range(count):
+                A[p, j, b] *= inverse[j, b]
             for i in range(j + 1, m):
-                lu[p, i] -= factor * lu[j, i]
-    ratio = smallest / largest
-    if not ratio > LU_RATIO_TOL:
-        return ratio
-    particular, null = z[0], z[1]
+                for b in range(count):
+                    A[p, i, b] -= A[p, j, b] * A[j, i, b]
     for i in range(m):                       # U'u = w, U' lower triangular
-        total = w[i]
+        for b in range(count):
+            particular[i, b] = w[first + b, i]
         for k in range(i):
-            total -= lu[k, i] * particular[k]
-        particular[i] = total / lu[i, i]
-    particular[m] = 0.0
-    null[m] = 1.0
+            for b in range(count):
+                particular[i, b] -= A[k, i, b] * particular[k, b]
+        for b in range(count):
+            particular[i, b] *= inverse[i, b]
+    for b in range(count):
+        particular[m, b] = 0.0
+        null[m, b] = 1.0
     for i in range(m - 1, -1, -1):           # L_1'z_B = u and L_1'z_B = -l, L_1' unit upper triangular
-        total_p = particular[i]
-        total_n = -lu[m, i]
+        for b in range(count):
+            null[i, b] = -A[m, i, b]
         for k in range(i + 1, m):
-            total_p -= lu[k, i] * particular[k]
-            total_n -= lu[k, i] * null[k]
-        particular[i] = total_p
-        null[i] = total_n
-    norm = 0.0
+            for b in range(count):
+                particular[i, b] -= A[k, i, b] * particular[k, b]
+                null[i, b] -= A[k, i, b] * null[k, b]
+    # n = z / |z| signed so that its largest component is positive (high + low >= 0).
+    for b in range(count):
+        scale[b], along[b], total[b] = 0.0, -math.inf, math.inf
     for i in range(n):
-        norm += null[i] * null[i]
-    norm = math.sqrt(norm)
-    high, low = -math.inf, math.inf
+        for b in range(count):
+            scale[b] += null[i, b] * null[i, b]
+            along[b] = max(along[b], null[i, b])
+            total[b] = min(total[b], null[i, b])
+    for b in range(count):
+        sign = -1.0 if along[b] + total[b] < 0.0 else 1.0
+        scale[b] = sign / math.sqrt(max(scale[b], 1.0))    # |z| >= 1 (z_free = 1), the max only for a NaN
+        along[b] = 0.0
     for i in range(n):
-        value = null[i] / norm
-        direction[order[i]] = value
-        high = max(high, value)
-        low = min(low, value)
-    sign = -1.0 if high + low < 0.0 else 1.0
-    along = 0.0
+        for b in range(count):
+            null[i, b] *= scale[b]
+            along[b] += null[i, b] * particular[i, b]
+    for b in range(count):
+        total[b] = along[b]
     for i in range(n):
-        direction[i] *= sign
-        T[order[i]] = particular[i]
-    for i in range(n):
-        along += direction[i] * T[i]
-    for i in range(n):
-        T[i] -= along * direction[i]
-    return ratio
+        for b in range(count):
+            particular[i, b] -= along[b] * null[i, b]
+            total[b] += particular[i, b]
+    for b in range(count):
+        good = smallest[b] > LU_RATIO_TOL * largest[b] and math.isfinite(total[b])
+        lane[0, b] = 1.0 if good else 0.0
 
 
 @kernel("f3 f2 f2 f2 f2 f2 f3 f f w2 wi1 w1 w1 w1 w1 w1")
@@ -235,11 +267,14 @@ def batch_closed_form(W: np.ndarray, w: np.ndarray, t_lo: np.ndarray, t_hi: np.n
                       m_lo: np.ndarray, m_hi: np.ndarray, m_chosen: np.ndarray) -> None:
     """The closed form and :func:`check_tensions` on K problems of one shape, one after the other.
 
-    For r = 1 a problem whose LU passes (:func:`line_basis`) takes its ``T_bar``
-    and n from the LU, then :func:`line_optimum`, the single tick's 1-D
-    optimum; any other problem (r = 0, a pivot ratio at or below
-    :data:`LU_RATIO_TOL`) takes the single tick's path, the pivoted QR with its
-    rank test and :func:`closed_form_into`.
+    For r = 1 the problems are factorised :data:`LANES` at a time
+    (:func:`lane_lines`); a problem whose LU is accepted takes its ``T_bar``
+    and n from it, then :func:`~taut.allocation.backends.closed_form.line_optimum`,
+    the single tick's 1-D optimum.  Any other problem (r = 0, a pivot ratio at
+    or below :data:`LU_RATIO_TOL`, a non-finite result) takes the single
+    tick's path: the pivoted QR with its rank test and
+    :func:`~taut.allocation.backends.closed_form.closed_form_into`.  Every
+    answer is checked by :func:`~taut.allocation.kernels.check_tensions`.
 
     Parameters
     ----------
@@ -261,42 +296,56 @@ def batch_closed_form(W: np.ndarray, w: np.ndarray, t_lo: np.ndarray, t_hi: np.n
     """
     K, m, n = W.shape
     qr = np.empty((n + 2, m))
-    lu = np.empty((n, m))
-    order = np.empty(n, dtype=np.int64)
-    z = np.empty((2, n))
+    order = np.empty((n, LANES), dtype=np.int64)
+    A = np.empty((n, m, LANES))
+    particular = np.empty((n, LANES))
+    null = np.empty((n, LANES))
+    lane = np.empty((7, LANES))
+    inverse = np.empty((m, LANES))
     y = np.empty(m)
     multipliers = np.empty(n)
     work = np.empty((3, n))
     tiny = np.finfo(np.float64).tiny
-    for k in range(K):
-        T = tensions[k]
-        fast = n == m + 1 and line_basis(W[k], w[k], lu, order, T, work[1], z) > LU_RATIO_TOL
-        if not fast:
-            ratio = factorize(W[k], qr)
-            if not ratio > RANK_TOL:
-                for i in range(n):
-                    T[i] = 0.0
-                status[k] = FAILED
-                residual[k], violation[k] = math.nan, math.nan
-                m_lo[k], m_hi[k], m_chosen[k] = math.nan, math.nan, math.nan
-                continue
-        wrench, matrix, tension = scales(W[k], w[k], t_lo[k], t_hi[k])
-        bound_tol = rtol_bound * max(tension, tiny)
-        if fast:
-            code, low, high, chosen, _, _ = line_optimum(T, work[1], t_lo[k], t_hi[k], weights[k], t_ref[k],
-                                                         terms[k], work)
-        else:
-            code, low, high, chosen, _ = closed_form_into(qr, w[k], t_lo[k], t_hi[k], weights[k], t_ref[k],
-                                                          terms[k], bound_tol, False, T, y, multipliers, work)
-        res, vio, _, passed = check_tensions(W[k], w[k], t_lo[k], t_hi[k], T,
-                                             rtol_residual * max(wrench, matrix * tension, tiny), bound_tol)
-        residual[k], violation[k], m_lo[k], m_hi[k], m_chosen[k] = res, vio, low, high, chosen
-        if code == kernels.INFEASIBLE:
-            status[k] = INFEASIBLE
-        elif not passed:
-            status[k] = INACCURATE
-        else:
-            status[k] = OPTIMAL
+    lines = n == m + 1
+    for first in range(0, K, LANES):
+        count = min(LANES, K - first)
+        if lines:
+            lane_lines(W, w, first, count, order, A, inverse, particular, null, lane)
+        for b in range(count):
+            k = first + b
+            T = tensions[k]
+            fast = lines and lane[0, b] == 1.0
+            if fast:
+                direction = work[1]
+                for j in range(n):
+                    T[order[j, b]] = particular[j, b]
+                    direction[order[j, b]] = null[j, b]
+            else:
+                ratio = factorize(W[k], qr)
+                if not ratio > RANK_TOL:
+                    for i in range(n):
+                        T[i] = 0.0
+                    status[k] = FAILED
+                    residual[k], violation[k] = math.nan, math.nan
+                    m_lo[k], m_hi[k], m_chosen[k] = math.nan, math.nan, math.nan
+                    continue
+            wrench, matrix, tension = scales(W[k], w[k], t_lo[k], t_hi[k])
+            bound_tol = rtol_bound * max(tension, tiny)
+            if fast:
+                code, low, high, chosen, _, _ = line_optimum(T, work[1], t_lo[k], t_hi[k], weights[k], t_ref[k],
+                                                             terms[k], work)
+            else:
+                code, low, high, chosen, _ = closed_form_into(qr, w[k], t_lo[k], t_hi[k], weights[k], t_ref[k],
+                                                              terms[k], bound_tol, False, T, y, multipliers, work)
+            res, vio, _, passed = check_tensions(W[k], w[k], t_lo[k], t_hi[k], T,
+                                                 rtol_residual * max(wrench, matrix * tension, tiny), bound_tol)
+            residual[k], violation[k], m_lo[k], m_hi[k], m_chosen[k] = res, vio, low, high, chosen
+            if code == kernels.INFEASIBLE:
+                status[k] = INFEASIBLE
+            elif not passed:
+                status[k] = INACCURATE
+            else:
+                status[k] = OPTIMAL
 
 
 def allocate_batch(W: ArrayLike, w: ArrayLike, t_min: ArrayLike = 0.0, t_max: ArrayLike = np.inf,
