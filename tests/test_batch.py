@@ -4,8 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
-from conftest import problem_with_fixed_cable
+from conftest import ProblemSpec, problem_with_fixed_cable, random_problem
 from taut.allocation import AllocationProblem, QuadraticTerm, Status, allocate_batch, null_space_interval
 from taut.allocation.backends.closed_form import ClosedFormBackend
 from taut.allocation.batch import FAILED, INFEASIBLE, OPTIMAL, STATUS_CODES
@@ -103,3 +105,183 @@ def test_batch_bad_input(kwargs: dict, match: str) -> None:
     arguments = {"W": rng.normal(size=(2, 3, 4)), "w": rng.normal(size=(2, 3))} | kwargs
     with pytest.raises(ValueError, match=match):
         allocate_batch(**arguments)
+
+
+EPS = np.finfo(float).eps
+
+
+def _conditioned_batch(seed: int, K: int, m: int, kappas: np.ndarray):
+    """r = 1 problems whose W has condition number ``kappas[k]`` (singular values log-spaced from 1 to 1/kappa)."""
+    rng = np.random.default_rng(seed)
+    n = m + 1
+    W = np.empty((K, m, n))
+    for k in range(K):
+        U = np.linalg.qr(rng.normal(size=(m, m)))[0]
+        V = np.linalg.qr(rng.normal(size=(n, n)))[0][:, :m]
+        W[k] = (U * np.logspace(0.0, -np.log10(kappas[k]), m)) @ V.T * 10.0 ** rng.uniform(-1.0, 1.0)
+    t0 = rng.uniform(-60.0, 450.0, size=(K, n))
+    w = np.einsum("kij,kj->ki", W, t0)
+    a = rng.normal(size=(K, 1, n))
+    b = rng.normal(size=(K, 1)) * 300.0
+    return W, w, a, b
+
+
+def _rounding_bound(problem: AllocationProblem, tensions: np.ndarray, direction: np.ndarray) -> float:
+    """Largest ``|T_batch - T_tick|_inf`` the rounding of the two factorisations allows (N).
+
+    Both paths solve the same problem with a backward-stable factorisation of W:
+    the tick's Householder QR and the batch's LU with partial pivoting (growth
+    at most ``2^(m-1)``) each give a line ``T_bar + n m`` exact for a W perturbed
+    by ``gamma ||W||``, ``gamma = 2^(m-1) n eps``.  A full-row-rank W moves its
+    minimum-norm solution and its null vector by at most ``2 kappa(W) gamma``
+    relative (the system is consistent), so the line moves by
+    ``2 kappa(W) gamma (|T_bar| + |m|) <= 4 kappa(W) gamma tau`` with
+    ``tau = max(|T|_inf, largest finite bound)``; the minimiser of the strictly
+    convex J on the line moves by at most ``kappa(H)`` times that, and a clip
+    at cable i's bound divides the move of the other cables by ``|n_i|`` (taken
+    as the smallest component, ``nu = min(1, sqrt(n) min_i |n_i|)``).  Two
+    paths, each with its error: ``8 kappa(W) kappa(H) gamma tau / nu``.
+    """
+    qp = problem.qp()
+    n = qp.n
+    gamma = 2.0 ** (qp.m - 1) * n * EPS
+    bounds = np.concatenate([qp.t_lo, qp.t_hi])
+    tau = max(float(np.abs(tensions).max()), float(np.abs(bounds[np.isfinite(bounds)]).max(initial=0.0)))
+    nu = min(1.0, np.sqrt(n) * float(np.abs(direction).min()))
+    return 8.0 * np.linalg.cond(problem.W) * np.linalg.cond(qp.H) * gamma * tau / nu
+
+
+@pytest.mark.parametrize("m", [3, 5, 6])
+def test_lanes_agree_with_the_tick_to_the_rounding_bound_also_near_degenerate(m: int) -> None:
+    """The LU lanes (and, below their pivot ratio, the QR) against the per-call closed form, kappa(W) 1 to 1e9.
+
+    Tensions within :func:`_rounding_bound`, the same status except where the
+    interval of m is empty or not by less than the bound, the interval within
+    the bound; the batch's optimum satisfies the 1-D optimality conditions
+    (``n'g = 0`` inside the interval, ``n'g >= 0`` at ``m_lo``, ``<= 0`` at
+    ``m_hi``, g = H T + f) and every answer is finite.
+    """
+    K = 70
+    kappas = 10.0 ** np.tile(np.arange(0.0, 10.0), K // 10)
+    W, w, a, b = _conditioned_batch(m, K, m, kappas)
+    batch = allocate_batch(W, w, 10.0, 400.0, term_a=a, term_b=b, rho=0.7)
+    assert np.all(np.isfinite(batch.tensions))
+    compared = 0
+    for k in range(K):
+        problem = AllocationProblem(W=W[k], w=w[k], t_min=10.0, t_max=400.0, terms=[QuadraticTerm(a[k, 0], b[k, 0],
+                                                                                                   0.7)])
+        single = ClosedFormBackend().solve(problem.qp())
+        direction = null_space_interval(W[k], w[k], 10.0, 400.0).direction
+        bound = _rounding_bound(problem, batch.tensions[k], direction)
+        lo, hi = single.info["m_interval"]
+        if abs(hi - lo) <= bound:
+            continue                      # feasibility itself within rounding
+        compared += 1
+        assert batch.statuses()[k] is single.status, k
+        assert abs(batch.m_lo[k] - lo) <= bound and abs(batch.m_hi[k] - hi) <= bound
+        if single.status is not Status.OPTIMAL:
+            continue
+        assert np.abs(batch.tensions[k] - single.tensions).max() <= bound, (k, kappas[k])
+        qp = problem.qp()
+        slope = direction @ (qp.H @ batch.tensions[k] + qp.f)
+        slack = bound * np.abs(qp.H).sum(axis=1).max() + 4 * n_of(qp) * EPS * (
+            np.abs(qp.H).max() * np.abs(batch.tensions[k]).max() + np.abs(qp.f).max())
+        if batch.m[k] == batch.m_lo[k]:
+            assert slope >= -slack
+        elif batch.m[k] == batch.m_hi[k]:
+            assert slope <= slack
+        else:
+            assert abs(slope) <= slack
+    assert compared >= K - 3
+
+
+def n_of(qp) -> int:
+    """Cables of a QP."""
+    return int(qp.n)
+
+
+def test_a_row_in_other_units_takes_the_qr_path_and_is_the_tick_to_the_bit() -> None:
+    """A wrench row 1e8 smaller (LU pivot ratio ~1e-8, below 1e-6): the problem takes the tick's QR and closed form.
+
+    The same kernels on the same arrays, so the same tensions to the last bit;
+    its neighbours in the same lanes keep their own answers.
+    """
+    W, w, *_ = _batch_inputs(5, 40, 5, 1, False, 0)
+    W[7, 2] *= 1e-8
+    w[7, 2] *= 1e-8
+    batch = allocate_batch(W, w, 10.0, 400.0)
+    for k in (6, 7, 8):
+        single = ClosedFormBackend().solve(AllocationProblem(W=W[k], w=w[k], t_min=10.0, t_max=400.0).qp())
+        assert batch.statuses()[k] is single.status
+        if k == 7:
+            assert single.status is Status.OPTIMAL
+            assert np.array_equal(batch.tensions[k], single.tensions)
+        elif single.status is Status.OPTIMAL:
+            assert np.abs(batch.tensions[k] - single.tensions).max() <= 1e-9 * np.abs(single.tensions).max()
+
+
+def test_singular_lanes_fail_alone() -> None:
+    """Rank-deficient problems among good ones in one block of lanes: FAILED with zero tensions, as per call.
+
+    W of rank m - 1, W with a zero row and W with a near-dependent row (kappa
+    ~ 1e14, past the QR's rank test) are FAILED; their neighbours in the same
+    lanes are the per-call answers.
+    """
+    W, w, *_ = _batch_inputs(9, 40, 5, 1, False, 0)
+    W[3, 4] = W[3, 0] + W[3, 1]                      # rank 4
+    w[3, 4] = w[3, 0] + w[3, 1]
+    W[10, 2] = 0.0                                   # a zero row
+    W[20, 1] = W[20, 0] * (1.0 + 1e-14)              # near-dependent
+    batch = allocate_batch(W, w, 10.0, 400.0)
+    assert np.all(np.isfinite(batch.tensions))
+    for k in (3, 10, 20):
+        assert batch.status[k] == FAILED and np.all(batch.tensions[k] == 0.0)
+    for k in (2, 4, 11, 19, 21):
+        single = ClosedFormBackend().solve(AllocationProblem(W=W[k], w=w[k], t_min=10.0, t_max=400.0).qp())
+        assert batch.statuses()[k] is single.status
+        if single.status is Status.OPTIMAL:
+            assert np.abs(batch.tensions[k] - single.tensions).max() <= 1e-9 * np.abs(single.tensions).max()
+
+
+@pytest.mark.parametrize("scale", [1e-200, 1e-160, 1e160, 1e200])
+def test_the_lanes_answer_does_not_depend_on_the_units_of_the_wrench(scale: float) -> None:
+    """``(s W, s w)`` is the problem ``(W, w)``: the same statuses and tensions (to 1e-12) for s = 1e-200 .. 1e200.
+
+    Gaussian elimination has no squares, so it neither overflows nor
+    underflows where the QR's column norms would (the tick refuses such a W
+    with a message); the check is relative to ``|w|`` and ``|W| tau``, so it
+    holds at any scale.
+    """
+    W, w, *_ = _batch_inputs(9, 40, 5, 1, False, 0)
+    reference = allocate_batch(W, w, 10.0, 400.0)
+    scaled = allocate_batch(W * scale, w * scale, 10.0, 400.0)
+    assert np.array_equal(scaled.status, reference.status)
+    assert np.abs(scaled.tensions - reference.tensions).max() <= 1e-12 * 400.0
+
+
+@settings(max_examples=20, deadline=None)
+@given(st.integers(2, 6), st.integers(1, 40), st.integers(0, 2**32 - 1), st.booleans(), st.booleans())
+def test_any_batch_of_random_problems_is_the_tick_within_the_bound(m: int, K: int, seed: int, scaled: bool,
+                                                                  weighted: bool) -> None:
+    """Random r = 1 batches (conftest's ``random_problem``, one shared spec): per-call status, tensions within the bound.
+
+    The terms' weights are folded into their rows (``rho (a T - b)^2 = (sqrt(rho) a T - sqrt(rho) b)^2``), since
+    a batch shares rho across problems.
+    """
+    spec = ProblemSpec(m=m, r=1, scaled=scaled, n_terms=1, weighted=weighted)
+    problems = [random_problem(seed + k, spec) for k in range(K)]
+    n = m + 1
+    a = np.array([[np.sqrt(p.terms[0].rho) * p.terms[0].a] for p in problems])
+    b = np.array([[np.sqrt(p.terms[0].rho) * p.terms[0].b] for p in problems])
+    batch = allocate_batch(np.array([p.W for p in problems]), np.array([p.w for p in problems]), 10.0, 400.0,
+                           term_a=a, term_b=b, rho=1.0,
+                           weights=np.array([p.qp().weights for p in problems]),
+                           t_ref=np.array([p.qp().t_ref for p in problems]))
+    for k, problem in enumerate(problems):
+        single = ClosedFormBackend().solve(problem.qp())
+        assert batch.statuses()[k] is single.status
+        direction = null_space_interval(problem.W, problem.w, 10.0, 400.0).direction
+        assert batch.tensions[k].shape == (n,)
+        if single.status is Status.OPTIMAL:
+            bound = _rounding_bound(problem, single.tensions, direction)
+            assert np.abs(batch.tensions[k] - single.tensions).max() <= bound
