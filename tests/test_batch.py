@@ -263,7 +263,7 @@ def test_the_lanes_answer_does_not_depend_on_the_units_of_the_wrench(scale: floa
 @given(st.integers(2, 6), st.integers(1, 40), st.integers(0, 2**32 - 1), st.booleans(), st.booleans())
 def test_any_batch_of_random_problems_is_the_tick_within_the_bound(m: int, K: int, seed: int, scaled: bool,
                                                                   weighted: bool) -> None:
-    """Random r = 1 batches (conftest's ``random_problem``, one shared spec): per-call status, tensions within the bound.
+    """Random r = 1 batches (conftest's ``random_problem``, one spec): per-call status, tensions within the bound.
 
     The terms' weights are folded into their rows (``rho (a T - b)^2 = (sqrt(rho) a T - sqrt(rho) b)^2``), since
     a batch shares rho across problems.

@@ -169,8 +169,8 @@ def lane_lines(W: np.ndarray, w: np.ndarray, first: int, count: int, order: np.n
         The lanes hold problems ``first .. first + count - 1``.
     order : (m + 1, LANES) int array
         Overwritten: ``order[j, b]``, the cable of row j of lane b.
-    A, inverse : (m + 1, m, LANES), (m, LANES) arrays
-        Scratch: the lanes' L and U, the reciprocals of U's diagonal.
+    A, inverse : (m + 2, m, LANES), (m, LANES) arrays
+        Scratch: the lanes' L and U with ``w'`` below them, the reciprocals of U's diagonal.
     particular, null : (m + 1, LANES) arrays
         Overwritten with ``T_bar`` (N) and n, cable ``order[j, b]`` in row j.
     lane : (7, LANES) array
@@ -187,6 +187,9 @@ def lane_lines(W: np.ndarray, w: np.ndarray, first: int, count: int, order: np.n
                 A[j, i, b] = W[first + b, i, j]
         for b in range(count):
             order[j, b] = j
+    for i in range(m):
+        for b in range(count):
+            A[n, i, b] = w[first + b, i]
     for b in range(count):
         largest[b], smallest[b] = 0.0, math.inf
     for j in range(m):
@@ -209,25 +212,19 @@ def lane_lines(W: np.ndarray, w: np.ndarray, first: int, count: int, order: np.n
             smallest[b] = min(smallest[b], size)
             # A zero pivot rejects the lane (its ratio is 0); 1 keeps the arithmetic finite meanwhile.
             inverse[j, b] = 1.0 / (A[j, j, b] if size > 0.0 else 1.0)
-        for p in range(j + 1, n):
+        # Row n, w' (never a pivot), is eliminated with the others: its multipliers solve U'u = w.
+        for p in range(j + 1, n + 1):
             for b in range(count):
                 A[p, j, b] *= inverse[j, b]
             for i in range(j + 1, m):
                 for b in range(count):
                     A[p, i, b] -= A[p, j, b] * A[j, i, b]
-    for i in range(m):                       # U'u = w, U' lower triangular
-        for b in range(count):
-            particular[i, b] = w[first + b, i]
-        for k in range(i):
-            for b in range(count):
-                particular[i, b] -= A[k, i, b] * particular[k, b]
-        for b in range(count):
-            particular[i, b] *= inverse[i, b]
     for b in range(count):
         particular[m, b] = 0.0
         null[m, b] = 1.0
     for i in range(m - 1, -1, -1):           # L_1'z_B = u and L_1'z_B = -l, L_1' unit upper triangular
         for b in range(count):
+            particular[i, b] = A[n, i, b]
             null[i, b] = -A[m, i, b]
         for k in range(i + 1, m):
             for b in range(count):
@@ -260,17 +257,53 @@ def lane_lines(W: np.ndarray, w: np.ndarray, first: int, count: int, order: np.n
         lane[0, b] = 1.0 if good else 0.0
 
 
-@kernel("f3 f2 f2 f2 f2 f2 f3 f f w2 wi1 w1 w1 w1 w1 w1")
+@kernel("f3 f2 w2 w2 w1")
+def batch_lines(W: np.ndarray, w: np.ndarray, t_bar: np.ndarray, directions: np.ndarray,
+                accepted: np.ndarray) -> None:
+    """:func:`lane_lines` over a batch of r = 1 problems, :data:`LANES` at a time.
+
+    A kernel of its own, not inlined into :func:`batch_closed_form`, so that
+    neither compiles the other's loops (together they took twice as long to
+    compile).
+
+    Parameters
+    ----------
+    W, w : (K, m, m + 1), (K, m) arrays
+        The batch.
+    t_bar, directions : (K, m + 1) arrays
+        Overwritten with ``T_bar`` (N) and the unit null vector n of every accepted problem.
+    accepted : (K,) array
+        Overwritten: 1.0 where the LU is accepted, else 0.0.
+    """
+    K, m, n = W.shape
+    order = np.empty((n, LANES), dtype=np.int64)
+    A = np.empty((n + 1, m, LANES))
+    inverse = np.empty((m, LANES))
+    particular = np.empty((n, LANES))
+    null = np.empty((n, LANES))
+    lane = np.empty((7, LANES))
+    for first in range(0, K, LANES):
+        count = min(LANES, K - first)
+        lane_lines(W, w, first, count, order, A, inverse, particular, null, lane)
+        for b in range(count):
+            accepted[first + b] = lane[0, b]
+            for j in range(n):
+                t_bar[first + b, order[j, b]] = particular[j, b]
+                directions[first + b, order[j, b]] = null[j, b]
+
+
+@kernel("f3 f2 f2 f2 f2 f2 f3 f f w2 w1 w2 wi1 w1 w1 w1 w1 w1")
 def batch_closed_form(W: np.ndarray, w: np.ndarray, t_lo: np.ndarray, t_hi: np.ndarray, weights: np.ndarray,
                       t_ref: np.ndarray, terms: np.ndarray, rtol_residual: float, rtol_bound: float,
-                      tensions: np.ndarray, status: np.ndarray, residual: np.ndarray, violation: np.ndarray,
-                      m_lo: np.ndarray, m_hi: np.ndarray, m_chosen: np.ndarray) -> None:
+                      directions: np.ndarray, accepted: np.ndarray, tensions: np.ndarray, status: np.ndarray,
+                      residual: np.ndarray, violation: np.ndarray, m_lo: np.ndarray, m_hi: np.ndarray,
+                      m_chosen: np.ndarray) -> None:
     """The closed form and :func:`check_tensions` on K problems of one shape, one after the other.
 
-    For r = 1 the problems are factorised :data:`LANES` at a time
-    (:func:`lane_lines`); a problem whose LU is accepted takes its ``T_bar``
-    and n from it, then :func:`~taut.allocation.backends.closed_form.line_optimum`,
-    the single tick's 1-D optimum.  Any other problem (r = 0, a pivot ratio at
+    For r = 1 the problems come factorised by :func:`batch_lines`; a problem
+    whose LU is accepted takes its ``T_bar`` and n from it, then
+    :func:`~taut.allocation.backends.closed_form.line_optimum`, the single
+    tick's 1-D optimum.  Any other problem (r = 0, a pivot ratio at
     or below :data:`LU_RATIO_TOL`, a non-finite result) takes the single
     tick's path: the pivoted QR with its rank test and
     :func:`~taut.allocation.backends.closed_form.closed_form_into`.  Every
@@ -286,8 +319,11 @@ def batch_closed_form(W: np.ndarray, w: np.ndarray, t_lo: np.ndarray, t_hi: np.n
         The quadratic terms of each problem, ``[a, b, rho]`` per row.
     rtol_residual, rtol_bound : float
         The allocator's verification tolerances.
+    directions, accepted : (K, n), (K,) arrays
+        :func:`batch_lines`' null vectors and verdicts (r = 1; ``accepted`` 0.0 for r = 0).
     tensions : (K, n) array
-        Overwritten: the tensions (0 for a rank-deficient W).
+        Overwritten: the tensions (0 for a rank-deficient W); on entry, where
+        ``accepted`` is 1.0, :func:`batch_lines`' ``T_bar``.
     status : (K,) int array
         Overwritten with codes indexing :data:`STATUS_CODES`.
     residual, violation, m_lo, m_hi, m_chosen : (K,) arrays
@@ -296,56 +332,39 @@ def batch_closed_form(W: np.ndarray, w: np.ndarray, t_lo: np.ndarray, t_hi: np.n
     """
     K, m, n = W.shape
     qr = np.empty((n + 2, m))
-    order = np.empty((n, LANES), dtype=np.int64)
-    A = np.empty((n, m, LANES))
-    particular = np.empty((n, LANES))
-    null = np.empty((n, LANES))
-    lane = np.empty((7, LANES))
-    inverse = np.empty((m, LANES))
     y = np.empty(m)
     multipliers = np.empty(n)
     work = np.empty((3, n))
     tiny = np.finfo(np.float64).tiny
-    lines = n == m + 1
-    for first in range(0, K, LANES):
-        count = min(LANES, K - first)
-        if lines:
-            lane_lines(W, w, first, count, order, A, inverse, particular, null, lane)
-        for b in range(count):
-            k = first + b
-            T = tensions[k]
-            fast = lines and lane[0, b] == 1.0
-            if fast:
-                direction = work[1]
-                for j in range(n):
-                    T[order[j, b]] = particular[j, b]
-                    direction[order[j, b]] = null[j, b]
-            else:
-                ratio = factorize(W[k], qr)
-                if not ratio > RANK_TOL:
-                    for i in range(n):
-                        T[i] = 0.0
-                    status[k] = FAILED
-                    residual[k], violation[k] = math.nan, math.nan
-                    m_lo[k], m_hi[k], m_chosen[k] = math.nan, math.nan, math.nan
-                    continue
-            wrench, matrix, tension = scales(W[k], w[k], t_lo[k], t_hi[k])
-            bound_tol = rtol_bound * max(tension, tiny)
-            if fast:
-                code, low, high, chosen, _, _ = line_optimum(T, work[1], t_lo[k], t_hi[k], weights[k], t_ref[k],
-                                                             terms[k], work)
-            else:
-                code, low, high, chosen, _ = closed_form_into(qr, w[k], t_lo[k], t_hi[k], weights[k], t_ref[k],
-                                                              terms[k], bound_tol, False, T, y, multipliers, work)
-            res, vio, _, passed = check_tensions(W[k], w[k], t_lo[k], t_hi[k], T,
-                                                 rtol_residual * max(wrench, matrix * tension, tiny), bound_tol)
-            residual[k], violation[k], m_lo[k], m_hi[k], m_chosen[k] = res, vio, low, high, chosen
-            if code == kernels.INFEASIBLE:
-                status[k] = INFEASIBLE
-            elif not passed:
-                status[k] = INACCURATE
-            else:
-                status[k] = OPTIMAL
+    for k in range(K):
+        T = tensions[k]
+        fast = accepted[k] == 1.0
+        if not fast:
+            ratio = factorize(W[k], qr)
+            if not ratio > RANK_TOL:
+                for i in range(n):
+                    T[i] = 0.0
+                status[k] = FAILED
+                residual[k], violation[k] = math.nan, math.nan
+                m_lo[k], m_hi[k], m_chosen[k] = math.nan, math.nan, math.nan
+                continue
+        wrench, matrix, tension = scales(W[k], w[k], t_lo[k], t_hi[k])
+        bound_tol = rtol_bound * max(tension, tiny)
+        if fast:
+            code, low, high, chosen, _, _ = line_optimum(T, directions[k], t_lo[k], t_hi[k], weights[k], t_ref[k],
+                                                         terms[k], work)
+        else:
+            code, low, high, chosen, _ = closed_form_into(qr, w[k], t_lo[k], t_hi[k], weights[k], t_ref[k],
+                                                          terms[k], bound_tol, False, T, y, multipliers, work)
+        res, vio, _, passed = check_tensions(W[k], w[k], t_lo[k], t_hi[k], T,
+                                             rtol_residual * max(wrench, matrix * tension, tiny), bound_tol)
+        residual[k], violation[k], m_lo[k], m_hi[k], m_chosen[k] = res, vio, low, high, chosen
+        if code == kernels.INFEASIBLE:
+            status[k] = INFEASIBLE
+        elif not passed:
+            status[k] = INACCURATE
+        else:
+            status[k] = OPTIMAL
 
 
 def allocate_batch(W: ArrayLike, w: ArrayLike, t_min: ArrayLike = 0.0, t_max: ArrayLike = np.inf,
@@ -410,8 +429,11 @@ def allocate_batch(W: ArrayLike, w: ArrayLike, t_min: ArrayLike = 0.0, t_max: Ar
     status = np.empty(K, dtype=np.int64)
     residual, violation = np.empty(K), np.empty(K)
     m_lo, m_hi, m_chosen = np.empty(K), np.empty(K), np.empty(K)
-    batch_closed_form(W, w, t_lo, t_hi, c, reference, terms, float(rtol_residual), float(rtol_bound),
-                              tensions, status, residual, violation, m_lo, m_hi, m_chosen)
+    directions, accepted = np.empty((K, n)), np.zeros(K)
+    if n == m + 1:
+        batch_lines(W, w, tensions, directions, accepted)
+    batch_closed_form(W, w, t_lo, t_hi, c, reference, terms, float(rtol_residual), float(rtol_bound), directions,
+                      accepted, tensions, status, residual, violation, m_lo, m_hi, m_chosen)
     if n == m:
         return BatchAllocation(tensions, status, residual, violation)
     return BatchAllocation(tensions, status, residual, violation, m_lo, m_hi, m_chosen)
