@@ -337,10 +337,10 @@ def batch_closed_form(W: np.ndarray, w: np.ndarray, t_lo: np.ndarray, t_hi: np.n
     work = np.empty((3, n))
     tiny = np.finfo(np.float64).tiny
     for k in range(K):
-        T = tensions[k]
+        T, W_k, w_k, lo_k, hi_k = tensions[k], W[k], w[k], t_lo[k], t_hi[k]
         fast = accepted[k] == 1.0
         if not fast:
-            ratio = factorize(W[k], qr)
+            ratio = factorize(W_k, qr)
             if not ratio > RANK_TOL:
                 for i in range(n):
                     T[i] = 0.0
@@ -348,15 +348,15 @@ def batch_closed_form(W: np.ndarray, w: np.ndarray, t_lo: np.ndarray, t_hi: np.n
                 residual[k], violation[k] = math.nan, math.nan
                 m_lo[k], m_hi[k], m_chosen[k] = math.nan, math.nan, math.nan
                 continue
-        wrench, matrix, tension = scales(W[k], w[k], t_lo[k], t_hi[k])
+        wrench, matrix, tension = scales(W_k, w_k, lo_k, hi_k)
         bound_tol = rtol_bound * max(tension, tiny)
         if fast:
-            code, low, high, chosen, _, _ = line_optimum(T, directions[k], t_lo[k], t_hi[k], weights[k], t_ref[k],
+            code, low, high, chosen, _, _ = line_optimum(T, directions[k], lo_k, hi_k, weights[k], t_ref[k],
                                                          terms[k], work)
         else:
-            code, low, high, chosen, _ = closed_form_into(qr, w[k], t_lo[k], t_hi[k], weights[k], t_ref[k],
-                                                          terms[k], bound_tol, False, T, y, multipliers, work)
-        res, vio, _, passed = check_tensions(W[k], w[k], t_lo[k], t_hi[k], T,
+            code, low, high, chosen, _ = closed_form_into(qr, w_k, lo_k, hi_k, weights[k], t_ref[k], terms[k],
+                                                          bound_tol, False, T, y, multipliers, work)
+        res, vio, _, passed = check_tensions(W_k, w_k, lo_k, hi_k, T,
                                              rtol_residual * max(wrench, matrix * tension, tiny), bound_tol)
         residual[k], violation[k], m_lo[k], m_hi[k], m_chosen[k] = res, vio, low, high, chosen
         if code == kernels.INFEASIBLE:
