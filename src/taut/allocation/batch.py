@@ -88,13 +88,13 @@ class BatchAllocation:
         return [STATUS_CODES[code] for code in self.status]
 
 
-def _per_cable(name: str, value: ArrayLike | None, default: float, n: int, K: int) -> FloatArray:
-    """A scalar, (n,) or (K, n) argument as a (K, n) array (a broadcast view where it can be)."""
+def _per_cable(name: str, value: ArrayLike | None, default: float, n: int, K: int) -> tuple[FloatArray, FloatArray]:
+    """A scalar, (n,) or (K, n) argument as given (to check its values once) and as a (K, n) array (a view)."""
     array = np.asarray(default if value is None else value, dtype=float)
     if array.ndim == 0 or array.shape == (n,):
-        return np.broadcast_to(array, (K, n))
+        return array, np.broadcast_to(array, (K, n))
     if array.shape == (K, n):
-        return array
+        return array, array
     raise ProblemError(f"{name} must be a scalar, ({n},) or ({K}, {n}), got shape {array.shape}")
 
 
@@ -414,15 +414,15 @@ def allocate_batch(W: ArrayLike, w: ArrayLike, t_min: ArrayLike = 0.0, t_max: Ar
         raise ProblemError(f"w must have shape ({K}, {m}), got {w.shape}")
     if not (np.all(np.isfinite(W)) and np.all(np.isfinite(w))):
         raise ProblemError("W and w must be finite (NaN or inf found)")
-    t_lo = _per_cable("t_min", t_min, 0.0, n, K)
-    t_hi = _per_cable("t_max", t_max, np.inf, n, K)
-    if np.any(np.isnan(t_lo)) or np.any(np.isnan(t_hi)) or np.any(t_lo > t_hi) or np.any(t_lo == np.inf):
+    lower, t_lo = _per_cable("t_min", t_min, 0.0, n, K)
+    upper, t_hi = _per_cable("t_max", t_max, np.inf, n, K)
+    if np.any(np.isnan(lower)) or np.any(np.isnan(upper)) or np.any(lower > upper) or np.any(lower == np.inf):
         raise ProblemError("bounds must not be NaN, and t_min <= t_max, t_min < inf")
-    c = _per_cable("weights", weights, 1.0, n, K)
-    if not np.all(np.isfinite(c)) or np.any(c <= 0.0):
+    cost, c = _per_cable("weights", weights, 1.0, n, K)
+    if not np.all(np.isfinite(cost)) or np.any(cost <= 0.0):
         raise ProblemError("weights must be finite and > 0")
-    reference = _per_cable("t_ref", t_ref, 0.0, n, K)
-    if not np.all(np.isfinite(reference)):
+    given_reference, reference = _per_cable("t_ref", t_ref, 0.0, n, K)
+    if not np.all(np.isfinite(given_reference)):
         raise ProblemError("t_ref must be finite")
     terms = _terms(term_a, term_b, rho, n, K)
     tensions = np.empty((K, n))
