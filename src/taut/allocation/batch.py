@@ -13,9 +13,9 @@ differs: a tick factorises one W (a column-pivoted Householder QR of ``W'``,
 which also gives the multipliers and the rank test), the batch factorises
 many.  For r = 1 it takes ``T_bar`` and the null vector from Gaussian
 elimination with partial pivoting on :data:`LANES` problems side by side
-(:func:`lane_lines`), a loop over the problems innermost that numba
-vectorises, and with less arithmetic than the QR and its two applications of Q; the line
-``T_bar + n m``, its interval, the 1-D optimum
+(:func:`lane_lines`), with the loop over the problems innermost, which numba
+vectorises, and less arithmetic than a QR and its two applications of Q; the
+line ``T_bar + n m``, its interval, the 1-D optimum
 (:func:`~taut.allocation.backends.closed_form.line_optimum`) and the check
 are the tick's own kernels.  A problem whose LU is not clearly well
 conditioned (:data:`LU_RATIO_TOL`) and every r = 0 problem take the tick's
@@ -134,8 +134,9 @@ def _terms(term_a: ArrayLike | None, term_b: ArrayLike | None, rho: ArrayLike, n
 
 #: Problems factorised together, one per lane (the inner loops run over the lanes, which numba vectorises).
 LANES = 32
-#: Smallest ratio of the LU's pivots ``min |U_jj| / max |U_jj|`` with which a problem takes the LU path; below
-#: it the problem takes the pivoted QR (four decades above its rank test, :data:`~taut.allocation.kernels.RANK_TOL`).
+#: The ratio of the LU's pivots ``min |U_jj| / max |U_jj|`` a problem must exceed to take the LU path; at or
+#: below it the problem takes the pivoted QR (four decades above the QR's rank test,
+#: :data:`~taut.allocation.kernels.RANK_TOL`).
 LU_RATIO_TOL = 1e-6
 
 
