@@ -172,6 +172,24 @@ def test_settings_changed_after_construction_act_on_the_next_solve(backend: str)
     assert liar.solve(FEASIBLE).status is Status.INACCURATE
 
 
+@pytest.mark.parametrize("name, value, words", [
+    ("max_rate", -5.0, "max_rate: must be > 0"), ("max_rate", float("nan"), "max_rate: expected a finite number"),
+    ("rtol_residual", float("nan"), "rtol_residual: expected a finite number"),
+    ("rtol_bound", -1.0, "rtol_bound: must be > 0"), ("rtol_gap", 0.0, "rtol_gap: must be > 0"),
+    ("time_limit", 0.0, "time_limit: must be > 0"), ("null_space_info", 1, "null_space_info: expected true or false"),
+    ("fallback", "least_squares", "did you mean 'least-squares'")])
+def test_a_setting_changed_after_construction_is_checked_as_at_construction(name: str, value: object,
+                                                                            words: str) -> None:
+    """A refused value names the setting, and the allocator keeps solving with the value it had (a NaN rate
+    limit would otherwise switch the limit off silently, a NaN tolerance make every optimum inaccurate)."""
+    allocator = Allocator("closed-form", max_rate=50.0)
+    before = getattr(allocator, name)
+    with pytest.raises(ConfigError, match=words):
+        setattr(allocator, name, value)
+    assert getattr(allocator, name) == before
+    assert allocator.solve(FEASIBLE).status is Status.OPTIMAL
+
+
 def test_least_squares_pins_cables_with_equal_bounds() -> None:
     W = np.array([[1.0, 1.0, 1.0]])
     best = least_squares_tensions(W, np.array([100.0]), np.array([5.0, 0.0, 0.0]), np.array([5.0, 10.0, 10.0]))

@@ -86,7 +86,8 @@ _OPTIMAL = Status.OPTIMAL
 
 
 class _Setting:
-    """An allocator setting: kept in its :class:`~taut.allocation.verdict.Policy`, written into its workspaces."""
+    """An allocator setting: checked as the constructor checks it (a ``ConfigError`` naming it), kept in its
+    :class:`~taut.allocation.verdict.Policy` and written into its workspaces."""
 
     def __set_name__(self, owner: type, name: str) -> None:
         self.name = name
@@ -95,7 +96,9 @@ class _Setting:
         return self if allocator is None else getattr(allocator._policy, self.name)
 
     def __set__(self, allocator: Any, value: Any) -> None:
-        setattr(allocator._policy, self.name, value)
+        # The constructor's checks: a setting changed later is refused as the same one given to it would be.
+        checked = validate_table(AllocatorConfig, {self.name: value})
+        setattr(allocator._policy, self.name, getattr(checked, self.name))
         allocator._write_settings()
 
 
