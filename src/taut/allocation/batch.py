@@ -4,10 +4,24 @@
 t_lo <= T <= t_hi`` with the closed forms of
 :mod:`taut.allocation.backends.closed_form`: ``T = W^-1 w`` for r = 0 and the
 1-D quadratic in the null-space variable m clipped to its interval (eqs.
-31-34) for r = 1, and verifies each answer with the allocator's own check.
-It runs the very kernels a single ``Allocator.solve`` with ``closed-form``
-runs (:mod:`taut.allocation.kernels`), one problem after the other inside one
-compiled loop, so its answers are the per-call back-end's.
+31-34) for r = 1, and verifies each answer with the allocator's own check
+(:func:`~taut.allocation.kernels.check_tensions`, the tolerances of
+:mod:`taut.allocation.verify`), all in one compiled call.
+
+Only the factorisation differs from a single tick's, because its job
+differs: a tick factorises one W (a column-pivoted Householder QR of ``W'``,
+which also gives the multipliers and the rank test), the batch factorises
+many.  For r = 1 it takes ``T_bar`` and the null vector from Gaussian
+elimination with partial pivoting on :data:`LANES` problems side by side
+(:func:`lane_lines`), with the loop over the problems innermost, which numba
+vectorises, and less arithmetic than a QR and its two applications of Q; the
+line ``T_bar + n m``, its interval, the 1-D optimum
+(:func:`~taut.allocation.backends.closed_form.line_optimum`) and the check
+are the tick's own kernels.  A problem whose LU is not clearly well
+conditioned (:data:`LU_RATIO_TOL`) and every r = 0 problem take the tick's
+QR path, with its rank test, so rank-deficient problems are FAILED as per
+call.  The two factorisations agree to the rounding of a backward-stable
+solve (``tests/test_batch.py`` derives the bound).
 
 Status codes (``BatchAllocation.status``): see :data:`STATUS_CODES`.
 """
@@ -21,12 +35,12 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from taut.allocation import kernels
-from taut.allocation.backends.closed_form import closed_form_into
+from taut.allocation.backends.closed_form import closed_form_into, line_optimum
 from taut.allocation.kernels import RANK_TOL, check_tensions, factorize, scales
 from taut.allocation.result import Status
 from taut.allocation.verify import RTOL_BOUND, RTOL_RESIDUAL
 from taut.errors import ProblemError, UnsupportedProblemError
-from taut.jit import kernel
+from taut.jit import inner, kernel
 from taut.typing import FloatArray
 
 #: ``BatchAllocation.status[k]`` indexes this tuple.
@@ -74,13 +88,13 @@ class BatchAllocation:
         return [STATUS_CODES[code] for code in self.status]
 
 
-def _per_cable(name: str, value: ArrayLike | None, default: float, n: int, K: int) -> FloatArray:
-    """A scalar, (n,) or (K, n) argument as a (K, n) array (a broadcast view where it can be)."""
+def _per_cable(name: str, value: ArrayLike | None, default: float, n: int, K: int) -> tuple[FloatArray, FloatArray]:
+    """A scalar, (n,) or (K, n) argument as given (to check its values once) and as a (K, n) array (a view)."""
     array = np.asarray(default if value is None else value, dtype=float)
     if array.ndim == 0 or array.shape == (n,):
-        return np.broadcast_to(array, (K, n))
+        return array, np.broadcast_to(array, (K, n))
     if array.shape == (K, n):
-        return array
+        return array, array
     raise ProblemError(f"{name} must be a scalar, ({n},) or ({K}, {n}), got shape {array.shape}")
 
 
@@ -118,12 +132,183 @@ def _terms(term_a: ArrayLike | None, term_b: ArrayLike | None, rho: ArrayLike, n
 
 
 
-@kernel("f3 f2 f2 f2 f2 f2 f3 f f w2 wi1 w1 w1 w1 w1 w1")
+#: Problems factorised together, one per lane (the inner loops run over the lanes, which numba vectorises).
+LANES = 32
+#: The ratio of the LU's pivots ``min |U_jj| / max |U_jj|`` a problem must exceed to take the LU path; at or
+#: below it the problem takes the pivoted QR (four decades above the QR's rank test,
+#: :data:`~taut.allocation.kernels.RANK_TOL`).
+LU_RATIO_TOL = 1e-6
+
+
+@inner
+def lane_lines(W: np.ndarray, w: np.ndarray, first: int, count: int, order: np.ndarray, A: np.ndarray,
+               inverse: np.ndarray, particular: np.ndarray, null: np.ndarray, lane: np.ndarray) -> None:
+    """``T_bar = W^+ w`` and the unit null vector n of ``count`` problems of r = 1 at once, one per lane.
+
+    Gaussian elimination on each ``W_k'`` (n x m) with partial pivoting over
+    its rows, the cables (at step j the cable with the largest remaining
+    entry, so ``|L| <= 1``): ``W_k'[order] = L U``.  It splits the cables into
+    m basic ones and the free one ``order[m]``.  With ``z = T[order]``,
+    ``W T = w`` reads ``U'L'z = w``: ``U'u = w`` and ``L_1'z_B = u`` with
+    ``z_free = 0`` give a solution ``T_p``, and ``L_1'z_B = -l`` with
+    ``z_free = 1`` (l the free row of L) spans the kernel (the vector of
+    signed m x m minors of W divided by the free cable's minor: Cramer's
+    rule).  n is that vector normalised and signed as
+    :func:`~taut.allocation.kernels.null_direction` signs it (its largest
+    component positive), and ``T_bar = T_p - n (n'T_p)`` is the minimum-norm
+    solution (eq. 32): the line ``T_bar + n m`` in the single tick's
+    parametrisation.  The problems sit side by side (the last axis of every
+    array is the lane), so each step is a loop over the lanes with no branch
+    that depends on a lane, which numba vectorises; a row swap is a per-lane
+    exchange.
+
+    Parameters
+    ----------
+    W, w : (K, m, m + 1), (K, m) arrays
+        The batch.
+    first, count : int
+        The lanes hold problems ``first .. first + count - 1``.
+    order : (m + 1, LANES) int array
+        Overwritten: ``order[j, b]``, the cable of row j of lane b.
+    A, inverse : (m + 2, m, LANES), (m, LANES) arrays
+        Scratch: the lanes' L and U with ``w'`` below them, the reciprocals of U's diagonal.
+    particular, null : (m + 1, LANES) arrays
+        Overwritten with ``T_bar`` (N) and n, cable ``order[j, b]`` in row j.
+    lane : (7, LANES) array
+        Overwritten: row 0 is 1.0 for a lane whose LU is accepted (pivot
+        ratio ``min |U_jj| / max |U_jj|`` above :data:`LU_RATIO_TOL`, every
+        result finite), else 0.0; rows 1-6 scratch.
+    """
+    m = W.shape[1]
+    n = m + 1
+    largest, smallest, best, scale, along, total = lane[1], lane[2], lane[3], lane[4], lane[5], lane[6]
+    for j in range(n):
+        for i in range(m):
+            for b in range(count):
+                A[j, i, b] = W[first + b, i, j]
+        for b in range(count):
+            order[j, b] = j
+    for i in range(m):
+        for b in range(count):
+            A[n, i, b] = w[first + b, i]
+    for b in range(count):
+        largest[b], smallest[b] = 0.0, math.inf
+    for j in range(m):
+        # Partial pivoting per lane: the cable with the largest remaining entry, swapped into row j.
+        for b in range(count):
+            best[b], scale[b] = j, abs(A[j, j, b])
+        for p in range(j + 1, n):
+            for b in range(count):
+                size = abs(A[p, j, b])
+                best[b] = p if size > scale[b] else best[b]
+                scale[b] = max(scale[b], size)
+        for b in range(count):
+            pivot = int(best[b])
+            for i in range(m):
+                A[j, i, b], A[pivot, i, b] = A[pivot, i, b], A[j, i, b]
+            order[j, b], order[pivot, b] = order[pivot, b], order[j, b]
+        for b in range(count):
+            size = abs(A[j, j, b])
+            largest[b] = max(largest[b], size)
+            smallest[b] = min(smallest[b], size)
+            # A zero pivot rejects the lane (its ratio is 0); 1 keeps the arithmetic finite meanwhile.
+            inverse[j, b] = 1.0 / (A[j, j, b] if size > 0.0 else 1.0)
+        # Row n, w' (never a pivot), is eliminated with the others: its multipliers solve U'u = w.
+        for p in range(j + 1, n + 1):
+            for b in range(count):
+                A[p, j, b] *= inverse[j, b]
+            for i in range(j + 1, m):
+                for b in range(count):
+                    A[p, i, b] -= A[p, j, b] * A[j, i, b]
+    for b in range(count):
+        particular[m, b] = 0.0
+        null[m, b] = 1.0
+    for i in range(m - 1, -1, -1):           # L_1'z_B = u and L_1'z_B = -l, L_1' unit upper triangular
+        for b in range(count):
+            particular[i, b] = A[n, i, b]
+            null[i, b] = -A[m, i, b]
+        for k in range(i + 1, m):
+            for b in range(count):
+                particular[i, b] -= A[k, i, b] * particular[k, b]
+                null[i, b] -= A[k, i, b] * null[k, b]
+    # n = z / |z| signed so that its largest component is positive (high + low >= 0).
+    for b in range(count):
+        scale[b], along[b], total[b] = 0.0, -math.inf, math.inf
+    for i in range(n):
+        for b in range(count):
+            scale[b] += null[i, b] * null[i, b]
+            along[b] = max(along[b], null[i, b])
+            total[b] = min(total[b], null[i, b])
+    for b in range(count):
+        sign = -1.0 if along[b] + total[b] < 0.0 else 1.0
+        scale[b] = sign / math.sqrt(max(scale[b], 1.0))    # |z| >= 1 (z_free = 1), the max only for a NaN
+        along[b] = 0.0
+    for i in range(n):
+        for b in range(count):
+            null[i, b] *= scale[b]
+            along[b] += null[i, b] * particular[i, b]
+    for b in range(count):
+        total[b] = along[b]
+    for i in range(n):
+        for b in range(count):
+            particular[i, b] -= along[b] * null[i, b]
+            total[b] += particular[i, b]
+    for b in range(count):
+        good = smallest[b] > LU_RATIO_TOL * largest[b] and math.isfinite(total[b])
+        lane[0, b] = 1.0 if good else 0.0
+
+
+@kernel("f3 f2 w2 w2 w1")
+def batch_lines(W: np.ndarray, w: np.ndarray, t_bar: np.ndarray, directions: np.ndarray,
+                accepted: np.ndarray) -> None:
+    """:func:`lane_lines` over a batch of r = 1 problems, :data:`LANES` at a time.
+
+    A kernel of its own, not inlined into :func:`batch_closed_form`, so that
+    neither compiles the other's loops (together they took twice as long to
+    compile).
+
+    Parameters
+    ----------
+    W, w : (K, m, m + 1), (K, m) arrays
+        The batch.
+    t_bar, directions : (K, m + 1) arrays
+        Overwritten with ``T_bar`` (N) and the unit null vector n of every accepted problem.
+    accepted : (K,) array
+        Overwritten: 1.0 where the LU is accepted, else 0.0.
+    """
+    K, m, n = W.shape
+    order = np.empty((n, LANES), dtype=np.int64)
+    A = np.empty((n + 1, m, LANES))
+    inverse = np.empty((m, LANES))
+    particular = np.empty((n, LANES))
+    null = np.empty((n, LANES))
+    lane = np.empty((7, LANES))
+    for first in range(0, K, LANES):
+        count = min(LANES, K - first)
+        lane_lines(W, w, first, count, order, A, inverse, particular, null, lane)
+        for b in range(count):
+            accepted[first + b] = lane[0, b]
+            for j in range(n):
+                t_bar[first + b, order[j, b]] = particular[j, b]
+                directions[first + b, order[j, b]] = null[j, b]
+
+
+@kernel("f3 f2 f2 f2 f2 f2 f3 f f w2 w1 w2 wi1 w1 w1 w1 w1 w1")
 def batch_closed_form(W: np.ndarray, w: np.ndarray, t_lo: np.ndarray, t_hi: np.ndarray, weights: np.ndarray,
                       t_ref: np.ndarray, terms: np.ndarray, rtol_residual: float, rtol_bound: float,
-                      tensions: np.ndarray, status: np.ndarray, residual: np.ndarray, violation: np.ndarray,
-                      m_lo: np.ndarray, m_hi: np.ndarray, m_chosen: np.ndarray) -> None:
-    """:func:`closed_form` and :func:`check_tensions` on K problems of one shape, one after the other.
+                      directions: np.ndarray, accepted: np.ndarray, tensions: np.ndarray, status: np.ndarray,
+                      residual: np.ndarray, violation: np.ndarray, m_lo: np.ndarray, m_hi: np.ndarray,
+                      m_chosen: np.ndarray) -> None:
+    """The closed form and :func:`check_tensions` on K problems of one shape, one after the other.
+
+    For r = 1 the problems come factorised by :func:`batch_lines`; a problem
+    whose LU is accepted takes its ``T_bar`` and n from it, then
+    :func:`~taut.allocation.backends.closed_form.line_optimum`, the single
+    tick's 1-D optimum.  Any other problem (r = 0, a pivot ratio at
+    or below :data:`LU_RATIO_TOL`, a non-finite result) takes the single
+    tick's path: the pivoted QR with its rank test and
+    :func:`~taut.allocation.backends.closed_form.closed_form_into`.  Every
+    answer is checked by :func:`~taut.allocation.kernels.check_tensions`.
 
     Parameters
     ----------
@@ -135,8 +320,11 @@ def batch_closed_form(W: np.ndarray, w: np.ndarray, t_lo: np.ndarray, t_hi: np.n
         The quadratic terms of each problem, ``[a, b, rho]`` per row.
     rtol_residual, rtol_bound : float
         The allocator's verification tolerances.
+    directions, accepted : (K, n), (K,) arrays
+        :func:`batch_lines`' null vectors and verdicts (r = 1; ``accepted`` 0.0 for r = 0).
     tensions : (K, n) array
-        Overwritten: the tensions (0 for a rank-deficient W).
+        Overwritten: the tensions (0 for a rank-deficient W); on entry, where
+        ``accepted`` is 1.0, :func:`batch_lines`' ``T_bar``.
     status : (K,) int array
         Overwritten with codes indexing :data:`STATUS_CODES`.
     residual, violation, m_lo, m_hi, m_chosen : (K,) arrays
@@ -146,23 +334,30 @@ def batch_closed_form(W: np.ndarray, w: np.ndarray, t_lo: np.ndarray, t_hi: np.n
     K, m, n = W.shape
     qr = np.empty((n + 2, m))
     y = np.empty(m)
-    z = np.empty(n)
+    multipliers = np.empty(n)
     work = np.empty((3, n))
     tiny = np.finfo(np.float64).tiny
     for k in range(K):
-        T = tensions[k]
-        ratio = factorize(W[k], qr)
-        if not ratio > RANK_TOL:
-            for i in range(n):
-                T[i] = 0.0
-            status[k] = FAILED
-            residual[k], violation[k], m_lo[k], m_hi[k], m_chosen[k] = math.nan, math.nan, math.nan, math.nan, math.nan
-            continue
-        wrench, matrix, tension = scales(W[k], w[k], t_lo[k], t_hi[k])
+        T, W_k, w_k, lo_k, hi_k = tensions[k], W[k], w[k], t_lo[k], t_hi[k]
+        fast = accepted[k] == 1.0
+        if not fast:
+            ratio = factorize(W_k, qr)
+            if not ratio > RANK_TOL:
+                for i in range(n):
+                    T[i] = 0.0
+                status[k] = FAILED
+                residual[k], violation[k] = math.nan, math.nan
+                m_lo[k], m_hi[k], m_chosen[k] = math.nan, math.nan, math.nan
+                continue
+        wrench, matrix, tension = scales(W_k, w_k, lo_k, hi_k)
         bound_tol = rtol_bound * max(tension, tiny)
-        code, low, high, chosen, _ = closed_form_into(qr, w[k], t_lo[k], t_hi[k], weights[k], t_ref[k], terms[k],
-                                                      bound_tol, False, T, y, z, work)
-        res, vio, _, passed = check_tensions(W[k], w[k], t_lo[k], t_hi[k], T,
+        if fast:
+            code, low, high, chosen, _, _ = line_optimum(T, directions[k], lo_k, hi_k, weights[k], t_ref[k],
+                                                         terms[k], work)
+        else:
+            code, low, high, chosen, _ = closed_form_into(qr, w_k, lo_k, hi_k, weights[k], t_ref[k], terms[k],
+                                                          bound_tol, False, T, y, multipliers, work)
+        res, vio, _, passed = check_tensions(W_k, w_k, lo_k, hi_k, T,
                                              rtol_residual * max(wrench, matrix * tension, tiny), bound_tol)
         residual[k], violation[k], m_lo[k], m_hi[k], m_chosen[k] = res, vio, low, high, chosen
         if code == kernels.INFEASIBLE:
@@ -220,23 +415,26 @@ def allocate_batch(W: ArrayLike, w: ArrayLike, t_min: ArrayLike = 0.0, t_max: Ar
         raise ProblemError(f"w must have shape ({K}, {m}), got {w.shape}")
     if not (np.all(np.isfinite(W)) and np.all(np.isfinite(w))):
         raise ProblemError("W and w must be finite (NaN or inf found)")
-    t_lo = _per_cable("t_min", t_min, 0.0, n, K)
-    t_hi = _per_cable("t_max", t_max, np.inf, n, K)
-    if np.any(np.isnan(t_lo)) or np.any(np.isnan(t_hi)) or np.any(t_lo > t_hi) or np.any(t_lo == np.inf):
+    lower, t_lo = _per_cable("t_min", t_min, 0.0, n, K)
+    upper, t_hi = _per_cable("t_max", t_max, np.inf, n, K)
+    if np.any(np.isnan(lower)) or np.any(np.isnan(upper)) or np.any(lower > upper) or np.any(lower == np.inf):
         raise ProblemError("bounds must not be NaN, and t_min <= t_max, t_min < inf")
-    c = _per_cable("weights", weights, 1.0, n, K)
-    if not np.all(np.isfinite(c)) or np.any(c <= 0.0):
+    cost, c = _per_cable("weights", weights, 1.0, n, K)
+    if not np.all(np.isfinite(cost)) or np.any(cost <= 0.0):
         raise ProblemError("weights must be finite and > 0")
-    reference = _per_cable("t_ref", t_ref, 0.0, n, K)
-    if not np.all(np.isfinite(reference)):
+    given_reference, reference = _per_cable("t_ref", t_ref, 0.0, n, K)
+    if not np.all(np.isfinite(given_reference)):
         raise ProblemError("t_ref must be finite")
     terms = _terms(term_a, term_b, rho, n, K)
     tensions = np.empty((K, n))
     status = np.empty(K, dtype=np.int64)
     residual, violation = np.empty(K), np.empty(K)
     m_lo, m_hi, m_chosen = np.empty(K), np.empty(K), np.empty(K)
-    batch_closed_form(W, w, t_lo, t_hi, c, reference, terms, float(rtol_residual), float(rtol_bound),
-                              tensions, status, residual, violation, m_lo, m_hi, m_chosen)
+    directions, accepted = np.empty((K, n)), np.zeros(K)
+    if n == m + 1:
+        batch_lines(W, w, tensions, directions, accepted)
+    batch_closed_form(W, w, t_lo, t_hi, c, reference, terms, float(rtol_residual), float(rtol_bound), directions,
+                      accepted, tensions, status, residual, violation, m_lo, m_hi, m_chosen)
     if n == m:
         return BatchAllocation(tensions, status, residual, violation)
     return BatchAllocation(tensions, status, residual, violation, m_lo, m_hi, m_chosen)
