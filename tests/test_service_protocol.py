@@ -25,9 +25,9 @@ from taut.allocation.result import Status
 from taut.errors import UnsupportedProblemError
 from taut.service.config import LimitsConfig
 from taut.service.dispatch import Dispatcher
-from taut.service.protocol import ERROR_CODES, OPERATIONS, encode_array, pack, request, unpack
+from taut.service.protocol import ERROR_CODES, OPERATIONS, PROTOCOL_VERSIONS, encode_array, pack, request, unpack
 from taut.service.solve_reply import RESULT_FIELDS, result_from_reply
-from taut.service.solve_request import SOLVE_FIELDS, SolveDecoder, problem_fields, solve_problem
+from taut.service.solve_request import SOLVE_FIELDS, SolveDecoder, packed_problem, problem_fields, solve_problem
 
 LIMITS = LimitsConfig(sessions=8, message_bytes=65536, n=16, m=8)
 
@@ -53,13 +53,13 @@ requests = st.builds(
     st.sampled_from(OPERATIONS + ("bogus",)),
     st.dictionaries(st.sampled_from(SOLVE_FIELDS + ("settings", "n", "m", "extra")), field_values, max_size=6),
     st.sampled_from([None, SESSION, "deadbeef"]),
-    st.sampled_from([1, 1, 1, 2, "1"]),
+    st.sampled_from([1, 1, 2, 2, 3, "1"]),
 )
 
 
 def _check_reply(payload: bytes) -> dict:
     reply = msgpack.unpackb(DISPATCHER.handle(payload), raw=False)
-    assert reply["v"] == 1 and isinstance(reply["ok"], bool)
+    assert reply["v"] in PROTOCOL_VERSIONS and isinstance(reply["ok"], bool)
     if not reply["ok"]:
         assert reply["code"] in ERROR_CODES and reply["code"] != "internal", reply
         assert reply["message"] and "\n" not in reply["message"]
@@ -120,7 +120,7 @@ def test_decoded_problem_is_solved_exactly_as_the_original():
 
     problem = random_problem(11, ProblemSpec(m=4, r=1, n_terms=1))
     dispatcher, session = _dispatcher_with_session()
-    reply = unpack(dispatcher.handle(pack(request("solve", 2, session=session, **problem_fields(problem)))), 1 << 20)
+    reply = unpack(dispatcher.handle(pack(request("solve", 2, 1, session=session, **problem_fields(problem)))), 1 << 20)
     expected = Allocator("closed-form").solve(problem)
     assert reply["ok"], reply
     assert reply["status"] == expected.status.value
@@ -179,20 +179,31 @@ def _ticks() -> list:
     return ticks
 
 
+def _solve_fields(problem, form: str) -> dict:
+    """A problem's solve fields in one of the protocol's forms: the map fields, or (version 2) packed when it
+    can be (a 2-norm tick with at most one term; else the map fields, as the client does)."""
+    packed = packed_problem(problem) if form == "v2 packed" else None
+    return problem_fields(problem) if packed is None else {"problem": packed}
+
+
+@pytest.mark.parametrize("form", ["v1", "v2", "v2 packed"])
 @pytest.mark.parametrize("backend", ["daqp", "closed-form", "qpsolvers:daqp"])
-def test_a_session_answers_every_tick_exactly_as_an_in_process_allocator(backend):
+def test_a_session_answers_every_tick_exactly_as_an_in_process_allocator(backend, form):
     """Each reply, tick after tick of one session with a rate limit (so the previous tensions the session keeps
     shape every answer), equals the in-process ``Allocator.solve`` of the same settings on the same problems:
     status, tensions and multipliers bit for bit, every figure, message, back-end and info (the closed form
-    refuses r = 2 in both)."""
+    refuses r = 2 in both); in each form of the protocol (version 2 with its optional fields asked for)."""
     dispatcher = Dispatcher(LIMITS)
-    opened = unpack(dispatcher.handle(pack(request("open", 1, settings={"backend": backend, "max_rate": 80.0}))),
-                    1 << 20)
+    v = 1 if form == "v1" else 2
+    chosen = {} if v == 1 else {"reply": ["multipliers", "info"]}
+    opened = unpack(dispatcher.handle(pack(request("open", 1, v, settings={"backend": backend, "max_rate": 80.0},
+                                                   **chosen))), 1 << 20)
     local = Allocator(backend, max_rate=80.0)
     seen = set()
     for k, problem in enumerate(_ticks()):
-        reply = unpack(dispatcher.handle(pack(request("solve", k, session=opened["session"],
-                                                      **problem_fields(problem)))), 1 << 20)
+        reply = unpack(dispatcher.handle(pack(request("solve", k, v, session=opened["session"],
+                                                      **_solve_fields(problem, form)))), 1 << 20)
+        assert reply["v"] == v
         try:
             expected = local.solve(problem)
         except UnsupportedProblemError:

@@ -207,18 +207,21 @@ def round_trips(problems: list[AllocationProblem], endpoints: dict[str, str], ec
     import zmq
 
     from taut.service import Client
-    from taut.service.protocol import pack, request
-    from taut.service.solve_request import problem_fields
+    from taut.service.protocol import PROTOCOL_VERSION, pack, request
+    from taut.service.solve_request import packed_problem
 
     local = Allocator(settings.backend)
     built = Allocator(settings.backend)
     door = Allocator(settings.backend)
-    clients = {name: Client(endpoint, timeout=5.0) for name, endpoint in endpoints.items()}
-    sessions = {name: client.open_session(backend=settings.backend) for name, client in clients.items()}
+    # The baseline's server may speak protocol version 1 only; this tree's sessions reply with what a control loop
+    # reads (no multipliers, no info: the optional fields of version 2).
+    clients = {name: Client(endpoint, timeout=5.0, protocol=1 if name == BASELINE else PROTOCOL_VERSION)
+               for name, endpoint in endpoints.items()}
+    sessions = {name: client.open_session(backend=settings.backend, reply=()) for name, client in clients.items()}
     echo: zmq.Socket[bytes] = zmq.Context.instance().socket(zmq.DEALER)
     echo.setsockopt(zmq.LINGER, 0)
     echo.connect(echo_endpoint)
-    payloads = [pack(request("solve", 1, session="0" * 32, **problem_fields(p))) for p in problems]
+    payloads = [pack(request("solve", 1, session="0" * 32, problem=packed_problem(p))) for p in problems]
     echo.send(payloads[0])
     echo.recv()
 
@@ -303,32 +306,32 @@ def breakdown(problems: list[AllocationProblem], backend: str, repeats: int = 20
     from taut.service.dispatch import Dispatcher
     from taut.service.protocol import pack, request, unpack
     from taut.service.solve_reply import ReplyEncoder, result_from_reply
-    from taut.service.solve_request import SolveDecoder, problem_fields
+    from taut.service.solve_request import SolveDecoder, packed_problem
 
     dispatcher = Dispatcher(LimitsConfig())
-    opened = dispatcher.handle(pack(request("open", 1, settings={"backend": backend})))
+    opened = dispatcher.handle(pack(request("open", 1, settings={"backend": backend}, reply=[])))
     assert opened is not None, "a dispatcher without a worker pool answers every request itself"
     session = unpack(opened, 1 << 20)["session"]
     local = Allocator(backend)
     problem = problems[len(problems) // 2]
-    payload = pack(request("solve", 2, session=session, **problem_fields(problem)))
+    payload = pack(request("solve", 2, session=session, problem=packed_problem(problem)))
     message = unpack(payload, 1 << 20)
     decoder, encoder = SolveDecoder(dispatcher.limits), ReplyEncoder()
     fields = decoder.decode(message)
     result = local.solve(fresh_copy(problem))
-    answer = encoder.solve_reply(2, result, time.perf_counter())
+    answer = encoder.tick_reply(2, result, time.perf_counter())
     door = Allocator(backend)
     steps: dict[str, Callable[[], Any]] = {
-        "client: encode the problem (problem_fields + msgpack)":
-            lambda: pack(request("solve", 2, session=session, **problem_fields(problem))),
+        "client: encode the problem (packed_problem + msgpack)":
+            lambda: pack(request("solve", 2, session=session, problem=packed_problem(problem))),
         "server: msgpack decode": lambda: unpack(payload, 1 << 20),
         "server: decode the fields into the session's arrays": lambda: decoder.decode(message),
         "server: Allocator.solve_arrays on them (what a session calls)":
             lambda: door.solve_arrays(*fields.door_arguments()),
         "in-process Allocator.solve on a fresh problem (the reference)": lambda: local.solve(fresh_copy(problem)),
-        "server: encode the reply": lambda: encoder.solve_reply(2, result, 0.0),
+        "server: encode the reply": lambda: encoder.tick_reply(2, result, 0.0),
         "server: the whole request (dispatcher: decode, solve, encode)": lambda: dispatcher.handle(payload),
-        "server: the CPU clock read once per request (time.thread_time)": time.thread_time,
+        "server: the CPU clock read once per request, after its reply left (time.thread_time)": time.thread_time,
         "client: decode the result": lambda: result_from_reply(unpack(answer, 1 << 20)),
         "(building a fresh problem, not in a round trip's server part)": lambda: fresh_copy(problem),
     }
@@ -402,7 +405,7 @@ def _client_process(endpoint: str, backend: str, encoded: list[dict[str, Any]], 
     problems = [solve_problem(fields, LimitsConfig()) for fields in encoded]
 
     with Client(endpoint, timeout=5.0) as client:
-        session = client.open_session(backend=backend)
+        session = client.open_session(backend=backend, reply=())
         session.solve(problems[0])
         ready.wait()
         go.wait()

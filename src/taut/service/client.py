@@ -36,7 +36,9 @@ from taut.errors import ConfigError, ProblemTypeError, RequestRefused, ServiceEr
 from taut.service import protocol
 from taut.service.keys import secure_client_socket
 from taut.service.solve_reply import result_from_reply
-from taut.service.solve_request import problem_fields
+from taut.service.solve_request import packed_problem, problem_fields
+
+_VERSIONS = protocol.PROTOCOL_VERSIONS
 
 
 class Client:
@@ -53,6 +55,9 @@ class Client:
         The server's public certificate (``server.key``) when it uses CURVE.
     client_key : path, optional
         This client's secret certificate (``client.key_secret``); needed with ``server_key``.
+    protocol : int
+        The protocol version it speaks (:data:`~taut.service.protocol.PROTOCOL_VERSIONS`; 1 for a server that
+        speaks no other).
 
     Raises
     ------
@@ -63,9 +68,12 @@ class Client:
     """
 
     def __init__(self, endpoint: str, timeout: float = 1.0, server_key: str | Path | None = None,
-                 client_key: str | Path | None = None) -> None:
+                 client_key: str | Path | None = None, protocol: int = protocol.PROTOCOL_VERSION) -> None:
         if (server_key is None) != (client_key is None):
             raise ConfigError("server_key and client_key go together (CURVE needs both)")
+        if protocol not in _VERSIONS:
+            raise ConfigError(f"protocol must be one of {_VERSIONS}, got {protocol!r}")
+        self.protocol = protocol
         self.endpoint = endpoint
         self._timeout = self._checked(timeout)
         self._server_key = server_key
@@ -150,7 +158,7 @@ class Client:
         self._next_id += 1
         request_id = self._next_id
         try:
-            self._socket.send(protocol.pack(protocol.request(op, request_id, **fields)))
+            self._socket.send(protocol.pack(protocol.request(op, request_id, self.protocol, **fields)))
         except zmq.Again:
             raise ServiceUnavailable(
                 f"{self.endpoint}: no connection took the {op} request within {self.timeout:g} s (no server "
@@ -184,13 +192,18 @@ class Client:
         reply = self.request("info")
         return {key: value for key, value in reply.items() if key not in ("v", "id", "ok")}
 
-    def open_session(self, n: int | None = None, m: int | None = None, **settings: Any) -> RemoteSession:
+    def open_session(self, n: int | None = None, m: int | None = None,
+                     reply: tuple[str, ...] = protocol.OPTIONAL_REPLY_FIELDS, **settings: Any) -> RemoteSession:
         """Open a session: a server-side ``Allocator`` built from the same keywords.
 
         Parameters
         ----------
         n, m : int, optional
             Cables and wrench rows; when given, the server refuses problems of other sizes.
+        reply : tuple of str
+            The optional fields its solve replies carry (``"multipliers"``, ``"info"``; default both, so
+            that a result is the whole ``AllocationResult``; without them its multipliers are None and its
+            ``info`` empty, and each round trip is shorter).
         **settings
             The keywords of :class:`~taut.allocation.allocator.Allocator`: ``backend``,
             ``options``, ``fallback``, ``max_rate``, ``rtol_residual``, ``rtol_bound``, ...
@@ -201,7 +214,7 @@ class Client:
         RequestRefused
             ``bad-settings`` naming the key, ``backend-unavailable``, ``session-limit``, ``too-large``.
         """
-        session = RemoteSession(self, settings, n, m)
+        session = RemoteSession(self, settings, n, m, tuple(reply))
         session.reopen()
         return session
 
@@ -219,13 +232,17 @@ class RemoteSession:
         The allocator settings it is opened with (``backend``, ...).
     n, m : int or None
         Cables and wrench rows declared at open (None: any size).
+    reply : tuple of str
+        The optional fields of its solve replies (``protocol.OPTIONAL_REPLY_FIELDS``).
     """
 
-    def __init__(self, client: Client, settings: dict[str, Any], n: int | None, m: int | None) -> None:
+    def __init__(self, client: Client, settings: dict[str, Any], n: int | None, m: int | None,
+                 reply: tuple[str, ...] = protocol.OPTIONAL_REPLY_FIELDS) -> None:
         self.client = client
         self.settings = dict(settings)
         self.n = n
         self.m = m
+        self.reply = reply
         self.id: str | None = None
         self.backend: str | None = None
         #: Seconds the server spent on the last solve (from its arrival to the reply's encoding), or None.
@@ -233,7 +250,8 @@ class RemoteSession:
 
     def reopen(self) -> None:
         """Open a new server session with the same settings (after a server restart or expiry)."""
-        reply = self.client.request("open", settings=self.settings, n=self.n, m=self.m)
+        chosen = {"reply": list(self.reply)} if self.client.protocol > 1 else {}
+        reply = self.client.request("open", settings=self.settings, n=self.n, m=self.m, **chosen)
         self.id = reply["session"]
         self.backend = reply["backend"]
 
@@ -264,7 +282,10 @@ class RemoteSession:
         """
         if not isinstance(problem, AllocationProblem):
             raise ProblemTypeError(f"solve needs an AllocationProblem, got {type(problem).__name__}")
-        reply = self.client.request("solve", session=self._session_id(), **problem_fields(problem))
+        # A 2-norm tick: one bin (version 2); anything else: the map fields.
+        packed = packed_problem(problem) if self.client.protocol > 1 else None
+        fields = problem_fields(problem) if packed is None else {"problem": packed}
+        reply = self.client.request("solve", session=self._session_id(), **fields)
         self.server_time = reply.get("server_time")
         try:
             return result_from_reply(reply)

@@ -83,6 +83,10 @@ class Dispatcher:
         self.waiting: deque[tuple[Pending, Entry]] = deque()
         #: The workers with a request in hand, by pipe descriptor (what the server's loop must watch).
         self.working: dict[int, Worker] = {}
+        #: ``time.thread_time()`` read by the server's loop after its last reply left (None: read it when the
+        #: next request comes).  The thread is blocked between the two, so the CPU time since is the request's,
+        #: plus the microseconds of its receive: the supervision's clock read off the request's path.
+        self.cpu_mark: float | None = None
 
     # -- requests ---------------------------------------------------------------------------------------
 
@@ -104,56 +108,62 @@ class Dispatcher:
             The MessagePack reply (an error reply for a bad request), or None.
         """
         received = time.perf_counter()
-        spent = time.thread_time()
+        spent = self.cpu_mark
+        if spent is None:      # no loop marked the CPU clock since the last request: read it now
+            spent = time.thread_time()
+        self.cpu_mark = None
         request_id = None
+        v = protocol.PROTOCOL_VERSION
         try:
             message = protocol.unpack(payload, self.limits.message_bytes)
             request_id = protocol.request_id(message)
+            v = protocol.version(message)
             op = protocol.operation(message)
             if op == "solve":
                 entry = self.sessions.get(protocol.session_field(message, "solve"))
                 if entry.session is None:
                     self._to_worker(entry, Pending(envelope or [], client, op, request_id,
-                                                   request_frame(received, REQUEST, payload)))
+                                                   request_frame(received, REQUEST, payload), v))
                     return None
                 answer = entry.session.solve(message, request_id, received)
                 entry.solves += 1
-                return self._in_time(entry, answer, op, request_id, received, spent)
+                return self._in_time(entry, answer, op, request_id, received, spent, v)
             if op == "open":
-                return self._open(message, request_id, received, spent, client, envelope or [])
+                return self._open(message, request_id, received, spent, client, envelope or [], v)
             if op == "info":
-                return self._info(message, request_id)
+                return self._info(message, request_id, v)
             entry = self.sessions.get(protocol.session_field(message, op))
             if entry.session is None:
                 frame = request_frame(received, REQUEST, payload) if op == "reset" else b""
-                self._to_worker(entry, Pending(envelope or [], client, op, request_id, frame))
+                self._to_worker(entry, Pending(envelope or [], client, op, request_id, frame, v))
                 return None
             if op == "close":
                 self._drop(entry, "closed by its client")
-                return protocol.reply(request_id)
+                return protocol.reply(request_id, v)
             entry.session.allocator.reset()
             log.info("session %s reset (previous tensions and warm start dropped)", entry.id[:8])
-            return self._in_time(entry, protocol.reply(request_id), op, request_id, received, spent)
+            return self._in_time(entry, protocol.reply(request_id, v), op, request_id, received, spent, v)
         except RequestRefused as error:
-            return protocol.error_reply(request_id, error)
+            return protocol.error_reply(request_id, error, v)
         except Exception as error:  # a bug in one request must not stop the server
             log.exception("internal error while serving a request")
             return protocol.error_reply(request_id, protocol.refuse(
-                "internal", f"the server failed on this request ({type(error).__name__}: {error})"))
+                "internal", f"the server failed on this request ({type(error).__name__}: {error})"), v)
 
     def _open_deadline(self, entry: Entry) -> float:
         """The deadline of a session's open, s: ``limits.open_deadline``, or its back-end's deadline if longer."""
         return max(self.limits.open_deadline, entry.deadline)
 
     def _in_time(self, entry: Entry, answer: bytes, op: str, request_id: int | str | None, received: float,
-                 spent: float) -> bytes:
+                 spent: float, v: int) -> bytes:
         """``answer``, or ``deadline`` (and the session closed) if a request served here took too long.
 
-        Judged by this thread's CPU time since ``spent`` (``time.thread_time``), not the wall clock: what
-        the request itself cost, not how long the machine's other processes kept the thread waiting.  The
-        CPU time is read only when the wall clock since ``received`` (``time.perf_counter``, taken before
-        ``spent``) is over the deadline: it cannot be more than that (reading it is a system call, about
-        2.5 µs here, where the wall clock costs 0.1 µs).
+        Judged by this thread's CPU time since ``spent`` (``time.thread_time``: read by the server's loop
+        after its previous reply left, :attr:`cpu_mark`, or as the request came), not the wall clock: what
+        the request itself cost (and its receive), not how long the machine's other processes kept the
+        thread waiting.  The CPU time is read again only when the wall clock since ``received``
+        (``time.perf_counter``) is over the deadline: the request's own CPU time cannot be more than that
+        (reading it is a system call, 1.4-2.5 µs here, where the wall clock costs 0.1 µs).
         """
         deadline = self._open_deadline(entry) if op == "open" else entry.deadline
         if time.perf_counter() - received <= deadline:
@@ -167,11 +177,12 @@ class Dispatcher:
         self._drop(entry, reason)
         return protocol.error_reply(request_id, protocol.refuse(
             "deadline", f"{op}: took {took:.3g} s, over the server's deadline of {deadline:g} s; the session "
-                        "was closed, open a new one"))
+                        "was closed, open a new one"), v)
 
     def _open(self, message: Mapping[str, Any], request_id: int | str | None, received: float, spent: float,
-              client: bytes, envelope: list[bytes]) -> bytes | None:
+              client: bytes, envelope: list[bytes], v: int) -> bytes | None:
         requested, n, m = protocol.open_fields(message, self.limits)
+        reply = protocol.reply_choice(message)
         settings, backend_policy = self.policy.settings(requested)
         backend = settings["backend"]
         deadline = self.policy.limits_of(backend)[0]
@@ -184,16 +195,17 @@ class Dispatcher:
         session_id = new_session_id()
         if not in_worker:
             try:
-                session = Session(settings, n, m, self.limits)
+                session = Session(settings, n, m, self.limits, reply)
             except RequestRefused:
                 self.sessions.release(client)
                 raise
             entry = Entry(session_id, client, session.allocator.backend_name, n, m, deadline, session=session)
             self.sessions.add(entry)
-            answer = protocol.reply(request_id, session=session_id, backend=entry.backend, n=n, m=m)
-            return self._in_time(entry, answer, "open", request_id, received, spent)
+            answer = protocol.reply(request_id, v, session=session_id, backend=entry.backend, n=n, m=m)
+            return self._in_time(entry, answer, "open", request_id, received, spent, v)
         pending = Pending(envelope, client, "open", request_id,
-                          request_frame(received, OPEN, open_body(session_id, request_id, settings, n, m)))
+                          request_frame(received, OPEN, open_body(session_id, request_id, settings, n, m, reply, v)),
+                          v)
         try:
             self._charge(pending)
         except RequestRefused:
@@ -203,11 +215,12 @@ class Dispatcher:
         self.assign_workers()
         return None
 
-    def _info(self, message: Mapping[str, Any], request_id: int | str | None) -> bytes:
+    def _info(self, message: Mapping[str, Any], request_id: int | str | None, v: int) -> bytes:
         protocol.check_keys(message, "info", ())
         from taut import __version__
 
-        return protocol.reply(request_id, protocol=protocol.PROTOCOL_VERSION, taut=__version__,
+        return protocol.reply(request_id, v, protocol=protocol.PROTOCOL_VERSION,
+                              protocols=list(protocol.PROTOCOL_VERSIONS), taut=__version__,
                               backends=self.offered, operations=list(protocol.OPERATIONS),
                               limits=self.limits.model_dump(), sessions=len(self.sessions))
 
@@ -245,7 +258,7 @@ class Dispatcher:
         if pending.op == "close":
             self._uncharge(pending)
             self._drop(worker.entry, "closed by its client")
-            self.send(pending.envelope, protocol.reply(pending.request_id))
+            self.send(pending.envelope, protocol.reply(pending.request_id, pending.v))
             return
         try:
             worker.send(pending, self._open_deadline(worker.entry) if pending.op == "open" else worker.entry.deadline)
@@ -263,7 +276,7 @@ class Dispatcher:
                 self.sessions.release(entry.owner)
                 self.send(pending.envelope, protocol.error_reply(pending.request_id, protocol.refuse(
                     "session-limit", f"no worker process for a {entry.backend} session became free within "
-                                     f"{WAIT_FOR_WORKER_S:g} s; try again")))
+                                     f"{WAIT_FOR_WORKER_S:g} s; try again"), pending.v))
                 continue
             worker = self.workers.take()
             if worker is None:
@@ -338,7 +351,8 @@ class Dispatcher:
             self._uncharge(pending)
             if pending.op == "open":
                 self.sessions.release(entry.owner)
-            self.send(pending.envelope, protocol.error_reply(pending.request_id, protocol.refuse(code, message)))
+            self.send(pending.envelope, protocol.error_reply(pending.request_id, protocol.refuse(code, message),
+                                                             pending.v))
         self.sessions.drop(entry, reason)   # nothing to drop when the open itself overran
         self._stop(worker)
         self._refuse_queue(worker, entry.id, reason)
@@ -348,7 +362,7 @@ class Dispatcher:
             pending = worker.queue.popleft()
             self._uncharge(pending)
             self.send(pending.envelope, protocol.error_reply(pending.request_id, protocol.refuse(
-                "unknown-session", f"session: {session_id} was {reason}; open a new one")))
+                "unknown-session", f"session: {session_id} was {reason}; open a new one"), pending.v))
 
     def _stop(self, worker: Worker) -> None:
         worker.stop()

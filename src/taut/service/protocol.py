@@ -31,8 +31,11 @@ from taut.errors import RequestRefused, ServiceEncodingError, did_you_mean
 from taut.service.config import LimitsConfig
 from taut.typing import FloatArray
 
-#: Version of the message format; a request with another ``v`` is refused with ``bad-version``.
-PROTOCOL_VERSION = 1
+#: The newest version of the message format (what :func:`request` writes).
+PROTOCOL_VERSION = 2
+#: The versions a server speaks; a request with another ``v`` is refused with ``bad-version``.  A reply
+#: carries its request's version (the newest when the request's could not be read).
+PROTOCOL_VERSIONS = (1, 2)
 
 #: Error code -> what it means (the reply's ``code``; the table of docs/service.md).
 ERROR_CODES: dict[str, str] = {
@@ -202,6 +205,23 @@ def request_id(message: Mapping[str, Any]) -> int | str | None:
     return None
 
 
+def version(message: Mapping[str, Any]) -> int:
+    """The protocol version a reply to this request is written in: the request's ``v`` if this server speaks it,
+    else the newest.
+
+    Parameters
+    ----------
+    message : Mapping
+        The decoded request.
+
+    Returns
+    -------
+    int
+    """
+    value = message.get("v")
+    return value if type(value) is int and value in PROTOCOL_VERSIONS else PROTOCOL_VERSION
+
+
 def operation(message: Mapping[str, Any]) -> str:
     """Check ``v``, ``id`` and ``op`` of a request; return ``op``.
 
@@ -219,10 +239,10 @@ def operation(message: Mapping[str, Any]) -> str:
     RequestRefused
         ``bad-version``, ``bad-field`` (id) or ``unknown-op``.
     """
-    version = message.get("v")
-    if type(version) is not int or version != PROTOCOL_VERSION:   # 1.0 and true are not the int 1
-        raise refuse("bad-version", f"v: this server speaks protocol version {PROTOCOL_VERSION}, "
-                                    f"got {version!r}")
+    given = message.get("v")
+    if type(given) is not int or given not in PROTOCOL_VERSIONS:   # 1.0 and true are not the int 1
+        raise refuse("bad-version", f"v: this server speaks protocol versions "
+                                    f"{', '.join(map(str, PROTOCOL_VERSIONS))}, got {given!r}")
     if "id" in message and message["id"] is not None and request_id(message) is None:
         raise refuse("bad-field", f"id: must be an int, a str of at most 64 characters or nil, got "
                                   f"{value_kind(message['id'])}")
@@ -283,6 +303,39 @@ def session_field(message: Mapping[str, Any], op: str) -> str:
     return value
 
 
+#: The fields of a version 2 solve reply that a session sends only when its open asked for them (``reply``).
+OPTIONAL_REPLY_FIELDS = ("multipliers", "info")
+
+
+def reply_choice(message: Mapping[str, Any]) -> tuple[str, ...]:
+    """The optional fields an open request asks its session's solve replies to carry (``reply``, version 2).
+
+    Parameters
+    ----------
+    message : Mapping
+        The decoded open request.
+
+    Returns
+    -------
+    tuple of str
+        A subset of :data:`OPTIONAL_REPLY_FIELDS` (empty when not given).
+
+    Raises
+    ------
+    RequestRefused
+        ``bad-field``: not an array of those names, or given in a version 1 request.
+    """
+    chosen = message.get("reply")
+    if chosen is None:
+        return ()
+    if message.get("v") == 1:
+        raise refuse("bad-field", "open.reply: needs protocol version 2 (a version 1 reply carries every field)")
+    if type(chosen) is not list or not all(name in OPTIONAL_REPLY_FIELDS for name in chosen):
+        raise refuse("bad-field", f"open.reply: must be an array of {', '.join(OPTIONAL_REPLY_FIELDS)}, got "
+                                  f"{chosen!r}"[:200])
+    return tuple(name for name in OPTIONAL_REPLY_FIELDS if name in chosen)
+
+
 def open_fields(message: Mapping[str, Any], limits: LimitsConfig) -> tuple[dict[str, Any], int | None, int | None]:
     """``settings`` (validated later by the Allocator's own model), ``n`` and ``m`` of an open request.
 
@@ -303,7 +356,7 @@ def open_fields(message: Mapping[str, Any], limits: LimitsConfig) -> tuple[dict[
     RequestRefused
         ``bad-field`` or ``too-large``.
     """
-    check_keys(message, "open", ("settings", "n", "m"))
+    check_keys(message, "open", ("settings", "n", "m", "reply"))
     settings = message.get("settings", {})
     if not isinstance(settings, dict):
         raise refuse("bad-field", f"open.settings: must be a map of Allocator settings, got {value_kind(settings)}")
@@ -442,7 +495,7 @@ def number(value: Any, field: str) -> float:
     return float(value)
 
 
-def request(op: str, request_id: int | str | None = None, **fields: Any) -> dict[str, Any]:
+def request(op: str, request_id: int | str | None = None, v: int = PROTOCOL_VERSION, **fields: Any) -> dict[str, Any]:
     """A request map: ``v``, ``op``, ``id`` and the operation's fields.
 
     Parameters
@@ -451,6 +504,8 @@ def request(op: str, request_id: int | str | None = None, **fields: Any) -> dict
         The operation.
     request_id : int or str or None
         The id the reply echoes.
+    v : int
+        The protocol version.
     **fields
         The operation's fields.
 
@@ -458,16 +513,18 @@ def request(op: str, request_id: int | str | None = None, **fields: Any) -> dict
     -------
     dict
     """
-    return {"v": PROTOCOL_VERSION, "op": op, "id": request_id, **fields}
+    return {"v": v, "op": op, "id": request_id, **fields}
 
 
-def reply(request_id: int | str | None, **fields: Any) -> bytes:
+def reply(request_id: int | str | None, v: int = PROTOCOL_VERSION, **fields: Any) -> bytes:
     """A successful reply's bytes.
 
     Parameters
     ----------
     request_id : int or str or None
         The request's id, echoed.
+    v : int
+        The protocol version of the request (:func:`version`).
     **fields
         The reply's fields.
 
@@ -475,10 +532,10 @@ def reply(request_id: int | str | None, **fields: Any) -> bytes:
     -------
     bytes
     """
-    return pack({"v": PROTOCOL_VERSION, "id": request_id, "ok": True, **fields})
+    return pack({"v": v, "id": request_id, "ok": True, **fields})
 
 
-def error_reply(request_id: int | str | None, error: RequestRefused) -> bytes:
+def error_reply(request_id: int | str | None, error: RequestRefused, v: int = PROTOCOL_VERSION) -> bytes:
     """An error reply's bytes: ``ok`` false, ``code`` and a one-line ``message``.
 
     Parameters
@@ -487,10 +544,11 @@ def error_reply(request_id: int | str | None, error: RequestRefused) -> bytes:
         The request's id, echoed.
     error : RequestRefused
         The refusal (its ``code`` and message).
+    v : int
+        The protocol version of the request (:func:`version`).
 
     Returns
     -------
     bytes
     """
-    return pack({"v": PROTOCOL_VERSION, "id": request_id, "ok": False, "code": error.code,
-                 "message": error.message})
+    return pack({"v": v, "id": request_id, "ok": False, "code": error.code, "message": error.message})

@@ -47,6 +47,8 @@ class Session:
         Cables and wrench rows declared at open; problems of other sizes are refused.
     limits : LimitsConfig
         The server's limits (sizes of a solve's arrays, cvxpy's compiled problems).
+    reply : tuple of str
+        The optional fields its version 2 solve replies carry (``protocol.OPTIONAL_REPLY_FIELDS``).
 
     Raises
     ------
@@ -56,7 +58,8 @@ class Session:
         back-end does not solve).
     """
 
-    def __init__(self, settings: Mapping[str, Any], n: int | None, m: int | None, limits: LimitsConfig) -> None:
+    def __init__(self, settings: Mapping[str, Any], n: int | None, m: int | None, limits: LimitsConfig,
+                 reply: tuple[str, ...] = ()) -> None:
         try:
             allocator = Allocator.from_config(settings, path="open.settings")
             if n is not None and m is not None:
@@ -74,8 +77,8 @@ class Session:
         self.m = m
         self.limits = limits
         self._solve_arrays = allocator.solve_arrays
-        self._decoder = SolveDecoder(limits)
-        self._encoder = ReplyEncoder()
+        self._decoder = SolveDecoder(limits, (m, n))
+        self._encoder = ReplyEncoder(reply)
 
     def solve(self, message: Mapping[str, Any], request_id: int | str | None, received: float) -> bytes:
         """The reply to a solve request.
@@ -103,8 +106,8 @@ class Session:
         RequestRefused
             ``bad-field``, ``too-large``, ``bad-problem``, ``unsupported-problem``.
         """
-        request = self._decoder.decode(message)
-        if self.n is not None or self.m is not None:
+        request = self._decoder.decode(message)   # a packed problem's sizes are checked once per layout
+        if (self.n is not None or self.m is not None) and "problem" not in message:
             self._check_shape(request.W.shape)
         try:
             if request.door:
@@ -116,7 +119,9 @@ class Session:
         except ProblemError as error:
             request.problem()   # the problem's own message, naming the field (a term's as solve.terms[k])
             raise refuse("bad-problem", f"solve: {error}") from None
-        return self._encoder.solve_reply(request_id, result, received)
+        if message["v"] == 1:
+            return self._encoder.solve_reply(request_id, result, received)
+        return self._encoder.tick_reply(request_id, result, received)
 
     def _check_shape(self, shape: tuple[int, ...]) -> None:
         """Refuse a W of another shape than the session's declared n and m."""

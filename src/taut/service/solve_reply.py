@@ -3,9 +3,12 @@
 The reply of a solve holds the fields of ``AllocationResult`` (taken from its
 signature, so that the reply follows the result as it grows), ``server_time``
 and the envelope.  A session's :class:`ReplyEncoder` writes it with one
-MessagePack call of a packer it keeps: arrays (tensions, multipliers, those in
-``info``) become array maps in the packer's hook for what MessagePack has no
-type for, the status is text already (``Status`` is a ``str``).
+MessagePack call of a packer it keeps: in version 1 arrays (tensions,
+multipliers, those in ``info``) become array maps in the packer's hook for what
+MessagePack has no type for; in version 2 the tensions and multipliers are bin
+(their float64 bytes: the length gives n or m) and the multipliers and ``info``
+are sent only to a session that asked for them at open.  The status is text
+already (``Status`` is a ``str``).
 """
 
 from __future__ import annotations
@@ -22,11 +25,18 @@ import msgpack
 import numpy as np
 
 from taut.allocation.result import AllocationResult, Status
-from taut.service.protocol import ARRAY_KEYS, PROTOCOL_VERSION, decode_array, encode_array
+from taut.service.protocol import ARRAY_KEYS, FLOAT64_LE, decode_array, encode_array
 
 #: The fields of a solve reply: the arguments of AllocationResult, so that the reply follows the result as it
 #: grows.
 RESULT_FIELDS = tuple(inspect.signature(AllocationResult).parameters)
+#: The fields of ``AllocationResult`` behind each optional field of a version 2 reply.
+OPTIONAL_RESULT_FIELDS = {"multipliers": ("eq_multipliers", "bound_multipliers"), "info": ("info",)}
+#: The fields every version 2 solve reply carries (the arrays among them as bin).
+TICK_FIELDS = tuple(name for name in RESULT_FIELDS
+                    if all(name not in fields for fields in OPTIONAL_RESULT_FIELDS.values()))
+#: The fields that hold float64 vectors, sent as bin in version 2.
+VECTOR_FIELDS = ("tensions", "eq_multipliers", "bound_multipliers")
 
 _RESULT_VALUES = attrgetter(*RESULT_FIELDS)
 #: float64 in this machine's byte order, when that is the wire's (little-endian); else None.
@@ -59,11 +69,54 @@ def wire_value(value: Any) -> Any:
     return str(value)
 
 
-class ReplyEncoder:
-    """Writes the solve replies of one session (one at a time: its packer is reused from reply to reply)."""
+def _bin(values: np.ndarray | None) -> bytes | None:
+    """A float64 vector's little-endian bytes (None stays None)."""
+    if values is None:
+        return None
+    return values.tobytes() if values.dtype is _NATIVE_FLOAT64 else values.astype(FLOAT64_LE).tobytes()
 
-    def __init__(self) -> None:
+
+class ReplyEncoder:
+    """Writes the solve replies of one session (one at a time: its packer is reused from reply to reply).
+
+    Parameters
+    ----------
+    reply : tuple of str
+        The optional fields of its version 2 replies (``protocol.OPTIONAL_REPLY_FIELDS``).
+    """
+
+    def __init__(self, reply: tuple[str, ...] = ()) -> None:
         self._pack = msgpack.Packer(use_bin_type=True, default=wire_value).pack
+        fields = TICK_FIELDS + tuple(name for choice in reply for name in OPTIONAL_RESULT_FIELDS[choice])
+        self._tick_values = attrgetter(*fields)
+        self._tick_fields = fields
+        #: Where the vectors are among ``fields`` (each turned into bin).
+        self._vectors = tuple(k for k, name in enumerate(fields) if name in VECTOR_FIELDS)
+
+    def tick_reply(self, request_id: int | str | None, result: AllocationResult, received: float) -> bytes:
+        """A version 2 solve reply's bytes: the result's fields (vectors as bin, the optional ones if chosen) and
+        ``server_time`` (s since ``received``, taken last).
+
+        Parameters
+        ----------
+        request_id : int or str or None
+            The request's id, echoed.
+        result : AllocationResult
+            The verified result.
+        received : float
+            ``time.perf_counter()`` when the server took the request.
+
+        Returns
+        -------
+        bytes
+        """
+        values = list(self._tick_values(result))
+        for k in self._vectors:
+            values[k] = _bin(values[k])
+        reply: dict[str, Any] = {"v": 2, "id": request_id, "ok": True}
+        reply.update(zip(self._tick_fields, values))
+        reply["server_time"] = time.perf_counter() - received
+        return self._pack(reply)
 
     def solve_reply(self, request_id: int | str | None, result: AllocationResult, received: float) -> bytes:
         """A solve reply's bytes: the result's fields and ``server_time`` (s since ``received``, taken last).
@@ -81,7 +134,7 @@ class ReplyEncoder:
         -------
         bytes
         """
-        reply: dict[str, Any] = {"v": PROTOCOL_VERSION, "id": request_id, "ok": True}
+        reply: dict[str, Any] = {"v": 1, "id": request_id, "ok": True}
         reply.update(zip(RESULT_FIELDS, _RESULT_VALUES(result)))
         reply["server_time"] = time.perf_counter() - received
         return self._pack(reply)
@@ -115,12 +168,23 @@ def result_from_reply(reply: Mapping[str, Any]) -> AllocationResult:
     TypeError, ValueError
         A reply without a required field, or with values of the wrong kind.
     """
+    version_2 = reply.get("v") == 2
     values: dict[str, Any] = {}
     for name in RESULT_FIELDS:
         if name in reply:
             value = reply[name]
             kind = type(value)
             # The types of nearly every field, taken as they are; the rest through the general conversion.
-            values[name] = value if kind is float or kind is str or kind is int or value is None else _from_wire(value)
-    values["status"] = Status(values.get("status"))
+            if kind is float or kind is str or kind is int or value is None:
+                values[name] = value
+            elif version_2 and kind is bytes and name in VECTOR_FIELDS:
+                if len(value) % 8:
+                    raise ValueError(f"{name}: {len(value)} bytes are no float64 vector")
+                values[name] = np.frombuffer(value, dtype=FLOAT64_LE).astype(np.float64)   # writable, native
+            else:
+                values[name] = _from_wire(value)
+    values["status"] = _STATUSES[values.get("status", "")]
     return AllocationResult(**values)
+
+
+_STATUSES = {status.value: status for status in Status}

@@ -11,12 +11,19 @@ and otherwise builds the :class:`~taut.allocation.problem.AllocationProblem`
 of them (:meth:`SolveRequest.problem`) for ``Allocator.solve``; the allocator's
 own checks name what is wrong with the values (NaN, bound order, rank).
 
-:func:`problem_fields` is the inverse, for clients: the request fields of an
-``AllocationProblem``.
+A version 2 tick may instead carry the whole problem as one ``problem`` bin
+(:data:`PACKED_HEADER`, then the float64 values): its header is checked once
+per layout (sizes against the limits and the session's, the field codes), and
+every tick is then one copy of its bytes into the layout's buffer, whose
+views are the arguments of ``Allocator.solve_arrays``.
+
+:func:`problem_fields` and :func:`packed_problem` are the inverses, for
+clients: the request fields of an ``AllocationProblem``.
 """
 
 from __future__ import annotations
 
+import struct
 import sys
 from collections.abc import Mapping
 from math import copysign, inf
@@ -41,10 +48,12 @@ from taut.service.protocol import (
 from taut.typing import FloatArray
 
 #: Keys of a solve request besides v, op, id.
-SOLVE_FIELDS = ("session", "W", "w", "t_min", "t_max", "weights", "t_ref", "terms", "objective", "p")
+SOLVE_FIELDS = ("session", "W", "w", "t_min", "t_max", "weights", "t_ref", "terms", "objective", "p", "problem")
 
 #: Every key a solve request may have.
 _SOLVE_KEYS = frozenset((*ENVELOPE, *SOLVE_FIELDS))
+#: The keys a solve request with a packed problem may have.
+_PACKED_KEYS = frozenset((*ENVELOPE, "session", "problem"))
 #: The per-cable fields of a solve request, their names in messages, and the number that is the allocator's
 #: default (taken as not sent: the allocator then skips writing it into its workspace every tick).
 _PER_CABLE_FIELDS = (("t_min", "solve.t_min", None), ("t_max", "solve.t_max", None),
@@ -52,6 +61,15 @@ _PER_CABLE_FIELDS = (("t_min", "solve.t_min", None), ("t_max", "solve.t_max", No
 _TERM_KEYS = frozenset({"a", "b", "rho"})
 #: Arrays one decoder keeps (a client changing shapes every tick makes it start afresh).
 _MOST_BUFFERS = 32
+
+#: The header of a packed ``problem`` (16 bytes, little-endian): m and n (uint16 each), a code (uint8) for
+#: each of t_min, t_max, weights, t_ref (0: not sent, the default; 1: one number for every cable; 2: n
+#: numbers), the number of quadratic terms (uint8, 0 or 1), then 7 zero bytes.  The float64 values follow in
+#: that order: W (m x n, row-major), w (m), the per-cable fields as their codes say, the term's a (n), b, rho.
+PACKED_HEADER = struct.Struct("<HHBBBBB7x")
+#: The fields of a packed problem (and the message's alternative to it: the map fields).
+PACKED_FIELDS = ("W", "w", "t_min", "t_max", "weights", "t_ref", "terms")
+_ZERO_TAIL = bytes(7)
 #: Whether the wire's little-endian float64 bytes are this machine's float64 (then copied as bytes).
 _NATIVE = sys.byteorder == "little"
 
@@ -141,6 +159,102 @@ def _term(a: FloatArray, b: float, rho: float, k: int) -> QuadraticTerm:
         raise refuse("bad-problem", f"solve.terms[{k}]: {error}") from None
 
 
+class PackedLayout:
+    """One header of packed problems: its buffer, the views the allocator reads, where its scalars are.
+
+    Parameters
+    ----------
+    header : bytes
+        The 16 header bytes (:data:`PACKED_HEADER`), already checked.
+    """
+
+    __slots__ = ("buffer", "raw", "request", "scalars", "size")
+
+    def __init__(self, header: bytes) -> None:
+        m, n, *codes, terms = PACKED_HEADER.unpack(header)
+        count = m * n + m + sum((0, 1, n)[code] for code in codes) + terms * (n + 2)
+        self.buffer = np.empty(count)
+        self.raw = self.buffer.data.cast("B")
+        #: The bytes of a problem of this layout, header included.
+        self.size = PACKED_HEADER.size + 8 * count
+        request = self.request = SolveRequest()
+        request.W = self.buffer[:m * n].reshape(m, n)
+        request.w = self.buffer[m * n:m * n + m]
+        at = m * n + m
+        #: (attribute, index) of the values read as Python floats every tick.
+        self.scalars: list[tuple[str, int]] = []
+        for (name, _, _), code in zip(_PER_CABLE_FIELDS, codes, strict=True):
+            if code == 1:
+                self.scalars.append((name, at))
+            setattr(request, name, self.buffer[at:at + n] if code == 2 else None)
+            at += (0, 1, n)[code]
+        if terms:
+            request.term_a = self.buffer[at:at + n]
+            self.scalars += [("term_b", at + n), ("rho", at + n + 1)]
+
+    def decode(self, data: bytes) -> SolveRequest:
+        """The request of one problem of this layout (its values copied into the buffer).
+
+        Parameters
+        ----------
+        data : bytes
+            The whole ``problem`` bin, of :attr:`size` bytes.
+
+        Returns
+        -------
+        SolveRequest
+            This layout's (refilled by its next decode).
+        """
+        self.raw[:] = memoryview(data)[PACKED_HEADER.size:]
+        request, item = self.request, self.buffer.item
+        for name, at in self.scalars:
+            setattr(request, name, item(at))
+        return request
+
+
+def packed_layout(header: bytes, limits: tuple[int, int], declared: tuple[int | None, int | None]) -> PackedLayout:
+    """The layout of a packed problem's header, checked (once per header and session).
+
+    Parameters
+    ----------
+    header : bytes
+        Its first 16 bytes.
+    limits : tuple of int
+        The largest m and n (``limits.m``, ``limits.n``).
+    declared : tuple of int or None
+        The session's m and n from its open (None: any).
+
+    Returns
+    -------
+    PackedLayout
+
+    Raises
+    ------
+    RequestRefused
+        ``bad-field`` (codes, reserved bytes), ``too-large`` (beyond the limits), ``bad-problem`` (not the
+        session's m and n).
+    """
+    m, n, *codes, terms = PACKED_HEADER.unpack(header)
+    if header[9:] != _ZERO_TAIL:
+        raise refuse("bad-field", "solve.problem: header bytes 9 to 15 must be zero")
+    for name, code in zip(("t_min", "t_max", "weights", "t_ref"), codes, strict=True):
+        if code > 2:
+            raise refuse("bad-field", f"solve.problem: the code of {name} must be 0, 1 or 2, got {code}")
+    if terms > 1:
+        raise refuse("bad-field", f"solve.problem: at most one quadratic term can be packed, got {terms} (send "
+                                  "terms as map fields)")
+    for name, size, largest, known in (("m", m, limits[0], declared[0]), ("n", n, limits[1], declared[1])):
+        if size == 0:
+            raise refuse("bad-problem", f"solve.problem: {name} must be at least 1, got 0")
+        if size > largest:
+            raise refuse("too-large", f"solve.problem: {name} = {size} exceeds the server's limit of {largest} "
+                                      f"(limits.{name})")
+        if known is not None and size != known:
+            raise refuse("bad-problem", f"solve.problem: {name} = {size}, but the session was opened with "
+                                        f"{name} = {known}")
+    return PackedLayout(header)
+
+
 class SolveDecoder:
     """The decoder of one session's solve requests: fields checked, array bytes copied into kept arrays.
 
@@ -150,10 +264,50 @@ class SolveDecoder:
         The server's size limits (``n``, ``m``).
     """
 
-    def __init__(self, limits: LimitsConfig) -> None:
+    def __init__(self, limits: LimitsConfig, declared: tuple[int | None, int | None] = (None, None)) -> None:
         self.largest_m, self.largest_n = limits.m, limits.n
+        self.declared = declared
         self._buffers: dict[tuple[str, int, int], tuple[FloatArray, memoryview]] = {}
         self._request = SolveRequest()
+        self._layouts: dict[bytes, PackedLayout] = {}
+
+    def packed(self, message: Mapping[str, Any]) -> SolveRequest:
+        """The fields of a solve request that packs its problem (``problem``, version 2).
+
+        Parameters
+        ----------
+        message : Mapping
+            The decoded request.
+
+        Returns
+        -------
+        SolveRequest
+            The layout's (its arrays are refilled by the next call).
+
+        Raises
+        ------
+        RequestRefused
+            ``bad-field`` (the bin, its header, a map field beside it), ``too-large``, ``bad-problem``
+            (sizes not the session's).
+        """
+        data = message["problem"]
+        if type(data) is not bytes or len(data) < PACKED_HEADER.size:
+            raise refuse("bad-field", f"solve.problem: must be bin of at least {PACKED_HEADER.size} bytes (the "
+                                      f"header), got {value_kind(data) if type(data) is not bytes else len(data)}")
+        if not _PACKED_KEYS.issuperset(message):
+            check_keys(message, "solve", SOLVE_FIELDS)
+            name = next(key for key in message if key not in _PACKED_KEYS)
+            raise refuse("bad-field", f"solve.{name}: not with problem (a packed problem holds the whole "
+                                      "2-norm problem; send the map fields instead)")
+        layout = self._layouts.get(data[:PACKED_HEADER.size])
+        if layout is None:
+            if len(self._layouts) >= _MOST_BUFFERS:
+                self._layouts.clear()
+            header = data[:PACKED_HEADER.size]
+            layout = self._layouts[header] = packed_layout(header, (self.largest_m, self.largest_n), self.declared)
+        if len(data) != layout.size:
+            raise refuse("bad-field", f"solve.problem: its header needs {layout.size} bytes, got {len(data)}")
+        return layout.decode(data)
 
     def _array(self, value: Any, field: str, ndim: int, largest: tuple[float, ...]) -> FloatArray:
         """The array of ``field`` (``decode_array``'s checks and messages), in this decoder's array of its shape."""
@@ -196,6 +350,10 @@ class SolveDecoder:
         """
         # Every control tick comes through here: the common case is checked in its cheapest form, and the
         # messages naming what is wrong are made only when something is.
+        if "problem" in message:
+            if message.get("v") == 1:
+                raise refuse("bad-field", "solve.problem: needs protocol version 2 (version 1 sends the map fields)")
+            return self.packed(message)
         if not _SOLVE_KEYS.issuperset(message):
             check_keys(message, "solve", SOLVE_FIELDS)
         if "W" not in message or "w" not in message:
@@ -301,3 +459,46 @@ def problem_fields(problem: AllocationProblem) -> dict[str, Any]:
         if problem.p is not None:
             fields["p"] = problem.p
     return fields
+
+
+def _packed_field(values: FloatArray, default: float) -> tuple[int, bytes]:
+    """The code and bytes of a per-cable vector in a packed problem: 0 (the default), 1 (one number), 2 (n)."""
+    data = values.tobytes()   # the same bits for every cable (-0.0 and 0.0 differ)
+    if data != data[:8] * values.shape[0]:
+        return 2, data
+    if data[:8] == struct.pack("<d", default):
+        return 0, b""
+    return 1, data[:8]
+
+
+_DEFAULT_BITS = tuple((name, default) for name, default in (("t_min", 0.0), ("t_max", inf), ("weights", 1.0),
+                                                             ("t_ref", 0.0)))
+
+
+def packed_problem(problem: AllocationProblem) -> bytes | None:
+    """The ``problem`` bin of a 2-norm problem with at most one term (:data:`PACKED_HEADER`), else None.
+
+    Parameters
+    ----------
+    problem : AllocationProblem
+        The problem.
+
+    Returns
+    -------
+    bytes or None
+        None when the problem needs the map fields (another objective, more than one term).
+    """
+    terms = problem.terms or ()
+    if problem.objective != TWO_NORM or len(terms) > 1:
+        return None
+    m, n = problem.W.shape
+    codes, parts = [], [problem.W.astype(FLOAT64_LE, copy=False).tobytes(),
+                        problem.w.astype(FLOAT64_LE, copy=False).tobytes()]
+    for name, default in _DEFAULT_BITS:
+        code, data = _packed_field(getattr(problem, name).astype(FLOAT64_LE, copy=False), default)
+        codes.append(code)
+        parts.append(data)
+    if terms:
+        term = terms[0]
+        parts += [term.a.astype(FLOAT64_LE, copy=False).tobytes(), struct.pack("<2d", term.b, term.rho)]
+    return PACKED_HEADER.pack(m, n, *codes, len(terms)) + b"".join(parts)

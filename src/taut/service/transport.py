@@ -336,6 +336,7 @@ class Server:
                 frames = router.recv_multipart(flags)
                 client = frames[0]
         except zmq.Again:
+            dispatcher.cpu_mark = time.thread_time()
             return False
         envelope, payload = envelope_and_payload(frames)
         if payload is None:
@@ -346,6 +347,8 @@ class Server:
             answer = dispatcher.handle(payload, client, envelope)
         if answer is not None:
             router.send_multipart([*envelope, answer])
+        # Read now, while the client reads its reply, not on the next request's path (Dispatcher.cpu_mark).
+        dispatcher.cpu_mark = time.thread_time()
         return True
 
 

@@ -106,12 +106,12 @@ def worker_main(connection: Connection, limits: LimitsConfig) -> None:
         if kind == OPEN:
             opening = protocol.unpack(body, len(body))
             try:
-                session = Session(opening["settings"], opening["n"], opening["m"], limits)
+                session = Session(opening["settings"], opening["n"], opening["m"], limits, tuple(opening["reply"]))
                 outcome, answer = OPENED, protocol.reply(
-                    opening["id"], session=opening["session"], backend=session.allocator.backend_name,
+                    opening["id"], opening["v"], session=opening["session"], backend=session.allocator.backend_name,
                     n=opening["n"], m=opening["m"])
             except RequestRefused as error:
-                outcome, answer = OPEN_REFUSED, protocol.error_reply(opening["id"], error)
+                outcome, answer = OPEN_REFUSED, protocol.error_reply(opening["id"], error, opening["v"])
         else:
             outcome, answer = _answer(session, body, received, limits)
         connection.send_bytes(outcome + answer)
@@ -122,18 +122,20 @@ def worker_main(connection: Connection, limits: LimitsConfig) -> None:
 def _answer(session: Any, body: bytes, received: float, limits: LimitsConfig) -> tuple[bytes, bytes]:
     """(outcome, reply) of a client's solve or reset request in a worker."""
     request_id = None
+    v = protocol.PROTOCOL_VERSION
     try:
         message = protocol.unpack(body, limits.message_bytes)
         request_id = protocol.request_id(message)
+        v = protocol.version(message)
         if protocol.operation(message) == "solve":
             return SOLVED, session.solve(message, request_id, received)
         session.allocator.reset()
-        return ANSWERED, protocol.reply(request_id)
+        return ANSWERED, protocol.reply(request_id, v)
     except RequestRefused as error:
-        return ANSWERED, protocol.error_reply(request_id, error)
+        return ANSWERED, protocol.error_reply(request_id, error, v)
     except Exception as error:  # a bug in one request must not end the session
         return ANSWERED, protocol.error_reply(request_id, protocol.refuse(
-            "internal", f"the server failed on this request ({type(error).__name__}: {error})"))
+            "internal", f"the server failed on this request ({type(error).__name__}: {error})"), v)
 
 
 @dataclass
@@ -152,6 +154,8 @@ class Pending:
         The request's id (for a reply the server writes itself).
     frame : bytes
         What goes to the worker (empty for ``close``, which the server handles).
+    v : int
+        The request's protocol version (that of the replies the server writes itself).
     arrived : float
         ``time.monotonic()`` of its arrival.
     """
@@ -161,6 +165,7 @@ class Pending:
     op: str
     request_id: int | str | None
     frame: bytes
+    v: int = protocol.PROTOCOL_VERSION
     arrived: float = field(default_factory=time.monotonic)
 
     @property
@@ -189,7 +194,7 @@ def request_frame(received: float, kind: bytes, body: bytes) -> bytes:
 
 
 def open_body(session_id: str, request_id: int | str | None, settings: Mapping[str, Any], n: int | None,
-              m: int | None) -> bytes:
+              m: int | None, reply: tuple[str, ...] = (), v: int = protocol.PROTOCOL_VERSION) -> bytes:
     """The body of an :data:`OPEN` message: the id to use, the validated settings and sizes.
 
     Parameters
@@ -202,12 +207,17 @@ def open_body(session_id: str, request_id: int | str | None, settings: Mapping[s
         Allocator settings, the policy applied.
     n, m : int or None
         Declared sizes.
+    reply : tuple of str
+        The optional fields of its solve replies.
+    v : int
+        The open request's protocol version.
 
     Returns
     -------
     bytes
     """
-    return protocol.pack({"session": session_id, "id": request_id, "settings": dict(settings), "n": n, "m": m})
+    return protocol.pack({"session": session_id, "id": request_id, "settings": dict(settings), "n": n, "m": m,
+                          "reply": list(reply), "v": v})
 
 
 class Worker:
