@@ -1,6 +1,7 @@
 // Example C++ client of `taut serve`: every control tick it sends the structure matrix W and the
 // wrench w to its session and gets the verified cable tensions back.  Protocol: docs/service.md
-// (version 1).  Three sources of ticks:
+// (version 2: a tick with at most one soft term goes as one packed bin, its reply's tensions come as
+// bin; a tick with more terms as the map fields).  Three sources of ticks:
 //
 //   --robot planar    a point mass hung from four cables at the corners of a 2 m square follows a
 //                     circle of 0.3 m at one turn per second (W is 2x4);
@@ -171,16 +172,55 @@ void pack_array(msgpack::packer<msgpack::sbuffer>& out, const std::vector<double
   out.pack_bin_body(bytes.data(), static_cast<std::uint32_t>(bytes.size()));
 }
 
-std::vector<double> unpack_array(const msgpack::object& array) {
-  const msgpack::object* data = nullptr;
-  for (std::uint32_t i = 0; i < array.via.map.size; ++i)
-    if (array.via.map.ptr[i].key.as<std::string>() == "data") data = &array.via.map.ptr[i].val;
-  if (data == nullptr || data->type != msgpack::type::BIN) throw std::runtime_error("array without data");
-  std::vector<double> values(data->via.bin.size / 8);
+// Append values as little-endian float64 bytes.
+void append_le(std::vector<char>& bytes, const double* values, std::size_t count) {
+  for (std::size_t i = 0; i < count; ++i) {
+    std::uint64_t bits;
+    std::memcpy(&bits, &values[i], 8);
+    for (int b = 0; b < 8; ++b) bytes.push_back(static_cast<char>((bits >> (8 * b)) & 0xff));
+  }
+}
+
+// A per-cable vector in a packed problem: code 1 and one number when every cable has the same, else code 2.
+std::uint8_t append_per_cable(std::vector<char>& bytes, const std::vector<double>& values) {
+  const bool same = std::all_of(values.begin(), values.end(), [&](double value) {
+    return std::memcmp(&value, &values.front(), 8) == 0;  // the same bits (-0.0 is not 0.0)
+  });
+  append_le(bytes, values.data(), same ? 1 : values.size());
+  return same ? 1 : 2;
+}
+
+// The packed problem of a tick with at most one term (docs/service.md, "the packed problem"): a 16-byte
+// header (m, n as uint16; codes of t_min, t_max, weights, t_ref; the number of terms; 7 zero bytes), then
+// W row-major, w, the bounds, the term's a, b, rho, all little-endian float64.
+std::vector<char> packed_problem(const Problem& problem) {
+  std::vector<char> bytes(16, 0);
+  bytes[0] = static_cast<char>(problem.m & 0xff);
+  bytes[1] = static_cast<char>(problem.m >> 8);
+  bytes[2] = static_cast<char>(problem.n & 0xff);
+  bytes[3] = static_cast<char>(problem.n >> 8);
+  append_le(bytes, problem.W.data(), problem.W.size());
+  append_le(bytes, problem.w.data(), problem.w.size());
+  bytes[4] = static_cast<char>(append_per_cable(bytes, problem.t_min));
+  bytes[5] = static_cast<char>(append_per_cable(bytes, problem.t_max));
+  // bytes[6], bytes[7]: weights and t_ref not sent (code 0: the defaults 1 and 0)
+  bytes[8] = static_cast<char>(problem.terms.size());
+  for (const Problem::Term& term : problem.terms) {
+    append_le(bytes, term.a.data(), term.a.size());
+    append_le(bytes, &term.b, 1);
+    append_le(bytes, &term.rho, 1);
+  }
+  return bytes;
+}
+
+// A float64 vector from a bin of little-endian bytes (the tensions of a version 2 reply).
+std::vector<double> unpack_vector(const msgpack::object& data) {
+  if (data.type != msgpack::type::BIN || data.via.bin.size % 8 != 0) throw std::runtime_error("not a float64 bin");
+  std::vector<double> values(data.via.bin.size / 8);
   for (std::size_t i = 0; i < values.size(); ++i) {
     std::uint64_t bits = 0;
     for (int b = 0; b < 8; ++b)
-      bits |= static_cast<std::uint64_t>(static_cast<unsigned char>(data->via.bin.ptr[8 * i + b])) << (8 * b);
+      bits |= static_cast<std::uint64_t>(static_cast<unsigned char>(data.via.bin.ptr[8 * i + b])) << (8 * b);
     std::memcpy(&values[i], &bits, 8);
   }
   return values;
@@ -208,7 +248,7 @@ class TautClient {
     msgpack::sbuffer buffer;
     msgpack::packer<msgpack::sbuffer> out(&buffer);
     out.pack_map(3 + fields);
-    out.pack("v"); out.pack(1);
+    out.pack("v"); out.pack(2);
     out.pack("op"); out.pack(op);
     out.pack("id"); out.pack(++next_id_);
     body(out);
@@ -286,7 +326,8 @@ int main(int argc, char** argv) {
     TautClient client(endpoint);
     const int cables = recorded.empty() ? (robot == "planar" ? 4 : 8) : recorded.front().n;
     const int rows = recorded.empty() ? (robot == "planar" ? 2 : 6) : recorded.front().m;
-    auto opened = client.call("open", 3, [&](auto& out) {
+    auto opened = client.call("open", 4, [&](auto& out) {
+      out.pack("reply"); out.pack_array(0);  // no multipliers, no info: what this loop reads
       out.pack("settings");
       out.pack_map(max_rate > 0.0 ? 2 : 1);
       out.pack("backend"); out.pack(backend);
@@ -300,8 +341,16 @@ int main(int argc, char** argv) {
                               : robot == "planar" ? planar_tick(k) : spatial_tick(k);
       const std::uint32_t m = static_cast<std::uint32_t>(problem.m), n = static_cast<std::uint32_t>(problem.n);
       const auto sent = std::chrono::steady_clock::now();
-      auto solved = client.call("solve", 6, [&](auto& out) {
+      const bool packed = problem.terms.size() <= 1;
+      auto solved = client.call("solve", packed ? 2 : 6, [&](auto& out) {
         out.pack("session"); out.pack(session);
+        if (packed) {
+          const std::vector<char> bytes = packed_problem(problem);
+          out.pack("problem");
+          out.pack_bin(static_cast<std::uint32_t>(bytes.size()));
+          out.pack_bin_body(bytes.data(), static_cast<std::uint32_t>(bytes.size()));
+          return;
+        }
         out.pack("W"); pack_array(out, problem.W, {m, n});
         out.pack("w"); pack_array(out, problem.w, {m});
         out.pack("t_min"); pack_array(out, problem.t_min, {n});
@@ -316,7 +365,7 @@ int main(int argc, char** argv) {
         }
       });
       const msgpack::object& reply = solved.get();
-      const std::vector<double> tensions = unpack_array(field(reply, "tensions"));
+      const std::vector<double> tensions = unpack_vector(field(reply, "tensions"));
       round_trips.push_back(std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - sent).count());
       server_times.push_back(1e6 * field(reply, "server_time").as<double>());
       if (quiet) continue;

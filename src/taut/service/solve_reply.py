@@ -25,7 +25,7 @@ import msgpack
 import numpy as np
 
 from taut.allocation.result import AllocationResult, Status
-from taut.service.protocol import ARRAY_KEYS, FLOAT64_LE, decode_array, encode_array
+from taut.service.protocol import ARRAY_KEYS, FLOAT64_LE, decode_array, encode_array, value_kind
 
 #: The fields of a solve reply: the arguments of AllocationResult, so that the reply follows the result as it
 #: grows.
@@ -168,21 +168,26 @@ def result_from_reply(reply: Mapping[str, Any]) -> AllocationResult:
     TypeError, ValueError
         A reply without a required field, or with values of the wrong kind.
     """
-    version_2 = reply.get("v") == 2
-    values: dict[str, Any] = {}
-    for name in RESULT_FIELDS:
-        if name in reply:
-            value = reply[name]
-            kind = type(value)
-            # The types of nearly every field, taken as they are; the rest through the general conversion.
-            if kind is float or kind is str or kind is int or value is None:
-                values[name] = value
-            elif version_2 and kind is bytes and name in VECTOR_FIELDS:
-                if len(value) % 8:
-                    raise ValueError(f"{name}: {len(value)} bytes are no float64 vector")
+    if reply.get("v") == 2:
+        # The fields as they come (numbers, text, nil), the vectors from their bytes, info (if sent) converted.
+        values = {name: reply[name] for name in RESULT_FIELDS if name in reply}
+        for name in VECTOR_FIELDS:
+            value = values.get(name)
+            if value is not None:
+                if type(value) is not bytes or len(value) % 8:
+                    raise ValueError(f"{name}: {value_kind(value)} of {len(value)} bytes is no float64 vector")
                 values[name] = np.frombuffer(value, dtype=FLOAT64_LE).astype(np.float64)   # writable, native
-            else:
-                values[name] = _from_wire(value)
+        if "info" in values:
+            values["info"] = _from_wire(values["info"])
+    else:
+        values = {}
+        for name in RESULT_FIELDS:
+            if name in reply:
+                value = reply[name]
+                kind = type(value)
+                # The types of nearly every field, taken as they are; the rest through the general conversion.
+                values[name] = value if kind is float or kind is str or kind is int or value is None \
+                    else _from_wire(value)
     values["status"] = _STATUSES[values.get("status", "")]
     return AllocationResult(**values)
 

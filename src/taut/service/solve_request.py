@@ -461,18 +461,14 @@ def problem_fields(problem: AllocationProblem) -> dict[str, Any]:
     return fields
 
 
-def _packed_field(values: FloatArray, default: float) -> tuple[int, bytes]:
-    """The code and bytes of a per-cable vector in a packed problem: 0 (the default), 1 (one number), 2 (n)."""
-    data = values.tobytes()   # the same bits for every cable (-0.0 and 0.0 differ)
-    if data != data[:8] * values.shape[0]:
-        return 2, data
-    if data[:8] == struct.pack("<d", default):
-        return 0, b""
-    return 1, data[:8]
+def _le_bytes(values: FloatArray) -> bytes:
+    """A float64 array's values as little-endian bytes, row-major."""
+    return values.tobytes() if _NATIVE and values.dtype == np.float64 else values.astype(FLOAT64_LE).tobytes()
 
 
-_DEFAULT_BITS = tuple((name, default) for name, default in (("t_min", 0.0), ("t_max", inf), ("weights", 1.0),
-                                                             ("t_ref", 0.0)))
+#: The per-cable fields in packed order, with the bytes of their defaults (a field equal to it is not sent).
+_PACKED_DEFAULTS = tuple((name, struct.pack("<d", default)) for name, default in (("t_min", 0.0), ("t_max", inf),
+                                                                                   ("weights", 1.0), ("t_ref", 0.0)))
 
 
 def packed_problem(problem: AllocationProblem) -> bytes | None:
@@ -488,17 +484,24 @@ def packed_problem(problem: AllocationProblem) -> bytes | None:
     bytes or None
         None when the problem needs the map fields (another objective, more than one term).
     """
-    terms = problem.terms or ()
-    if problem.objective != TWO_NORM or len(terms) > 1:
+    terms = problem.terms
+    if problem.objective != TWO_NORM or (terms and len(terms) > 1):
         return None
     m, n = problem.W.shape
-    codes, parts = [], [problem.W.astype(FLOAT64_LE, copy=False).tobytes(),
-                        problem.w.astype(FLOAT64_LE, copy=False).tobytes()]
-    for name, default in _DEFAULT_BITS:
-        code, data = _packed_field(getattr(problem, name).astype(FLOAT64_LE, copy=False), default)
-        codes.append(code)
-        parts.append(data)
+    codes = []
+    parts = [b"", _le_bytes(problem.W), _le_bytes(problem.w)]
+    for name, default in _PACKED_DEFAULTS:
+        data = _le_bytes(getattr(problem, name))
+        if data != data[:8] * n:          # the same bits for every cable, or not (-0.0 and 0.0 differ)
+            codes.append(2)
+            parts.append(data)
+        elif data[:8] == default:
+            codes.append(0)
+        else:
+            codes.append(1)
+            parts.append(data[:8])
     if terms:
         term = terms[0]
-        parts += [term.a.astype(FLOAT64_LE, copy=False).tobytes(), struct.pack("<2d", term.b, term.rho)]
-    return PACKED_HEADER.pack(m, n, *codes, len(terms)) + b"".join(parts)
+        parts += [_le_bytes(term.a), struct.pack("<2d", term.b, term.rho)]
+    parts[0] = PACKED_HEADER.pack(m, n, *codes, 1 if terms else 0)
+    return b"".join(parts)
