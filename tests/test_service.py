@@ -29,7 +29,7 @@ from taut.cli import main
 from taut.errors import ConfigError, ProblemTypeError
 from taut.service import Client, RemoteSession
 from taut.service.process import ServerProcess
-from taut.service.protocol import encode_array, pack, request
+from taut.service.protocol import PROTOCOL_VERSION, encode_array, pack, request
 from taut.service.solve_request import problem_fields
 
 pytestmark = pytest.mark.integration
@@ -154,7 +154,7 @@ def test_a_reply_that_comes_after_its_timeout_is_not_taken_for_the_next_one(clie
     client.timeout = REPLY_S
     time.sleep(0.5)
     info = client.info()
-    assert info["protocol"] == 1 and "tensions" not in info
+    assert info["protocol"] == PROTOCOL_VERSION and "tensions" not in info
     local.solve(FEASIBLE[3])  # the server did solve the first request: the session's history has it
     remote, expected = session.solve(FEASIBLE[4]), local.solve(FEASIBLE[4])
     assert remote.status is expected.status is Status.OPTIMAL
@@ -378,7 +378,7 @@ def test_req_socket_clients_are_answered_with_their_envelope(server):
         reply = msgpack.unpackb(socket.recv(), raw=False)
     finally:
         socket.close()
-    assert reply["ok"] is True and reply["id"] == "req-1" and reply["protocol"] == 1
+    assert reply["ok"] is True and reply["id"] == "req-1" and reply["protocol"] == PROTOCOL_VERSION
     assert "qpsolvers:daqp" in reply["backends"] and reply["limits"]["sessions"] == 64
 
 
@@ -615,7 +615,7 @@ def test_curve_admits_only_clients_with_the_keys(tmp_path, capsys):
             unknown.info()
         with Client(process.endpoint, timeout=REPLY_S, server_key=keys / "server.key",
                     client_key=keys / "client.key_secret") as admitted:
-            assert admitted.info()["protocol"] == 1
+            assert admitted.info()["protocol"] == PROTOCOL_VERSION
     finally:
         assert process.stop() == 0
 

@@ -145,7 +145,7 @@ def test_docs_list_every_error_code_result_field_and_allocator_setting():
     assert _doc_table_keys("## Error codes", "| code |") == list(ERROR_CODES)
     assert sorted(_doc_table_keys("### `solve`", "| reply field |")) == sorted((*RESULT_FIELDS, "server_time"))
     assert sorted(_doc_table_keys("### `solve`", "| request field |")) == sorted(SOLVE_FIELDS)
-    assert set(_doc_table_keys("### `open`", "| request field |")) == {"settings", "n", "m",
+    assert set(_doc_table_keys("### `open`", "| request field |")) == {"settings", "n", "m", "reply",
                                                                        *AllocatorConfig.model_fields}
 
 
@@ -257,10 +257,19 @@ def test_a_control_tick_takes_the_array_door_and_anything_else_the_problem(monke
     assert reply["code"] == "internal" and len(calls) == 1 and len(calls[0].terms) == 2, reply
 
 
-def test_an_in_process_request_is_judged_by_the_cpu_time_it_took_not_the_wall_clock(monkeypatch):
+@pytest.mark.parametrize("marked", [False, True])
+def test_an_in_process_request_is_judged_by_the_cpu_time_it_took_not_the_wall_clock(monkeypatch, marked):
     """With a 5 ms deadline: a solve that waits 30 ms without computing (the machine's other processes had the
-    core) is answered; one that computes for 30 ms is answered ``deadline`` and its session closed."""
+    core) is answered; one that computes for 30 ms is answered ``deadline`` and its session closed; whether the
+    CPU clock is read as the request comes or (``marked``) by the server's loop after the reply before, with
+    the thread blocked 30 ms in between as it is in its receive."""
     dispatcher = Dispatcher(LimitsConfig(deadline=0.005, time_limit=0.005, message_bytes=65536, n=16, m=8))
+
+    def mark() -> None:
+        if marked:
+            dispatcher.cpu_mark = time.thread_time()
+            time.sleep(0.03)
+
     session = unpack(dispatcher.handle(pack(request("open", 1, settings={"backend": "daqp"}))), 1 << 20)["session"]
     payload = pack(request("solve", 2, session=session, **problem_fields(random_problem(5, ProblemSpec(m=4, r=1)))))
     solve = Allocator.solve_arrays
@@ -278,10 +287,12 @@ def test_an_in_process_request_is_judged_by_the_cpu_time_it_took_not_the_wall_cl
     monkeypatch.setattr(Allocator, "solve_arrays", waits)
     entry = dispatcher.sessions.get(session)
     entry.session._solve_arrays = entry.session.allocator.solve_arrays
+    mark()
     reply = unpack(dispatcher.handle(payload), 1 << 20)
     assert reply["ok"] and reply["server_time"] > 0.03, reply
     monkeypatch.setattr(Allocator, "solve_arrays", computes)
     entry.session._solve_arrays = entry.session.allocator.solve_arrays
+    mark()
     reply = unpack(dispatcher.handle(payload), 1 << 20)
     assert reply["code"] == "deadline" and "over the server's deadline of 0.005 s" in reply["message"], reply
     assert unpack(dispatcher.handle(payload), 1 << 20)["code"] == "unknown-session"
@@ -294,3 +305,109 @@ def test_an_empty_w_is_refused_as_a_problem_not_a_failure_of_the_server(shape):
                       w={"shape": [shape[0]], "data": bytes(8 * shape[0])})
     reply = _check_reply(msgpack.packb(message, use_bin_type=True))
     assert reply["ok"] is False and reply["code"] == "bad-problem", reply
+
+
+def _packed_session(v: int = 2, **fields) -> tuple[Dispatcher, str]:
+    dispatcher = Dispatcher(LIMITS)
+    reply = unpack(dispatcher.handle(pack(request("open", 1, v, settings={"backend": "daqp"}, **fields))), 1 << 20)
+    assert reply["ok"], reply
+    return dispatcher, reply["session"]
+
+
+def _packed_reply(dispatcher: Dispatcher, session: str, data: bytes, v: int = 2, **fields) -> dict:
+    return unpack(dispatcher.handle(pack(request("solve", 7, v, session=session, problem=data, **fields))), 1 << 20)
+
+
+def test_a_packed_problem_is_its_header_and_little_endian_float64_values():
+    """The packed bytes of a problem are the documented layout, written here with the standard library alone
+    (struct), and the server solves them as the map fields: same tensions, bit for bit."""
+    from taut import AllocationProblem, QuadraticTerm
+
+    rng = np.random.default_rng(3)
+    m, n = 4, 5
+    W, w, a = rng.normal(size=(m, n)), rng.normal(size=m), rng.normal(size=n)
+    t_max, weights = rng.uniform(50.0, 60.0, n), rng.uniform(1.0, 2.0, n)
+    problem = AllocationProblem(W=W, w=w, t_min=10.0, t_max=t_max, weights=weights,
+                                terms=[QuadraticTerm(a, 0.5, 3.0)])   # t_ref: the default, not sent
+    expected = struct.pack("<HHBBBBB7x", m, n, 1, 2, 2, 0, 1) + struct.pack(
+        f"<{m * n + m + 1 + n + n + n + 2}d", *W.ravel(), *w, 10.0, *t_max, *weights, *a, 0.5, 3.0)
+    assert packed_problem(problem) == expected
+    dispatcher, session = _packed_session()
+    packed = _packed_reply(dispatcher, session, expected)
+    other, other_session = _packed_session()
+    mapped = unpack(other.handle(pack(request("solve", 7, session=other_session, **problem_fields(problem)))), 1 << 20)
+    assert packed["ok"] and packed["tensions"] == mapped["tensions"] and packed["status"] == mapped["status"]
+    assert set(packed) == set(mapped) and "eq_multipliers" not in packed and "info" not in packed   # none asked
+
+
+def _header(m: int = 4, n: int = 5, codes: tuple = (1, 1, 0, 0), terms: int = 0, tail: bytes = bytes(7)) -> bytes:
+    return struct.pack("<HHBBBBB", m, n, *codes, terms) + tail
+
+
+@pytest.mark.parametrize(("data", "fields", "code", "names"), [
+    (_header(codes=(3, 1, 0, 0)) + bytes(8 * 26), {}, "bad-field", "code of t_min must be 0, 1 or 2, got 3"),
+    (_header(tail=b"\x01" + bytes(6)) + bytes(8 * 26), {}, "bad-field", "header bytes 9 to 15 must be zero"),
+    (_header(terms=2) + bytes(8 * 26), {}, "bad-field", "at most one quadratic term"),
+    (_header(m=9) + bytes(8 * 56), {}, "too-large", "m = 9 exceeds the server's limit of 8 (limits.m)"),
+    (_header(n=17, m=4) + bytes(8 * 91), {}, "too-large", "n = 17 exceeds the server's limit of 16 (limits.n)"),
+    (_header(m=0) + bytes(8 * 2), {}, "bad-problem", "m must be at least 1"),
+    (_header() + bytes(8 * 25), {}, "bad-field", "its header needs 224 bytes, got 216"),
+    (b"\x04\x00", {}, "bad-field", "must be bin of at least 16 bytes"),
+    ("text", {}, "bad-field", "must be bin of at least 16 bytes (the header), got str"),
+    (_header() + bytes(8 * 26), {"W": encode_array(np.eye(4, 5))}, "bad-field", "solve.W: not with problem"),
+    (_header() + bytes(8 * 26), {"objective": "1-norm"}, "bad-field", "solve.objective: not with problem"),
+    (_header() + bytes(8 * 26), {"extra": 1}, "bad-field", "solve.extra: unknown key"),
+])
+def test_a_bad_packed_problem_is_refused_naming_what_is_wrong(data, fields, code, names):
+    """Every check of a packed problem's header and length, each refusal naming the field and the limit; the
+    session then answers a good tick as if nothing had happened."""
+    dispatcher, session = _packed_session()
+    reply = _packed_reply(dispatcher, session, data, **fields)
+    assert reply["ok"] is False and reply["code"] == code and names in reply["message"], reply
+    assert "solve." in reply["message"]
+    problem = random_problem(8, ProblemSpec(m=4, r=1))
+    good = _packed_reply(dispatcher, session, packed_problem(problem))
+    expected = Allocator("daqp").solve(problem)
+    assert good["ok"] and np.array_equal(np.frombuffer(good["tensions"], "<f8"), expected.tensions)
+
+
+def test_a_packed_problem_needs_version_2_and_the_sessions_sizes():
+    """Version 1 has no packed problem; a session opened with n and m refuses a packed header of other sizes
+    (checked once per header: the second tick of it is refused the same way)."""
+    problem = random_problem(2, ProblemSpec(m=4, r=1))
+    dispatcher, session = _packed_session(1)
+    reply = _packed_reply(dispatcher, session, packed_problem(problem), v=1)
+    assert reply["v"] == 1 and reply["code"] == "bad-field" and "needs protocol version 2" in reply["message"]
+    sized = Dispatcher(LIMITS)
+    opened = unpack(sized.handle(pack(request("open", 1, settings={"backend": "daqp"}, n=6, m=4))), 1 << 20)
+    for _ in range(2):
+        reply = _packed_reply(sized, opened["session"], packed_problem(problem))
+        assert reply["code"] == "bad-problem" and "n = 5, but the session was opened with n = 6" in reply["message"]
+
+
+@pytest.mark.parametrize("bad", ["nan", "inf", "bounds"])
+def test_non_finite_or_disordered_packed_values_are_refused_never_passed_on(bad):
+    """NaN or inf in the packed W, or t_min > t_max, is the problem's to refuse (``bad-problem`` with its
+    message naming the argument): no reply carries a tension, and the next good tick is answered exactly."""
+    problem = random_problem(4, ProblemSpec(m=4, r=1, n_terms=1))
+    data = bytearray(packed_problem(problem))
+    if bad == "bounds":
+        struct.pack_into("<2d", data, 16 + 8 * (4 * 5 + 4), 100.0, 50.0)   # t_min = 100 > t_max = 50
+    else:
+        struct.pack_into("<d", data, 16 + 8 * 7, float(bad))              # W[1, 2]
+    dispatcher, session = _packed_session(reply=["multipliers", "info"])
+    reply = _packed_reply(dispatcher, session, bytes(data))
+    assert reply["code"] == "bad-problem" and "tensions" not in reply, reply
+    assert ("W" if bad != "bounds" else "t_min") in reply["message"], reply
+    good = result_from_reply(_packed_reply(dispatcher, session, packed_problem(problem)))
+    expected = Allocator("daqp").solve(problem)
+    assert good.status is expected.status and np.array_equal(good.tensions, expected.tensions)
+    assert np.array_equal(good.eq_multipliers, expected.eq_multipliers) and good.info == expected.info
+
+
+@pytest.mark.parametrize(("chosen", "v"), [(["objective"], 2), ("info", 2), (["info"], 1)])
+def test_an_open_asking_for_other_reply_fields_is_refused_naming_the_key(chosen, v):
+    """``reply`` lists optional fields of version 2 only."""
+    reply = unpack(Dispatcher(LIMITS).handle(pack(request("open", 1, v, settings={"backend": "daqp"},
+                                                          reply=chosen))), 1 << 20)
+    assert reply["code"] == "bad-field" and reply["message"].startswith("open.reply:"), reply

@@ -233,6 +233,9 @@ def round_trips(problems: list[AllocationProblem], endpoints: dict[str, str], ec
              "zmq echo (ipc)"]
     samples: dict[str, list[float]] = {path: [] for path in paths}
     server_times: dict[str, list[float]] = {name: [] for name in sessions}
+    # The back-end call alone (the result's solve_time) where each path ran it: the same compiled call, so what
+    # differs is how warm the process that ran it was.
+    solve_times: dict[str, list[float]] = {}
     worst_difference = 0.0
     status_mismatches = 0
     position = 0
@@ -260,6 +263,8 @@ def round_trips(problems: list[AllocationProblem], endpoints: dict[str, str], ec
                     server_time = sessions[path].server_time
                     assert server_time is not None, "every solve reply carries server_time"
                     server_times[path].append(server_time)
+        for name in (*sessions, "in-process", "in-process Allocator.solve_arrays"):
+            solve_times.setdefault(name, []).extend(result.solve_time for result in results[name])
         for name in (*sessions, "in-process Allocator.solve_arrays"):
             for remote, local_result in zip(results[name], results["in-process"], strict=True):
                 worst_difference = max(worst_difference, float(np.max(np.abs(
@@ -281,6 +286,7 @@ def round_trips(problems: list[AllocationProblem], endpoints: dict[str, str], ec
         }
     return {"burst": burst, "table": table, "overhead": overhead,
             "server_time": {name: _summary(values) for name, values in server_times.items()},
+            "solve_time": {name: _summary(values) for name, values in solve_times.items()},
             "max_tension_difference_N": worst_difference,
             "status_mismatches": status_mismatches, "samples_per_path": len(solve)}
 
@@ -688,6 +694,10 @@ def _round_trip_lines(trips: dict[str, Any], title: str) -> list[str]:
         server = trips["server_time"][name]
         lines.append(f"| {name} | {row['median_us']:.1f} | {row['p99_us']:.1f} | {row['paired_median_us']:.1f} | "
                      f"{row['paired_p99_us']:.1f} | {server['median']:.1f} | {server['p99']:.1f} |")
+    if "solve_time" in trips:
+        calls = ", ".join(f"{name} {row['median']:.1f}" for name, row in trips["solve_time"].items())
+        lines += ["", f"The back-end call alone (the results' `solve_time`, the same compiled call on every path), "
+                      f"median µs: {calls}."]
     return lines + [""]
 
 

@@ -79,6 +79,7 @@ class Client:
         self._server_key = server_key
         self._client_key = client_key
         self._next_id = 0
+        self._pack = protocol.packer().pack
         self._socket: zmq.Socket[bytes] | None = None
         self.reconnect()
 
@@ -158,7 +159,7 @@ class Client:
         self._next_id += 1
         request_id = self._next_id
         try:
-            self._socket.send(protocol.pack(protocol.request(op, request_id, self.protocol, **fields)))
+            self._socket.send(self._pack(protocol.request(op, request_id, self.protocol, **fields)))
         except zmq.Again:
             raise ServiceUnavailable(
                 f"{self.endpoint}: no connection took the {op} request within {self.timeout:g} s (no server "

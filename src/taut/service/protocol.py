@@ -99,6 +99,16 @@ def _numpy_scalar(value: Any) -> Any:
                     "lists and maps)")
 
 
+def packer() -> msgpack.Packer:
+    """A MessagePack packer as :func:`pack` uses, to keep (one per thread: a packer holds its buffer).
+
+    Returns
+    -------
+    msgpack.Packer
+    """
+    return msgpack.Packer(use_bin_type=True, default=_numpy_scalar)
+
+
 def pack(message: Mapping[str, Any]) -> bytes:
     """MessagePack bytes of a message (floats as float64, text as str, bytes as bin, numpy scalars as numbers).
 

@@ -243,7 +243,7 @@ def packed_layout(header: bytes, limits: tuple[int, int], declared: tuple[int | 
     if terms > 1:
         raise refuse("bad-field", f"solve.problem: at most one quadratic term can be packed, got {terms} (send "
                                   "terms as map fields)")
-    for name, size, largest, known in (("m", m, limits[0], declared[0]), ("n", n, limits[1], declared[1])):
+    for name, size, largest, known in (("n", n, limits[1], declared[1]), ("m", m, limits[0], declared[0])):
         if size == 0:
             raise refuse("bad-problem", f"solve.problem: {name} must be at least 1, got 0")
         if size > largest:
