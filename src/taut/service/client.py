@@ -39,6 +39,7 @@ from taut.service.solve_reply import result_from_reply
 from taut.service.solve_request import packed_problem, problem_fields
 
 _VERSIONS = protocol.PROTOCOL_VERSIONS
+_packer = protocol.packer     # (Client's parameter ``protocol`` is the version it speaks)
 
 
 class Client:
@@ -79,7 +80,7 @@ class Client:
         self._server_key = server_key
         self._client_key = client_key
         self._next_id = 0
-        self._pack = protocol.packer().pack
+        self._pack = _packer().pack
         self._socket: zmq.Socket[bytes] | None = None
         self.reconnect()
 
