@@ -325,7 +325,7 @@ def breakdown(problems: list[AllocationProblem], backend: str, repeats: int = 20
     decoder, encoder = SolveDecoder(dispatcher.limits), ReplyEncoder()
     fields = decoder.decode(message)
     result = local.solve(fresh_copy(problem))
-    answer = encoder.tick_reply(2, result, time.perf_counter())
+    answer = encoder.solve_reply(2, result, time.perf_counter(), 2)
     door = Allocator(backend)
     steps: dict[str, Callable[[], Any]] = {
         "client: encode the problem (packed_problem + msgpack)":
@@ -335,7 +335,7 @@ def breakdown(problems: list[AllocationProblem], backend: str, repeats: int = 20
         "server: Allocator.solve_arrays on them (what a session calls)":
             lambda: door.solve_arrays(*fields.door_arguments()),
         "in-process Allocator.solve on a fresh problem (the reference)": lambda: local.solve(fresh_copy(problem)),
-        "server: encode the reply": lambda: encoder.tick_reply(2, result, 0.0),
+        "server: encode the reply": lambda: encoder.solve_reply(2, result, 0.0, 2),
         "server: the whole request (dispatcher: decode, solve, encode)": lambda: dispatcher.handle(payload),
         "server: the CPU clock read once per request, after its reply left (time.thread_time)": time.thread_time,
         "client: decode the result": lambda: result_from_reply(unpack(answer, 1 << 20)),

@@ -119,9 +119,7 @@ class Session:
         except ProblemError as error:
             request.problem()   # the problem's own message, naming the field (a term's as solve.terms[k])
             raise refuse("bad-problem", f"solve: {error}") from None
-        if message["v"] == 1:
-            return self._encoder.solve_reply(request_id, result, received)
-        return self._encoder.tick_reply(request_id, result, received)
+        return self._encoder.solve_reply(request_id, result, received, message["v"])
 
     def _check_shape(self, shape: tuple[int, ...]) -> None:
         """Refuse a W of another shape than the session's declared n and m."""

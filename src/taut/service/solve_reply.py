@@ -25,6 +25,7 @@ import msgpack
 import numpy as np
 
 from taut.allocation.result import AllocationResult, Status
+from taut.errors import ServiceEncodingError
 from taut.service.protocol import ARRAY_KEYS, FLOAT64_LE, decode_array, encode_array, value_kind
 
 #: The fields of a solve reply: the arguments of AllocationResult, so that the reply follows the result as it
@@ -93,32 +94,8 @@ class ReplyEncoder:
         #: Where the vectors are among ``fields`` (each turned into bin).
         self._vectors = tuple(k for k, name in enumerate(fields) if name in VECTOR_FIELDS)
 
-    def tick_reply(self, request_id: int | str | None, result: AllocationResult, received: float) -> bytes:
-        """A version 2 solve reply's bytes: the result's fields (vectors as bin, the optional ones if chosen) and
-        ``server_time`` (s since ``received``, taken last).
-
-        Parameters
-        ----------
-        request_id : int or str or None
-            The request's id, echoed.
-        result : AllocationResult
-            The verified result.
-        received : float
-            ``time.perf_counter()`` when the server took the request.
-
-        Returns
-        -------
-        bytes
-        """
-        values = list(self._tick_values(result))
-        for k in self._vectors:
-            values[k] = _bin(values[k])
-        reply: dict[str, Any] = {"v": 2, "id": request_id, "ok": True}
-        reply.update(zip(self._tick_fields, values))
-        reply["server_time"] = time.perf_counter() - received
-        return self._pack(reply)
-
-    def solve_reply(self, request_id: int | str | None, result: AllocationResult, received: float) -> bytes:
+    def solve_reply(self, request_id: int | str | None, result: AllocationResult, received: float,
+                    v: int = 1) -> bytes:
         """A solve reply's bytes: the result's fields and ``server_time`` (s since ``received``, taken last).
 
         Parameters
@@ -129,13 +106,23 @@ class ReplyEncoder:
             The verified result.
         received : float
             ``time.perf_counter()`` when the server took the request.
+        v : int
+            The request's protocol version: 1, every field, arrays as array maps; 2, the vectors as bin and
+            the optional fields only if chosen.
 
         Returns
         -------
         bytes
         """
-        reply: dict[str, Any] = {"v": 1, "id": request_id, "ok": True}
-        reply.update(zip(RESULT_FIELDS, _RESULT_VALUES(result)))
+        if v == 1:
+            reply: dict[str, Any] = {"v": 1, "id": request_id, "ok": True}
+            reply.update(zip(RESULT_FIELDS, _RESULT_VALUES(result)))
+        else:
+            values = list(self._tick_values(result))
+            for k in self._vectors:
+                values[k] = _bin(values[k])
+            reply = {"v": v, "id": request_id, "ok": True}
+            reply.update(zip(self._tick_fields, values))
         reply["server_time"] = time.perf_counter() - received
         return self._pack(reply)
 
@@ -175,7 +162,8 @@ def result_from_reply(reply: Mapping[str, Any]) -> AllocationResult:
             value = values.get(name)
             if value is not None:
                 if type(value) is not bytes or len(value) % 8:
-                    raise ValueError(f"{name}: {value_kind(value)} of {len(value)} bytes is no float64 vector")
+                    raise ServiceEncodingError(f"{name}: {value_kind(value)} of {len(value)} bytes is no float64 "
+                                               "vector")
                 values[name] = np.frombuffer(value, dtype=FLOAT64_LE).astype(np.float64)   # writable, native
         if "info" in values:
             values["info"] = _from_wire(values["info"])

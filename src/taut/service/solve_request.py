@@ -262,6 +262,8 @@ class SolveDecoder:
     ----------
     limits : LimitsConfig
         The server's size limits (``n``, ``m``).
+    declared : tuple of int or None
+        The session's m and n from its open (None: any), checked once per packed layout.
     """
 
     def __init__(self, limits: LimitsConfig, declared: tuple[int | None, int | None] = (None, None)) -> None:
@@ -271,25 +273,8 @@ class SolveDecoder:
         self._request = SolveRequest()
         self._layouts: dict[bytes, PackedLayout] = {}
 
-    def packed(self, message: Mapping[str, Any]) -> SolveRequest:
-        """The fields of a solve request that packs its problem (``problem``, version 2).
-
-        Parameters
-        ----------
-        message : Mapping
-            The decoded request.
-
-        Returns
-        -------
-        SolveRequest
-            The layout's (its arrays are refilled by the next call).
-
-        Raises
-        ------
-        RequestRefused
-            ``bad-field`` (the bin, its header, a map field beside it), ``too-large``, ``bad-problem``
-            (sizes not the session's).
-        """
+    def _packed(self, message: Mapping[str, Any]) -> SolveRequest:
+        """:meth:`decode` of a request with a packed problem (the layout's request, refilled by its next tick)."""
         data = message["problem"]
         if type(data) is not bytes or len(data) < PACKED_HEADER.size:
             raise refuse("bad-field", f"solve.problem: must be bin of at least {PACKED_HEADER.size} bytes (the "
@@ -353,7 +338,7 @@ class SolveDecoder:
         if "problem" in message:
             if message.get("v") == 1:
                 raise refuse("bad-field", "solve.problem: needs protocol version 2 (version 1 sends the map fields)")
-            return self.packed(message)
+            return self._packed(message)
         if not _SOLVE_KEYS.issuperset(message):
             check_keys(message, "solve", SOLVE_FIELDS)
         if "W" not in message or "w" not in message:
