@@ -1,13 +1,18 @@
 """The wire format of ``taut serve``: MessagePack maps, arrays as raw little-endian float64 bytes.
 
 Every request and every reply is one MessagePack map in one ZeroMQ frame
-(docs/service.md has the full specification).  A request carries ``v``
-(:data:`PROTOCOL_VERSION`), ``op`` and an optional ``id`` that the reply
-echoes; a reply carries ``v``, ``id`` and ``ok``, and either the operation's
-fields or ``code`` (one of :data:`ERROR_CODES`) and a one-line ``message``.
+(docs/service.md has the full specification).  A request carries ``v`` (one
+of :data:`PROTOCOL_VERSIONS`), ``op`` and an optional ``id`` that the reply
+echoes; a reply carries its request's ``v``, ``id`` and ``ok``, and either the
+operation's fields or ``code`` (one of :data:`ERROR_CODES`) and a one-line
+``message``.
 
 An array is the map ``{"shape": [d0, ...], "data": <bin>}``: ``data`` holds
-``prod(shape)`` float64 values, little-endian, row-major (C order).
+``prod(shape)`` float64 values, little-endian, row-major (C order).  Version 2
+adds, for a control tick, the packed problem (one bin,
+:data:`~taut.service.solve_request.PACKED_HEADER`) and vectors as bin in its
+reply, whose multipliers and ``info`` a session asks for at open
+(:data:`OPTIONAL_REPLY_FIELDS`).
 
 This module holds what every operation shares: the envelope, the error
 replies, the values and arrays; the fields of a solve request and of its reply
