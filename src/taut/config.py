@@ -7,7 +7,7 @@ value came from (the file, or the ``--set``/``--duration``/``--backend`` flag)
 and the key path (``controller.lambda``).  Units are given per field.
 
 The ``[allocation]`` table is the allocator's own settings model
-(:class:`~taut.allocation.allocator.AllocatorConfig`) plus the tension bounds;
+(:class:`~taut.allocation.allocator_settings.AllocatorConfig`) plus the tension bounds;
 the ``[controller]`` table is one of the laws of :mod:`taut.control.settings`,
 picked by ``law`` (default ``"computed-torque"``; the paper's controller is
 ``law = "dual-stage"``), and ``[trajectory]`` one of the kinds of
@@ -42,7 +42,7 @@ from typing import Annotated, Any, Literal
 
 from pydantic import Field, ValidationError, model_validator
 
-from taut.allocation.allocator import AllocatorConfig
+from taut.allocation.allocator_settings import AllocatorConfig
 from taut.control.settings import ComputedTorqueConfig, ControllerSettings, PerState
 from taut.control.trajectory_settings import TrajectoryConfig, TrajectorySettings, WaypointsConfig
 from taut.errors import ConfigError
@@ -122,7 +122,7 @@ class PayloadConfig(SettingsTable):
 
 
 class AllocationConfig(AllocatorConfig):
-    """The allocator's settings (:class:`~taut.allocation.allocator.AllocatorConfig`) and the tension bounds."""
+    """The allocator's settings (:class:`~taut.allocation.allocator_settings.AllocatorConfig`), the tension bounds."""
 
     t_min: float | None = Field(None, lt=math.inf, allow_inf_nan=True,
                                 description="N; -inf for the unbounded full-actuation solve; default: a spatial "
