@@ -46,12 +46,13 @@ from taut.allocation.kernels import OPTIMAL
 from taut.allocation.problem import AllocationProblem, input_error, quadratic_terms
 from taut.allocation.qp_data import OBJECTIVE_CODES, TWO_NORM
 from taut.allocation.registry import Capabilities, capabilities, make_backend, spec_of
-from taut.allocation.result import AllocationResult, BackendSolution, Status
+from taut.allocation.result import FIGURES, STATUSES, AllocationResult, BackendSolution, Status
 from taut.allocation.tick import (
     BOUND_RTOL,
     CHECK,
     HAVE_PREV,
     INDEX,
+    ITERATIONS,
     MAX_RATE,
     METHOD_BOUND_RTOL,
     NULL_INFO,
@@ -68,7 +69,13 @@ from taut.allocation.tick import (
 )
 from taut.allocation.verdict import Policy, result, verified
 from taut.allocation.verify import RTOL_GAP
-from taut.errors import BackendOptionError, ConfigError, ProblemTypeError, UnknownBackendError, UnsupportedProblemError
+from taut.errors import (
+    BackendOptionError,
+    ConfigError,
+    ProblemTypeError,
+    UnknownBackendError,
+    UnsupportedProblemError,
+)
 from taut.jit import load
 from taut.settings import validate_table
 from taut.typing import FloatArray
@@ -83,6 +90,9 @@ _NO_TERMS, _ONE_TERM = np.zeros((0, 0)), np.zeros((1, 0))
 _DOOR_TERM: tuple[bool, bool, str, float | None, int] = (True, True, TWO_NORM, None, 1)
 _DOOR_BARE: tuple[bool, bool, str, float | None, int] = (True, False, TWO_NORM, None, 0)
 _OPTIMAL = Status.OPTIMAL
+_CODES = {status: code for code, status in enumerate(STATUSES)}
+_FIGURE_COUNT = len(FIGURES)
+_FIGURE_SHAPE = (_FIGURE_COUNT,)
 
 
 class _Setting:
@@ -167,6 +177,7 @@ class Allocator:
             self.capabilities = getattr(backend, "capabilities", Capabilities())
         self.backend_name: str = self._backend.name
         self._workspaces: dict[tuple[int, int], Workspace] = {}
+        self._multiplier_buffers: dict[tuple[int, int], tuple[FloatArray, FloatArray]] = {}
         self._last: Workspace | None = None       # the workspace of the last tick: its previous tensions
         self._policy = Policy(self.backend_name, self.capabilities.optimizer, settings.fallback,
                               settings.time_limit, settings.rtol_gap, settings.max_rate, settings.null_space_info,
@@ -381,6 +392,98 @@ class Allocator:
         UnsupportedProblemError
             As :meth:`solve`.
         """
+        with self._lock:
+            short = self._short(W, w, t_min, t_max, term_a, term_b, rho, weights, t_ref)
+            if short is not None:
+                workspace, lower, upper, a, b, r, mode = short
+                return self._tick(workspace, W, w, lower, upper, workspace.no_terms, a, b, r, mode)
+        return self.solve(AllocationProblem(W, w, t_min, t_max, weights, t_ref, terms=quadratic_terms(term_a, term_b,
+                                                                                                      rho)))
+
+    def solve_into(self, tensions: FloatArray, figures: FloatArray, W: FloatArray, w: FloatArray,
+                   t_min: ArrayLike = 0.0, t_max: ArrayLike = math.inf, term_a: ArrayLike | None = None,
+                   term_b: ArrayLike | None = None, rho: ArrayLike = 1.0, weights: ArrayLike | None = None,
+                   t_ref: ArrayLike | None = None) -> int:
+        """:meth:`solve_arrays` into the caller's buffers: the tensions and the result's figures, and its status code.
+
+        The door for a loop that keeps its own record of each tick (as
+        OSQP's ``update`` beside its setup): the same tick as
+        :meth:`solve_arrays` (the same checks, compiled tick, verification,
+        verdicts and fallback), with no result object made when the tick is
+        a verified optimum of a compiled tick.  Anything else (an infeasible
+        or rate-limited tick, a back-end without a compiled tick, input that
+        needs the checking conversion) goes the result's way and its
+        result's fields are written, so the buffers hold what
+        :meth:`solve_arrays` would return, to the bit.  Nothing else of the
+        result is kept (its message, detail, back-end name, multipliers).
+
+        Parameters
+        ----------
+        tensions : (n,) float64 array
+            Overwritten with the result's tensions, N (finite, within the
+            rate-limited bounds; left as they were when an error is raised).
+        figures : (9,) float64 array
+            Overwritten with the result's figures, in the order of
+            :data:`taut.allocation.result.FIGURES`: ``solve_time`` (s),
+            ``wrench_residual``, ``bound_violation`` (N), ``margin`` (N),
+            ``objective``, ``m_lo``, ``m_hi``, ``m`` (N; NaN where the result
+            has no ``info["m_interval"]``, ``info["m"]``) and ``iterations``
+            (0 where the back-end reports none).
+        W, w, t_min, t_max, term_a, term_b, rho, weights, t_ref
+            As :meth:`solve_arrays`.
+
+        Returns
+        -------
+        int
+            The result's status as its code: its index in
+            :data:`taut.allocation.result.STATUSES` (0 ``optimal``).
+
+        Raises
+        ------
+        ProblemTypeError
+            ``tensions`` or ``figures`` is not a writable float64 array of the
+            right shape (the message names it), checked before the tick.
+        ProblemError, RankDeficientError, UnsupportedProblemError
+            As :meth:`solve_arrays`.
+        """
+        with self._lock:
+            short = self._short(W, w, t_min, t_max, term_a, term_b, rho, weights, t_ref)
+            if short is not None:
+                workspace, lower, upper, a, b, r, mode = short
+                _check_buffers(tensions, figures, workspace.vector_shape)
+                self._enter(workspace, W, w, mode)
+                policy = self._policy
+                if not (workspace.compiled and (policy.null_space_info or not workspace.interval)):
+                    return _written(self._tick(workspace, W, w, lower, upper, workspace.no_terms, a, b, r, mode),
+                                    tensions, figures)
+                flat = workspace.flat
+                y, z = self._multipliers(workspace)
+                start = time.perf_counter()
+                code = self._compiled_tick(W, w, lower, upper, workspace.no_terms, a, b, r, flat, tensions, y, z)
+                solve_time = time.perf_counter() - start
+                if code == PASSED and flat[STATUS] == OPTIMAL and policy.optimizer \
+                        and solve_time <= policy.time_limit and not policy.note:
+                    # The verified optimum of a compiled tick, as result() would report it (module docstring).
+                    workspace.warm = True
+                    figures[0] = solve_time
+                    if workspace.interval:
+                        figures[1:8] = workspace.figures
+                    else:
+                        figures[1:5] = workspace.figures[:4]
+                        figures[5:8] = math.nan
+                    figures[8] = flat[ITERATIONS]
+                    return 0
+                return _written(self._compiled_result(workspace, code, solve_time, lower, upper, tensions, y.copy(),
+                                                      z.copy()), tensions, figures)
+        problem = AllocationProblem(W, w, t_min, t_max, weights, t_ref, terms=quadratic_terms(term_a, term_b, rho))
+        _check_buffers(tensions, figures, (problem.n,))
+        return _written(self.solve(problem), tensions, figures)
+
+    def _short(self, W: object, w: object, t_min: object, t_max: object, term_a: object, term_b: object,
+               rho: object, weights: object, t_ref: object) -> tuple[Any, ...] | None:
+        """The array doors' short way, under the lock: ``(workspace, t_lo, t_hi, term_a, term_b, rho, mode)`` of
+        :meth:`_tick` for float64 arrays and floats the back-end takes as they are, else None (the problem's
+        checking conversion)."""
         if type(W) is np.ndarray and type(w) is np.ndarray and W.dtype is _FLOAT64 and w.dtype is _FLOAT64 \
                 and W.ndim == 2 and w.ndim == 1:
             m, n = W.shape
@@ -392,25 +495,29 @@ class Allocator:
             else:
                 terms = None
             if terms is not None and w.shape[0] == m:
-                with self._lock:
-                    workspace = self._workspaces.get((m, n)) or self._workspace(m, n, 1)
-                    constants = workspace.constants
-                    lower = constants.get(t_min) if type(t_min) is float else None
-                    upper = constants.get(t_max) if type(t_max) is float else None
-                    if lower is None:
-                        lower = workspace.vector(t_min)
-                    if upper is None:
-                        upper = workspace.vector(t_max)
-                    if lower is not None and upper is not None and workspace.door and (
-                            (weights is None and t_ref is None and workspace.cost is None
-                             and workspace.reference is None) or workspace.costs(weights, t_ref)):
-                        if terms is _NO_TERMS:
-                            return self._tick(workspace, W, w, lower, upper, workspace.no_terms, workspace.zeros,
-                                              0.0, 0.0, _DOOR_BARE)
-                        return self._tick(workspace, W, w, lower, upper, workspace.no_terms,
-                                          term_a, term_b, rho, _DOOR_TERM)  # type: ignore[arg-type]
-        return self.solve(AllocationProblem(W, w, t_min, t_max, weights, t_ref, terms=quadratic_terms(term_a, term_b,
-                                                                                                      rho)))
+                workspace = self._workspaces.get((m, n)) or self._workspace(m, n, 1)
+                constants = workspace.constants
+                lower = constants.get(t_min) if type(t_min) is float else None
+                upper = constants.get(t_max) if type(t_max) is float else None
+                if lower is None:
+                    lower = workspace.vector(t_min)
+                if upper is None:
+                    upper = workspace.vector(t_max)
+                if lower is not None and upper is not None and workspace.door and (
+                        (weights is None and t_ref is None and workspace.cost is None
+                         and workspace.reference is None) or workspace.costs(weights, t_ref)):
+                    if terms is _NO_TERMS:
+                        return workspace, lower, upper, workspace.zeros, 0.0, 0.0, _DOOR_BARE
+                    return workspace, lower, upper, term_a, term_b, rho, _DOOR_TERM
+        return None
+
+    def _multipliers(self, workspace: Workspace) -> tuple[FloatArray, FloatArray]:
+        """The door's buffers of a compiled tick's multipliers ``y``, ``z`` for the workspace's shape."""
+        key = (workspace.m, workspace.n)
+        buffers = self._multiplier_buffers.get(key)
+        if buffers is None:
+            buffers = self._multiplier_buffers[key] = (np.empty(workspace.m), np.empty(workspace.n))
+        return buffers
 
     def _workspace(self, m: int, n: int, terms: int) -> Workspace:
         """The workspace of shape (m, n) with room for ``terms`` quadratic terms, made (with the settings) if needed."""
@@ -443,35 +550,14 @@ class Allocator:
         ``terms`` is not read.  The common case, a verified optimum, is written
         out here; everything else goes through :func:`taut.allocation.verdict.verified`.
         """
-        flat, policy = workspace.flat, self._policy
-        if workspace is not self._last:
-            self._switch(workspace)
-        qp = workspace.qp
-        if mode != workspace.mode:
-            check, given, objective, p, count = workspace.mode = mode
-            flat[CHECK], flat[TERM_GIVEN] = check, given
-            flat[OBJECTIVE], flat[P] = OBJECTIVE_CODES[objective], p or 0.0
-            qp.objective, qp.p, qp.terms = objective, p, workspace.term_views[count]
-            workspace.compiled = self._compiled_tick is not None and workspace.n - workspace.m <= \
-                self._tick_redundancy and objective == TWO_NORM
-            workspace.fast = policy.optimizer and objective == TWO_NORM
-        qp.W, qp.w = W, w
-        qp.t_warm = workspace.t_prev if workspace.warm else None
+        self._enter(workspace, W, w, mode)
+        flat, policy, qp = workspace.flat, self._policy, workspace.qp
         if workspace.compiled:
             n, m = workspace.n, workspace.m
             final, y, z = np.empty(n), np.empty(m), np.empty(n)
             start = time.perf_counter()
             code = self._compiled_tick(W, w, t_min, t_max, terms, term_a, term_b, rho, flat, final, y, z)
-            solve_time = time.perf_counter() - start
-            if code < 0:
-                raise input_error(-code, int(flat[INDEX]), float(flat[VALUE]), t_min, t_max)
-            if code == PASSED and flat[STATUS] == OPTIMAL and policy.optimizer and solve_time <= policy.time_limit:
-                solution = self._backend.claim(n - m, flat, final, y, z)   # type: ignore[attr-defined]
-                return result(policy, workspace, final, _OPTIMAL, solve_time, policy.backend_name,
-                              solution.message, solution)
-            qp._H = qp._f = None                # not formed by a compiled method's tick
-            solution = self._backend.claim(n - m, flat, workspace.work[3].copy(), y, z)  # type: ignore[attr-defined]
-            return verified(policy, workspace, qp, solution, solve_time)
+            return self._compiled_result(workspace, code, time.perf_counter() - start, t_min, t_max, final, y, z)
         code = prepare_tick(W, w, t_min, t_max, terms, term_a, term_b, rho, flat)
         if code:
             raise input_error(code, int(flat[INDEX]), float(flat[VALUE]), t_min, t_max)
@@ -495,6 +581,42 @@ class Allocator:
                               policy.backend_name, solution.message, solution)
         return verified(policy, workspace, qp, solution, solve_time)
 
+    def _enter(self, workspace: Workspace, W: FloatArray, w: FloatArray,
+               mode: tuple[bool, bool, str, float | None, int]) -> None:
+        """The workspace made this tick's: the previous tensions carried over, the mode written (see
+        :meth:`_tick`), W, w and the warm start in its QP."""
+        if workspace is not self._last:
+            self._switch(workspace)
+        qp = workspace.qp
+        if mode != workspace.mode:
+            flat, policy = workspace.flat, self._policy
+            check, given, objective, p, count = workspace.mode = mode
+            flat[CHECK], flat[TERM_GIVEN] = check, given
+            flat[OBJECTIVE], flat[P] = OBJECTIVE_CODES[objective], p or 0.0
+            qp.objective, qp.p, qp.terms = objective, p, workspace.term_views[count]
+            workspace.compiled = self._compiled_tick is not None and workspace.n - workspace.m <= \
+                self._tick_redundancy and objective == TWO_NORM
+            workspace.fast = policy.optimizer and objective == TWO_NORM
+        qp.W, qp.w = W, w
+        qp.t_warm = workspace.t_prev if workspace.warm else None
+
+    def _compiled_result(self, workspace: Workspace, code: int, solve_time: float, t_min: FloatArray,
+                         t_max: FloatArray, final: FloatArray, y: FloatArray, z: FloatArray) -> AllocationResult:
+        """The result of a compiled tick that returned ``code`` after ``solve_time`` s, its checked tensions in
+        ``final`` and its multipliers in ``y``, ``z`` (kept by the result)."""
+        flat, policy = workspace.flat, self._policy
+        if code < 0:
+            raise input_error(-code, int(flat[INDEX]), float(flat[VALUE]), t_min, t_max)
+        redundancy = workspace.n - workspace.m
+        if code == PASSED and flat[STATUS] == OPTIMAL and policy.optimizer and solve_time <= policy.time_limit:
+            solution = self._backend.claim(redundancy, flat, final, y, z)   # type: ignore[attr-defined]
+            return result(policy, workspace, final, _OPTIMAL, solve_time, policy.backend_name, solution.message,
+                          solution)
+        qp = workspace.qp
+        qp._H = qp._f = None                    # not formed by a compiled method's tick
+        solution = self._backend.claim(redundancy, flat, workspace.work[3].copy(), y, z)  # type: ignore[attr-defined]
+        return verified(policy, workspace, qp, solution, solve_time)
+
     def _switch(self, workspace: Workspace) -> None:
         """Carry the previous tensions over to the workspace of another shape (the same cables), or restart."""
         last = self._last
@@ -507,6 +629,30 @@ class Allocator:
             self._policy.note = (f"previous tensions were for {last.n} cables, this problem has {workspace.n}: "
                                  f"warm start and rate limit restart from here")
         workspace.flat[HAVE_PREV] = 1.0 if workspace.warm else 0.0
+
+
+def _check_buffers(tensions: object, figures: object, shape: tuple[int]) -> None:
+    """Refuse buffers :meth:`Allocator.solve_into` cannot write into: a ``ProblemTypeError`` naming the buffer."""
+    for name, buffer, wanted in (("tensions", tensions, shape), ("figures", figures, _FIGURE_SHAPE)):
+        if not (type(buffer) is np.ndarray and buffer.dtype is _FLOAT64 and buffer.shape == wanted
+                and buffer.flags.writeable):
+            described = (f"a {'read-only ' if not buffer.flags.writeable else ''}{buffer.dtype} array of shape "
+                         f"{buffer.shape}" if isinstance(buffer, np.ndarray) else type(buffer).__name__)
+            raise ProblemTypeError(f"{name}: must be a writable float64 array of shape {wanted}, got {described}")
+
+
+def _written(outcome: AllocationResult, tensions: FloatArray, figures: FloatArray) -> int:
+    """The result's tensions and figures into the buffers (:data:`~taut.allocation.result.FIGURES`); its code."""
+    tensions[...] = outcome.tensions
+    info = outcome.info
+    interval = info.get("m_interval")
+    m = info.get("m")
+    figures[0], figures[1], figures[2] = outcome.solve_time, outcome.wrench_residual, outcome.bound_violation
+    figures[3], figures[4] = outcome.margin, outcome.objective
+    figures[5], figures[6] = (math.nan, math.nan) if interval is None else interval
+    figures[7] = math.nan if m is None else m
+    figures[8] = outcome.iterations or 0
+    return _CODES[outcome.status]
 
 
 def allocate(problem: AllocationProblem, backend: str | Backend = DEFAULT_BACKEND,

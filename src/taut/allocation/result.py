@@ -54,6 +54,18 @@ class Status(str, Enum):
         return self.value
 
 
+#: The statuses in the order of their codes: a status's code (what
+#: :meth:`~taut.allocation.allocator.Allocator.solve_into` returns) is its index, ``optimal`` 0.
+STATUSES: tuple[Status, ...] = tuple(Status)
+
+#: What :meth:`~taut.allocation.allocator.Allocator.solve_into` writes into its ``figures`` buffer, in this order:
+#: the result's ``solve_time`` (s), ``wrench_residual``, ``bound_violation`` (N), ``margin`` (N), ``objective``,
+#: for r = 1 the interval of m and m (``info["m_interval"]``, ``info["m"]``; NaN where the result has none) and
+#: ``iterations`` (0 where the back-end reports none).
+FIGURES = ("solve_time", "wrench_residual", "bound_violation", "margin", "objective", "m_lo", "m_hi", "m",
+           "iterations")
+
+
 @dataclass(slots=True)
 class BackendSolution:
     """A back-end's raw answer, before the allocator checks it.

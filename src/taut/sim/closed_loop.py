@@ -44,8 +44,8 @@ from typing import Any
 
 import numpy as np
 
-from taut.allocation import AllocationResult
 from taut.allocation.nullspace import null_space_interval
+from taut.allocation.result import STATUSES
 from taut.config import ScenarioConfig
 from taut.control.controller import REQUEST_NOT_FINITE
 from taut.errors import DivergenceError, RankDeficientError
@@ -58,7 +58,7 @@ from taut.sim.log import LogWriter, SimulationLog
 from taut.sim.plant import Plant, SpatialPlant
 from taut.sim.scenario import Scenario, build_scenario
 from taut.sim.summary import INTERRUPTED, RunSummary
-from taut.sim.ticks import TickLog, TickRow
+from taut.sim.ticks import ALLOCATION_TIME, M_HI, M_LO, OUTCOME, M, TickLog, TickRow
 from taut.sim.trajectory_check import check_trajectory
 from taut.typing import FloatArray
 
@@ -67,6 +67,8 @@ __all__ = ["INTERRUPTED", "SINGULAR", "RunResult", "Scenario", "build_scenario",
 
 #: Status string of a tick whose W was rank deficient (no allocation problem exists).
 SINGULAR = "singular"
+#: The log's status of each status code of :meth:`~taut.allocation.allocator.Allocator.solve_into`.
+_STATUS_VALUES = tuple(status.value for status in STATUSES)
 
 
 @dataclass
@@ -116,13 +118,13 @@ class _Allocation:
     """
 
     def __init__(self, scenario: Scenario, row: TickRow) -> None:
-        self.allocator = scenario.allocator
+        self.solve_into = scenario.allocator.solve_into
         self.t_min, self.t_max = scenario.t_min, scenario.t_max
-        self.row = row
+        self.row, self.tensions, self.figures, self.outcome = row, row.tensions, row.figures, row.outcome
         views = row.views
         self.W, self.w, self.has_term, self.term_a = views["W"], views["w"], views["has_term"], views["term_a"]
         self.term_b, self.rho = views["term_b"], views["rho"]
-        self.redundancy = row.request_layout.cables - row.request_layout.rows
+        self.null_interval = row.request_layout.cables - row.request_layout.rows == 1
 
     def __call__(self) -> str:
         """Allocate the row's request; the status."""
@@ -130,10 +132,10 @@ class _Allocation:
         W, w = self.W, self.w
         try:
             if self.has_term[0]:
-                result: AllocationResult = self.allocator.solve_arrays(
-                    W, w, self.t_min, self.t_max, self.term_a, float(self.term_b[0]), float(self.rho[0]))
+                code = self.solve_into(self.tensions, self.figures, W, w, self.t_min, self.t_max, self.term_a,
+                                       float(self.term_b[0]), float(self.rho[0]))
             else:
-                result = self.allocator.solve_arrays(W, w, self.t_min, self.t_max)
+                code = self.solve_into(self.tensions, self.figures, W, w, self.t_min, self.t_max)
         except RankDeficientError:
             # No allocation problem exists at a singular pose: take the min-norm least-squares tensions
             # within the bounds and flag the tick.
@@ -145,16 +147,14 @@ class _Allocation:
             residual = float(np.max(np.abs(W @ tensions - w)))
             self.row.set_outcome(tensions, 0.0, time.perf_counter() - start, residual, None, None)
             return SINGULAR
-        info = result.info
-        interval = info.get("m_interval")
-        null_coordinate = info.get("m")
-        if interval is None and self.redundancy == 1:
+        outcome = self.outcome
+        if self.null_interval and math.isnan(outcome[M_LO]):
+            # r = 1 and no interval from the allocator (null_space_info off): the log's m_interval and m
             space = null_space_interval(W, w, self.t_min, self.t_max)
-            interval = (space.m_lo, space.m_hi)
-            null_coordinate = float(space.direction @ (result.tensions - space.t_particular))
-        self.row.set_outcome(result.tensions, result.solve_time, time.perf_counter() - start, result.wrench_residual,
-                             interval, null_coordinate)
-        return result.status.value
+            outcome[M_LO], outcome[M_HI] = space.m_lo, space.m_hi
+            outcome[M] = float(space.direction @ (self.tensions - space.t_particular))
+        outcome[ALLOCATION_TIME] = time.perf_counter() - start
+        return _STATUS_VALUES[code]
 
 
 def _own(instance: object, method: str, compiled: str) -> Callable[..., Any] | None:
@@ -242,15 +242,15 @@ def _columns(scenario: Scenario, row: TickRow) -> Callable[[FloatArray, list[str
 
     def columns(rows: FloatArray, status: list[str]) -> dict[str, Any]:
         request = rows[:, parts["request"]]
-        outcome = rows[:, parts["outcome"]]
+        outcome = dict(zip(OUTCOME, rows[:, parts["outcome"]].T))
         count = rows.shape[0]
         return {"t": rows[:, 0].copy(), **record.columns(rows[:, parts["state"]], rows[:, parts["reference"]]),
                 "wrench": request[:, w0:a0].copy(), "sliding": request[:, s0:k0].copy(),
                 "gains": request[:, k0:d0].copy(), "disturbance_bound": request[:, d0:p0].copy(),
                 "tensions": rows[:, parts["tensions"]].copy(), "status": np.asarray(status),
-                "solve_time": outcome[:, 0].copy(), "allocation_time": outcome[:, 1].copy(),
-                "wrench_residual": outcome[:, 2].copy(), "m_interval": outcome[:, 3:5].copy(),
-                "m": outcome[:, 5].copy(),
+                "solve_time": outcome["solve_time"].copy(), "allocation_time": outcome["allocation_time"].copy(),
+                "wrench_residual": outcome["wrench_residual"].copy(),
+                "m_interval": np.stack([outcome["m_lo"], outcome["m_hi"]], axis=1), "m": outcome["m"].copy(),
                 "psi_b": rows[:, parts["state"].start + psi].copy() if psi is not None else np.full(count, math.nan),
                 "psi_target": request[:, p0].copy(), "alloc_W": request[:, W0:w0].reshape(count, m, n).copy(),
                 "alloc_w": request[:, w0:a0].copy(), "alloc_term_a": request[:, a0:b0].copy(),

@@ -5,16 +5,18 @@ stages in order — the state the controller sees, the reference, the
 controller's request, the allocation, the log, the plant — and each stage
 reads what the earlier ones wrote into the tick's row and writes its own part:
 
-``t`` | ``state`` | ``reference`` | ``request`` | ``tensions`` | ``solve_time``, ``allocation_time``,
-``wrench_residual``, ``m_lo``, ``m_hi``, ``m``
+``t`` | ``state`` | ``reference`` | ``request`` | ``tensions`` | the allocation's figures
+(:data:`taut.allocation.result.FIGURES`: ``solve_time``, ``wrench_residual``, ..., ``m_lo``, ``m_hi``, ``m``,
+``iterations``), ``allocation_time``
 
 (the state as the plant gives it; the reference packed by the robot kind's
 :class:`~taut.sim.records.Record`; the request packed by
 :class:`~taut.control.controller.RequestLayout`).  A compiled controller writes
 its request straight into the row and the allocator reads W, w and the term
 from it, so nothing is copied between stages; a Python controller's request is
-packed into it.  :class:`TickLog` keeps the rows of one log chunk in a block and
-turns the block into the chunk's columns (the fields of
+packed into it; the allocator writes the tensions and its figures into it
+(:meth:`~taut.allocation.allocator.Allocator.solve_into`).  :class:`TickLog` keeps the rows of one log
+chunk in a block and turns the block into the chunk's columns (the fields of
 :mod:`taut.sim.log`) when it is full: the log's append is one row copy.
 """
 
@@ -28,12 +30,16 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from taut.allocation.result import FIGURES
 from taut.control.controller import RequestLayout
 from taut.sim.log import LogWriter
 from taut.typing import FloatArray
 
-#: The allocation's scalars after the tensions, in the row's order.
-OUTCOME = ("solve_time", "allocation_time", "wrench_residual", "m_lo", "m_hi", "m")
+#: The allocation's scalars after the tensions, in the row's order: the allocator's figures, then the stage's time.
+OUTCOME = (*FIGURES, "allocation_time")
+#: Where each of them sits in the row's outcome.
+SOLVE_TIME, WRENCH_RESIDUAL, BOUND_VIOLATION, MARGIN, OBJECTIVE, M_LO, M_HI, M, ITERATIONS, ALLOCATION_TIME = \
+    range(len(OUTCOME))
 
 #: ``columns(rows, status)``: the log fields of a block of rows, in the log's order.
 Columns = Callable[[FloatArray, list[str]], dict[str, NDArray[np.generic]]]
@@ -68,10 +74,12 @@ class TickRow:
         #: The request's parts (:meth:`RequestLayout.views`), views of the row.
         self.views = request.views(self.request)
         self.outcome = self.row[part[5]]
+        #: The allocator's figures (:data:`taut.allocation.result.FIGURES`), the first part of the outcome.
+        self.figures = self.outcome[:len(FIGURES)]
 
     def set_outcome(self, tensions: FloatArray, solve_time: float, allocation_time: float, wrench_residual: float,
                     null_interval: tuple[float, float] | None, null_coordinate: float | None) -> None:
-        """Write the allocation's part of the row.
+        """Write the allocation's part of the row (a tick whose figures are not the allocator's: a singular pose).
 
         Parameters
         ----------
@@ -84,12 +92,18 @@ class TickRow:
         null_interval, null_coordinate : optional
             For r = 1 the interval of the null-space coordinate and the coordinate (the paper's ``m``,
             eq. 34; the log's ``m_interval`` and ``m`` columns), N; None gives NaN.
+
+        The figures not given (bound violation, margin, objective, iterations) are NaN.
         """
         self.tensions[...] = tensions
         outcome = self.outcome
-        outcome[0], outcome[1], outcome[2] = solve_time, allocation_time, wrench_residual
-        outcome[3], outcome[4] = (math.nan, math.nan) if null_interval is None else null_interval
-        outcome[5] = math.nan if null_coordinate is None else null_coordinate
+        outcome[:] = math.nan
+        outcome[SOLVE_TIME], outcome[ALLOCATION_TIME], outcome[WRENCH_RESIDUAL] = solve_time, allocation_time, \
+            wrench_residual
+        if null_interval is not None:
+            outcome[M_LO], outcome[M_HI] = null_interval
+        if null_coordinate is not None:
+            outcome[M] = null_coordinate
 
 
 class TickLog:
