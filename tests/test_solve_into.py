@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from taut.allocation import AllocationProblem, Allocator, QuadraticTerm
-from taut.allocation.result import FIGURES, STATUSES, DETAIL_RATE_LIMIT, Status
+from taut.allocation.result import DETAIL_RATE_LIMIT, FIGURES, STATUSES, Status
 from taut.config import load_config
 from taut.errors import ProblemError, ProblemTypeError
 from taut.sim.closed_loop import run_closed_loop
