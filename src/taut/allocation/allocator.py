@@ -631,8 +631,12 @@ class Allocator:
         workspace.flat[HAVE_PREV] = 1.0 if workspace.warm else 0.0
 
 
-def _check_buffers(tensions: object, figures: object, shape: tuple[int]) -> None:
+def _check_buffers(tensions: Any, figures: Any, shape: tuple[int]) -> None:
     """Refuse buffers :meth:`Allocator.solve_into` cannot write into: a ``ProblemTypeError`` naming the buffer."""
+    if type(tensions) is np.ndarray and type(figures) is np.ndarray and tensions.dtype is _FLOAT64 \
+            and figures.dtype is _FLOAT64 and tensions.shape == shape and figures.shape == _FIGURE_SHAPE \
+            and tensions.flags.writeable and figures.flags.writeable:
+        return
     for name, buffer, wanted in (("tensions", tensions, shape), ("figures", figures, _FIGURE_SHAPE)):
         if not (type(buffer) is np.ndarray and buffer.dtype is _FLOAT64 and buffer.shape == wanted
                 and buffer.flags.writeable):

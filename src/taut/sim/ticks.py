@@ -81,6 +81,8 @@ class TickRow:
                     null_interval: tuple[float, float] | None, null_coordinate: float | None) -> None:
         """Write the allocation's part of the row (a tick whose figures are not the allocator's: a singular pose).
 
+        The figures not given (bound violation, margin, objective, iterations) are NaN.
+
         Parameters
         ----------
         tensions : (n,) array
@@ -92,8 +94,6 @@ class TickRow:
         null_interval, null_coordinate : optional
             For r = 1 the interval of the null-space coordinate and the coordinate (the paper's ``m``,
             eq. 34; the log's ``m_interval`` and ``m`` columns), N; None gives NaN.
-
-        The figures not given (bound violation, margin, objective, iterations) are NaN.
         """
         self.tensions[...] = tensions
         outcome = self.outcome
