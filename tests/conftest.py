@@ -67,6 +67,11 @@ def random_infeasible_problem(seed: int, m: int, r: int, finite_max: bool = True
     raise RuntimeError(f"no infeasible problem found for seed {seed}")
 
 
+def proves_infeasibility(message: str) -> bool:
+    """Whether an allocator's message names a proof of infeasibility (the Farkas certificate or the LP)."""
+    return "confirmed by LP" in message or "a Farkas certificate from the least-squares residual" in message
+
+
 def problem_with_fixed_cable(seed: int, m: int, fixed: int) -> AllocationProblem:
     """r = 1 problem whose unit null vector has component ``fixed`` exactly 0 (cable i ignores m)."""
     rng = np.random.default_rng(seed)

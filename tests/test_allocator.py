@@ -8,7 +8,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.optimize import minimize
 
-from conftest import ProblemSpec, random_infeasible_problem, random_problem
+from conftest import ProblemSpec, proves_infeasibility, random_infeasible_problem, random_problem
 from taut import AllocationProblem, Allocator, QuadraticTerm, Status, allocate
 from taut.allocation import BackendSolution, QPData
 from taut.allocation.backends.closed_form import ClosedFormBackend
@@ -106,7 +106,7 @@ def test_failing_backend_on_a_feasible_problem_is_failed_with_finite_feasible_te
 def test_infeasible_problem_is_infeasible_whatever_the_backend_says(backend) -> None:
     result = allocate(INFEASIBLE, backend=backend, fallback="none")
     assert result.status is Status.INFEASIBLE
-    assert "confirmed by LP" in result.message
+    assert proves_infeasibility(result.message)
     assert np.all(np.isfinite(result.tensions))
     assert result.bound_violation == 0.0  # the best effort stays within the bounds
 

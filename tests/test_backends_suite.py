@@ -39,6 +39,7 @@ from conftest import (
     lp_optimum,
     objective_problem,
     pnorm_upper_bound,
+    proves_infeasibility,
     random_infeasible_problem,
     random_problem,
 )
@@ -221,7 +222,7 @@ def test_infeasible_problem_is_never_answered_unflagged(name: str, case: int) ->
     assert result.status in (Status.INFEASIBLE, Status.INACCURATE), result.message
     assert np.all(np.isfinite(result.tensions))
     if result.status is Status.INFEASIBLE:
-        assert "confirmed by LP" in result.message
+        assert proves_infeasibility(result.message)
 
 
 def _objective_pairs() -> list[tuple[str, str, int]]:

@@ -14,7 +14,7 @@ from scipy.linalg import null_space
 from scipy.optimize import linprog
 from scipy.spatial import ConvexHull, HalfspaceIntersection
 
-from conftest import ProblemSpec, random_problem
+from conftest import ProblemSpec, proves_infeasibility, random_problem
 from taut import AllocationProblem, Allocator, Status
 from taut.allocation.feasibility import feasible_tensions
 from taut.allocation.registry import Capabilities
@@ -92,7 +92,7 @@ def test_the_improved_form_has_no_answer_when_fixing_exhausts_the_redundancy() -
     impossible = AllocationProblem(HAND_W, [31.0], [0.0, 0.0, 0.0], [10.0, 10.0, 10.0])
     for name in ("closed-form:pott", "closed-form:improved", "puncture"):
         outcome = _solve(name, impossible)
-        assert outcome.status is Status.INFEASIBLE and "confirmed by LP" in outcome.message, name
+        assert outcome.status is Status.INFEASIBLE and proves_infeasibility(outcome.message), name
 
 
 def test_the_puncture_point_is_where_the_segment_from_the_minimum_norm_solution_enters_the_bounds() -> None:

@@ -19,6 +19,7 @@ from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
+from conftest import proves_infeasibility
 from taut import AllocationProblem, Allocator, QuadraticTerm, Status, allocate, available_backends
 from taut.allocation.backends.base import BackendSolution
 from taut.allocation.feasibility import feasible_tensions
@@ -382,4 +383,4 @@ def test_any_input_gives_a_clear_error_or_a_verified_answer(inputs, backend) -> 
         scale = problem.scale
         assert residual <= 1e-6 * max(scale.wrench, scale.matrix * scale.tension, np.finfo(float).tiny)
     elif result.status is Status.INFEASIBLE:
-        assert "confirmed by LP" in result.message
+        assert proves_infeasibility(result.message)

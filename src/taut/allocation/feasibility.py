@@ -1,8 +1,9 @@
-"""Independent feasibility and margin LPs (scipy.optimize.linprog with HiGHS).
+"""Independent feasibility and margin LPs (scipy.optimize.linprog with HiGHS), and a Farkas check.
 
-The allocator uses :func:`feasible_tensions` to confirm a back-end's
-"infeasible" (or failure) so that every back-end reports the same status on
-the same problem.  :func:`tension_margin` is the uniform-margin LP, also
+The allocator uses :func:`farkas_certificate` on the least-squares residual,
+and :func:`feasible_tensions` where that proves nothing, to confirm a
+back-end's "infeasible" (or failure) so that every back-end reports the same
+status on the same problem.  :func:`tension_margin` is the uniform-margin LP, also
 behind the robots' feasibility analysis (:mod:`taut.analysis.feasibility`).
 
 Both LPs are solved in tensions divided by the problem's tension scale tau
@@ -95,6 +96,115 @@ class TensionMargin:
     tensions: FloatArray | None
     message: str
     wrench_dual: FloatArray | None = None
+
+
+@dataclass(frozen=True)
+class InfeasibilityProof:
+    """What a Farkas vector ``y`` proves about ``W T = w`` within the bounds.
+
+    Parameters
+    ----------
+    proved : bool
+        Whether ``margin`` exceeds the tolerance it was checked against:
+        then no T within the (widened) bounds comes within that tolerance
+        of the wrench.
+    margin : float
+        A lower bound on ``||W T - w||_inf`` over every T within the
+        widened bounds, in the wrench's units (N, N m), rounding allowed
+        for; ``-inf`` when ``y`` proves nothing (non-finite, zero, or an
+        infinite bound in its way).
+    """
+
+    proved: bool
+    margin: float
+
+    def describe(self) -> str:
+        """The proof in words, for ``AllocationResult.message``."""
+        return (f"certified: every tension within the bounds misses the wrench by at least {self.margin:.3g} N, "
+                f"a Farkas certificate from the least-squares residual")
+
+
+def farkas_certificate(W: FloatArray, w: FloatArray, t_lo: FloatArray, t_hi: FloatArray, y: FloatArray,
+                       tolerance: float, bound_tolerance: float = 0.0) -> InfeasibilityProof:
+    """Does ``y`` prove that every T within the bounds misses ``w`` by more than ``tolerance``?
+
+    For any ``y`` and any T with ``t_lo - b <= T <= t_hi + b`` (``b`` the
+    bound tolerance), ``c = W^T y`` gives ``y . W T <= S = sum_i max(c_i
+    t_lo,i, c_i t_hi,i) + b ||c||_1`` (a cable whose ``c_i`` has the sign of
+    an infinite bound makes ``S`` infinite: no proof).  So ``y . (w - W T)
+    >= y . w - S`` and, by Hoelder, ``||W T - w||_inf >= (y . w - S) /
+    ||y||_1``: Farkas' lemma made quantitative.  The least-squares residual
+    ``y = w - W T_ls`` attains it at the least-squares optimum (``max`` over
+    the box of ``y . W T`` is ``y . W T_ls``, so the bound is ``||y||_2^2 /
+    ||y||_1``); the check does not rely on ``T_ls`` being optimal, any ``y``
+    gives a valid bound.
+
+    Rounding (``u = 2^-53``, ``g_k = k u / (1 - k u)``, the standard bound
+    on a sum of k products): the computed ``c_i`` is within ``g_m a_i`` of
+    the exact one, ``a = |W|^T |y|``; where that interval holds both signs
+    and a bound is infinite, there is no proof.  ``max(c_i t_lo,i, c_i
+    t_hi,i)`` is Lipschitz in ``c_i`` with constant ``t_i = max(|t_lo,i|,
+    |t_hi,i|)`` (the selected bound's alone when the sign is sure), the sum
+    of n terms and ``y . w`` add ``g_n`` and ``g_m`` of their absolute sums,
+    and ``b ||c||_1`` is bounded by ``b (1 + 2 g_(m+n)) sum_i a_i`` (the
+    exact ``a`` bounds ``|c|``; its computed sum is within ``g_(m+n)``).  So
+    ``E = 2 g_(m+n+2) (sum_i a_i t_i + sum_j |y_j w_j|)`` bounds the error of
+    the computed ``y . w - S``, the factor 2 covering the rounding of ``E``
+    itself and of the final difference; ``||y||_1`` is rounded by at most
+    ``g_m`` relative.  The reported margin is ``(y . w - S - E) / ((1 + g_m)
+    ||y||_1)``: a lower bound that holds in exact arithmetic, a few units of
+    ``1e-16`` of the problem's own sums below the exact one.
+
+    Parameters
+    ----------
+    W, w : (m, n), (m,) arrays
+        Structure matrix and wrench.
+    t_lo, t_hi : (n,) arrays
+        Bounds in N (may be infinite).
+    y : (m,) array
+        The Farkas vector, in any units (the proof is homogeneous in ``y``).
+    tolerance : float
+        The wrench error (N, N m) the margin must exceed to prove.
+    bound_tolerance : float
+        ``b``, N: the bounds are widened by it, so that the proof also
+        covers tensions a verification would accept as within them.
+
+    Returns
+    -------
+    InfeasibilityProof
+        ``proved`` when the margin exceeds ``tolerance``.
+    """
+    m, n = W.shape
+    unit_roundoff = np.finfo(float).eps / 2
+
+    def gamma(k: int) -> float:
+        return k * unit_roundoff / (1.0 - k * unit_roundoff)
+
+    nothing = InfeasibilityProof(False, -np.inf)
+    y_norm = float(np.sum(np.abs(y)))
+    if not (np.isfinite(y_norm) and y_norm > 0.0):
+        return nothing
+    with np.errstate(all="ignore"):
+        c = W.T @ y
+        a = np.abs(W).T @ np.abs(y)
+        slack = gamma(m) * a
+        up = c + slack > 0.0      # may the exact c_i be positive (then t_hi,i bounds y . W T) ...
+        down = c - slack < 0.0    # ... or negative (t_lo,i)?
+        if np.any(up & np.isinf(t_hi)) or np.any(down & np.isinf(t_lo)):
+            return nothing
+        chosen = np.where(c > 0.0, t_hi, t_lo)
+        support = float(np.sum(np.where(c != 0.0, c * chosen, 0.0)))
+        reach = np.where(up & down, np.maximum(np.abs(np.where(up, t_hi, 0.0)), np.abs(np.where(down, t_lo, 0.0))),
+                         np.abs(np.where(c > 0.0, t_hi, np.where(c < 0.0, t_lo, 0.0))))
+        wanted = float(y @ w)
+        absolute = float(a @ reach) + float(np.abs(y) @ np.abs(w))
+        spread = float(np.sum(a))
+        gap = wanted - support - bound_tolerance * (1.0 + 2.0 * gamma(m + n)) * spread \
+            - 2.0 * gamma(m + n + 2) * absolute
+        margin = gap / ((1.0 + gamma(m)) * y_norm)
+    if not np.isfinite(margin):
+        return nothing
+    return InfeasibilityProof(margin > tolerance, margin)
 
 
 def _vectors(W: ArrayLike, w: ArrayLike, t_lo: ArrayLike, t_hi: ArrayLike

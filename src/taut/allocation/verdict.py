@@ -2,9 +2,9 @@
 
 :func:`verified` checks the back-end's tensions (:func:`taut.allocation.tick.finish_tick`),
 :func:`_status_of` decides whether tensions that passed are optimal or only feasible (a
-certificate for the objectives other than the 2-norm), and :func:`_recovered` asks the
-feasibility LP what to return when they did not pass (module docstring of
-:mod:`taut.allocation.allocator`).  Everything they read of the allocator is its
+certificate for the objectives other than the 2-norm), and :func:`_recovered` asks a Farkas
+certificate from the least-squares residual, or else the feasibility LP, what to return when
+they did not pass (module docstring of :mod:`taut.allocation.allocator`).  Everything they read of the allocator is its
 :class:`Policy`, passed in.
 """
 
@@ -238,9 +238,10 @@ def _recovered(policy: Policy, workspace: Workspace, qp: QPData, solution: Backe
                tensions: FloatArray | None, check: Check | None, solve_time: float) -> AllocationResult:
     """Status and tensions when the back-end's answer is not a verified optimum (steps 4 and 5).
 
-    ``infeasible`` or ``relaxed`` (confirmed by the LP), ``inaccurate`` (the
-    back-end's tensions, clipped) or ``failed`` (the LP's point, or the
-    least-squares tensions when the LP gives no verdict).
+    ``infeasible`` or ``relaxed`` (proved by the least-squares residual's
+    Farkas certificate or, where that proves nothing, by the LP),
+    ``inaccurate`` (the back-end's tensions, clipped) or ``failed`` (the LP's
+    point, or the least-squares tensions when the LP gives no verdict).
     """
     claim = solution.message or "(no message)"
     if check is not None and not check.passed:
@@ -250,35 +251,44 @@ def _recovered(policy: Policy, workspace: Workspace, qp: QPData, solution: Backe
     else:
         reason = f"back-end reported {solution.status.value} without usable tensions ({claim})"
     name = policy.backend_name
-    try:
-        verdict = feasibility.feasible_tensions(qp.W, qp.w, qp.t_lo, qp.t_hi)
-    except Exception as error:
-        best = least_squares_tensions(qp.W, qp.w, qp.t_lo, qp.t_hi)
-        final, _ = _checked(workspace, qp, best.tensions)
-        return result(policy, workspace, final, Status.FAILED, solve_time, f"{name}+least-squares",
-                      f"{reason}; the feasibility LP gave no verdict ({type(error).__name__}: {error}); "
-                      f"tensions from {best.message}", solution)
-    if verdict.feasible:
-        if check is not None and tensions is not None:   # a check is made of tensions only
-            if check.bound_violation > 0.0:
-                # Bounds (slack, rating, rate limit) matter more to the plant than the last
-                # digits of the wrench: clip, and report the residual of the clipped tensions.
-                tensions, check = _checked(workspace, qp, np.clip(tensions, qp.t_lo, qp.t_hi))
-                reason += "; tensions clipped to the bounds"
-            return result(policy, workspace, tensions, Status.INACCURATE, solve_time, name,
-                          f"{reason}; the LP finds the problem feasible", solution)
-        assert verdict.tensions is not None  # a feasible verdict comes with its point
-        final, _ = _checked(workspace, qp, np.clip(verdict.tensions, qp.t_lo, qp.t_hi))
-        return result(policy, workspace, final, Status.FAILED, solve_time, name,
-                      f"{reason}; the LP finds the problem feasible: its feasible point (not optimal) is returned",
-                      solution)
     best = least_squares_tensions(qp.W, qp.w, qp.t_lo, qp.t_hi)
+    residual_tol, bound_tol = float(workspace.flat[RESIDUAL_TOL]), float(workspace.flat[BOUND_TOL])
+    # The least-squares residual is a Farkas vector: when it proves that every tension within the bounds
+    # misses the wrench by more than the verification accepts, the LP has nothing left to decide.
+    residual = qp.w - qp.W @ best.tensions
+    proof = feasibility.farkas_certificate(qp.W, qp.w, qp.t_lo, qp.t_hi, residual, residual_tol, bound_tol)
+    if proof.proved:
+        why = f"infeasible ({proof.describe()})"
+    else:
+        try:
+            verdict = feasibility.feasible_tensions(qp.W, qp.w, qp.t_lo, qp.t_hi)
+        except Exception as error:
+            final, _ = _checked(workspace, qp, best.tensions)
+            return result(policy, workspace, final, Status.FAILED, solve_time, f"{name}+least-squares",
+                          f"{reason}; the feasibility LP gave no verdict ({type(error).__name__}: {error}); "
+                          f"tensions from {best.message}", solution)
+        if verdict.feasible:
+            if check is not None and tensions is not None:   # a check is made of tensions only
+                if check.bound_violation > 0.0:
+                    # Bounds (slack, rating, rate limit) matter more to the plant than the last
+                    # digits of the wrench: clip, and report the residual of the clipped tensions.
+                    tensions, check = _checked(workspace, qp, np.clip(tensions, qp.t_lo, qp.t_hi))
+                    reason += "; tensions clipped to the bounds"
+                return result(policy, workspace, tensions, Status.INACCURATE, solve_time, name,
+                              f"{reason}; the LP finds the problem feasible", solution)
+            assert verdict.tensions is not None  # a feasible verdict comes with its point
+            final, _ = _checked(workspace, qp, np.clip(verdict.tensions, qp.t_lo, qp.t_hi))
+            return result(policy, workspace, final, Status.FAILED, solve_time, name,
+                          f"{reason}; the LP finds the problem feasible: its feasible point (not optimal) is "
+                          f"returned", solution)
+        why = f"infeasible (confirmed by LP: {verdict.message})"
     status = Status.RELAXED if policy.fallback == "least-squares" else Status.INFEASIBLE
     if not best.ok:
         status = Status.FAILED
     detail = ""
-    why = f"infeasible (confirmed by LP: {verdict.message})"
-    if workspace.flat[RATE_LIMITED] and feasibility.feasible_tensions(qp.W, qp.w, qp.t_min, qp.t_max).feasible:
+    if workspace.flat[RATE_LIMITED] and not feasibility.farkas_certificate(
+            qp.W, qp.w, qp.t_min, qp.t_max, residual, residual_tol, bound_tol).proved \
+            and feasibility.feasible_tensions(qp.W, qp.w, qp.t_min, qp.t_max).feasible:
         detail = DETAIL_RATE_LIMIT
         why = (f"infeasible only because of the rate limit (max_rate = {policy.max_rate:g} N per tick around "
                f"the previous tensions; the wrench is feasible within t_min/t_max, confirmed by LP)")
