@@ -68,9 +68,9 @@ def _check_agreement(problem: AllocationProblem) -> bool:
 def test_the_certified_verdict_agrees_with_the_lp_on_the_conformance_set() -> None:
     certified = [_check_agreement(random_infeasible_problem(seed, m, r, finite_max))
                  for seed, m, r, finite_max in INFEASIBLE_CASES]
-    # with finite bounds every infeasible case of the set is certified; with t_max = inf the regularised
-    # least squares leaves c_i = eps T_i > 0 on the interior cables, so the LP decides
-    assert certified == [finite_max for _, _, _, finite_max in INFEASIBLE_CASES]
+    # every infeasible case of the set is far from feasible: all certified, those with t_max = inf too
+    # (the residual moved off the infinite bounds its interior cables lean on)
+    assert all(certified)
 
 
 @settings(max_examples=60, deadline=None)
@@ -192,5 +192,12 @@ def test_a_vector_that_proves_nothing_is_no_proof() -> None:
     assert not farkas_certificate(W, w, *bounds, np.array([-1.0]), 0.0).proved      # the wrong side
     for y in (np.array([0.0]), np.array([np.nan]), np.array([np.inf])):
         assert farkas_certificate(W, w, *bounds, y, 0.0).margin == -np.inf
-    # an unbounded cable in the direction y pulls: no proof, whatever the numbers
-    assert not farkas_certificate(W, w, bounds[0], np.array([10.0, np.inf, 10.0]), np.array([1.0]), 0.0).proved
+    # a free cable y does not leave alone: no proof, whatever the numbers
+    free = np.array([-np.inf, 0.0, 0.0]), np.array([np.inf, 10.0, 10.0])
+    assert not farkas_certificate(W, w, *free, np.array([1.0]), 0.0).proved
+    # an unbounded cable y leans on: y is moved off it, a proof when one remains ...
+    assert farkas_certificate(np.array([[1.0, 2.0], [0.0, 1.0]]), np.array([-5.0, 30.0]), np.zeros(2),
+                              np.array([np.inf, 10.0]), np.array([1e-9, 1.0]), 0.0).proved
+    # ... and none when every y is beaten by the unbounded cable (2 T_0 can reach any w_0 >= 0)
+    assert not farkas_certificate(np.array([[2.0, 1.0]]), np.array([100.0]), np.zeros(2),
+                                  np.array([np.inf, 10.0]), np.array([1.0]), 0.0).proved

@@ -27,6 +27,10 @@ from taut.allocation.verify import tension_scale
 from taut.errors import ProblemError, SolverError
 from taut.typing import FloatArray
 
+#: How far (relative to ``|W|^T |y|``) a Farkas vector is moved off an infinite bound, ten million times
+#: the rounding of ``c = W^T y``.
+LEAN = 1e-8
+
 #: HiGHS exit codes of scipy.optimize.linprog.
 _LP_OPTIMAL, _LP_INFEASIBLE, _LP_UNBOUNDED = 0, 2, 3
 
@@ -155,6 +159,16 @@ def farkas_certificate(W: FloatArray, w: FloatArray, t_lo: FloatArray, t_hi: Flo
     ||y||_1)``: a lower bound that holds in exact arithmetic, a few units of
     ``1e-16`` of the problem's own sums below the exact one.
 
+    A cable with an infinite bound on the side ``c_i`` leans to (within its
+    rounding) would make ``S`` infinite.  The regularised least squares
+    leaves ``c_i = eps T_i`` on an interior cable, so that is the common case
+    with ``t_max = inf``: there ``y`` is first moved by the least-squares
+    change that makes those ``c_i`` equal ``-/+ LEAN a_i`` (towards the
+    finite bound), and the check runs on the moved ``y``, which costs the
+    bound a relative ``LEAN`` and keeps it rigorous (the rounding analysis
+    is of the ``y`` used).  A free cable (both bounds infinite) needs
+    ``c_i = 0`` exactly: no proof.
+
     Parameters
     ----------
     W, w : (m, n), (m,) arrays
@@ -184,13 +198,24 @@ def farkas_certificate(W: FloatArray, w: FloatArray, t_lo: FloatArray, t_hi: Flo
     y_norm = float(np.sum(np.abs(y)))
     if not (np.isfinite(y_norm) and y_norm > 0.0):
         return nothing
+    no_hi, no_lo = np.isinf(t_hi), np.isinf(t_lo)
     with np.errstate(all="ignore"):
         c = W.T @ y
         a = np.abs(W).T @ np.abs(y)
+        leaning = ((c + gamma(m) * a > 0.0) & no_hi) | ((c - gamma(m) * a < 0.0) & no_lo)
+        if leaning.any():
+            if np.any(leaning & no_hi & no_lo):
+                return nothing
+            # The smallest change of y that puts c_i on the side of the finite bound, by LEAN of a_i.
+            target = np.where(no_hi[leaning], -LEAN, LEAN) * a[leaning]
+            y = y + np.linalg.lstsq(W[:, leaning].T, target - c[leaning], rcond=None)[0]
+            y_norm = float(np.sum(np.abs(y)))
+            c = W.T @ y
+            a = np.abs(W).T @ np.abs(y)
         slack = gamma(m) * a
         up = c + slack > 0.0      # may the exact c_i be positive (then t_hi,i bounds y . W T) ...
         down = c - slack < 0.0    # ... or negative (t_lo,i)?
-        if np.any(up & np.isinf(t_hi)) or np.any(down & np.isinf(t_lo)):
+        if not np.isfinite(y_norm) or np.any(up & no_hi) or np.any(down & no_lo):
             return nothing
         chosen = np.where(c > 0.0, t_hi, t_lo)
         support = float(np.sum(np.where(c != 0.0, c * chosen, 0.0)))
