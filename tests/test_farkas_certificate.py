@@ -16,11 +16,10 @@ from scipy.optimize import linprog
 from conftest import ProblemSpec, random_infeasible_problem, random_problem
 from taut import AllocationProblem, Allocator, Status, allocate
 from taut.allocation import verdict
-from taut.allocation.backends.base import BackendSolution
 from taut.allocation.fallback import BestEffort, least_squares_tensions
 from taut.allocation.feasibility import farkas_certificate, feasible_tensions
-from taut.allocation.qp_data import QPData
 from taut.allocation.verify import RTOL_BOUND, RTOL_RESIDUAL
+from test_allocator import FalseInfeasibleBackend
 from test_backends_suite import INFEASIBLE_CASES
 
 CERTIFIED = "a Farkas certificate from the least-squares residual"
@@ -144,18 +143,6 @@ def test_a_borderline_problem_goes_to_the_lp_and_keeps_its_status(seed: int, m: 
             assert lp.feasible or result.status in (Status.OPTIMAL, Status.FEASIBLE)
 
 
-class _Pessimist:
-    """A back-end that calls every problem infeasible, with no tensions."""
-
-    name = "pessimist"
-
-    def solve(self, qp: QPData) -> BackendSolution:
-        return BackendSolution(None, Status.INFEASIBLE, "primal infeasible")
-
-    def reset(self) -> None:
-        pass
-
-
 def _garbage(kind: str):
     def least_squares(W, w, t_lo, t_hi, regularisation=0.0):
         rng = np.random.default_rng(0)
@@ -177,7 +164,7 @@ def test_a_corrupted_least_squares_still_gives_the_right_status(monkeypatch, kin
         infeasible.W, infeasible.w, infeasible.t_min, infeasible.t_max).feasible
     assert CERTIFIED in result.message or "confirmed by LP" in result.message
     feasible = random_problem(seed, ProblemSpec(m=m, r=r, finite_max=finite_max))
-    failed = allocate(feasible, backend=_Pessimist(), fallback="none")
+    failed = allocate(feasible, backend=FalseInfeasibleBackend(), fallback="none")
     assert failed.status is Status.FAILED and "the LP finds the problem feasible" in failed.message
     assert np.abs(feasible.W @ failed.tensions - feasible.w).max() <= _tolerances(feasible)[0]
 
