@@ -12,6 +12,7 @@ from taut.allocation import AllocationProblem, QuadraticTerm, Status, allocate_b
 from taut.allocation.backends.closed_form import ClosedFormBackend
 from taut.allocation.batch import FAILED, INFEASIBLE, OPTIMAL, STATUS_CODES
 from taut.allocation.feasibility import feasible_tensions
+from taut.errors import RankDeficientError
 
 
 def _batch_inputs(seed: int, K: int, m: int, r: int, scaled: bool, n_terms: int):
@@ -241,6 +242,44 @@ def test_singular_lanes_fail_alone() -> None:
         assert batch.statuses()[k] is single.status
         if single.status is Status.OPTIMAL:
             assert np.abs(batch.tensions[k] - single.tensions).max() <= 1e-9 * np.abs(single.tensions).max()
+
+
+@pytest.mark.parametrize("s", [1e5, 1e6, 1e12])
+def test_rows_of_very_different_scale_are_failed_as_per_call(s: float) -> None:
+    """``W = [[1, 0, .5], [s, 1, .5 s]]``: LU pivots 1 and 1, but the QR's rank estimate ``~ 1 / (1.25 s^2)``.
+
+    Past the QR's rank test for s >= 1e5 (``kappa(W) ~ s^2``), so a call
+    refuses the problem; the batch must report FAILED with zero tensions (not
+    OPTIMAL with tensions off by up to 5e-5 N at s = 1e12), whichever lane it
+    sits in, and its neighbours keep the per-call answers.
+    """
+    W, w, *_ = _batch_inputs(9, 40, 2, 1, False, 0)
+    for k in (0, 17, 31, 39):
+        W[k] = [[1.0, 0.0, 0.5], [s, 1.0, 0.5 * s]]
+        w[k] = [1.0, s + 0.3]
+        with pytest.raises(RankDeficientError):
+            AllocationProblem(W=W[k], w=w[k], t_min=0.0, t_max=1e3)
+    batch = allocate_batch(W, w, 0.0, 1e3)
+    for k in (0, 17, 31, 39):
+        assert batch.status[k] == FAILED and np.all(batch.tensions[k] == 0.0), (k, batch.statuses()[k])
+    for k in (1, 16, 18, 30, 32, 38):
+        single = ClosedFormBackend().solve(AllocationProblem(W=W[k], w=w[k], t_min=0.0, t_max=1e3).qp())
+        assert batch.statuses()[k] is single.status
+        if single.status is Status.OPTIMAL:
+            assert np.abs(batch.tensions[k] - single.tensions).max() <= 1e-9 * np.abs(single.tensions).max()
+
+
+def test_rows_of_different_scale_below_the_rank_test_keep_the_lu_answer() -> None:
+    """The same W at s = 1e3 (QR estimate 9e-7, well conditioned enough): OPTIMAL, the per-call tensions."""
+    s = 1e3
+    W = np.array([[[1.0, 0.0, 0.5], [s, 1.0, 0.5 * s]]])
+    w = np.array([[1.0, s + 0.3]])
+    batch = allocate_batch(W, w, 0.0, 1e3)
+    single = ClosedFormBackend().solve(AllocationProblem(W=W[0], w=w[0], t_min=0.0, t_max=1e3).qp())
+    assert single.status is Status.OPTIMAL and batch.statuses()[0] is Status.OPTIMAL
+    problem = AllocationProblem(W=W[0], w=w[0], t_min=0.0, t_max=1e3)
+    direction = null_space_interval(W[0], w[0], 0.0, 1e3).direction
+    assert np.abs(batch.tensions[0] - single.tensions).max() <= _rounding_bound(problem, single.tensions, direction)
 
 
 @pytest.mark.parametrize("scale", [1e-200, 1e-160, 1e160, 1e200])

@@ -18,9 +18,10 @@ vectorises, and less arithmetic than a QR and its two applications of Q; the
 line ``T_bar + n m``, its interval, the 1-D optimum
 (:func:`~taut.allocation.backends.closed_form.line_optimum`) and the check
 are the tick's own kernels.  A problem whose LU is not clearly well
-conditioned (:data:`LU_RATIO_TOL`) and every r = 0 problem take the tick's
-QR path, with its rank test, so rank-deficient problems are FAILED as per
-call.  The two factorisations agree to the rounding of a backward-stable
+conditioned (:data:`LU_RATIO_TOL`) or might fail the QR's rank test
+(:data:`QR_RATIO_MARGIN`, a lower bound on the QR's estimate from the LU:
+:func:`lane_lines`) and every r = 0 problem take the tick's QR path, with its
+rank test, so rank-deficient problems are FAILED as per call.  The two factorisations agree to the rounding of a backward-stable
 solve (``tests/test_batch.py`` derives the bound).
 
 Status codes (``BatchAllocation.status``): see :data:`STATUS_CODES`.
@@ -134,10 +135,13 @@ def _terms(term_a: ArrayLike | None, term_b: ArrayLike | None, rho: ArrayLike, n
 
 #: Problems factorised together, one per lane (the inner loops run over the lanes, which numba vectorises).
 LANES = 32
-#: The ratio of the LU's pivots ``min |U_jj| / max |U_jj|`` a problem must exceed to take the LU path; at or
-#: below it the problem takes the pivoted QR (four decades above the QR's rank test,
-#: :data:`~taut.allocation.kernels.RANK_TOL`).
+#: The ratio ``min |U_jj| / max |U_ij|`` of the LU a problem must exceed to take the LU path (its inverse is a
+#: lower bound on ``kappa(U)``); at or below it the problem takes the pivoted QR.
 LU_RATIO_TOL = 1e-6
+#: The factor by which the lanes' lower bound on the QR's rank estimate must exceed
+#: :data:`~taut.allocation.kernels.RANK_TOL` for the LU path, so that the QR's rank test, with its own
+#: rounding, would accept every problem the lanes accept.
+QR_RATIO_MARGIN = 100.0
 
 
 @inner
@@ -174,25 +178,65 @@ def lane_lines(W: np.ndarray, w: np.ndarray, first: int, count: int, order: np.n
         Scratch: the lanes' L and U with ``w'`` below them, the reciprocals of U's diagonal.
     particular, null : (m + 1, LANES) arrays
         Overwritten with ``T_bar`` (N) and n, cable ``order[j, b]`` in row j.
-    lane : (7, LANES) array
-        Overwritten: row 0 is 1.0 for a lane whose LU is accepted (pivot
-        ratio ``min |U_jj| / max |U_jj|`` above :data:`LU_RATIO_TOL`, every
-        result finite), else 0.0; rows 1-6 scratch.
+    lane : (9, LANES) array
+        Overwritten: row 0 is 1.0 for a lane whose LU is accepted, else 0.0;
+        rows 1-8 scratch.
+
+    Notes
+    -----
+    A lane is accepted when its result is finite and two tests pass.
+
+    * ``min_j |U_jj| > LU_RATIO_TOL max_ij |U_ij|``: since
+      ``||U||_2 >= max |U_ij|`` and ``||U^-1||_2 >= max_j |(U^-1)_jj| =
+      1 / min_j |U_jj|``, ``max |U_ij| / min |U_jj|`` is a lower bound on
+      ``kappa_2(U)``, so a lane whose U is known to be worse conditioned than
+      ``1 / LU_RATIO_TOL`` takes the QR.  Unlike the ratio of the pivots
+      alone it sees rows of W of very different scale (``W = [[1, 0, .5],
+      [s, 1, .5 s]]`` has ``U = [[1, s], [0, 1]]``: pivots 1 and 1, but
+      ``kappa(W) ~ s^2``).
+    * The QR's rank test would pass.  The pivoted QR ``W'P = QR`` has
+      ``|R_11| >= ... >= |R_mm|``, ``|R_11|`` the largest row norm of W and
+      ``prod_j |R_jj| = sqrt(det(W W')) = prod_j |U_jj| |z|`` (``W W' = U'L'LU``
+      and ``det(L'L) = 1 + |L_1^-T l|^2 = |z|^2``, Cauchy-Binet), so
+      ``|R_mm| / |R_11| >= prod_j (|U_jj| / |R_11|) |z|``.  A lane is accepted
+      only where that lower bound exceeds ``QR_RATIO_MARGIN * RANK_TOL``:
+      the first test bounds ``kappa(U)`` from below only (at ``s = 1e5`` above
+      it passes while the QR's estimate is 9e-11), this one makes every lane
+      the LU accepts one the tick's rank test accepts, so the batch is FAILED
+      exactly where a call is.
     """
     m = W.shape[1]
     n = m + 1
     largest, smallest, best, scale, along, total = lane[1], lane[2], lane[3], lane[4], lane[5], lane[6]
+    head, volume = lane[7], lane[8]
+    for b in range(count):
+        scale[b] = 0.0
     for j in range(n):
         for i in range(m):
             for b in range(count):
                 A[j, i, b] = W[first + b, i, j]
+                scale[b] = max(scale[b], abs(A[j, i, b]))
         for b in range(count):
             order[j, b] = j
     for i in range(m):
         for b in range(count):
             A[n, i, b] = w[first + b, i]
+    # |R_11|, the largest row norm of W, with the entries divided by the largest first (no overflow at any scale).
     for b in range(count):
-        largest[b], smallest[b] = 0.0, math.inf
+        along[b] = 1.0 / scale[b] if scale[b] > 0.0 else 0.0
+        head[b] = 0.0
+    for i in range(m):
+        for b in range(count):
+            total[b] = 0.0
+        for j in range(n):
+            for b in range(count):
+                total[b] += (A[j, i, b] * along[b]) ** 2
+        for b in range(count):
+            head[b] = max(head[b], total[b])
+    for b in range(count):
+        size = scale[b] * math.sqrt(head[b])
+        head[b] = 1.0 / size if size > 0.0 else 0.0      # 1 / |R_11|; 0 makes the bound 0 for a zero W
+        largest[b], smallest[b], volume[b] = 0.0, math.inf, 1.0
     for j in range(m):
         # Partial pivoting per lane: the cable with the largest remaining entry, swapped into row j.
         for b in range(count):
@@ -207,10 +251,13 @@ def lane_lines(W: np.ndarray, w: np.ndarray, first: int, count: int, order: np.n
             for i in range(m):
                 A[j, i, b], A[pivot, i, b] = A[pivot, i, b], A[j, i, b]
             order[j, b], order[pivot, b] = order[pivot, b], order[j, b]
+        for i in range(j, m):                # row j of U is final now
+            for b in range(count):
+                largest[b] = max(largest[b], abs(A[j, i, b]))
         for b in range(count):
             size = abs(A[j, j, b])
-            largest[b] = max(largest[b], size)
             smallest[b] = min(smallest[b], size)
+            volume[b] *= size * head[b]
             # A zero pivot rejects the lane (its ratio is 0); 1 keeps the arithmetic finite meanwhile.
             inverse[j, b] = 1.0 / (A[j, j, b] if size > 0.0 else 1.0)
         # Row n, w' (never a pivot), is eliminated with the others: its multipliers solve U'u = w.
@@ -241,7 +288,9 @@ def lane_lines(W: np.ndarray, w: np.ndarray, first: int, count: int, order: np.n
             total[b] = min(total[b], null[i, b])
     for b in range(count):
         sign = -1.0 if along[b] + total[b] < 0.0 else 1.0
-        scale[b] = sign / math.sqrt(max(scale[b], 1.0))    # |z| >= 1 (z_free = 1), the max only for a NaN
+        length = math.sqrt(max(scale[b], 1.0))              # |z| >= 1 (z_free = 1), the max only for a NaN
+        volume[b] *= length
+        scale[b] = sign / length
         along[b] = 0.0
     for i in range(n):
         for b in range(count):
@@ -254,7 +303,8 @@ def lane_lines(W: np.ndarray, w: np.ndarray, first: int, count: int, order: np.n
             particular[i, b] -= along[b] * null[i, b]
             total[b] += particular[i, b]
     for b in range(count):
-        good = smallest[b] > LU_RATIO_TOL * largest[b] and math.isfinite(total[b])
+        good = (smallest[b] > LU_RATIO_TOL * largest[b] and volume[b] > QR_RATIO_MARGIN * RANK_TOL
+                and math.isfinite(total[b]))
         lane[0, b] = 1.0 if good else 0.0
 
 
@@ -282,7 +332,7 @@ def batch_lines(W: np.ndarray, w: np.ndarray, t_bar: np.ndarray, directions: np.
     inverse = np.empty((m, LANES))
     particular = np.empty((n, LANES))
     null = np.empty((n, LANES))
-    lane = np.empty((7, LANES))
+    lane = np.empty((9, LANES))
     for first in range(0, K, LANES):
         count = min(LANES, K - first)
         lane_lines(W, w, first, count, order, A, inverse, particular, null, lane)
@@ -304,8 +354,8 @@ def batch_closed_form(W: np.ndarray, w: np.ndarray, t_lo: np.ndarray, t_hi: np.n
     For r = 1 the problems come factorised by :func:`batch_lines`; a problem
     whose LU is accepted takes its ``T_bar`` and n from it, then
     :func:`~taut.allocation.backends.closed_form.line_optimum`, the single
-    tick's 1-D optimum.  Any other problem (r = 0, a pivot ratio at
-    or below :data:`LU_RATIO_TOL`, a non-finite result) takes the single
+    tick's 1-D optimum.  Any other problem (r = 0, an LU that
+    :func:`lane_lines` rejects, a non-finite result) takes the single
     tick's path: the pivoted QR with its rank test and
     :func:`~taut.allocation.backends.closed_form.closed_form_into`.  Every
     answer is checked by :func:`~taut.allocation.kernels.check_tensions`.
