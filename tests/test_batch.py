@@ -244,6 +244,34 @@ def test_singular_lanes_fail_alone() -> None:
             assert np.abs(batch.tensions[k] - single.tensions).max() <= 1e-9 * np.abs(single.tensions).max()
 
 
+def test_a_null_vector_with_opposite_components_of_equal_size_is_signed_as_the_tick_signs_it() -> None:
+    """``W = A (I - v v')``, ``v ~ [1, -1, 1, -1]``: ``max n + min n`` is rounding, of either sign per factorisation.
+
+    The batch's LU and the tick's QR must still choose the same n (the
+    shared :func:`~taut.allocation.kernels.null_sign`): the same interval of
+    m and the same m, to the rounding bound, and the same tensions and
+    status; the tick's n is ``+-v`` with its first component positive (the
+    tie-break by the lowest index).
+    """
+    rng = np.random.default_rng(1)
+    K = 200
+    v = np.array([1.0, -1.0, 1.0, -1.0]) / 2.0
+    W = np.einsum("kij,jl->kil", rng.normal(size=(K, 3, 4)), np.eye(4) - np.outer(v, v))
+    w = np.einsum("kij,kj->ki", W, rng.uniform(20.0, 300.0, size=(K, 4)))
+    batch = allocate_batch(W, w, 10.0, 400.0)
+    for k in range(K):
+        problem = AllocationProblem(W=W[k], w=w[k], t_min=10.0, t_max=400.0)
+        single = ClosedFormBackend().solve(problem.qp())
+        direction = null_space_interval(W[k], w[k], 10.0, 400.0).direction
+        assert np.abs(direction - v).max() <= 1e-9
+        assert batch.statuses()[k] is single.status is Status.OPTIMAL
+        bound = _rounding_bound(problem, single.tensions, direction)
+        lo, hi = single.info["m_interval"]
+        assert abs(batch.m_lo[k] - lo) <= bound and abs(batch.m_hi[k] - hi) <= bound, k
+        assert abs(batch.m[k] - single.info["m"]) <= bound, k
+        assert np.abs(batch.tensions[k] - single.tensions).max() <= bound
+
+
 @pytest.mark.parametrize("s", [1e5, 1e6, 1e12])
 def test_rows_of_very_different_scale_are_failed_as_per_call(s: float) -> None:
     """``W = [[1, 0, .5], [s, 1, .5 s]]``: LU pivots 1 and 1, but the QR's rank estimate ``~ 1 / (1.25 s^2)``.

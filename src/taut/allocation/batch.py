@@ -37,7 +37,7 @@ from numpy.typing import ArrayLike
 
 from taut.allocation import kernels
 from taut.allocation.backends.closed_form import closed_form_into, line_optimum
-from taut.allocation.kernels import RANK_TOL, check_tensions, factorize, scales
+from taut.allocation.kernels import RANK_TOL, check_tensions, factorize, null_sign, scales
 from taut.allocation.result import Status
 from taut.allocation.verify import RTOL_BOUND, RTOL_RESIDUAL
 from taut.errors import ProblemError, UnsupportedProblemError
@@ -157,11 +157,9 @@ def lane_lines(W: np.ndarray, w: np.ndarray, first: int, count: int, order: np.n
     ``z_free = 0`` give a solution ``T_p``, and ``L_1'z_B = -l`` with
     ``z_free = 1`` (l the free row of L) spans the kernel (the vector of
     signed m x m minors of W divided by the free cable's minor: Cramer's
-    rule).  n is that vector normalised and signed as
-    :func:`~taut.allocation.kernels.null_direction` signs it (its largest
-    component positive), and ``T_bar = T_p - n (n'T_p)`` is the minimum-norm
-    solution (eq. 32): the line ``T_bar + n m`` in the single tick's
-    parametrisation.  The problems sit side by side (the last axis of every
+    rule).  n is that vector normalised, and ``T_bar = T_p - n (n'T_p)`` is the
+    minimum-norm solution (eq. 32): the line ``T_bar + n m`` in the single
+    tick's parametrisation once :func:`batch_lines` has signed n.  The problems sit side by side (the last axis of every
     array is the lane), so each step is a loop over the lanes with no branch
     that depends on a lane, which numba vectorises; a row swap is a per-lane
     exchange.
@@ -177,7 +175,7 @@ def lane_lines(W: np.ndarray, w: np.ndarray, first: int, count: int, order: np.n
     A, inverse : (m + 2, m, LANES), (m, LANES) arrays
         Scratch: the lanes' L and U with ``w'`` below them, the reciprocals of U's diagonal.
     particular, null : (m + 1, LANES) arrays
-        Overwritten with ``T_bar`` (N) and n, cable ``order[j, b]`` in row j.
+        Overwritten with ``T_bar`` (N) and n (unsigned), cable ``order[j, b]`` in row j.
     lane : (9, LANES) array
         Overwritten: row 0 is 1.0 for a lane whose LU is accepted, else 0.0;
         rows 1-8 scratch.
@@ -278,19 +276,16 @@ def lane_lines(W: np.ndarray, w: np.ndarray, first: int, count: int, order: np.n
             for b in range(count):
                 particular[i, b] -= A[k, i, b] * particular[k, b]
                 null[i, b] -= A[k, i, b] * null[k, b]
-    # n = z / |z| signed so that its largest component is positive (high + low >= 0).
+    # n = z / |z|, signed by batch_lines in the cables' order.
     for b in range(count):
-        scale[b], along[b], total[b] = 0.0, -math.inf, math.inf
+        scale[b] = 0.0
     for i in range(n):
         for b in range(count):
             scale[b] += null[i, b] * null[i, b]
-            along[b] = max(along[b], null[i, b])
-            total[b] = min(total[b], null[i, b])
     for b in range(count):
-        sign = -1.0 if along[b] + total[b] < 0.0 else 1.0
         length = math.sqrt(max(scale[b], 1.0))              # |z| >= 1 (z_free = 1), the max only for a NaN
         volume[b] *= length
-        scale[b] = sign / length
+        scale[b] = 1.0 / length
         along[b] = 0.0
     for i in range(n):
         for b in range(count):
@@ -311,7 +306,11 @@ def lane_lines(W: np.ndarray, w: np.ndarray, first: int, count: int, order: np.n
 @kernel("f3 f2 w2 w2 w1")
 def batch_lines(W: np.ndarray, w: np.ndarray, t_bar: np.ndarray, directions: np.ndarray,
                 accepted: np.ndarray) -> None:
-    """:func:`lane_lines` over a batch of r = 1 problems, :data:`LANES` at a time.
+    """:func:`lane_lines` over a batch of r = 1 problems, :data:`LANES` at a time, n signed as the tick's.
+
+    The sign is :func:`~taut.allocation.kernels.null_sign`'s, the rule of
+    :func:`~taut.allocation.kernels.null_direction`, applied in the cables'
+    order (its tie-break is by cable index); ``T_bar`` does not depend on it.
 
     A kernel of its own, not inlined into :func:`batch_closed_form`, so that
     neither compiles the other's loops (together they took twice as long to
@@ -341,6 +340,10 @@ def batch_lines(W: np.ndarray, w: np.ndarray, t_bar: np.ndarray, directions: np.
             for j in range(n):
                 t_bar[first + b, order[j, b]] = particular[j, b]
                 directions[first + b, order[j, b]] = null[j, b]
+            direction = directions[first + b]
+            if null_sign(direction) < 0.0:
+                for j in range(n):
+                    direction[j] = -direction[j]
 
 
 @kernel("f3 f2 f2 f2 f2 f2 f3 f f w2 w1 w2 wi1 w1 w1 w1 w1 w1")

@@ -40,6 +40,10 @@ RANK_TOL = 1e-10
 NULL_COMPONENT_TOL = 1e-10
 #: Relative slack (of the tension scale) with which a cable that does not depend on m must be in its bounds.
 FIXED_CABLE_RTOL = 1e-9
+#: Components of a null vector whose magnitudes are within this (relative to the largest) of each other tie for
+#: its sign (:func:`null_sign`): well above the rounding by which two factorisations' null vectors differ, about
+#: ``kappa(W) eps`` (5.8e-14 measured on ``W = A (I - v v')``, kappa <= 6e3; 8 eps would miss 10 in 200 of them).
+NULL_SIGN_RTOL = 1e-9
 
 #: Codes of :func:`check_inputs` (0: all good); the Python side turns them into messages.
 BAD_W, BAD_W_RANK, BAD_WRENCH, NAN_T_MIN, NAN_T_MAX, INF_T_MIN, NEG_INF_T_MAX, T_MIN_ABOVE_T_MAX, BAD_WEIGHTS, \
@@ -163,12 +167,52 @@ def particular_solution(qr: np.ndarray, w: np.ndarray, x: np.ndarray) -> None:
     apply_q(qr, x, False)
 
 
+@inner
+def null_sign(x: np.ndarray) -> float:
+    """+1.0 or -1.0: the sign that makes the null vector ``x`` point as in the paper's Fig. 8.
+
+    The sign of its largest-magnitude component, ``high + low`` with ``high =
+    max x_i`` and ``low = min x_i``.  Where ``|high + low| <= NULL_SIGN_RTOL
+    max |x_i|`` the largest positive and negative components tie, and the
+    lowest-index component whose magnitude is within that of the largest
+    decides.  A W with exactly opposite largest components (a symmetric
+    robot, ``W = A (I - v v')`` with ``v ~ [1, -1, 1, -1]``) has ``high + low``
+    of the rounding of its factorisation, about ``kappa(W) eps``, with either
+    sign: the batch's LU and the tick's QR then still choose the same n, so
+    the same ``m_lo``, ``m_hi`` and m.  Scale invariant (z or z / |z| alike).
+
+    Parameters
+    ----------
+    x : (n,) array
+        A null vector (any length).
+
+    Returns
+    -------
+    float
+        The sign to multiply x by (+1.0 for a NaN x).
+    """
+    high, low = -math.inf, math.inf
+    for i in range(x.shape[0]):
+        high = max(high, x[i])
+        low = min(low, x[i])
+    largest = max(high, -low)
+    tie = NULL_SIGN_RTOL * largest
+    if high + low > tie:
+        return 1.0
+    if high + low < -tie:
+        return -1.0
+    for i in range(x.shape[0]):
+        if abs(x[i]) >= largest - tie:
+            return 1.0 if x[i] > 0.0 else -1.0
+    return 1.0
+
+
 @kernel("f2 w1")
 def null_direction(qr: np.ndarray, x: np.ndarray) -> None:
     """The unit null vector ``n = Q e_n`` of W for r = 1 (eq. 31) into ``x``, signed as in the paper's Fig. 8.
 
-    Its largest-magnitude component is positive (a tie between a positive and
-    a negative one counts as positive).
+    Its largest-magnitude component is positive; near-ties between a positive
+    and a negative one are broken by :func:`null_sign`.
 
     Parameters
     ----------
@@ -182,7 +226,7 @@ def null_direction(qr: np.ndarray, x: np.ndarray) -> None:
         x[i] = 0.0
     x[n - 1] = 1.0
     apply_q(qr, x, False)
-    if x.max() + x.min() < 0.0:
+    if null_sign(x) < 0.0:
         for i in range(n):
             x[i] = -x[i]
 
