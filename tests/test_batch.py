@@ -154,7 +154,7 @@ def _rounding_bound(problem: AllocationProblem, tensions: np.ndarray, direction:
 
 @pytest.mark.parametrize("m", [3, 5, 6])
 def test_lanes_agree_with_the_tick_to_the_rounding_bound_also_near_degenerate(m: int) -> None:
-    """The LU lanes (and, below their pivot ratio, the QR) against the per-call closed form, kappa(W) 1 to 1e9.
+    """The LU lanes (and, past their tests, the QR) against the per-call closed form, kappa(W) 1 to 1e9.
 
     Tensions within :func:`_rounding_bound`, the same status except where the
     interval of m is empty or not by less than the bound, the interval within
@@ -202,7 +202,7 @@ def n_of(qp) -> int:
 
 
 def test_a_row_in_other_units_takes_the_qr_path_and_is_the_tick_to_the_bit() -> None:
-    """A wrench row 1e8 smaller (LU pivot ratio ~1e-8, below 1e-6): the problem takes the tick's QR and closed form.
+    """A wrench row 1e8 smaller (min|U_jj| / max|U_ij| ~1e-8, below 1e-6): the problem takes the tick's QR and closed form.
 
     The same kernels on the same arrays, so the same tensions to the last bit;
     its neighbours in the same lanes keep their own answers.

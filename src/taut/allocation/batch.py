@@ -139,9 +139,10 @@ LANES = 32
 #: lower bound on ``kappa(U)``); at or below it the problem takes the pivoted QR.
 LU_RATIO_TOL = 1e-6
 #: The factor by which the lanes' lower bound on the QR's rank estimate must exceed
-#: :data:`~taut.allocation.kernels.RANK_TOL` for the LU path, so that the QR's rank test, with its own
-#: rounding, would accept every problem the lanes accept.
-QR_RATIO_MARGIN = 100.0
+#: :data:`~taut.allocation.kernels.RANK_TOL` for the LU path, so that the QR's rank test would accept every
+#: problem the lanes accept despite the rounding of both (relative, about ``kappa(W) 2^(m-1) n eps``, below
+#: 1e-3 at the test's ``kappa = 1e10``).
+QR_RATIO_MARGIN = 10.0
 
 
 @inner
