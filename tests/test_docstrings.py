@@ -15,7 +15,9 @@ public members are the functions, class and static methods and (cached)
 properties it defines itself; inherited ones are checked on the class that
 defines them, and so is a method that overrides a documented one without a
 docstring of its own (it inherits it, as ``inspect.getdoc`` and Sphinx read
-it: the back-ends' ``solve`` is documented once, on the ``Backend`` protocol).
+it: the back-ends' ``solve`` is documented once, on the ``Backend`` protocol);
+such an override must not raise a taut error that the inherited Raises
+section does not name (else it needs a docstring of its own).
 The compiled kernels (numba dispatchers, see :mod:`taut.jit`) are functions
 too: their Python source carries the docstring.
 
@@ -27,17 +29,21 @@ documented there, its methods are checked like any other).
 
 from __future__ import annotations
 
+import ast
 import enum
 import functools
 import importlib
 import inspect
 import pkgutil
+import textwrap
 
 import pytest
+from numpydoc.docscrape import NumpyDocString
 from numpydoc.validate import validate
 from pydantic import BaseModel
 
 import taut
+import taut.errors
 import taut_bench
 
 CHECKED = ("GL08", "PR01", "PR02")
@@ -128,3 +134,27 @@ def test_settings_models_describe_every_field(name: str) -> None:
     assert model.__doc__, f"{name} has no docstring"
     undescribed = [field for field, info in model.model_fields.items() if not info.description]
     assert not undescribed, f"{name}: fields without a description: {undescribed}"
+
+
+def _raised_taut_errors(function: object) -> set[str]:
+    """Names of the taut errors a function's own source raises (``raise SomeError(...)``)."""
+    errors = {name for name, value in vars(taut.errors).items() if inspect.isclass(value)
+              and issubclass(value, Exception) and value.__module__ == "taut.errors"}
+    tree = ast.parse(textwrap.dedent(inspect.getsource(function)))
+    return {node.exc.func.id for node in ast.walk(tree) if isinstance(node, ast.Raise)
+            and isinstance(node.exc, ast.Call) and isinstance(node.exc.func, ast.Name)} & errors
+
+
+def test_an_override_that_borrows_its_docstring_raises_only_what_that_docstring_names() -> None:
+    undocumented = []
+    for name, cls in OBJECTS:
+        if not inspect.isclass(cls):
+            continue
+        for member, value in vars(cls).items():
+            if member.startswith("_") or not _is_function(value) or not _inherits_docstring(cls, member, value):
+                continue
+            named = {entry.type for entry in NumpyDocString(inspect.getdoc(getattr(cls, member)) or "")["Raises"]}
+            missing = _raised_taut_errors(getattr(value, "py_func", value)) - named
+            if missing:
+                undocumented.append(f"{name}.{member}: {sorted(missing)}")
+    assert not undocumented, undocumented

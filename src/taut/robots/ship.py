@@ -66,8 +66,9 @@ class ShipState:
 class AxisSignal(Protocol):
     """One axis of the ship motion: value and first two derivatives at time ``t``.
 
-    The signals taut builds (:class:`SinusoidSignal`, :class:`SplineSignal`) derive from it and take the
-    documentation of ``evaluate`` from here; any object with such a method is one.
+    The signals taut builds (:class:`SinusoidSignal`, :class:`SplineSignal`) derive from it; the first takes
+    the documentation of ``evaluate`` from here, the second adds the error it raises outside its record. Any
+    object with such a method is one.
     """
 
     def evaluate(self, t: float) -> tuple[float, float, float]:
@@ -226,8 +227,7 @@ def sinusoid_signal(name: str, parts: Sequence[Sequence[float]]) -> SinusoidSign
 
 
 class SplineSignal(AxisSignal):
-    """A recorded axis, interpolated by a C2 cubic spline (natural ends); outside the record it errs
-    (``evaluate`` raises :class:`~taut.errors.ConfigError` naming the axis and the record's span).
+    """A recorded axis, interpolated by a C2 cubic spline (natural ends); outside the record it errs.
 
     Parameters
     ----------
@@ -259,6 +259,23 @@ class SplineSignal(AxisSignal):
         self._spline = CubicSpline(times, values, bc_type="natural")
 
     def evaluate(self, t: float) -> tuple[float, float, float]:
+        """The spline and its first two time derivatives at time ``t``.
+
+        Parameters
+        ----------
+        t : float
+            s, within the record.
+
+        Returns
+        -------
+        value, rate, acceleration : float
+            m, m/s, m/s^2 (rad, rad/s, rad/s^2 for ``psi``).
+
+        Raises
+        ------
+        ConfigError
+            ``t`` outside the record (the message names the axis and the record's span).
+        """
         if not self.t_start <= t <= self.t_end:
             raise ConfigError(f"{self.name}: t = {t} s is outside the record [{self.t_start}, {self.t_end}] s")
         return float(self._spline(t)), float(self._spline(t, 1)), float(self._spline(t, 2))
