@@ -59,7 +59,7 @@ class BatchAllocation:
         Optimal tensions in N where ``status == 0``; for infeasible problems the
         r = 0 solution ``W^-1 w`` or (r = 1) the unclipped optimum of J(m)
         (outside the bounds, finite, flagged); 0 where ``status == FAILED``.
-    status : (K,) int array
+    status : (K,) int64 array
         Index into :data:`STATUS_CODES`: 0 optimal, 1 infeasible, 2 inaccurate
         (residual check failed), 3 failed (W rank deficient).
     wrench_residual : (K,) array
