@@ -202,7 +202,7 @@ def n_of(qp) -> int:
 
 
 def test_a_row_in_other_units_takes_the_qr_path_and_is_the_tick_to_the_bit() -> None:
-    """A wrench row 1e8 smaller (min|U_jj| / max|U_ij| ~1e-8, below 1e-6): the problem takes the tick's QR and closed form.
+    """A wrench row 1e8 smaller (``min|U_jj| / max|U_ij|`` ~1e-8): the problem takes the tick's QR and closed form.
 
     The same kernels on the same arrays, so the same tensions to the last bit;
     its neighbours in the same lanes keep their own answers.

@@ -21,8 +21,9 @@ are the tick's own kernels.  A problem whose LU is not clearly well
 conditioned (:data:`LU_RATIO_TOL`) or might fail the QR's rank test
 (:data:`QR_RATIO_MARGIN`, a lower bound on the QR's estimate from the LU:
 :func:`lane_lines`) and every r = 0 problem take the tick's QR path, with its
-rank test, so rank-deficient problems are FAILED as per call.  The two factorisations agree to the rounding of a backward-stable
-solve (``tests/test_batch.py`` derives the bound).
+rank test, so rank-deficient problems are FAILED as per call.  The two
+factorisations agree to the rounding of a backward-stable solve
+(``tests/test_batch.py`` derives the bound).
 
 Status codes (``BatchAllocation.status``): see :data:`STATUS_CODES`.
 """
