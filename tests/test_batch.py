@@ -12,6 +12,7 @@ from taut.allocation import AllocationProblem, QuadraticTerm, Status, allocate_b
 from taut.allocation.backends.closed_form import ClosedFormBackend
 from taut.allocation.batch import FAILED, INFEASIBLE, OPTIMAL, STATUS_CODES
 from taut.allocation.feasibility import feasible_tensions
+from taut.errors import RankDeficientError
 
 
 def _batch_inputs(seed: int, K: int, m: int, r: int, scaled: bool, n_terms: int):
@@ -153,7 +154,7 @@ def _rounding_bound(problem: AllocationProblem, tensions: np.ndarray, direction:
 
 @pytest.mark.parametrize("m", [3, 5, 6])
 def test_lanes_agree_with_the_tick_to_the_rounding_bound_also_near_degenerate(m: int) -> None:
-    """The LU lanes (and, below their pivot ratio, the QR) against the per-call closed form, kappa(W) 1 to 1e9.
+    """The LU lanes (and, past their tests, the QR) against the per-call closed form, kappa(W) 1 to 1e9.
 
     Tensions within :func:`_rounding_bound`, the same status except where the
     interval of m is empty or not by less than the bound, the interval within
@@ -201,7 +202,7 @@ def n_of(qp) -> int:
 
 
 def test_a_row_in_other_units_takes_the_qr_path_and_is_the_tick_to_the_bit() -> None:
-    """A wrench row 1e8 smaller (LU pivot ratio ~1e-8, below 1e-6): the problem takes the tick's QR and closed form.
+    """A wrench row 1e8 smaller (``min|U_jj| / max|U_ij|`` ~1e-8): the problem takes the tick's QR and closed form.
 
     The same kernels on the same arrays, so the same tensions to the last bit;
     its neighbours in the same lanes keep their own answers.
@@ -241,6 +242,72 @@ def test_singular_lanes_fail_alone() -> None:
         assert batch.statuses()[k] is single.status
         if single.status is Status.OPTIMAL:
             assert np.abs(batch.tensions[k] - single.tensions).max() <= 1e-9 * np.abs(single.tensions).max()
+
+
+def test_a_null_vector_with_opposite_components_of_equal_size_is_signed_as_the_tick_signs_it() -> None:
+    """``W = A (I - v v')``, ``v ~ [1, -1, 1, -1]``: ``max n + min n`` is rounding, of either sign per factorisation.
+
+    The batch's LU and the tick's QR must still choose the same n (the
+    shared :func:`~taut.allocation.kernels.null_sign`): the same interval of
+    m and the same m, to the rounding bound, and the same tensions and
+    status; the tick's n is ``+-v`` with its first component positive (the
+    tie-break by the lowest index).
+    """
+    rng = np.random.default_rng(1)
+    K = 200
+    v = np.array([1.0, -1.0, 1.0, -1.0]) / 2.0
+    W = np.einsum("kij,jl->kil", rng.normal(size=(K, 3, 4)), np.eye(4) - np.outer(v, v))
+    w = np.einsum("kij,kj->ki", W, rng.uniform(20.0, 300.0, size=(K, 4)))
+    batch = allocate_batch(W, w, 10.0, 400.0)
+    for k in range(K):
+        problem = AllocationProblem(W=W[k], w=w[k], t_min=10.0, t_max=400.0)
+        single = ClosedFormBackend().solve(problem.qp())
+        direction = null_space_interval(W[k], w[k], 10.0, 400.0).direction
+        assert np.abs(direction - v).max() <= 1e-9
+        assert batch.statuses()[k] is single.status is Status.OPTIMAL
+        bound = _rounding_bound(problem, single.tensions, direction)
+        lo, hi = single.info["m_interval"]
+        assert abs(batch.m_lo[k] - lo) <= bound and abs(batch.m_hi[k] - hi) <= bound, k
+        assert abs(batch.m[k] - single.info["m"]) <= bound, k
+        assert np.abs(batch.tensions[k] - single.tensions).max() <= bound
+
+
+@pytest.mark.parametrize("s", [1e5, 1e6, 1e12])
+def test_rows_of_very_different_scale_are_failed_as_per_call(s: float) -> None:
+    """``W = [[1, 0, .5], [s, 1, .5 s]]``: LU pivots 1 and 1, but the QR's rank estimate ``~ 1 / (1.25 s^2)``.
+
+    Past the QR's rank test for s >= 1e5 (``kappa(W) ~ s^2``), so a call
+    refuses the problem; the batch must report FAILED with zero tensions (not
+    OPTIMAL with tensions off by up to 5e-5 N at s = 1e12), whichever lane it
+    sits in, and its neighbours keep the per-call answers.
+    """
+    W, w, *_ = _batch_inputs(9, 40, 2, 1, False, 0)
+    for k in (0, 17, 31, 39):
+        W[k] = [[1.0, 0.0, 0.5], [s, 1.0, 0.5 * s]]
+        w[k] = [1.0, s + 0.3]
+        with pytest.raises(RankDeficientError):
+            AllocationProblem(W=W[k], w=w[k], t_min=0.0, t_max=1e3)
+    batch = allocate_batch(W, w, 0.0, 1e3)
+    for k in (0, 17, 31, 39):
+        assert batch.status[k] == FAILED and np.all(batch.tensions[k] == 0.0), (k, batch.statuses()[k])
+    for k in (1, 16, 18, 30, 32, 38):
+        single = ClosedFormBackend().solve(AllocationProblem(W=W[k], w=w[k], t_min=0.0, t_max=1e3).qp())
+        assert batch.statuses()[k] is single.status
+        if single.status is Status.OPTIMAL:
+            assert np.abs(batch.tensions[k] - single.tensions).max() <= 1e-9 * np.abs(single.tensions).max()
+
+
+def test_rows_of_different_scale_below_the_rank_test_keep_the_lu_answer() -> None:
+    """The same W at s = 1e3 (QR estimate 9e-7, well conditioned enough): OPTIMAL, the per-call tensions."""
+    s = 1e3
+    W = np.array([[[1.0, 0.0, 0.5], [s, 1.0, 0.5 * s]]])
+    w = np.array([[1.0, s + 0.3]])
+    batch = allocate_batch(W, w, 0.0, 1e3)
+    single = ClosedFormBackend().solve(AllocationProblem(W=W[0], w=w[0], t_min=0.0, t_max=1e3).qp())
+    assert single.status is Status.OPTIMAL and batch.statuses()[0] is Status.OPTIMAL
+    problem = AllocationProblem(W=W[0], w=w[0], t_min=0.0, t_max=1e3)
+    direction = null_space_interval(W[0], w[0], 0.0, 1e3).direction
+    assert np.abs(batch.tensions[0] - single.tensions).max() <= _rounding_bound(problem, single.tensions, direction)
 
 
 @pytest.mark.parametrize("scale", [1e-200, 1e-160, 1e160, 1e200])

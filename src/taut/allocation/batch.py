@@ -18,10 +18,12 @@ vectorises, and less arithmetic than a QR and its two applications of Q; the
 line ``T_bar + n m``, its interval, the 1-D optimum
 (:func:`~taut.allocation.backends.closed_form.line_optimum`) and the check
 are the tick's own kernels.  A problem whose LU is not clearly well
-conditioned (:data:`LU_RATIO_TOL`) and every r = 0 problem take the tick's
-QR path, with its rank test, so rank-deficient problems are FAILED as per
-call.  The two factorisations agree to the rounding of a backward-stable
-solve (``tests/test_batch.py`` derives the bound).
+conditioned (:data:`LU_RATIO_TOL`) or might fail the QR's rank test
+(:data:`QR_RATIO_MARGIN`, a lower bound on the QR's estimate from the LU:
+:func:`lane_lines`) and every r = 0 problem take the tick's QR path, with its
+rank test, so rank-deficient problems are FAILED as per call.  The two
+factorisations agree to the rounding of a backward-stable solve
+(``tests/test_batch.py`` derives the bound).
 
 Status codes (``BatchAllocation.status``): see :data:`STATUS_CODES`.
 """
@@ -36,7 +38,7 @@ from numpy.typing import ArrayLike
 
 from taut.allocation import kernels
 from taut.allocation.backends.closed_form import closed_form_into, line_optimum
-from taut.allocation.kernels import RANK_TOL, check_tensions, factorize, scales
+from taut.allocation.kernels import RANK_TOL, check_tensions, factorize, null_sign, scales
 from taut.allocation.result import Status
 from taut.allocation.verify import RTOL_BOUND, RTOL_RESIDUAL
 from taut.errors import ProblemError, UnsupportedProblemError
@@ -58,7 +60,7 @@ class BatchAllocation:
         Optimal tensions in N where ``status == 0``; for infeasible problems the
         r = 0 solution ``W^-1 w`` or (r = 1) the unclipped optimum of J(m)
         (outside the bounds, finite, flagged); 0 where ``status == FAILED``.
-    status : (K,) int array
+    status : (K,) int64 array
         Index into :data:`STATUS_CODES`: 0 optimal, 1 infeasible, 2 inaccurate
         (residual check failed), 3 failed (W rank deficient).
     wrench_residual : (K,) array
@@ -134,10 +136,14 @@ def _terms(term_a: ArrayLike | None, term_b: ArrayLike | None, rho: ArrayLike, n
 
 #: Problems factorised together, one per lane (the inner loops run over the lanes, which numba vectorises).
 LANES = 32
-#: The ratio of the LU's pivots ``min |U_jj| / max |U_jj|`` a problem must exceed to take the LU path; at or
-#: below it the problem takes the pivoted QR (four decades above the QR's rank test,
-#: :data:`~taut.allocation.kernels.RANK_TOL`).
+#: The ratio ``min |U_jj| / max |U_ij|`` of the LU a problem must exceed to take the LU path (its inverse is a
+#: lower bound on ``kappa(U)``); at or below it the problem takes the pivoted QR.
 LU_RATIO_TOL = 1e-6
+#: The factor by which the lanes' lower bound on the QR's rank estimate must exceed
+#: :data:`~taut.allocation.kernels.RANK_TOL` for the LU path, so that the QR's rank test would accept every
+#: problem the lanes accept despite the rounding of both (relative, about ``kappa(W) 2^(m-1) n eps``, below
+#: 1e-3 at the test's ``kappa = 1e10``).
+QR_RATIO_MARGIN = 10.0
 
 
 @inner
@@ -153,11 +159,9 @@ def lane_lines(W: np.ndarray, w: np.ndarray, first: int, count: int, order: np.n
     ``z_free = 0`` give a solution ``T_p``, and ``L_1'z_B = -l`` with
     ``z_free = 1`` (l the free row of L) spans the kernel (the vector of
     signed m x m minors of W divided by the free cable's minor: Cramer's
-    rule).  n is that vector normalised and signed as
-    :func:`~taut.allocation.kernels.null_direction` signs it (its largest
-    component positive), and ``T_bar = T_p - n (n'T_p)`` is the minimum-norm
-    solution (eq. 32): the line ``T_bar + n m`` in the single tick's
-    parametrisation.  The problems sit side by side (the last axis of every
+    rule).  n is that vector normalised, and ``T_bar = T_p - n (n'T_p)`` is the
+    minimum-norm solution (eq. 32): the line ``T_bar + n m`` in the single
+    tick's parametrisation once :func:`batch_lines` has signed n.  The problems sit side by side (the last axis of every
     array is the lane), so each step is a loop over the lanes with no branch
     that depends on a lane, which numba vectorises; a row swap is a per-lane
     exchange.
@@ -173,26 +177,66 @@ def lane_lines(W: np.ndarray, w: np.ndarray, first: int, count: int, order: np.n
     A, inverse : (m + 2, m, LANES), (m, LANES) arrays
         Scratch: the lanes' L and U with ``w'`` below them, the reciprocals of U's diagonal.
     particular, null : (m + 1, LANES) arrays
-        Overwritten with ``T_bar`` (N) and n, cable ``order[j, b]`` in row j.
-    lane : (7, LANES) array
-        Overwritten: row 0 is 1.0 for a lane whose LU is accepted (pivot
-        ratio ``min |U_jj| / max |U_jj|`` above :data:`LU_RATIO_TOL`, every
-        result finite), else 0.0; rows 1-6 scratch.
+        Overwritten with ``T_bar`` (N) and n (unsigned), cable ``order[j, b]`` in row j.
+    lane : (9, LANES) array
+        Overwritten: row 0 is 1.0 for a lane whose LU is accepted, else 0.0;
+        rows 1-8 scratch.
+
+    Notes
+    -----
+    A lane is accepted when its result is finite and two tests pass.
+
+    * ``min_j |U_jj| > LU_RATIO_TOL max_ij |U_ij|``: since
+      ``||U||_2 >= max |U_ij|`` and ``||U^-1||_2 >= max_j |(U^-1)_jj| =
+      1 / min_j |U_jj|``, ``max |U_ij| / min |U_jj|`` is a lower bound on
+      ``kappa_2(U)``, so a lane whose U is known to be worse conditioned than
+      ``1 / LU_RATIO_TOL`` takes the QR.  Unlike the ratio of the pivots
+      alone it sees rows of W of very different scale (``W = [[1, 0, .5],
+      [s, 1, .5 s]]`` has ``U = [[1, s], [0, 1]]``: pivots 1 and 1, but
+      ``kappa(W) ~ s^2``).
+    * The QR's rank test would pass.  The pivoted QR ``W'P = QR`` has
+      ``|R_11| >= ... >= |R_mm|``, ``|R_11|`` the largest row norm of W and
+      ``prod_j |R_jj| = sqrt(det(W W')) = prod_j |U_jj| |z|`` (``W W' = U'L'LU``
+      and ``det(L'L) = 1 + |L_1^-T l|^2 = |z|^2``, Cauchy-Binet), so
+      ``|R_mm| / |R_11| >= prod_j (|U_jj| / |R_11|) |z|``.  A lane is accepted
+      only where that lower bound exceeds ``QR_RATIO_MARGIN * RANK_TOL``:
+      the first test bounds ``kappa(U)`` from below only (at ``s = 1e5`` above
+      it passes while the QR's estimate is 9e-11), this one makes every lane
+      the LU accepts one the tick's rank test accepts, so the batch is FAILED
+      exactly where a call is.
     """
     m = W.shape[1]
     n = m + 1
     largest, smallest, best, scale, along, total = lane[1], lane[2], lane[3], lane[4], lane[5], lane[6]
+    head, volume = lane[7], lane[8]
+    for b in range(count):
+        scale[b] = 0.0
     for j in range(n):
         for i in range(m):
             for b in range(count):
                 A[j, i, b] = W[first + b, i, j]
+                scale[b] = max(scale[b], abs(A[j, i, b]))
         for b in range(count):
             order[j, b] = j
     for i in range(m):
         for b in range(count):
             A[n, i, b] = w[first + b, i]
+    # |R_11|, the largest row norm of W, with the entries divided by the largest first (no overflow at any scale).
     for b in range(count):
-        largest[b], smallest[b] = 0.0, math.inf
+        along[b] = 1.0 / scale[b] if scale[b] > 0.0 else 0.0
+        head[b] = 0.0
+    for i in range(m):
+        for b in range(count):
+            total[b] = 0.0
+        for j in range(n):
+            for b in range(count):
+                total[b] += (A[j, i, b] * along[b]) ** 2
+        for b in range(count):
+            head[b] = max(head[b], total[b])
+    for b in range(count):
+        size = scale[b] * math.sqrt(head[b])
+        head[b] = 1.0 / size if size > 0.0 else 0.0      # 1 / |R_11|; 0 makes the bound 0 for a zero W
+        largest[b], smallest[b], volume[b] = 0.0, math.inf, 1.0
     for j in range(m):
         # Partial pivoting per lane: the cable with the largest remaining entry, swapped into row j.
         for b in range(count):
@@ -207,10 +251,13 @@ def lane_lines(W: np.ndarray, w: np.ndarray, first: int, count: int, order: np.n
             for i in range(m):
                 A[j, i, b], A[pivot, i, b] = A[pivot, i, b], A[j, i, b]
             order[j, b], order[pivot, b] = order[pivot, b], order[j, b]
+        for i in range(j, m):                # row j of U is final now
+            for b in range(count):
+                largest[b] = max(largest[b], abs(A[j, i, b]))
         for b in range(count):
             size = abs(A[j, j, b])
-            largest[b] = max(largest[b], size)
             smallest[b] = min(smallest[b], size)
+            volume[b] *= size * head[b]
             # A zero pivot rejects the lane (its ratio is 0); 1 keeps the arithmetic finite meanwhile.
             inverse[j, b] = 1.0 / (A[j, j, b] if size > 0.0 else 1.0)
         # Row n, w' (never a pivot), is eliminated with the others: its multipliers solve U'u = w.
@@ -231,17 +278,16 @@ def lane_lines(W: np.ndarray, w: np.ndarray, first: int, count: int, order: np.n
             for b in range(count):
                 particular[i, b] -= A[k, i, b] * particular[k, b]
                 null[i, b] -= A[k, i, b] * null[k, b]
-    # n = z / |z| signed so that its largest component is positive (high + low >= 0).
+    # n = z / |z|, signed by batch_lines in the cables' order.
     for b in range(count):
-        scale[b], along[b], total[b] = 0.0, -math.inf, math.inf
+        scale[b] = 0.0
     for i in range(n):
         for b in range(count):
             scale[b] += null[i, b] * null[i, b]
-            along[b] = max(along[b], null[i, b])
-            total[b] = min(total[b], null[i, b])
     for b in range(count):
-        sign = -1.0 if along[b] + total[b] < 0.0 else 1.0
-        scale[b] = sign / math.sqrt(max(scale[b], 1.0))    # |z| >= 1 (z_free = 1), the max only for a NaN
+        length = math.sqrt(max(scale[b], 1.0))              # |z| >= 1 (z_free = 1), the max only for a NaN
+        volume[b] *= length
+        scale[b] = 1.0 / length
         along[b] = 0.0
     for i in range(n):
         for b in range(count):
@@ -254,14 +300,19 @@ def lane_lines(W: np.ndarray, w: np.ndarray, first: int, count: int, order: np.n
             particular[i, b] -= along[b] * null[i, b]
             total[b] += particular[i, b]
     for b in range(count):
-        good = smallest[b] > LU_RATIO_TOL * largest[b] and math.isfinite(total[b])
+        good = (smallest[b] > LU_RATIO_TOL * largest[b] and volume[b] > QR_RATIO_MARGIN * RANK_TOL
+                and math.isfinite(total[b]))
         lane[0, b] = 1.0 if good else 0.0
 
 
 @kernel("f3 f2 w2 w2 w1")
 def batch_lines(W: np.ndarray, w: np.ndarray, t_bar: np.ndarray, directions: np.ndarray,
                 accepted: np.ndarray) -> None:
-    """:func:`lane_lines` over a batch of r = 1 problems, :data:`LANES` at a time.
+    """:func:`lane_lines` over a batch of r = 1 problems, :data:`LANES` at a time, n signed as the tick's.
+
+    The sign is :func:`~taut.allocation.kernels.null_sign`'s, the rule of
+    :func:`~taut.allocation.kernels.null_direction`, applied in the cables'
+    order (its tie-break is by cable index); ``T_bar`` does not depend on it.
 
     A kernel of its own, not inlined into :func:`batch_closed_form`, so that
     neither compiles the other's loops (together they took twice as long to
@@ -282,7 +333,7 @@ def batch_lines(W: np.ndarray, w: np.ndarray, t_bar: np.ndarray, directions: np.
     inverse = np.empty((m, LANES))
     particular = np.empty((n, LANES))
     null = np.empty((n, LANES))
-    lane = np.empty((7, LANES))
+    lane = np.empty((9, LANES))
     for first in range(0, K, LANES):
         count = min(LANES, K - first)
         lane_lines(W, w, first, count, order, A, inverse, particular, null, lane)
@@ -291,6 +342,10 @@ def batch_lines(W: np.ndarray, w: np.ndarray, t_bar: np.ndarray, directions: np.
             for j in range(n):
                 t_bar[first + b, order[j, b]] = particular[j, b]
                 directions[first + b, order[j, b]] = null[j, b]
+            direction = directions[first + b]
+            if null_sign(direction) < 0.0:
+                for j in range(n):
+                    direction[j] = -direction[j]
 
 
 @kernel("f3 f2 f2 f2 f2 f2 f3 f f w2 w1 w2 wi1 w1 w1 w1 w1 w1")
@@ -304,8 +359,8 @@ def batch_closed_form(W: np.ndarray, w: np.ndarray, t_lo: np.ndarray, t_hi: np.n
     For r = 1 the problems come factorised by :func:`batch_lines`; a problem
     whose LU is accepted takes its ``T_bar`` and n from it, then
     :func:`~taut.allocation.backends.closed_form.line_optimum`, the single
-    tick's 1-D optimum.  Any other problem (r = 0, a pivot ratio at
-    or below :data:`LU_RATIO_TOL`, a non-finite result) takes the single
+    tick's 1-D optimum.  Any other problem (r = 0, an LU that
+    :func:`lane_lines` rejects, a non-finite result) takes the single
     tick's path: the pivoted QR with its rank test and
     :func:`~taut.allocation.backends.closed_form.closed_form_into`.  Every
     answer is checked by :func:`~taut.allocation.kernels.check_tensions`.
