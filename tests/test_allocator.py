@@ -11,9 +11,11 @@ from scipy.optimize import minimize
 from conftest import ProblemSpec, proves_infeasibility, random_infeasible_problem, random_problem
 from taut import AllocationProblem, Allocator, QuadraticTerm, Status, allocate
 from taut.allocation import BackendSolution, QPData
+from taut.allocation.backends import closed_form
 from taut.allocation.backends.closed_form import ClosedFormBackend
 from taut.allocation.fallback import least_squares_tensions
 from taut.errors import BackendUnavailable, ConfigError, UnsupportedProblemError
+from taut.jit import load
 
 
 class LyingBackend:
@@ -23,9 +25,13 @@ class LyingBackend:
 
     def __init__(self, error: float) -> None:
         self.error = error
+        # Its kernels loaded here, not at its first solve: on a fresh clone that load is a compile, which
+        # inside solve counts against the allocator's time limit (the answer came back "time limit").
+        load(closed_form)
+        self.exact = ClosedFormBackend()
 
     def solve(self, qp: QPData) -> BackendSolution:
-        exact = ClosedFormBackend().solve(qp).tensions
+        exact = self.exact.solve(qp).tensions
         return BackendSolution(exact + self.error, Status.OPTIMAL, "solved (trust me)")
 
     def reset(self) -> None:
