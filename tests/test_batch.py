@@ -248,7 +248,7 @@ def test_a_null_vector_with_opposite_components_of_equal_size_is_signed_as_the_t
     """``W = A (I - v v')``, ``v ~ [1, -1, 1, -1]``: ``max n + min n`` is rounding, of either sign per factorisation.
 
     The batch's LU and the tick's QR must still choose the same n (the
-    shared :func:`~taut.allocation.kernels.null_sign`): the same interval of
+    shared :func:`~taut.allocation.qr.null_sign`): the same interval of
     m and the same m, to the rounding bound, and the same tensions and
     status; the tick's n is ``+-v`` with its first component positive (the
     tie-break by the lowest index).

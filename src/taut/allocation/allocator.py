@@ -45,6 +45,7 @@ from taut.allocation.backends.scaling import largest_coefficient
 from taut.allocation.kernels import OPTIMAL
 from taut.allocation.problem import AllocationProblem, input_error, quadratic_terms
 from taut.allocation.qp_data import OBJECTIVE_CODES, TWO_NORM
+from taut.allocation.qr import factorize, null_direction, particular_solution
 from taut.allocation.registry import Capabilities, capabilities, make_backend, spec_of
 from taut.allocation.result import AllocationResult, BackendSolution, Status
 from taut.allocation.tick import (
@@ -177,7 +178,7 @@ class Allocator:
         # tolerances, the null space of r = 1, the solvers' cost scale) and the back-end's own, loaded now, not
         # on a tick; those they call come with them.
         load(tick.layout, tick.prepare_tick, tick.finish_tick, kernels.prepare, kernels.quadratic, kernels.scales,
-             kernels.factorize, kernels.particular_solution, kernels.null_direction, kernels.interval_limits,
+             factorize, particular_solution, null_direction, kernels.interval_limits,
              kernels.all_finite, largest_coefficient, sys.modules[type(self._backend).__module__])
         # The largest redundancy the compiled tick solves, and the content of its own workspace area.
         self._tick_redundancy = getattr(self._backend, "tick_redundancy", -1)

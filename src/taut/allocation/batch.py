@@ -38,7 +38,8 @@ from numpy.typing import ArrayLike
 
 from taut.allocation import kernels
 from taut.allocation.backends.closed_form import closed_form_into, line_optimum
-from taut.allocation.kernels import RANK_TOL, check_tensions, factorize, null_sign, scales
+from taut.allocation.kernels import check_tensions, scales
+from taut.allocation.qr import RANK_TOL, factorize, null_sign
 from taut.allocation.result import Status
 from taut.allocation.verify import RTOL_BOUND, RTOL_RESIDUAL
 from taut.errors import ProblemError, UnsupportedProblemError
@@ -140,7 +141,7 @@ LANES = 32
 #: lower bound on ``kappa(U)``); at or below it the problem takes the pivoted QR.
 LU_RATIO_TOL = 1e-6
 #: The factor by which the lanes' lower bound on the QR's rank estimate must exceed
-#: :data:`~taut.allocation.kernels.RANK_TOL` for the LU path, so that the QR's rank test would accept every
+#: :data:`~taut.allocation.qr.RANK_TOL` for the LU path, so that the QR's rank test would accept every
 #: problem the lanes accept despite the rounding of both (relative, about ``kappa(W) 2^(m-1) n eps``, below
 #: 1e-3 at the test's ``kappa = 1e10``).
 QR_RATIO_MARGIN = 10.0
@@ -310,8 +311,8 @@ def batch_lines(W: np.ndarray, w: np.ndarray, t_bar: np.ndarray, directions: np.
                 accepted: np.ndarray) -> None:
     """:func:`lane_lines` over a batch of r = 1 problems, :data:`LANES` at a time, n signed as the tick's.
 
-    The sign is :func:`~taut.allocation.kernels.null_sign`'s, the rule of
-    :func:`~taut.allocation.kernels.null_direction`, applied in the cables'
+    The sign is :func:`~taut.allocation.qr.null_sign`'s, the rule of
+    :func:`~taut.allocation.qr.null_direction`, applied in the cables'
     order (its tie-break is by cable index); ``T_bar`` does not depend on it.
 
     A kernel of its own, not inlined into :func:`batch_closed_form`, so that

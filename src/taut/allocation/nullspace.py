@@ -20,6 +20,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from taut.allocation import kernels
+from taut.allocation.qr import factorize, null_direction, particular_solution
 from taut.errors import ProblemError
 from taut.typing import FloatArray
 
@@ -97,9 +98,9 @@ def null_space_interval(W: ArrayLike, w: ArrayLike, t_lo: ArrayLike, t_hi: Array
     t_lo = np.ascontiguousarray(np.broadcast_to(np.asarray(t_lo, dtype=float), (n,)))
     t_hi = np.ascontiguousarray(np.broadcast_to(np.asarray(t_hi, dtype=float), (n,)))
     qr = np.empty((n + 2, n - 1))
-    kernels.factorize(W, qr)
+    factorize(W, qr)
     t_particular, direction = np.empty(n), np.empty(n)
-    kernels.particular_solution(qr, w, t_particular)
-    kernels.null_direction(qr, direction)
+    particular_solution(qr, w, t_particular)
+    null_direction(qr, direction)
     m_lo, m_hi, _, _ = kernels.interval_limits(t_particular, direction, t_lo, t_hi)
     return NullSpaceInterval(t_particular, direction, float(m_lo), float(m_hi))

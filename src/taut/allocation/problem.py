@@ -21,7 +21,7 @@ A problem is built on every control tick, so its construction is lean: the
 types and shapes are checked in Python (a handful of attribute look-ups), the
 values (finite, bounds in order, weights positive) and the rank of W in one
 compiled kernel (:func:`taut.allocation.kernels.check_inputs` and
-:func:`~taut.allocation.kernels.factorize`), whose QR of ``W'`` the closed
+:func:`~taut.allocation.qr.factorize`), whose QR of ``W'`` the closed
 forms and the null-space figures reuse.  ``H`` and ``f`` are formed only when a
 QP back-end asks for them.
 
@@ -55,10 +55,6 @@ from taut.allocation.qp_data import (
 from taut.allocation.verify import ProblemScale
 from taut.errors import ProblemError, ProblemTypeError, RankDeficientError
 from taut.typing import FloatArray
-
-#: Relative singular-value threshold below which W is treated as rank deficient (estimated by the
-#: column-pivoted QR of W', :func:`taut.allocation.kernels.factorize`).
-RANK_TOL = kernels.RANK_TOL
 
 _TINY = float(np.finfo(float).tiny)
 

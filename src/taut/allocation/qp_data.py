@@ -13,6 +13,7 @@ from __future__ import annotations
 import numpy as np
 
 from taut.allocation import kernels
+from taut.allocation.qr import factorize
 from taut.typing import FloatArray
 
 #: The objectives a problem can carry (docs/allocation.md defines each), with their kernel codes.
@@ -93,7 +94,7 @@ class QPData:
     weights, t_ref : (n,) arrays, optional
         ``c`` and ``T_ref`` (default: unit weights, zero reference).
     qr : (n + 2, m) array, optional
-        The column-pivoted QR of ``W'`` (:func:`taut.allocation.kernels.factorize`;
+        The column-pivoted QR of ``W'`` (:func:`taut.allocation.qr.factorize`;
         computed on first use when not given).
     objective : str
         One of :data:`OBJECTIVES` (default ``"2-norm"``).
@@ -186,10 +187,10 @@ class QPData:
 
     @property
     def qr(self) -> FloatArray:
-        """The column-pivoted QR of ``W'`` (:func:`taut.allocation.kernels.factorize`)."""
+        """The column-pivoted QR of ``W'`` (:func:`taut.allocation.qr.factorize`)."""
         if self._qr is None:
             self._qr = np.empty((self.W.shape[1] + 2, self.W.shape[0]))
-            kernels.factorize(self.W, self._qr)
+            factorize(self.W, self._qr)
         return self._qr
 
     def quadratic_value(self, tensions: FloatArray) -> float:

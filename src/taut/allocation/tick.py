@@ -51,14 +51,13 @@ from taut.allocation.kernels import (
     check_tensions,
     interval_limits,
     norm_objective,
-    null_direction,
     objective,
-    particular_solution,
     prepare,
     quadratic,
     scales,
 )
 from taut.allocation.qp_data import QPData, is_constant_vector
+from taut.allocation.qr import null_direction, particular_solution
 from taut.jit import inner, kernel
 from taut.typing import FloatArray
 

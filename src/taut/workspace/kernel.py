@@ -31,7 +31,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from taut.allocation.kernels import RANK_TOL, factorize, null_basis, particular_solution
+from taut.allocation.qr import RANK_TOL, factorize, null_basis, particular_solution
 from taut.jit import inner, kernel
 
 #: Per-pose outcome codes.

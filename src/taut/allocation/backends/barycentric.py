@@ -31,16 +31,9 @@ import math
 import numpy as np
 
 from taut.allocation.backends.base import FixedWorkMethod, method_without_variants
-from taut.allocation.kernels import (
-    FAILED,
-    INFEASIBLE,
-    NULL_COMPONENT_TOL,
-    OPTIMAL,
-    null_basis,
-    particular_solution,
-    scales,
-)
+from taut.allocation.kernels import FAILED, INFEASIBLE, NULL_COMPONENT_TOL, OPTIMAL, scales
 from taut.allocation.qp_data import QPData
+from taut.allocation.qr import null_basis, particular_solution
 from taut.allocation.result import BackendSolution, Status
 from taut.errors import BackendOptionError
 from taut.jit import kernel

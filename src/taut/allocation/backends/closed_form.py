@@ -48,20 +48,9 @@ from typing import Any
 import numpy as np
 
 from taut.allocation.backends.base import CompiledTick, FixedWorkMethod, check_options
-from taut.allocation.kernels import (
-    FAILED,
-    INFEASIBLE,
-    OPTIMAL,
-    RANK_TOL,
-    factorize,
-    gradient_at,
-    interval_limits,
-    null_direction,
-    particular_solution,
-    scales,
-    transpose_solve,
-)
+from taut.allocation.kernels import FAILED, INFEASIBLE, OPTIMAL, gradient_at, interval_limits, scales
 from taut.allocation.qp_data import QPData
+from taut.allocation.qr import RANK_TOL, factorize, null_direction, particular_solution, transpose_solve
 from taut.allocation.result import BackendSolution, Status
 from taut.allocation.tick import (
     EXTRA,

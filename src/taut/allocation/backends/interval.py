@@ -35,6 +35,7 @@ import numpy as np
 from taut.allocation import kernels
 from taut.allocation.backends.base import Backend, method_without_variants
 from taut.allocation.qp_data import QPData
+from taut.allocation.qr import null_direction, particular_solution
 from taut.allocation.result import BackendSolution, Status
 from taut.errors import BackendOptionError
 
@@ -73,8 +74,8 @@ class IntervalBackend(Backend):
         if redundancy != 1:
             return BackendSolution(None, Status.FAILED, f"interval needs r = 1, got r = {redundancy}")
         t_particular, direction = np.empty(qp.n), np.empty(qp.n)
-        kernels.particular_solution(qp.qr, qp.w, t_particular)
-        kernels.null_direction(qp.qr, direction)
+        particular_solution(qp.qr, qp.w, t_particular)
+        null_direction(qp.qr, direction)
         m_lo, m_hi, _, _ = kernels.interval_limits(t_particular, direction, qp.t_lo, qp.t_hi)
         info: dict[str, Any] = {"m_interval": (m_lo, m_hi), "rule": self.rule}
         if m_lo > m_hi:

@@ -27,8 +27,9 @@ import numpy as np
 
 from taut.allocation.backends.base import FixedWorkMethod, method_without_variants
 from taut.allocation.backends.closed_form import improved_closed_form, pott_closed_form
-from taut.allocation.kernels import OPTIMAL, particular_solution
+from taut.allocation.kernels import OPTIMAL
 from taut.allocation.qp_data import QPData
+from taut.allocation.qr import particular_solution
 from taut.allocation.result import BackendSolution, Status
 from taut.allocation.verify import RTOL_BOUND
 from taut.errors import BackendOptionError
