@@ -8,12 +8,14 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.optimize import minimize
 
-from conftest import ProblemSpec, random_infeasible_problem, random_problem
+from conftest import ProblemSpec, proves_infeasibility, random_infeasible_problem, random_problem
 from taut import AllocationProblem, Allocator, QuadraticTerm, Status, allocate
 from taut.allocation import BackendSolution, QPData
+from taut.allocation.backends import closed_form
 from taut.allocation.backends.closed_form import ClosedFormBackend
 from taut.allocation.fallback import least_squares_tensions
 from taut.errors import BackendUnavailable, ConfigError, UnsupportedProblemError
+from taut.jit import load
 
 
 class LyingBackend:
@@ -23,9 +25,13 @@ class LyingBackend:
 
     def __init__(self, error: float) -> None:
         self.error = error
+        # Its kernels loaded here, not at its first solve: on a fresh clone that load is a compile, which
+        # inside solve counts against the allocator's time limit (the answer came back "time limit").
+        load(closed_form)
+        self.exact = ClosedFormBackend()
 
     def solve(self, qp: QPData) -> BackendSolution:
-        exact = ClosedFormBackend().solve(qp).tensions
+        exact = self.exact.solve(qp).tensions
         return BackendSolution(exact + self.error, Status.OPTIMAL, "solved (trust me)")
 
     def reset(self) -> None:
@@ -106,7 +112,7 @@ def test_failing_backend_on_a_feasible_problem_is_failed_with_finite_feasible_te
 def test_infeasible_problem_is_infeasible_whatever_the_backend_says(backend) -> None:
     result = allocate(INFEASIBLE, backend=backend, fallback="none")
     assert result.status is Status.INFEASIBLE
-    assert "confirmed by LP" in result.message
+    assert proves_infeasibility(result.message)
     assert np.all(np.isfinite(result.tensions))
     assert result.bound_violation == 0.0  # the best effort stays within the bounds
 
