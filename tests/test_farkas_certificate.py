@@ -188,3 +188,24 @@ def test_a_vector_that_proves_nothing_is_no_proof() -> None:
     # ... and none when every y is beaten by the unbounded cable (2 T_0 can reach any w_0 >= 0)
     assert not farkas_certificate(np.array([[2.0, 1.0]]), np.array([100.0]), np.zeros(2),
                                   np.array([np.inf, 10.0]), np.array([1.0]), 0.0).proved
+
+
+@pytest.mark.parametrize("size", [5e-324, 1e-310, 1e-200, 1.0, 1e200])
+def test_a_tiny_or_huge_vector_proves_what_its_direction_proves(size: float) -> None:
+    """The proof is homogeneous in ``y``: ``y`` of any size gives the same verdict.  With ``y`` subnormal the
+    products ``W^T y`` underflowed to zero, and c_0 > 0 against an infinite t_max read as no lean at all: a
+    feasible problem (``T = (1 / (1 + 2^-19), 0)`` meets ``w`` exactly) was "proved" infeasible by 512."""
+    W = np.array([[0.5 + 2.0**-20, 0.0], [-0.5, 0.0]])
+    w = np.array([0.5 + 2.0**-20, -0.5]) / (1.0 + 2.0**-19)
+    feasible = np.array([1.0 / (1.0 + 2.0**-19), 0.0])
+    assert np.abs(W @ feasible - w).max() <= 1e-16
+    t_lo, t_hi = np.zeros(2), np.array([np.inf, 1.0])
+    proof = farkas_certificate(W, w, t_lo, t_hi, np.array([3.0, 3.0]) * size, 0.0)
+    assert not proof.proved
+    # an infeasible problem's proof is the same at every size of its vector
+    wanted = np.array([10.0, 10.0])
+    bounded = np.array([1.0, 1.0])
+    reference = farkas_certificate(W, wanted, t_lo, bounded, np.array([1.0, 1.0]), 0.0)
+    scaled = farkas_certificate(W, wanted, t_lo, bounded, np.array([1.0, 1.0]) * size, 0.0)
+    assert reference.proved and scaled.proved
+    assert scaled.margin == pytest.approx(reference.margin, rel=1e-12)

@@ -422,7 +422,7 @@ class Allocator:
         ----------
         tensions : (n,) float64 array
             Overwritten with the result's tensions, N (finite, within the
-            rate-limited bounds; left as they were when an error is raised).
+            rate-limited bounds; left as they were when the input is refused).
         figures : (9,) float64 array
             Overwritten with the result's figures, in the order of
             :data:`taut.allocation.result.FIGURES`: ``solve_time`` (s),

@@ -155,9 +155,13 @@ def farkas_certificate(W: FloatArray, w: FloatArray, t_lo: FloatArray, t_hi: Flo
     ``E = 2 g_(m+n+2) (sum_i a_i t_i + sum_j |y_j w_j|)`` bounds the error of
     the computed ``y . w - S``, the factor 2 covering the rounding of ``E``
     itself and of the final difference; ``||y||_1`` is rounded by at most
-    ``g_m`` relative.  The reported margin is ``(y . w - S - E) / ((1 + g_m)
-    ||y||_1)``: a lower bound that holds in exact arithmetic, a few units of
-    ``1e-16`` of the problem's own sums below the exact one.
+    ``g_m`` relative, and the division and product by two more roundings.
+    The reported margin is ``(y . w - S - E) / ((1 + g_(m+2)) ||y||_1)``: a
+    lower bound that holds in exact arithmetic, a few units of ``1e-16`` of
+    the problem's own sums below the exact one.  Relative bounds do not
+    cover underflow, so ``y`` is first scaled exactly (by a power of two) to
+    a largest component in [0.5, 1), and every product is allowed an
+    absolute error of the smallest subnormal besides.
 
     A cable with an infinite bound on the side ``c_i`` leans to (within its
     rounding) would make ``S`` infinite.  The regularised least squares
@@ -194,10 +198,16 @@ def farkas_certificate(W: FloatArray, w: FloatArray, t_lo: FloatArray, t_hi: Flo
     def gamma(k: int) -> float:
         return k * unit_roundoff / (1.0 - k * unit_roundoff)
 
+    # A product that underflows loses up to this much, absolutely, which no relative bound covers.
+    underflow = float(np.finfo(float).smallest_subnormal)
     nothing = InfeasibilityProof(False, -np.inf)
-    y_norm = float(np.sum(np.abs(y)))
-    if not (np.isfinite(y_norm) and y_norm > 0.0):
+    largest = float(np.max(np.abs(y))) if y.size else 0.0
+    if not (np.isfinite(largest) and largest > 0.0):
         return nothing
+    # The proof is homogeneous in y: scaled exactly (by a power of two) to max |y_j| in [0.5, 1), a tiny y
+    # cannot make its products underflow.
+    y = np.ldexp(y, -int(np.frexp(largest)[1]))
+    y_norm = float(np.sum(np.abs(y)))
     no_hi, no_lo = np.isinf(t_hi), np.isinf(t_lo)
     with np.errstate(all="ignore"):
         c = W.T @ y
@@ -212,7 +222,7 @@ def farkas_certificate(W: FloatArray, w: FloatArray, t_lo: FloatArray, t_hi: Flo
             y_norm = float(np.sum(np.abs(y)))
             c = W.T @ y
             a = np.abs(W).T @ np.abs(y)
-        slack = gamma(m) * a
+        slack = gamma(m) * a + m * underflow
         up = c + slack > 0.0      # may the exact c_i be positive (then t_hi,i bounds y . W T) ...
         down = c - slack < 0.0    # ... or negative (t_lo,i)?
         if not np.isfinite(y_norm) or np.any(up & no_hi) or np.any(down & no_lo):
@@ -225,8 +235,8 @@ def farkas_certificate(W: FloatArray, w: FloatArray, t_lo: FloatArray, t_hi: Flo
         absolute = float(a @ reach) + float(np.abs(y) @ np.abs(w))
         spread = float(np.sum(a))
         gap = wanted - support - bound_tolerance * (1.0 + 2.0 * gamma(m + n)) * spread \
-            - 2.0 * gamma(m + n + 2) * absolute
-        margin = gap / ((1.0 + gamma(m)) * y_norm)
+            - 2.0 * gamma(m + n + 2) * absolute - 2.0 * (m + n + 2) * underflow * (1.0 + float(np.sum(reach)))
+        margin = gap / ((1.0 + gamma(m + 2)) * y_norm)
     if not np.isfinite(margin):
         return nothing
     return InfeasibilityProof(margin > tolerance, margin)
