@@ -23,7 +23,7 @@ from taut.allocation.allocator import Allocator
 from taut.allocation.problem import AllocationProblem, QuadraticTerm
 from taut.allocation.qp_data import QPData
 from taut.allocation.registry import available_backends, make_backend, spec_of
-from taut.allocation.result import Status
+from taut.allocation.result import AllocationResult, Status
 from taut.errors import BackendOptionError
 
 #: These tests check answers (warm starts, persistent workspaces), not deadlines: a generous time budget, so
@@ -556,6 +556,15 @@ def test_cvxpy_compiles_once_per_structure(name):
     assert backend.build_count == 2
 
 
+def _assert_verified_without_multipliers(result: AllocationResult, reference: AllocationResult) -> None:
+    """An answer whose duals were unusable: still optimal with the reference's tensions, and no multipliers."""
+    assert result.status is Status.OPTIMAL
+    assert result.eq_multipliers is None and result.bound_multipliers is None
+    assert "multipliers are missing or not finite" in result.message
+    np.testing.assert_allclose(result.tensions, reference.tensions, rtol=0,
+                               atol=1e-9 * np.abs(reference.tensions).max())
+
+
 @pytest.mark.skipif(not _module_exists("cvxpy"), reason="needs cvxpy (taut[cvxpy])")
 def test_cvxpy_infinite_duals_give_no_multipliers_not_nan_ones(monkeypatch):
     """A solver at the edge of its options may report infinite duals on both sides of a bound (seen with SCS at
@@ -572,11 +581,7 @@ def test_cvxpy_infinite_duals_give_no_multipliers_not_nan_ones(monkeypatch):
     with warnings.catch_warnings():
         warnings.simplefilter("error", RuntimeWarning)
         result = Allocator("cvxpy").solve(problem)
-    assert result.status is Status.OPTIMAL
-    assert result.eq_multipliers is None and result.bound_multipliers is None
-    assert "multipliers are missing or not finite" in result.message
-    np.testing.assert_allclose(result.tensions, reference.tensions, rtol=0,
-                               atol=1e-9 * np.abs(reference.tensions).max())
+    _assert_verified_without_multipliers(result, reference)
 
 
 @pytest.mark.skipif(not _module_exists("cvxpy"), reason="needs cvxpy (taut[cvxpy])")
@@ -591,11 +596,7 @@ def test_cvxpy_missing_duals_give_no_multipliers_not_zero_ones(monkeypatch):
     assert reference.status is Status.OPTIMAL and np.any(reference.eq_multipliers != 0)
     monkeypatch.setattr(Constraint, "dual_value", property(lambda constraint: None))
     result = Allocator("cvxpy").solve(problem)
-    assert result.status is Status.OPTIMAL
-    assert result.eq_multipliers is None and result.bound_multipliers is None
-    assert "multipliers are missing or not finite" in result.message
-    np.testing.assert_allclose(result.tensions, reference.tensions, rtol=0,
-                               atol=1e-9 * np.abs(reference.tensions).max())
+    _assert_verified_without_multipliers(result, reference)
 
 
 @pytest.mark.parametrize("name, stop_early", [
