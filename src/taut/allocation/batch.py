@@ -38,7 +38,7 @@ from numpy.typing import ArrayLike
 
 from taut.allocation import kernels
 from taut.allocation.backends.closed_form import closed_form_into, line_optimum
-from taut.allocation.kernels import check_tensions, scales
+from taut.allocation.kernels import check_tensions, lane_check, lane_scales, scales
 from taut.allocation.qr import RANK_TOL, factorize, null_sign
 from taut.allocation.result import Status
 from taut.allocation.verify import RTOL_BOUND, RTOL_RESIDUAL
@@ -49,6 +49,8 @@ from taut.typing import FloatArray
 #: ``BatchAllocation.status[k]`` indexes this tuple.
 STATUS_CODES: tuple[Status, ...] = (Status.OPTIMAL, Status.INFEASIBLE, Status.INACCURATE, Status.FAILED)
 OPTIMAL, INFEASIBLE, INACCURATE, FAILED = range(4)
+
+_TINY = np.finfo(np.float64).tiny
 
 
 @dataclass(frozen=True)
@@ -349,22 +351,68 @@ def batch_lines(W: np.ndarray, w: np.ndarray, t_bar: np.ndarray, directions: np.
                     direction[j] = -direction[j]
 
 
+@inner
+def problem_closed_form(W: np.ndarray, w: np.ndarray, t_lo: np.ndarray, t_hi: np.ndarray, weights: np.ndarray,
+                        t_ref: np.ndarray, terms: np.ndarray, rtol_residual: float, rtol_bound: float,
+                        qr: np.ndarray, y: np.ndarray, multipliers: np.ndarray, work: np.ndarray, T: np.ndarray,
+                        figures: np.ndarray) -> int:
+    """One problem the single tick's way: the pivoted QR with its rank test, the closed form and the check.
+
+    Parameters
+    ----------
+    W, w, t_lo, t_hi, weights, t_ref, terms, rtol_residual, rtol_bound
+        The problem and the tolerances (as :func:`batch_closed_form`'s, one problem's rows).
+    qr, y, multipliers, work : arrays
+        Scratch: (n + 2, m), (m,), (n,), (3, n).
+    T : (n,) array
+        Overwritten with the tensions (0 for a rank-deficient W).
+    figures : (5,) array
+        Overwritten: residual, violation, ``m_lo``, ``m_hi``, m (NaN where they do not apply).
+
+    Returns
+    -------
+    int
+        The status code (:data:`STATUS_CODES`).
+    """
+    n = T.shape[0]
+    ratio = factorize(W, qr)
+    if not ratio > RANK_TOL:
+        for i in range(n):
+            T[i] = 0.0
+        for i in range(5):
+            figures[i] = math.nan
+        return FAILED
+    wrench, matrix, tension = scales(W, w, t_lo, t_hi)
+    bound_tol = rtol_bound * max(tension, _TINY)
+    code, low, high, chosen, _ = closed_form_into(qr, w, t_lo, t_hi, weights, t_ref, terms, bound_tol, False, T, y,
+                                                  multipliers, work)
+    res, vio, _, passed = check_tensions(W, w, t_lo, t_hi, T, rtol_residual * max(wrench, matrix * tension, _TINY),
+                                         bound_tol)
+    figures[0], figures[1], figures[2], figures[3], figures[4] = res, vio, low, high, chosen
+    if code == kernels.INFEASIBLE:
+        return INFEASIBLE
+    return OPTIMAL if passed else INACCURATE
+
+
 @kernel("f3 f2 f2 f2 f2 f2 f3 f f w2 w1 w2 wi1 w1 w1 w1 w1 w1")
 def batch_closed_form(W: np.ndarray, w: np.ndarray, t_lo: np.ndarray, t_hi: np.ndarray, weights: np.ndarray,
                       t_ref: np.ndarray, terms: np.ndarray, rtol_residual: float, rtol_bound: float,
                       directions: np.ndarray, accepted: np.ndarray, tensions: np.ndarray, status: np.ndarray,
                       residual: np.ndarray, violation: np.ndarray, m_lo: np.ndarray, m_hi: np.ndarray,
                       m_chosen: np.ndarray) -> None:
-    """The closed form and :func:`check_tensions` on K problems of one shape, one after the other.
+    """The closed form and the check on K problems of one shape, :data:`LANES` at a time.
 
-    For r = 1 the problems come factorised by :func:`batch_lines`; a problem
-    whose LU is accepted takes its ``T_bar`` and n from it, then
-    :func:`~taut.allocation.backends.closed_form.line_optimum`, the single
-    tick's 1-D optimum.  Any other problem (r = 0, an LU that
-    :func:`lane_lines` rejects, a non-finite result) takes the single
-    tick's path: the pivoted QR with its rank test and
-    :func:`~taut.allocation.backends.closed_form.closed_form_into`.  Every
-    answer is checked by :func:`~taut.allocation.kernels.check_tensions`.
+    For r = 1 the problems come factorised by :func:`batch_lines`.  Each
+    block of lanes is copied into lane-major arrays (the problem last), and
+    the single tick's kernels run on the whole block in one call each:
+    :func:`~taut.allocation.kernels.lane_scales` (the tolerances'
+    magnitudes), :func:`~taut.allocation.backends.closed_form.line_optimum`
+    (the interval of m and the 1-D optimum) and
+    :func:`~taut.allocation.kernels.lane_check`.  A problem whose LU is
+    accepted takes those answers; any other (r = 0, an LU that
+    :func:`lane_lines` rejects, a non-finite result) takes the single tick's
+    path, :func:`problem_closed_form`: the pivoted QR with its rank test and
+    :func:`~taut.allocation.backends.closed_form.closed_form_into`.
 
     Parameters
     ----------
@@ -388,40 +436,64 @@ def batch_closed_form(W: np.ndarray, w: np.ndarray, t_lo: np.ndarray, t_hi: np.n
         interval of m and the chosen m (NaN for r = 0).
     """
     K, m, n = W.shape
+    q = terms.shape[1]
+    lanes = n == m + 1
+    W_lanes, w_lanes = np.empty((m, n, LANES)), np.empty((m, LANES))
+    vectors = np.empty((8, n, LANES))
+    lower, upper, cost, reference, T, direction, gradient, Hn = (vectors[0], vectors[1], vectors[2], vectors[3],
+                                                                 vectors[4], vectors[5], vectors[6], vectors[7])
+    term_lanes = np.empty((q, n + 2, LANES))
+    optimum, magnitudes, tolerance, check = np.empty((9, LANES)), np.empty((4, LANES)), np.empty((2, LANES)), \
+        np.empty((5, LANES))
     qr = np.empty((n + 2, m))
     y = np.empty(m)
     multipliers = np.empty(n)
     work = np.empty((3, n))
-    tiny = np.finfo(np.float64).tiny
-    for k in range(K):
-        T, W_k, w_k, lo_k, hi_k = tensions[k], W[k], w[k], t_lo[k], t_hi[k]
-        fast = accepted[k] == 1.0
-        if not fast:
-            ratio = factorize(W_k, qr)
-            if not ratio > RANK_TOL:
-                for i in range(n):
-                    T[i] = 0.0
-                status[k] = FAILED
-                residual[k], violation[k] = math.nan, math.nan
-                m_lo[k], m_hi[k], m_chosen[k] = math.nan, math.nan, math.nan
-                continue
-        wrench, matrix, tension = scales(W_k, w_k, lo_k, hi_k)
-        bound_tol = rtol_bound * max(tension, tiny)
-        if fast:
-            code, low, high, chosen, _, _ = line_optimum(T, directions[k], lo_k, hi_k, weights[k], t_ref[k],
-                                                         terms[k], work)
-        else:
-            code, low, high, chosen, _ = closed_form_into(qr, w_k, lo_k, hi_k, weights[k], t_ref[k], terms[k],
-                                                          bound_tol, False, T, y, multipliers, work)
-        res, vio, _, passed = check_tensions(W_k, w_k, lo_k, hi_k, T,
-                                             rtol_residual * max(wrench, matrix * tension, tiny), bound_tol)
-        residual[k], violation[k], m_lo[k], m_hi[k], m_chosen[k] = res, vio, low, high, chosen
-        if code == kernels.INFEASIBLE:
-            status[k] = INFEASIBLE
-        elif not passed:
-            status[k] = INACCURATE
-        else:
-            status[k] = OPTIMAL
+    figures = np.empty(5)
+    for first in range(0, K, LANES):
+        count = min(LANES, K - first)
+        if lanes:
+            for i in range(m):
+                for j in range(n):
+                    for b in range(count):
+                        W_lanes[i, j, b] = W[first + b, i, j]
+                for b in range(count):
+                    w_lanes[i, b] = w[first + b, i]
+            for j in range(n):
+                for b in range(count):
+                    k = first + b
+                    lower[j, b], upper[j, b] = t_lo[k, j], t_hi[k, j]
+                    cost[j, b], reference[j, b] = weights[k, j], t_ref[k, j]
+                    T[j, b], direction[j, b] = tensions[k, j], directions[k, j]
+            for p in range(q):
+                for j in range(n + 2):
+                    for b in range(count):
+                        term_lanes[p, j, b] = terms[first + b, p, j]
+            lane_scales(W_lanes, w_lanes, lower, upper, count, magnitudes)
+            for b in range(count):
+                tolerance[0, b] = rtol_residual * max(magnitudes[0, b], magnitudes[1, b] * magnitudes[2, b], _TINY)
+                tolerance[1, b] = rtol_bound * max(magnitudes[2, b], _TINY)
+            line_optimum(T, direction, lower, upper, cost, reference, term_lanes, count, gradient, Hn, optimum)
+            lane_check(W_lanes, w_lanes, lower, upper, T, tolerance[0], tolerance[1], count, check)
+        for b in range(count):
+            k = first + b
+            if accepted[k] == 1.0:
+                for j in range(n):
+                    tensions[k, j] = T[j, b]
+                residual[k], violation[k] = check[0, b], check[1, b]
+                m_lo[k], m_hi[k], m_chosen[k] = optimum[1, b], optimum[2, b], optimum[3, b]
+                if optimum[0, b] == kernels.INFEASIBLE:
+                    status[k] = INFEASIBLE
+                elif check[3, b] == 0.0:
+                    status[k] = INACCURATE
+                else:
+                    status[k] = OPTIMAL
+            else:
+                status[k] = problem_closed_form(W[k], w[k], t_lo[k], t_hi[k], weights[k], t_ref[k], terms[k],
+                                                rtol_residual, rtol_bound, qr, y, multipliers, work, tensions[k],
+                                                figures)
+                residual[k], violation[k], m_lo[k], m_hi[k], m_chosen[k] = figures[0], figures[1], figures[2], \
+                    figures[3], figures[4]
 
 
 def allocate_batch(W: ArrayLike, w: ArrayLike, t_min: ArrayLike = 0.0, t_max: ArrayLike = np.inf,

@@ -38,13 +38,55 @@ OPTIMAL, INFEASIBLE, FAILED = 0, 1, 2
 TWO_NORM, ONE_NORM, INF_NORM, MAX_MARGIN, P_NORM = range(5)
 
 
-@kernel("f2 f1 f1 f1")
-def scales(W: np.ndarray, w: np.ndarray, t_lo: np.ndarray, t_hi: np.ndarray) -> tuple[float, float, float]:
-    """``(||w||_inf, ||W||_inf, tau)``: the magnitudes the verification is relative to.
+@inner
+def lane_scales(W: np.ndarray, w: np.ndarray, t_lo: np.ndarray, t_hi: np.ndarray, count: int,
+                out: np.ndarray) -> None:
+    """``(||w||_inf, ||W||_inf, tau)`` of lanes ``0 .. count - 1``: the magnitudes the verification is relative to.
 
     ``tau`` is the larger of the largest finite bound and ``max_i |w_i| /
     ||W_i||_1``, the smallest ``||T||_inf`` any exact solution has
-    (:mod:`taut.allocation.verify`).
+    (:mod:`taut.allocation.verify`).  Lane b is the problem in the last index
+    of every array; each step is a loop over the lanes without a branch,
+    which numba vectorises; :func:`scales` is the one-lane call.
+
+    Parameters
+    ----------
+    W, w : (m, n, L), (m, L) arrays
+        Structure matrices and wrenches.
+    t_lo, t_hi : (n, L) arrays
+        Bounds, N.
+    count : int
+        Lanes to compute.
+    out : (4, L) array
+        Overwritten: rows ``||w||_inf``, ``||W||_inf`` and ``tau``; row 3 scratch.
+    """
+    m, n = W.shape[0], W.shape[1]
+    wrench, matrix, tension, row = out[0], out[1], out[2], out[3]
+    for b in range(count):
+        wrench[b] = 0.0
+        matrix[b] = 0.0
+        tension[b] = 0.0
+    for i in range(m):
+        for b in range(count):
+            row[b] = 0.0
+        for j in range(n):
+            for b in range(count):
+                row[b] += abs(W[i, j, b])
+        for b in range(count):
+            matrix[b] = max(matrix[b], row[b])
+            wrench[b] = max(wrench[b], abs(w[i, b]))
+            share = abs(w[i, b]) / (row[b] if row[b] > 0.0 else 1.0)
+            tension[b] = max(tension[b], share) if row[b] > 0.0 else tension[b]
+    for j in range(n):
+        for b in range(count):
+            low, high = abs(t_lo[j, b]), abs(t_hi[j, b])
+            tension[b] = max(tension[b], low) if low < math.inf else tension[b]
+            tension[b] = max(tension[b], high) if high < math.inf else tension[b]
+
+
+@kernel("f2 f1 f1 f1")
+def scales(W: np.ndarray, w: np.ndarray, t_lo: np.ndarray, t_hi: np.ndarray) -> tuple[float, float, float]:
+    """``(||w||_inf, ||W||_inf, tau)`` of one problem: :func:`lane_scales` with one lane.
 
     Parameters
     ----------
@@ -53,24 +95,9 @@ def scales(W: np.ndarray, w: np.ndarray, t_lo: np.ndarray, t_hi: np.ndarray) -> 
     t_lo, t_hi : (n,) arrays
         Bounds, N.
     """
-    m, n = W.shape
-    wrench = 0.0
-    matrix = 0.0
-    tension = 0.0
-    for i in range(m):
-        row = 0.0
-        for j in range(n):
-            row += abs(W[i, j])
-        matrix = max(matrix, row)
-        wrench = max(wrench, abs(w[i]))
-        if row > 0.0:
-            tension = max(tension, abs(w[i]) / row)
-    for j in range(n):
-        if math.isfinite(t_lo[j]):
-            tension = max(tension, abs(t_lo[j]))
-        if math.isfinite(t_hi[j]):
-            tension = max(tension, abs(t_hi[j]))
-    return wrench, matrix, tension
+    out = np.empty((4, 1))
+    lane_scales(W[:, :, None], w[:, None], t_lo[:, None], t_hi[:, None], 1, out)
+    return out[0, 0], out[1, 0], out[2, 0]
 
 
 @inner
@@ -154,16 +181,77 @@ def prepare(W: np.ndarray, w: np.ndarray, t_lo: np.ndarray, t_hi: np.ndarray, we
     return 0, -1, ratio, wrench, matrix, tension
 
 
-@kernel("f1 f1 f1 f1")
-def interval_limits(t_particular: np.ndarray, direction: np.ndarray, t_lo: np.ndarray,
-                    t_hi: np.ndarray) -> tuple[float, float, int, int]:
-    """The interval ``[m_lo, m_hi]`` of ``t_lo <= T_bar + n m <= t_hi`` (eq. 34) and the cables at its ends.
+@inner
+def lane_interval(t_particular: np.ndarray, direction: np.ndarray, t_lo: np.ndarray, t_hi: np.ndarray, count: int,
+                  out: np.ndarray) -> None:
+    """The interval ``[m_lo, m_hi]`` of ``t_lo <= T_bar + n m <= t_hi`` (eq. 34) and its end cables, lane by lane.
 
     Cable i bounds m between ``(t_lo,i - T_bar,i) / n_i`` and ``(t_hi,i - T_bar,i) / n_i``.
     Cables with ``|n_i| <= NULL_COMPONENT_TOL`` are not divided by: they
     constrain nothing when ``T_bar_i`` is within its bounds (to a slack of
     ``FIXED_CABLE_RTOL`` times ``max(|T_bar|_inf, largest finite |bound|)``)
-    and empty the interval, ``(inf, -inf)``, otherwise.
+    and empty the interval, ``(inf, -inf)``, otherwise.  Lane b is the
+    problem in the last index of every array; each step is a loop over the
+    lanes without a branch, which numba vectorises; :func:`interval_limits`
+    is the one-lane call.
+
+    Parameters
+    ----------
+    t_particular, direction : (n, L) arrays
+        ``T_bar`` and the unit null vector n.
+    t_lo, t_hi : (n, L) arrays
+        Bounds, N.
+    count : int
+        Lanes to compute.
+    out : (6, L) array
+        Overwritten: rows ``m_lo``, ``m_hi`` (N) and the first cable setting
+        each end (-1.0 for an infinite end, both -1.0 when a fixed cable
+        empties the interval); rows 4 and 5 scratch.
+    """
+    n = t_particular.shape[0]
+    m_lo, m_hi, cable_lo, cable_hi, scale, fixed = out[0], out[1], out[2], out[3], out[4], out[5]
+    for b in range(count):
+        m_lo[b], m_hi[b] = -math.inf, math.inf
+        cable_lo[b], cable_hi[b] = -1.0, -1.0
+        scale[b] = 0.0
+    for i in range(n):
+        for b in range(count):
+            n_i = direction[i, b]
+            free = abs(n_i) > NULL_COMPONENT_TOL
+            divisor = n_i if free else 1.0
+            from_lo = (t_lo[i, b] - t_particular[i, b]) / divisor
+            from_hi = (t_hi[i, b] - t_particular[i, b]) / divisor
+            low, high = min(from_lo, from_hi), max(from_lo, from_hi)
+            raise_lo = free and low > m_lo[b]
+            lower_hi = free and high < m_hi[b]
+            m_lo[b] = low if raise_lo else m_lo[b]
+            cable_lo[b] = float(i) if raise_lo else cable_lo[b]
+            m_hi[b] = high if lower_hi else m_hi[b]
+            cable_hi[b] = float(i) if lower_hi else cable_hi[b]
+            bound_lo, bound_hi = abs(t_lo[i, b]), abs(t_hi[i, b])
+            scale[b] = max(scale[b], abs(t_particular[i, b]))
+            scale[b] = max(scale[b], bound_lo) if bound_lo < math.inf else scale[b]
+            scale[b] = max(scale[b], bound_hi) if bound_hi < math.inf else scale[b]
+    for b in range(count):
+        fixed[b] = 0.0
+        scale[b] *= FIXED_CABLE_RTOL
+    for i in range(n):
+        for b in range(count):
+            outside = (abs(direction[i, b]) <= NULL_COMPONENT_TOL
+                       and (t_particular[i, b] < t_lo[i, b] - scale[b] or t_particular[i, b] > t_hi[i, b] + scale[b]))
+            fixed[b] = 1.0 if outside else fixed[b]
+    for b in range(count):
+        blocked = fixed[b] != 0.0
+        m_lo[b] = math.inf if blocked else m_lo[b]
+        m_hi[b] = -math.inf if blocked else m_hi[b]
+        cable_lo[b] = -1.0 if blocked else cable_lo[b]
+        cable_hi[b] = -1.0 if blocked else cable_hi[b]
+
+
+@kernel("f1 f1 f1 f1")
+def interval_limits(t_particular: np.ndarray, direction: np.ndarray, t_lo: np.ndarray,
+                    t_hi: np.ndarray) -> tuple[float, float, int, int]:
+    """The interval ``[m_lo, m_hi]`` of one problem and the cables at its ends: :func:`lane_interval`, one lane.
 
     Parameters
     ----------
@@ -178,66 +266,48 @@ def interval_limits(t_particular: np.ndarray, direction: np.ndarray, t_lo: np.nd
         The interval (N) and the first cable setting each end (-1 for an
         infinite end, both -1 when a fixed cable empties the interval).
     """
-    n = t_particular.shape[0]
-    m_lo, m_hi = -math.inf, math.inf
-    cable_lo, cable_hi = -1, -1
-    any_fixed = False
-    for i in range(n):
-        n_i = direction[i]
-        if abs(n_i) <= NULL_COMPONENT_TOL:
-            any_fixed = True
-            continue
-        from_lo = (t_lo[i] - t_particular[i]) / n_i
-        from_hi = (t_hi[i] - t_particular[i]) / n_i
-        if from_lo > from_hi:
-            from_lo, from_hi = from_hi, from_lo
-        if from_lo > m_lo:
-            m_lo, cable_lo = from_lo, i
-        if from_hi < m_hi:
-            m_hi, cable_hi = from_hi, i
-    if any_fixed:
-        scale = 0.0
-        for i in range(n):
-            scale = max(scale, abs(t_particular[i]))
-            if math.isfinite(t_lo[i]):
-                scale = max(scale, abs(t_lo[i]))
-            if math.isfinite(t_hi[i]):
-                scale = max(scale, abs(t_hi[i]))
-        slack = FIXED_CABLE_RTOL * scale
-        for i in range(n):
-            if abs(direction[i]) <= NULL_COMPONENT_TOL and (
-                    t_particular[i] < t_lo[i] - slack or t_particular[i] > t_hi[i] + slack):
-                return math.inf, -math.inf, -1, -1
-    return m_lo, m_hi, cable_lo, cable_hi
+    out = np.empty((6, 1))
+    lane_interval(t_particular[:, None], direction[:, None], t_lo[:, None], t_hi[:, None], 1, out)
+    return out[0, 0], out[1, 0], int(out[2, 0]), int(out[3, 0])
 
 
 @inner
-def gradient_at(T: np.ndarray, weights: np.ndarray, t_ref: np.ndarray, terms: np.ndarray, g: np.ndarray) -> None:
-    """``H T + f``, the gradient of J at T, into ``g``, without forming H.
+def lane_gradient(T: np.ndarray, weights: np.ndarray, t_ref: np.ndarray, terms: np.ndarray, count: int,
+                  g: np.ndarray, miss: np.ndarray) -> None:
+    """``H T + f``, the gradient of J at T, into ``g``, without forming H, lane by lane.
 
     ``H = diag(c) + sum_k rho_k a_k a_k'`` and ``f = -c T_ref - sum_k rho_k b_k a_k``.
 
     Parameters
     ----------
-    T : (n,) array
+    T : (n, L) array
         Tensions, N.
-    weights, t_ref : (n,) arrays
+    weights, t_ref : (n, L) arrays
         ``c`` and ``T_ref``.
-    terms : (k, n + 2) array
+    terms : (k, n + 2, L) array
         The quadratic terms, one per row: ``a_k``, then ``b_k``, then ``rho_k``.
-    g : (n,) array
+    count : int
+        Lanes to compute.
+    g : (n, L) array
         Overwritten with the gradient.
+    miss : (L,) array
+        Scratch.
     """
     n = T.shape[0]
     for i in range(n):
-        g[i] = weights[i] * (T[i] - t_ref[i])
+        for b in range(count):
+            g[i, b] = weights[i, b] * (T[i, b] - t_ref[i, b])
     for k in range(terms.shape[0]):
-        miss = -terms[k, n]
+        for b in range(count):
+            miss[b] = -terms[k, n, b]
         for i in range(n):
-            miss += terms[k, i] * T[i]
-        miss *= terms[k, n + 1]
+            for b in range(count):
+                miss[b] += terms[k, i, b] * T[i, b]
+        for b in range(count):
+            miss[b] *= terms[k, n + 1, b]
         for i in range(n):
-            g[i] += miss * terms[k, i]
+            for b in range(count):
+                g[i, b] += miss[b] * terms[k, i, b]
 
 
 @kernel("f1 f1 f1 f2")
@@ -292,12 +362,66 @@ def quadratic(weights: np.ndarray, t_ref: np.ndarray, terms: np.ndarray, H: np.n
                 H[i, j] += rho * terms[k, i] * terms[k, j]
 
 
+@inner
+def lane_check(W: np.ndarray, w: np.ndarray, t_lo: np.ndarray, t_hi: np.ndarray, T: np.ndarray,
+               residual_tol: np.ndarray, bound_tol: np.ndarray, count: int, out: np.ndarray) -> None:
+    """Residual ``||W T - w||_inf``, worst bound violation, margin, and whether both are within tolerance, by lane.
+
+    Non-finite tensions give an infinite residual and ``passed`` False.  Lane
+    b is the problem in the last index of every array; each step is a loop
+    over the lanes without a branch, which numba vectorises;
+    :func:`check_tensions` is the one-lane call.
+
+    Parameters
+    ----------
+    W, w : (m, n, L), (m, L) arrays
+        Structure matrices and wrenches.
+    t_lo, t_hi : (n, L) arrays
+        The bounds T must satisfy (possibly rate-limited), N.
+    T : (n, L) array
+        Tensions, N.
+    residual_tol, bound_tol : (L,) arrays
+        Tolerances (:mod:`taut.allocation.verify`).
+    count : int
+        Lanes to check.
+    out : (5, L) array
+        Overwritten: rows residual, violation, ``margin = min_i min(T_i -
+        t_lo,i, t_hi,i - T_i)`` (N; inf when no bound is finite, negative when
+        one is violated) and passed (1.0 or 0.0); row 4 scratch.
+    """
+    m, n = W.shape[0], W.shape[1]
+    residual, violation, margin, passed, total = out[0], out[1], out[2], out[3], out[4]
+    for b in range(count):
+        residual[b] = 0.0
+        margin[b] = -math.inf          # the worst excess over a bound until the end
+        passed[b] = 1.0                # all finite until the end
+    for j in range(n):
+        for b in range(count):
+            passed[b] = passed[b] if abs(T[j, b]) < math.inf else 0.0
+    for i in range(m):
+        for b in range(count):
+            total[b] = -w[i, b]
+        for j in range(n):
+            for b in range(count):
+                total[b] += W[i, j, b] * T[j, b]
+        for b in range(count):
+            residual[b] = max(residual[b], abs(total[b]))
+    for j in range(n):
+        for b in range(count):
+            margin[b] = max(margin[b], t_lo[j, b] - T[j, b], T[j, b] - t_hi[j, b])
+    for b in range(count):
+        finite = passed[b] != 0.0
+        worst = margin[b]
+        violation[b] = max(worst, 0.0) if finite else math.inf
+        residual[b] = residual[b] if finite else math.inf
+        margin[b] = -worst if finite else -math.inf
+        passed[b] = 1.0 if finite and residual[b] <= residual_tol[b] and violation[b] <= bound_tol[b] else 0.0
+
+
 @kernel("f2 f1 f1 f1 f1 f f")
 def check_tensions(W: np.ndarray, w: np.ndarray, t_lo: np.ndarray, t_hi: np.ndarray, T: np.ndarray,
                    residual_tol: float, bound_tol: float) -> tuple[float, float, float, bool]:
-    """Residual ``||W T - w||_inf``, worst bound violation, margin, and whether both are within tolerance.
-
-    Non-finite tensions give an infinite residual and ``passed`` False.
+    """The check of one problem's tensions: :func:`lane_check` with one lane.
 
     Parameters
     ----------
@@ -306,31 +430,20 @@ def check_tensions(W: np.ndarray, w: np.ndarray, t_lo: np.ndarray, t_hi: np.ndar
     t_lo, t_hi : (n,) arrays
         The bounds T must satisfy (possibly rate-limited), N.
     T : (n,) array
-        Finite tensions, N.
+        Tensions, N.
     residual_tol, bound_tol : float
         Tolerances (:mod:`taut.allocation.verify`).
 
     Returns
     -------
     (residual, violation, margin, passed)
-        ``margin = min_i min(T_i - t_lo,i, t_hi,i - T_i)`` (N; inf when no
-        bound is finite, negative when one is violated).
+        As :func:`lane_check`'s rows (non-finite tensions: inf, inf, -inf, False).
     """
-    m, n = W.shape
-    for j in range(n):
-        if not math.isfinite(T[j]):
-            return math.inf, math.inf, -math.inf, False
-    residual = 0.0
-    for i in range(m):
-        total = -w[i]
-        for j in range(n):
-            total += W[i, j] * T[j]
-        residual = max(residual, abs(total))
-    worst = -math.inf
-    for j in range(n):
-        worst = max(worst, t_lo[j] - T[j], T[j] - t_hi[j])
-    violation = max(worst, 0.0)
-    return residual, violation, -worst, residual <= residual_tol and violation <= bound_tol
+    out = np.empty((7, 1))
+    out[5, 0] = residual_tol
+    out[6, 0] = bound_tol
+    lane_check(W[:, :, None], w[:, None], t_lo[:, None], t_hi[:, None], T[:, None], out[5], out[6], 1, out)
+    return out[0, 0], out[1, 0], out[2, 0], out[3, 0] != 0.0
 
 
 @kernel("f1")

@@ -48,7 +48,7 @@ from typing import Any
 import numpy as np
 
 from taut.allocation.backends.base import CompiledTick, FixedWorkMethod, check_options
-from taut.allocation.kernels import FAILED, INFEASIBLE, OPTIMAL, gradient_at, interval_limits, scales
+from taut.allocation.kernels import FAILED, INFEASIBLE, OPTIMAL, lane_gradient, lane_interval, scales
 from taut.allocation.qp_data import QPData
 from taut.allocation.qr import RANK_TOL, factorize, null_direction, particular_solution, transpose_solve
 from taut.allocation.result import BackendSolution, Status
@@ -77,69 +77,84 @@ _OPTIONS: dict[str, type | tuple[type, ...]] = {"bound_rtol": (float, int)}
 
 @inner
 def line_optimum(T: np.ndarray, direction: np.ndarray, t_lo: np.ndarray, t_hi: np.ndarray, weights: np.ndarray,
-                 t_ref: np.ndarray, terms: np.ndarray, work: np.ndarray) -> tuple[int, float, float, float, float, int]:
-    """The r = 1 optimum on the line ``T = T_bar + n m`` (eqs. 33-34): ``T <- T_bar + n m_opt``.
+                 t_ref: np.ndarray, terms: np.ndarray, count: int, gradient: np.ndarray, Hn: np.ndarray,
+                 out: np.ndarray) -> None:
+    """The r = 1 optimum on the line ``T = T_bar + n m`` (eqs. 33-34), lane by lane: ``T <- T_bar + n m_opt``.
 
     ``J(m) = 1/2 (n'Hn) m^2 + n'(H T_bar + f) m + const`` is minimised at
     ``m* = -n'(H T_bar + f) / n'Hn`` (``n'Hn > 0``: H is positive definite),
-    clipped to the interval of :func:`~taut.allocation.kernels.interval_limits`.
-    Any factorisation that gives ``T_bar`` and the unit null vector n may call
-    it: the single tick's QR and the batch's LU share it.
+    clipped to the interval of :func:`~taut.allocation.kernels.lane_interval`.
+    Lane b is the problem in the last index of every array; each step is a
+    loop over the lanes without a branch, which numba vectorises.  Any
+    factorisation that gives ``T_bar`` and the unit null vector n calls it:
+    the single tick's QR with one lane (:func:`closed_form_into`), the
+    batch's LU with a block of lanes.
 
     Parameters
     ----------
-    T : (n,) array
+    T : (n, L) array
         ``T_bar`` on entry (N); overwritten with ``T_bar + n m_opt``, or with
         the unclipped ``T_bar + n m*`` when the interval is empty.
-    direction : (n,) array
+    direction : (n, L) array
         The unit null vector n.
-    t_lo, t_hi, weights, t_ref : (n,) arrays
+    t_lo, t_hi, weights, t_ref : (n, L) arrays
         Bounds (N), cost weights c and references (N).
-    terms : (k, n + 2) array
+    terms : (k, n + 2, L) array
         ``[a_k, b_k, rho_k]`` per row.
-    work : (3, n) array
-        Scratch; on return row 0 holds the gradient ``H T_bar + f`` and row 2 ``H n``.
-
-    Returns
-    -------
-    (status, m_lo, m_hi, m_opt, m_free, active)
-        ``OPTIMAL`` or ``INFEASIBLE`` (an empty interval), the interval (N),
-        the chosen and the unclipped m, and the cable whose bound sets the
-        clipped end (-1 when m* is inside the interval).
+    count : int
+        Lanes to solve.
+    gradient, Hn : (n, L) arrays
+        Overwritten with the gradient ``H T_bar + f`` and with ``H n``.
+    out : (9, L) array
+        Overwritten: rows status (``OPTIMAL``, or ``INFEASIBLE`` for an empty
+        interval), ``m_lo``, ``m_hi`` (N), the chosen m, the unclipped m*, the
+        cable whose bound sets the clipped end (-1.0 when m* is inside the
+        interval); rows 6-8 scratch.
     """
     n = T.shape[0]
-    gradient = work[0]
-    m_lo, m_hi, cable_lo, cable_hi = interval_limits(T, direction, t_lo, t_hi)
-    gradient_at(T, weights, t_ref, terms, gradient)
+    status, m_lo, m_hi, m_opt, m_free, active = out[0], out[1], out[2], out[3], out[4], out[5]
+    slope, curvature = out[6], out[7]
+    # The interval into rows 1-4 (its end cables in 3 and 4, scratch in 5 and 6), then moved to the result's rows.
+    lane_interval(T, direction, t_lo, t_hi, count, out[1:7])
+    lane_gradient(T, weights, t_ref, terms, count, gradient, out[8])
     # H n: the gradient's change per unit of m (the terms' targets do not enter it).
-    Hn = work[2]
     for i in range(n):
-        Hn[i] = weights[i] * direction[i]
+        for b in range(count):
+            Hn[i, b] = weights[i, b] * direction[i, b]
     for k in range(terms.shape[0]):
-        slope = 0.0
+        for b in range(count):
+            slope[b] = 0.0
         for i in range(n):
-            slope += terms[k, i] * direction[i]
-        slope *= terms[k, n + 1]
+            for b in range(count):
+                slope[b] += terms[k, i, b] * direction[i, b]
+        for b in range(count):
+            slope[b] *= terms[k, n + 1, b]
         for i in range(n):
-            Hn[i] += slope * terms[k, i]
-    slope0 = 0.0
-    curvature = 0.0
+            for b in range(count):
+                Hn[i, b] += slope[b] * terms[k, i, b]
+    for b in range(count):
+        slope[b] = 0.0
+        curvature[b] = 0.0
     for i in range(n):
-        slope0 += direction[i] * gradient[i]
-        curvature += direction[i] * Hn[i]
-    m_free = -slope0 / curvature
-    if m_lo > m_hi:
+        for b in range(count):
+            slope[b] += direction[i, b] * gradient[i, b]
+            curvature[b] += direction[i, b] * Hn[i, b]
+    for b in range(count):
+        # n'Hn > 0 for a positive definite H; NaN (not a division by zero) for a lane that is not a problem.
+        free = -slope[b] / (curvature[b] if curvature[b] > 0.0 else math.nan)
+        empty = m_lo[b] > m_hi[b]
+        clipped = min(max(free, m_lo[b]), m_hi[b])
+        cable_lo, cable_hi = out[3, b], out[4, b]
         # No feasible m: T is the unclipped optimum of J(m) (outside the bounds, finite, flagged).
-        for i in range(n):
-            T[i] += direction[i] * m_free
-        return INFEASIBLE, m_lo, m_hi, m_free, m_free, -1
-    m_opt = min(max(m_free, m_lo), m_hi)
+        chosen = free if empty else clipped
+        side = cable_lo if free < m_lo[b] else cable_hi
+        active[b] = -1.0 if empty or clipped == free else side
+        status[b] = INFEASIBLE if empty else OPTIMAL
+        m_opt[b] = chosen
+        m_free[b] = free
     for i in range(n):
-        T[i] += direction[i] * m_opt
-    active = -1
-    if m_opt != m_free:
-        active = cable_lo if m_free < m_lo else cable_hi
-    return OPTIMAL, m_lo, m_hi, m_opt, m_free, active
+        for b in range(count):
+            T[i, b] += direction[i, b] * m_opt[b]
 
 
 @kernel("f2 f1 f1 f1 f1 f1 f2 f b w1 w1 w1 w2")
@@ -169,17 +184,21 @@ def closed_form_into(qr: np.ndarray, w: np.ndarray, t_lo: np.ndarray, t_hi: np.n
         if multipliers:
             for i in range(n):
                 z[i] = 0.0
-            gradient_at(T, weights, t_ref, terms, gradient)
+            lane_gradient(T[:, None], weights[:, None], t_ref[:, None], terms[:, :, None], 1, gradient[:, None],
+                          work[1][:1])
             for i in range(n):
                 gradient[i] = -gradient[i]
             transpose_solve(qr, gradient, y)
         return OPTIMAL, math.nan, math.nan, math.nan, worst
     direction = work[1]
     null_direction(qr, direction)
-    code, m_lo, m_hi, m_opt, m_free, active = line_optimum(T, direction, t_lo, t_hi, weights, t_ref, terms, work)
-    if code == INFEASIBLE:
-        return INFEASIBLE, m_lo, m_hi, m_free, m_free
     Hn = work[2]
+    out = np.empty((9, 1))
+    line_optimum(T[:, None], direction[:, None], t_lo[:, None], t_hi[:, None], weights[:, None], t_ref[:, None],
+                 terms[:, :, None], 1, gradient[:, None], Hn[:, None], out)
+    m_lo, m_hi, m_opt, m_free, active = out[1, 0], out[2, 0], out[3, 0], out[4, 0], int(out[5, 0])
+    if out[0, 0] == INFEASIBLE:
+        return INFEASIBLE, m_lo, m_hi, m_free, m_free
     if multipliers:
         for i in range(n):
             gradient[i] += Hn[i] * m_opt
