@@ -103,12 +103,13 @@ def _per_cable(name: str, value: ArrayLike | None, default: float, n: int, K: in
     raise ProblemError(f"{name} must be a scalar, ({n},) or ({K}, {n}), got shape {array.shape}")
 
 
-def _terms(term_a: ArrayLike | None, term_b: ArrayLike | None, rho: ArrayLike, n: int, K: int) -> FloatArray:
-    """Quadratic terms as a (K, q, n + 2) array, a row ``[a, b, rho]`` per term (q may be 0)."""
+def _terms(term_a: ArrayLike | None, term_b: ArrayLike | None, rho: ArrayLike, n: int,
+           K: int) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Quadratic terms as (K, q, n), (K, q) and (q,) arrays: rows a, targets b, weights rho (q may be 0)."""
     if term_a is None:
         if term_b is not None:
             raise ProblemError("term_b given without term_a")
-        return np.zeros((K, 0, n + 2))
+        return np.zeros((K, 0, n)), np.zeros((K, 0)), np.zeros(0)
     a = np.asarray(term_a, dtype=float)
     b = np.asarray(term_b, dtype=float) if term_b is not None else None
     if a.shape == (K, n):
@@ -129,11 +130,7 @@ def _terms(term_a: ArrayLike | None, term_b: ArrayLike | None, rho: ArrayLike, n
         raise ProblemError("term_a, term_b and rho must be finite")
     if np.any(rho_array < 0.0):
         raise ProblemError("rho must be >= 0")
-    packed = np.empty((K, q, n + 2))
-    packed[:, :, :n] = a
-    packed[:, :, n] = b
-    packed[:, :, n + 1] = rho_array
-    return packed
+    return a, b, rho_array
 
 
 
@@ -150,8 +147,8 @@ QR_RATIO_MARGIN = 10.0
 
 
 @inner
-def lane_lines(W: np.ndarray, w: np.ndarray, first: int, count: int, order: np.ndarray, A: np.ndarray,
-               inverse: np.ndarray, particular: np.ndarray, null: np.ndarray, lane: np.ndarray) -> None:
+def lane_lines(W: np.ndarray, w: np.ndarray, count: int, order: np.ndarray, A: np.ndarray, inverse: np.ndarray,
+               particular: np.ndarray, null: np.ndarray, lane: np.ndarray) -> None:
     """``T_bar = W^+ w`` and the unit null vector n of ``count`` problems of r = 1 at once, one per lane.
 
     Gaussian elimination on each ``W_k'`` (n x m) with partial pivoting over
@@ -164,17 +161,17 @@ def lane_lines(W: np.ndarray, w: np.ndarray, first: int, count: int, order: np.n
     signed m x m minors of W divided by the free cable's minor: Cramer's
     rule).  n is that vector normalised, and ``T_bar = T_p - n (n'T_p)`` is the
     minimum-norm solution (eq. 32): the line ``T_bar + n m`` in the single
-    tick's parametrisation once :func:`batch_lines` has signed n.  The problems sit side by side (the last axis of every
-    array is the lane), so each step is a loop over the lanes with no branch
-    that depends on a lane, which numba vectorises; a row swap is a per-lane
-    exchange.
+    tick's parametrisation once :func:`batch_closed_form` has signed n.  The
+    problems sit side by side (the last axis of every array is the lane), so
+    each step is a loop over the lanes with no branch that depends on a lane,
+    which numba vectorises; a row swap is a per-lane exchange.
 
     Parameters
     ----------
-    W, w : (K, m, m + 1), (K, m) arrays
-        The batch.
-    first, count : int
-        The lanes hold problems ``first .. first + count - 1``.
+    W, w : (m, m + 1, LANES), (m, LANES) arrays
+        The lanes' structure matrices and wrenches.
+    count : int
+        Lanes to factorise.
     order : (m + 1, LANES) int array
         Overwritten: ``order[j, b]``, the cable of row j of lane b.
     A, inverse : (m + 2, m, LANES), (m, LANES) arrays
@@ -208,7 +205,7 @@ def lane_lines(W: np.ndarray, w: np.ndarray, first: int, count: int, order: np.n
       the LU accepts one the tick's rank test accepts, so the batch is FAILED
       exactly where a call is.
     """
-    m = W.shape[1]
+    m = W.shape[0]
     n = m + 1
     largest, smallest, best, scale, along, total = lane[1], lane[2], lane[3], lane[4], lane[5], lane[6]
     head, volume = lane[7], lane[8]
@@ -217,13 +214,13 @@ def lane_lines(W: np.ndarray, w: np.ndarray, first: int, count: int, order: np.n
     for j in range(n):
         for i in range(m):
             for b in range(count):
-                A[j, i, b] = W[first + b, i, j]
+                A[j, i, b] = W[i, j, b]
                 scale[b] = max(scale[b], abs(A[j, i, b]))
         for b in range(count):
             order[j, b] = j
     for i in range(m):
         for b in range(count):
-            A[n, i, b] = w[first + b, i]
+            A[n, i, b] = w[i, b]
     # |R_11|, the largest row norm of W, with the entries divided by the largest first (no overflow at any scale).
     for b in range(count):
         along[b] = 1.0 / scale[b] if scale[b] > 0.0 else 0.0
@@ -281,7 +278,7 @@ def lane_lines(W: np.ndarray, w: np.ndarray, first: int, count: int, order: np.n
             for b in range(count):
                 particular[i, b] -= A[k, i, b] * particular[k, b]
                 null[i, b] -= A[k, i, b] * null[k, b]
-    # n = z / |z|, signed by batch_lines in the cables' order.
+    # n = z / |z|, signed by batch_closed_form in the cables' order.
     for b in range(count):
         scale[b] = 0.0
     for i in range(n):
@@ -306,49 +303,6 @@ def lane_lines(W: np.ndarray, w: np.ndarray, first: int, count: int, order: np.n
         good = (smallest[b] > LU_RATIO_TOL * largest[b] and volume[b] > QR_RATIO_MARGIN * RANK_TOL
                 and math.isfinite(total[b]))
         lane[0, b] = 1.0 if good else 0.0
-
-
-@kernel("f3 f2 w2 w2 w1")
-def batch_lines(W: np.ndarray, w: np.ndarray, t_bar: np.ndarray, directions: np.ndarray,
-                accepted: np.ndarray) -> None:
-    """:func:`lane_lines` over a batch of r = 1 problems, :data:`LANES` at a time, n signed as the tick's.
-
-    The sign is :func:`~taut.allocation.qr.null_sign`'s, the rule of
-    :func:`~taut.allocation.qr.null_direction`, applied in the cables'
-    order (its tie-break is by cable index); ``T_bar`` does not depend on it.
-
-    A kernel of its own, not inlined into :func:`batch_closed_form`, so that
-    neither compiles the other's loops (together they took twice as long to
-    compile).
-
-    Parameters
-    ----------
-    W, w : (K, m, m + 1), (K, m) arrays
-        The batch.
-    t_bar, directions : (K, m + 1) arrays
-        Overwritten with ``T_bar`` (N) and the unit null vector n of every accepted problem.
-    accepted : (K,) array
-        Overwritten: 1.0 where the LU is accepted, else 0.0.
-    """
-    K, m, n = W.shape
-    order = np.empty((n, LANES), dtype=np.int64)
-    A = np.empty((n + 1, m, LANES))
-    inverse = np.empty((m, LANES))
-    particular = np.empty((n, LANES))
-    null = np.empty((n, LANES))
-    lane = np.empty((9, LANES))
-    for first in range(0, K, LANES):
-        count = min(LANES, K - first)
-        lane_lines(W, w, first, count, order, A, inverse, particular, null, lane)
-        for b in range(count):
-            accepted[first + b] = lane[0, b]
-            for j in range(n):
-                t_bar[first + b, order[j, b]] = particular[j, b]
-                directions[first + b, order[j, b]] = null[j, b]
-            direction = directions[first + b]
-            if null_sign(direction) < 0.0:
-                for j in range(n):
-                    direction[j] = -direction[j]
 
 
 @inner
@@ -394,17 +348,20 @@ def problem_closed_form(W: np.ndarray, w: np.ndarray, t_lo: np.ndarray, t_hi: np
     return OPTIMAL if passed else INACCURATE
 
 
-@kernel("f3 f2 f2 f2 f2 f2 f3 f f w2 w1 w2 wi1 w1 w1 w1 w1 w1")
+@kernel("f3 f2 f2 f2 f2 f2 f3 f2 f1 f f w2 wi1 w1 w1 w1 w1 w1")
 def batch_closed_form(W: np.ndarray, w: np.ndarray, t_lo: np.ndarray, t_hi: np.ndarray, weights: np.ndarray,
-                      t_ref: np.ndarray, terms: np.ndarray, rtol_residual: float, rtol_bound: float,
-                      directions: np.ndarray, accepted: np.ndarray, tensions: np.ndarray, status: np.ndarray,
+                      t_ref: np.ndarray, term_a: np.ndarray, term_b: np.ndarray, rho: np.ndarray,
+                      rtol_residual: float, rtol_bound: float, tensions: np.ndarray, status: np.ndarray,
                       residual: np.ndarray, violation: np.ndarray, m_lo: np.ndarray, m_hi: np.ndarray,
                       m_chosen: np.ndarray) -> None:
-    """The closed form and the check on K problems of one shape, :data:`LANES` at a time.
+    """The closed form and the check on K problems of one shape, :data:`LANES` at a time, in one compiled call.
 
-    For r = 1 the problems come factorised by :func:`batch_lines`.  Each
-    block of lanes is copied into lane-major arrays (the problem last), and
-    the single tick's kernels run on the whole block in one call each:
+    Each block of problems is copied into lane-major arrays (the problem the
+    last index) and, for r = 1, factorised by :func:`lane_lines`; n is signed
+    by :func:`~taut.allocation.qr.null_sign`, the rule of
+    :func:`~taut.allocation.qr.null_direction`, in the cables' order (its
+    tie-break is by cable index; ``T_bar`` does not depend on it).  Then the
+    single tick's kernels run on the whole block, one call each:
     :func:`~taut.allocation.kernels.lane_scales` (the tolerances'
     magnitudes), :func:`~taut.allocation.backends.closed_form.line_optimum`
     (the interval of m and the 1-D optimum) and
@@ -420,15 +377,12 @@ def batch_closed_form(W: np.ndarray, w: np.ndarray, t_lo: np.ndarray, t_hi: np.n
         Structure matrices and wrenches.
     t_lo, t_hi, weights, t_ref : (K, n) arrays
         Bounds (N), cost weights and references (broadcast views are fine).
-    terms : (K, q, n + 2) array
-        The quadratic terms of each problem, ``[a, b, rho]`` per row.
+    term_a, term_b, rho : (K, q, n), (K, q), (q,) arrays
+        The quadratic terms ``1/2 rho_p (a_p . T - b_p)^2`` of each problem (q may be 0).
     rtol_residual, rtol_bound : float
         The allocator's verification tolerances.
-    directions, accepted : (K, n), (K,) arrays
-        :func:`batch_lines`' null vectors and verdicts (r = 1; ``accepted`` 0.0 for r = 0).
     tensions : (K, n) array
-        Overwritten: the tensions (0 for a rank-deficient W); on entry, where
-        ``accepted`` is 1.0, :func:`batch_lines`' ``T_bar``.
+        Overwritten: the tensions (0 for a rank-deficient W).
     status : (K,) int array
         Overwritten with codes indexing :data:`STATUS_CODES`.
     residual, violation, m_lo, m_hi, m_chosen : (K,) arrays
@@ -436,48 +390,61 @@ def batch_closed_form(W: np.ndarray, w: np.ndarray, t_lo: np.ndarray, t_hi: np.n
         interval of m and the chosen m (NaN for r = 0).
     """
     K, m, n = W.shape
-    q = terms.shape[1]
+    q = rho.shape[0]
     lanes = n == m + 1
     W_lanes, w_lanes = np.empty((m, n, LANES)), np.empty((m, LANES))
     vectors = np.empty((8, n, LANES))
     lower, upper, cost, reference, T, direction, gradient, Hn = (vectors[0], vectors[1], vectors[2], vectors[3],
                                                                  vectors[4], vectors[5], vectors[6], vectors[7])
-    term_lanes = np.empty((q, n + 2, LANES))
+    terms = np.empty((q, n + 2, LANES))
     optimum, magnitudes, tolerance, check = np.empty((9, LANES)), np.empty((4, LANES)), np.empty((2, LANES)), \
         np.empty((5, LANES))
+    order = np.empty((n, LANES), dtype=np.int64)
+    A = np.empty((n + 1, m, LANES))
+    inverse = np.empty((m, LANES))
+    particular = np.empty((n, LANES))
+    null = np.empty((n, LANES))
+    lane = np.empty((9, LANES))
     qr = np.empty((n + 2, m))
     y = np.empty(m)
     multipliers = np.empty(n)
     work = np.empty((3, n))
     figures = np.empty(5)
+    problem_terms = np.empty((q, n + 2))
     for first in range(0, K, LANES):
         count = min(LANES, K - first)
         if lanes:
-            for i in range(m):
+            for b in range(count):
+                k = first + b
+                W_k, w_k, lo_k, hi_k, c_k, ref_k = W[k], w[k], t_lo[k], t_hi[k], weights[k], t_ref[k]
+                for i in range(m):
+                    for j in range(n):
+                        W_lanes[i, j, b] = W_k[i, j]
+                    w_lanes[i, b] = w_k[i]
                 for j in range(n):
-                    for b in range(count):
-                        W_lanes[i, j, b] = W[first + b, i, j]
-                for b in range(count):
-                    w_lanes[i, b] = w[first + b, i]
-            for j in range(n):
-                for b in range(count):
-                    k = first + b
-                    lower[j, b], upper[j, b] = t_lo[k, j], t_hi[k, j]
-                    cost[j, b], reference[j, b] = weights[k, j], t_ref[k, j]
-                    T[j, b], direction[j, b] = tensions[k, j], directions[k, j]
-            for p in range(q):
-                for j in range(n + 2):
-                    for b in range(count):
-                        term_lanes[p, j, b] = terms[first + b, p, j]
+                    lower[j, b], upper[j, b], cost[j, b], reference[j, b] = lo_k[j], hi_k[j], c_k[j], ref_k[j]
+                for p in range(q):
+                    for j in range(n):
+                        terms[p, j, b] = term_a[k, p, j]
+                    terms[p, n, b] = term_b[k, p]
+                    terms[p, n + 1, b] = rho[p]
+            lane_lines(W_lanes, w_lanes, count, order, A, inverse, particular, null, lane)
+            for b in range(count):
+                for j in range(n):
+                    T[order[j, b], b] = particular[j, b]
+                    direction[order[j, b], b] = null[j, b]
+                sign = null_sign(direction[:, b])
+                for j in range(n):
+                    direction[j, b] *= sign
             lane_scales(W_lanes, w_lanes, lower, upper, count, magnitudes)
             for b in range(count):
                 tolerance[0, b] = rtol_residual * max(magnitudes[0, b], magnitudes[1, b] * magnitudes[2, b], _TINY)
                 tolerance[1, b] = rtol_bound * max(magnitudes[2, b], _TINY)
-            line_optimum(T, direction, lower, upper, cost, reference, term_lanes, count, gradient, Hn, optimum)
+            line_optimum(T, direction, lower, upper, cost, reference, terms, count, gradient, Hn, optimum)
             lane_check(W_lanes, w_lanes, lower, upper, T, tolerance[0], tolerance[1], count, check)
         for b in range(count):
             k = first + b
-            if accepted[k] == 1.0:
+            if lanes and lane[0, b] == 1.0:
                 for j in range(n):
                     tensions[k, j] = T[j, b]
                 residual[k], violation[k] = check[0, b], check[1, b]
@@ -488,12 +455,16 @@ def batch_closed_form(W: np.ndarray, w: np.ndarray, t_lo: np.ndarray, t_hi: np.n
                     status[k] = INACCURATE
                 else:
                     status[k] = OPTIMAL
-            else:
-                status[k] = problem_closed_form(W[k], w[k], t_lo[k], t_hi[k], weights[k], t_ref[k], terms[k],
-                                                rtol_residual, rtol_bound, qr, y, multipliers, work, tensions[k],
-                                                figures)
-                residual[k], violation[k], m_lo[k], m_hi[k], m_chosen[k] = figures[0], figures[1], figures[2], \
-                    figures[3], figures[4]
+                continue
+            for p in range(q):
+                for j in range(n):
+                    problem_terms[p, j] = term_a[k, p, j]
+                problem_terms[p, n] = term_b[k, p]
+                problem_terms[p, n + 1] = rho[p]
+            status[k] = problem_closed_form(W[k], w[k], t_lo[k], t_hi[k], weights[k], t_ref[k], problem_terms,
+                                            rtol_residual, rtol_bound, qr, y, multipliers, work, tensions[k], figures)
+            residual[k], violation[k], m_lo[k], m_hi[k], m_chosen[k] = figures[0], figures[1], figures[2], \
+                figures[3], figures[4]
 
 
 def allocate_batch(W: ArrayLike, w: ArrayLike, t_min: ArrayLike = 0.0, t_max: ArrayLike = np.inf,
@@ -553,16 +524,13 @@ def allocate_batch(W: ArrayLike, w: ArrayLike, t_min: ArrayLike = 0.0, t_max: Ar
     given_reference, reference = _per_cable("t_ref", t_ref, 0.0, n, K)
     if not np.all(np.isfinite(given_reference)):
         raise ProblemError("t_ref must be finite")
-    terms = _terms(term_a, term_b, rho, n, K)
+    a, b, rho_array = _terms(term_a, term_b, rho, n, K)
     tensions = np.empty((K, n))
     status = np.empty(K, dtype=np.int64)
     residual, violation = np.empty(K), np.empty(K)
     m_lo, m_hi, m_chosen = np.empty(K), np.empty(K), np.empty(K)
-    directions, accepted = np.empty((K, n)), np.zeros(K)
-    if n == m + 1:
-        batch_lines(W, w, tensions, directions, accepted)
-    batch_closed_form(W, w, t_lo, t_hi, c, reference, terms, float(rtol_residual), float(rtol_bound), directions,
-                      accepted, tensions, status, residual, violation, m_lo, m_hi, m_chosen)
+    batch_closed_form(W, w, t_lo, t_hi, c, reference, a, b, rho_array, float(rtol_residual), float(rtol_bound),
+                      tensions, status, residual, violation, m_lo, m_hi, m_chosen)
     if n == m:
         return BatchAllocation(tensions, status, residual, violation)
     return BatchAllocation(tensions, status, residual, violation, m_lo, m_hi, m_chosen)
