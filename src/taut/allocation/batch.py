@@ -5,7 +5,7 @@ t_lo <= T <= t_hi`` with the closed forms of
 :mod:`taut.allocation.backends.closed_form`: ``T = W^-1 w`` for r = 0 and the
 1-D quadratic in the null-space variable m clipped to its interval (eqs.
 31-34) for r = 1, and verifies each answer with the allocator's own check
-(:func:`~taut.allocation.kernels.check_tensions`, the tolerances of
+(:func:`~taut.allocation.kernels.lane_check`, the tolerances of
 :mod:`taut.allocation.verify`), all in one compiled call.
 
 Only the factorisation differs from a single tick's, because its job
@@ -17,7 +17,9 @@ elimination with partial pivoting on :data:`LANES` problems side by side
 vectorises, and less arithmetic than a QR and its two applications of Q; the
 line ``T_bar + n m``, its interval, the 1-D optimum
 (:func:`~taut.allocation.backends.closed_form.line_optimum`) and the check
-are the tick's own kernels.  A problem whose LU is not clearly well
+(:func:`~taut.allocation.kernels.lane_check`) are the tick's own kernels,
+which are written lane by lane and run on the same block of lanes (the tick
+calls them with one).  A problem whose LU is not clearly well
 conditioned (:data:`LU_RATIO_TOL`) or might fail the QR's rank test
 (:data:`QR_RATIO_MARGIN`, a lower bound on the QR's estimate from the LU:
 :func:`lane_lines`) and every r = 0 problem take the tick's QR path, with its

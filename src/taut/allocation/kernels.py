@@ -1,9 +1,12 @@
 """The kernels every allocation shares: the checks, the problem's preparation, the interval, the verification.
 
-Each function works on one problem's arrays and is a :func:`taut.jit.kernel`
-(or, where only kernels call it, a :func:`taut.jit.inner` helper): compiled by
-numba when it is installed, plain Python otherwise (the same code,
-:mod:`taut.jit`).  :mod:`taut.allocation.problem`, every method's kernel (the
+Each function is a :func:`taut.jit.kernel` (or, where only kernels call it,
+a :func:`taut.jit.inner` helper): compiled by numba, or plain Python with
+``NUMBA_DISABLE_JIT=1`` (the same code, :mod:`taut.jit`).  The scales, the
+interval, the gradient and the check are written lane by lane (``lane_*``):
+every array has the problem as its last index, so a batch runs them on a block
+of problems at once, vectorised, and one problem's kernel (:func:`scales`,
+:func:`interval_limits`, :func:`check_tensions`) is the call with one lane.  :mod:`taut.allocation.problem`, every method's kernel (the
 closed forms of :mod:`taut.allocation.backends.closed_form`, the puncture and
 barycentric methods), the :class:`~taut.allocation.allocator.Allocator`'s
 verification, :func:`~taut.allocation.batch.allocate_batch` and the exact
