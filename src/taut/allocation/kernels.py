@@ -6,12 +6,13 @@ a :func:`taut.jit.inner` helper): compiled by numba, or plain Python with
 interval, the gradient and the check are written lane by lane (``lane_*``):
 every array has the problem as its last index, so a batch runs them on a block
 of problems at once, vectorised, and one problem's kernel (:func:`scales`,
-:func:`interval_limits`, :func:`check_tensions`) is the call with one lane.  :mod:`taut.allocation.problem`, every method's kernel (the
-closed forms of :mod:`taut.allocation.backends.closed_form`, the puncture and
-barycentric methods), the :class:`~taut.allocation.allocator.Allocator`'s
-verification, :func:`~taut.allocation.batch.allocate_batch` and the exact
-workspace method (:mod:`taut.workspace.kernel`) all call these, so a single
-tick, a batch of ten thousand and a workspace grid run the same arithmetic.
+:func:`interval_limits`, :func:`check_tensions`) is the call with one lane.
+:mod:`taut.allocation.problem`, every method's kernel (the closed forms of
+:mod:`taut.allocation.backends.closed_form`, the puncture and barycentric
+methods), the :class:`~taut.allocation.allocator.Allocator`'s verification,
+:func:`~taut.allocation.batch.allocate_batch` and the exact workspace method
+(:mod:`taut.workspace.kernel`) all call these, so a single tick, a batch of
+ten thousand and a workspace grid run the same arithmetic.
 
 The factorisation, the particular solution and the null space are :mod:`taut.allocation.qr`'s.
 """

@@ -114,7 +114,7 @@ def line_optimum(T: np.ndarray, direction: np.ndarray, t_lo: np.ndarray, t_hi: n
     n = T.shape[0]
     status, m_lo, m_hi, m_opt, m_free, active = out[0], out[1], out[2], out[3], out[4], out[5]
     slope, curvature = out[6], out[7]
-    # The interval into rows 1-4 (its end cables in 3 and 4, scratch in 5 and 6), then moved to the result's rows.
+    # The interval into rows 1 and 2 and its end cables into rows 3 and 4, read there before m and m* replace them.
     lane_interval(T, direction, t_lo, t_hi, count, out[1:7])
     lane_gradient(T, weights, t_ref, terms, count, gradient, out[8])
     # H n: the gradient's change per unit of m (the terms' targets do not enter it).
