@@ -413,18 +413,22 @@ def batch_closed_form(W: np.ndarray, w: np.ndarray, t_lo: np.ndarray, t_hi: np.n
     work = np.empty((3, n))
     figures = np.empty(5)
     problem_terms = np.empty((q, n + 2))
+    # Bounds, weights and references given once for all problems (broadcast views) fill the lanes once.
+    shared = t_lo.strides[0] == 0 and t_hi.strides[0] == 0 and weights.strides[0] == 0 and t_ref.strides[0] == 0
     for first in range(0, K, LANES):
         count = min(LANES, K - first)
         if lanes:
             for b in range(count):
                 k = first + b
-                W_k, w_k, lo_k, hi_k, c_k, ref_k = W[k], w[k], t_lo[k], t_hi[k], weights[k], t_ref[k]
+                W_k, w_k = W[k], w[k]
                 for i in range(m):
                     for j in range(n):
                         W_lanes[i, j, b] = W_k[i, j]
                     w_lanes[i, b] = w_k[i]
-                for j in range(n):
-                    lower[j, b], upper[j, b], cost[j, b], reference[j, b] = lo_k[j], hi_k[j], c_k[j], ref_k[j]
+                if first == 0 or not shared:
+                    lo_k, hi_k, c_k, ref_k = t_lo[k], t_hi[k], weights[k], t_ref[k]
+                    for j in range(n):
+                        lower[j, b], upper[j, b], cost[j, b], reference[j, b] = lo_k[j], hi_k[j], c_k[j], ref_k[j]
                 for p in range(q):
                     for j in range(n):
                         terms[p, j, b] = term_a[k, p, j]
