@@ -228,10 +228,12 @@ def _iterations(extras: dict[str, Any]) -> int | None:
 class QpsolversBackend(Backend):
     """One qpsolvers solver behind taut's :class:`~taut.allocation.backends.base.Backend` interface.
 
-    Each solve is one ``qpsolvers.solve_problem`` call.  Stateless apart from
-    the options: qpsolvers builds the solver's data on every call (it has no
-    persistent workspace); ``qp.t_warm`` is passed as ``initvals`` to the
-    solvers in :data:`WARM_START_SOLVERS` only.
+    Each solve is one ``qpsolvers.solve_problem`` call on one
+    ``qpsolvers.Problem`` whose fields it refills (one call at a time, as an
+    allocator makes them); nothing of a call is kept for the next: qpsolvers
+    builds the solver's data on every call (it has no persistent workspace).
+    ``qp.t_warm`` is passed as ``initvals`` to the solvers in
+    :data:`WARM_START_SOLVERS` only.
 
     Parameters
     ----------
@@ -248,7 +250,9 @@ class QpsolversBackend(Backend):
     def __init__(self, solver: str, options: dict[str, Any], time_limit: float = DEFAULT_TIME_LIMIT) -> None:
         import qpsolvers
 
-        self._qpsolvers_problem, self._solve_qpsolvers_problem = qpsolvers.Problem, qpsolvers.solve_problem
+        self._solve_qpsolvers_problem = qpsolvers.solve_problem
+        # One Problem whose fields each call replaces (:meth:`_problem`), made here with placeholders.
+        self._prepared = qpsolvers.Problem(np.zeros((1, 1)), np.zeros(1))
         self.solver = solver
         self.name = f"qpsolvers:{solver}"
         self.options: dict[str, Any] = LIMITS.get(solver, NO_LIMITS).settings(time_limit, options,
@@ -286,16 +290,23 @@ class QpsolversBackend(Backend):
             ) from error
 
     def _problem(self, qp: QPData, scale: float) -> tuple[Any, FloatArray | None]:
-        """qpsolvers Problem of ``qp`` (objective divided by ``scale``) and, for finite-bounds-only
-        solvers, the bound rows' signs."""
-        Problem = self._qpsolvers_problem
+        """The back-end's qpsolvers Problem holding ``qp`` (objective divided by ``scale``) and, for
+        finite-bounds-only solvers, the bound rows' signs.
+
+        The Problem is filled in place, not made anew: its constructor only reshapes a one-row matrix
+        given flat and flattens a vector given as a column, and QPData's matrices are 2-D and its
+        vectors flat already; qpsolvers reads the fields during ``solve_problem`` only.
+        """
+        problem = self._prepared
         H = 0.5 * (qp.H + qp.H.T) if self._exact_symmetry else qp.H
         f = qp.f
         if scale != 1.0:
             H, f = H / scale, f / scale
         H, W = (sp.csc_matrix(H), sp.csc_matrix(qp.W)) if self._sparse else (H, qp.W)
+        problem.P, problem.q, problem.A, problem.b = H, f, W, qp.w
         if not self._finite_bounds_only:
-            return Problem(P=H, q=f, A=W, b=qp.w, lb=qp.t_lo, ub=qp.t_hi), None
+            problem.lb, problem.ub = qp.t_lo, qp.t_hi
+            return problem, None
         lower = np.flatnonzero(np.isfinite(qp.t_lo))
         upper = np.flatnonzero(np.isfinite(qp.t_hi))
         rows = np.concatenate([lower, upper])
@@ -305,7 +316,7 @@ class QpsolversBackend(Backend):
         h = np.concatenate([-qp.t_lo[lower], qp.t_hi[upper]])
         if self._sparse:
             G = sp.csc_matrix(G)
-        problem = Problem(P=H, q=f, G=G if rows.size else None, h=h if rows.size else None, A=W, b=qp.w)
+        problem.G, problem.h = (G, h) if rows.size else (None, None)
         return problem, np.stack([rows.astype(float), signs]) if rows.size else np.zeros((2, 0))
 
     def cost_scale(self, qp: QPData) -> float:
