@@ -225,6 +225,16 @@ def _iterations(extras: dict[str, Any]) -> int | None:
     return None
 
 
+def _box_multipliers(z: FloatArray | None, box_rows: FloatArray, n: int) -> FloatArray:
+    """The bounds' multipliers ``z_box`` (n,) from the multipliers ``z`` of the bound rows ``G T <= h`` of a
+    finite-bounds-only solver (``box_rows``: their cables and signs)."""
+    z_box = np.zeros(n)
+    if box_rows.shape[1] and z is not None:
+        # Row -T_i <= -lo_i with multiplier z >= 0 contributes -z to z_i.
+        np.add.at(z_box, box_rows[0].astype(int), box_rows[1] * np.asarray(z, dtype=float))
+    return z_box
+
+
 class QpsolversBackend(Backend):
     """One qpsolvers solver behind taut's :class:`~taut.allocation.backends.base.Backend` interface.
 
@@ -319,21 +329,6 @@ class QpsolversBackend(Backend):
         problem.G, problem.h = (G, h) if rows.size else (None, None)
         return problem, np.stack([rows.astype(float), signs]) if rows.size else np.zeros((2, 0))
 
-    def cost_scale(self, qp: QPData) -> float:
-        """What the objective of ``qp`` is divided by for this solver (1 unless :data:`COST_NORMALISED`).
-
-        Parameters
-        ----------
-        qp : QPData
-            The problem.
-
-        Returns
-        -------
-        float
-            The divisor of ``H`` and ``f`` (the multipliers are scaled back by it).
-        """
-        return cost_scale(qp) if self._normalise_cost else 1.0
-
     def _solve_problem(self, qp: QPData, scale: float = 1.0
                    ) -> tuple[Any, list[warnings.WarningMessage], FloatArray | None]:
         """``qpsolvers.solve_problem`` on ``qp`` with the objective divided by ``scale``."""
@@ -348,10 +343,11 @@ class QpsolversBackend(Backend):
         return solution, caught, box_rows
 
     def solve(self, qp: QPData) -> BackendSolution:
-        scale = self.cost_scale(qp)
+        scale = cost_scale(qp) if self._normalise_cost else 1.0
         solution, caught, box_rows = self._solve_problem(qp, scale)
-        words = _solver_words(solution.extras, caught)
-        iterations = _iterations(solution.extras)
+        extras = solution.extras
+        words = _solver_words(extras, caught) if extras or caught else ""
+        iterations = _iterations(extras) if extras else None
         x = solution.x
         has_x = x is not None and all_finite(x)
         if not solution.found:
@@ -368,22 +364,17 @@ class QpsolversBackend(Backend):
                                    iterations=iterations)
         if not has_x:
             return BackendSolution(None, Status.FAILED, f"found but non-finite x; {words}", iterations=iterations)
-        z_box = self._bound_multipliers(solution, box_rows, qp.n)
-        y = None if solution.y is None else np.asarray(solution.y, dtype=float)
+        y, z_box = solution.y, solution.z_box
+        if box_rows is not None:
+            z_box = _box_multipliers(solution.z, box_rows, qp.n)
+        if y is not None:
+            y = np.asarray(y, dtype=float)
+        if z_box is not None:
+            z_box = np.asarray(z_box, dtype=float)
         if scale != 1.0:
             y = None if y is None else y * scale
             z_box = None if z_box is None else z_box * scale
         return BackendSolution(x, Status.OPTIMAL, words or "found", y, z_box, iterations)
-
-    @staticmethod
-    def _bound_multipliers(solution: Any, box_rows: FloatArray | None, n: int) -> FloatArray | None:
-        if box_rows is None:
-            return None if solution.z_box is None else np.asarray(solution.z_box, dtype=float)
-        z_box = np.zeros(n)
-        if box_rows.shape[1] and solution.z is not None:
-            # Row -T_i <= -lo_i with multiplier z >= 0 contributes -z to z_i.
-            np.add.at(z_box, box_rows[0].astype(int), box_rows[1] * np.asarray(solution.z, dtype=float))
-        return z_box
 
     def reset(self) -> None:
         """Nothing to forget: qpsolvers keeps no state between calls."""
