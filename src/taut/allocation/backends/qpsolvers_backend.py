@@ -35,7 +35,7 @@ infeasibility with its own LP.
 from __future__ import annotations
 
 import warnings
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from typing import Any
 
 import numpy as np
@@ -197,7 +197,7 @@ _OPTION_NAME_CHECKS: dict[str, Callable[[str], bool]] = {
 }
 
 
-def _solver_words(extras: dict[str, Any], caught: list[warnings.WarningMessage]) -> str:
+def _solver_words(extras: dict[str, Any], caught: Sequence[warnings.WarningMessage]) -> str:
     """The solver's own status words, from qpsolvers' extras and warnings."""
     if not extras and not caught:
         return ""
@@ -291,7 +291,7 @@ class QpsolversBackend(Backend):
 
         probe = AllocationProblem(np.ones((1, 2)), np.ones(1), 0.0, 2.0).qp()
         try:
-            self._solve_problem(probe)
+            self.solve(probe)
         # ParamError: proxqp's wrapper on an unknown value (backend = "x"); SolverError: cvxopt's on
         # one it refuses (refinement = -1).  On a 1x2 probe neither can be the problem's fault.
         except (TypeError, ValueError, AttributeError, KeyError, ParamError, SolverError) as error:
@@ -329,22 +329,18 @@ class QpsolversBackend(Backend):
         problem.G, problem.h = (G, h) if rows.size else (None, None)
         return problem, np.stack([rows.astype(float), signs]) if rows.size else np.zeros((2, 0))
 
-    def _solve_problem(self, qp: QPData, scale: float = 1.0
-                   ) -> tuple[Any, list[warnings.WarningMessage], FloatArray | None]:
-        """``qpsolvers.solve_problem`` on ``qp`` with the objective divided by ``scale``."""
+    def solve(self, qp: QPData) -> BackendSolution:
+        scale = cost_scale(qp) if self._normalise_cost else 1.0
         solve_problem = self._solve_qpsolvers_problem
         problem, box_rows = self._problem(qp, scale)
         initvals = qp.t_warm if self._warm_start else None
+        caught: list[warnings.WarningMessage] | tuple[()] = ()
         if self._silent:
-            return solve_problem(problem, solver=self.solver, initvals=initvals, **self.options), [], box_rows
-        with warnings.catch_warnings(record=True) as caught:
-            warnings.simplefilter("always")
             solution = solve_problem(problem, solver=self.solver, initvals=initvals, **self.options)
-        return solution, caught, box_rows
-
-    def solve(self, qp: QPData) -> BackendSolution:
-        scale = cost_scale(qp) if self._normalise_cost else 1.0
-        solution, caught, box_rows = self._solve_problem(qp, scale)
+        else:
+            with warnings.catch_warnings(record=True) as caught:
+                warnings.simplefilter("always")
+                solution = solve_problem(problem, solver=self.solver, initvals=initvals, **self.options)
         extras = solution.extras
         words = _solver_words(extras, caught) if extras or caught else ""
         iterations = _iterations(extras) if extras else None
