@@ -375,6 +375,33 @@ def test_persistent_sequence_matches_cold_solves(name):
         previous = warm.tensions
 
 
+def _same_answer(first, second) -> bool:
+    """Whether two back-end answers are the same to the bit (status, words, tensions, multipliers)."""
+    def same(a, b):
+        return (a is None and b is None) or (a is not None and b is not None and np.array_equal(a, b))
+    return (first.status is second.status and first.message == second.message and same(first.tensions, second.tensions)
+            and same(first.eq_multipliers, second.eq_multipliers)
+            and same(first.bound_multipliers, second.bound_multipliers))
+
+
+@pytest.mark.parametrize("name", [n for n in VARIANTS if n.startswith("qpsolvers:") and n != "qpsolvers:proxqp"])
+def test_a_qpsolvers_backend_gives_each_problem_a_fresh_backends_answer(name):
+    """One qpsolvers back-end refills one ``qpsolvers.Problem`` per call: nothing of a problem may stay for
+    the next.  Problems of four shapes, with finite and infinite upper bounds, unbounded (no bound rows for
+    the finite-bounds-only solvers), badly scaled (a cost scale for the normalised ones) and infeasible, in
+    turn through one back-end, each get the answer a back-end made for it alone gives, to the bit.
+    (proxqp is left out: its answers differ in the last bits from run to run.)"""
+    unbounded = AllocationProblem(W=CASES[1].problem.W, w=CASES[1].problem.w, t_min=-np.inf, t_max=np.inf)
+    problems = [CASES[0].problem, CASES[3].problem, unbounded, CASES[8].problem, _infeasible_problem(),
+                CASES[6].problem, CASES[0].problem]
+    shared = make_backend(name, time_limit=TIMING_IS_NOT_TESTED)
+    for problem in problems:
+        qp = problem.qp()
+        answer = shared.solve(qp)
+        fresh = make_backend(name, time_limit=TIMING_IS_NOT_TESTED).solve(problem.qp())
+        assert _same_answer(answer, fresh), (name, problem.m, problem.n, answer.message, fresh.message)
+
+
 @pytest.mark.parametrize("t_max", [None, np.inf])
 @pytest.mark.parametrize("max_rate", [None, 30.0])
 @pytest.mark.parametrize("name", [n for n in VARIANTS if n.startswith("qpsolvers:")])
