@@ -352,3 +352,40 @@ def test_any_batch_of_random_problems_is_the_tick_within_the_bound(m: int, K: in
         if single.status is Status.OPTIMAL:
             bound = _rounding_bound(problem, single.tensions, direction)
             assert np.abs(batch.tensions[k] - single.tensions).max() <= bound
+
+
+@pytest.mark.parametrize("per_problem", ["bounds", "costs"])
+def test_per_problem_arrays_in_a_partly_filled_last_block_are_the_tick(per_problem: str) -> None:
+    """K = 65 (the last block of lanes holds one problem), per-problem (K, n) arrays beside shared ones.
+
+    Either the bounds (with inf entries) are per problem and the weights and references shared, or the
+    reverse; two problems (in the first block and the last) have a wrench row 1e8 smaller, so they take the
+    tick's QR path beside accepted lanes.  Every problem has the status of a single call and, where optimal,
+    its tensions to 1e-9 of the largest: these W are normal 5x6 matrices (kappa ~10), for which
+    :func:`_rounding_bound` is far below that, and the QR-path problems run the tick's own kernels.
+    """
+    K, m, n = 65, 5, 6
+    rng = np.random.default_rng(21)
+    W = rng.normal(size=(K, m, n))
+    w = np.einsum("kij,kj->ki", W, rng.uniform(-60.0, 450.0, size=(K, n)))
+    for k in (3, 64):
+        W[k, 2] *= 1e-8
+        w[k, 2] *= 1e-8
+    if per_problem == "bounds":
+        t_min = rng.uniform(0.0, 30.0, size=(K, n))
+        t_max = np.where(rng.random((K, n)) < 0.3, np.inf, rng.uniform(300.0, 450.0, size=(K, n)))
+        weights, t_ref = rng.uniform(0.5, 2.0, size=n), rng.uniform(0.0, 100.0, size=n)
+    else:
+        t_min, t_max = np.full(n, 10.0), np.where(rng.random(n) < 0.3, np.inf, 400.0)
+        weights, t_ref = rng.uniform(0.5, 2.0, size=(K, n)), rng.uniform(0.0, 100.0, size=(K, n))
+    batch = allocate_batch(W, w, t_min, t_max, weights=weights, t_ref=t_ref)
+    lo, hi = np.broadcast_to(t_min, (K, n)), np.broadcast_to(t_max, (K, n))
+    c, ref = np.broadcast_to(weights, (K, n)), np.broadcast_to(t_ref, (K, n))
+    for k in range(K):
+        problem = AllocationProblem(W=W[k], w=w[k], t_min=lo[k], t_max=hi[k], weights=c[k], t_ref=ref[k])
+        single = ClosedFormBackend().solve(problem.qp())
+        assert batch.statuses()[k] is single.status, k
+        if single.status is Status.OPTIMAL:
+            assert np.abs(batch.tensions[k] - single.tensions).max() <= 1e-9 * np.abs(single.tensions).max(), k
+    counts = np.bincount(batch.status, minlength=len(STATUS_CODES))
+    assert counts[OPTIMAL] >= 5 and counts[INFEASIBLE] >= 5, counts

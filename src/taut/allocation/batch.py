@@ -417,6 +417,7 @@ def batch_closed_form(W: np.ndarray, w: np.ndarray, t_lo: np.ndarray, t_hi: np.n
     shared = t_lo.strides[0] == 0 and t_hi.strides[0] == 0 and weights.strides[0] == 0 and t_ref.strides[0] == 0
     for first in range(0, K, LANES):
         count = min(LANES, K - first)
+        used = False
         if lanes:
             for b in range(count):
                 k = first + b
@@ -436,6 +437,10 @@ def batch_closed_form(W: np.ndarray, w: np.ndarray, t_lo: np.ndarray, t_hi: np.n
                     terms[p, n + 1, b] = rho[p]
             lane_lines(W_lanes, w_lanes, count, order, A, inverse, particular, null, lane)
             for b in range(count):
+                # a block whose every problem takes the QR path skips the lane kernels
+                used = used or lane[0, b] == 1.0
+        if used:
+            for b in range(count):
                 for j in range(n):
                     T[order[j, b], b] = particular[j, b]
                     direction[order[j, b], b] = null[j, b]
@@ -450,7 +455,7 @@ def batch_closed_form(W: np.ndarray, w: np.ndarray, t_lo: np.ndarray, t_hi: np.n
             lane_check(W_lanes, w_lanes, lower, upper, T, tolerance[0], tolerance[1], count, check)
         for b in range(count):
             k = first + b
-            if lanes and lane[0, b] == 1.0:
+            if used and lane[0, b] == 1.0:
                 for j in range(n):
                     tensions[k, j] = T[j, b]
                 residual[k], violation[k] = check[0, b], check[1, b]

@@ -225,7 +225,8 @@ def lane_interval(t_particular: np.ndarray, direction: np.ndarray, t_lo: np.ndar
             divisor = n_i if free else 1.0
             from_lo = (t_lo[i, b] - t_particular[i, b]) / divisor
             from_hi = (t_hi[i, b] - t_particular[i, b]) / divisor
-            low, high = min(from_lo, from_hi), max(from_lo, from_hi)
+            swap = from_lo > from_hi
+            low, high = (from_hi, from_lo) if swap else (from_lo, from_hi)
             raise_lo = free and low > m_lo[b]
             lower_hi = free and high < m_hi[b]
             m_lo[b] = low if raise_lo else m_lo[b]

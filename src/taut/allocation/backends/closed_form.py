@@ -84,7 +84,9 @@ def line_optimum(T: np.ndarray, direction: np.ndarray, t_lo: np.ndarray, t_hi: n
     ``J(m) = 1/2 (n'Hn) m^2 + n'(H T_bar + f) m + const`` is minimised at
     ``m* = -n'(H T_bar + f) / n'Hn`` (``n'Hn > 0``: H is positive definite),
     clipped to the interval of :func:`~taut.allocation.kernels.lane_interval`.
-    Lane b is the problem in the last index of every array; each step is a
+    A lane with ``n'Hn <= 0`` (weights that
+    :func:`~taut.allocation.kernels.check_inputs` refuses) gets m* NaN and
+    non-finite tensions, not an exception.  Lane b is the problem in the last index of every array; each step is a
     loop over the lanes without a branch, which numba vectorises.  Any
     factorisation that gives ``T_bar`` and the unit null vector n calls it:
     the single tick's QR with one lane (:func:`closed_form_into`), the
@@ -140,7 +142,8 @@ def line_optimum(T: np.ndarray, direction: np.ndarray, t_lo: np.ndarray, t_hi: n
             slope[b] += direction[i, b] * gradient[i, b]
             curvature[b] += direction[i, b] * Hn[i, b]
     for b in range(count):
-        # n'Hn > 0 for a positive definite H; NaN (not a division by zero) for a lane that is not a problem.
+        # n'Hn > 0 for a positive definite H (check_inputs refuses weights <= 0); anything else, such as a lane
+        # of a block that holds no problem, gives m* NaN and non-finite tensions, which the check reports.
         free = -slope[b] / (curvature[b] if curvature[b] > 0.0 else math.nan)
         empty = m_lo[b] > m_hi[b]
         clipped = min(max(free, m_lo[b]), m_hi[b])
