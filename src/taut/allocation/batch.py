@@ -40,7 +40,7 @@ from numpy.typing import ArrayLike
 
 from taut.allocation import kernels
 from taut.allocation.backends.closed_form import closed_form_into, line_optimum
-from taut.allocation.kernels import check_tensions, lane_check, lane_scales, scales
+from taut.allocation.kernels import check_tensions_into, lane_check, lane_scales, scales_into
 from taut.allocation.qr import RANK_TOL, factorize, null_sign
 from taut.allocation.result import Status
 from taut.allocation.verify import RTOL_BOUND, RTOL_RESIDUAL
@@ -311,7 +311,7 @@ def lane_lines(W: np.ndarray, w: np.ndarray, count: int, order: np.ndarray, A: n
 def problem_closed_form(W: np.ndarray, w: np.ndarray, t_lo: np.ndarray, t_hi: np.ndarray, weights: np.ndarray,
                         t_ref: np.ndarray, terms: np.ndarray, rtol_residual: float, rtol_bound: float,
                         qr: np.ndarray, y: np.ndarray, multipliers: np.ndarray, work: np.ndarray, T: np.ndarray,
-                        figures: np.ndarray) -> int:
+                        figures: np.ndarray, scratch: np.ndarray) -> int:
     """One problem the single tick's way: the pivoted QR with its rank test, the closed form and the check.
 
     Parameters
@@ -324,6 +324,8 @@ def problem_closed_form(W: np.ndarray, w: np.ndarray, t_lo: np.ndarray, t_hi: np
         Overwritten with the tensions (0 for a rank-deficient W).
     figures : (5,) array
         Overwritten: residual, violation, ``m_lo``, ``m_hi``, m (NaN where they do not apply).
+    scratch : (7,) array
+        Scratch of the scales and the check.
 
     Returns
     -------
@@ -338,12 +340,13 @@ def problem_closed_form(W: np.ndarray, w: np.ndarray, t_lo: np.ndarray, t_hi: np
         for i in range(5):
             figures[i] = math.nan
         return FAILED
-    wrench, matrix, tension = scales(W, w, t_lo, t_hi)
+    wrench, matrix, tension = scales_into(W, w, t_lo, t_hi, scratch)
     bound_tol = rtol_bound * max(tension, _TINY)
     code, low, high, chosen, _ = closed_form_into(qr, w, t_lo, t_hi, weights, t_ref, terms, bound_tol, False, T, y,
                                                   multipliers, work)
-    res, vio, _, passed = check_tensions(W, w, t_lo, t_hi, T, rtol_residual * max(wrench, matrix * tension, _TINY),
-                                         bound_tol)
+    scratch[5] = rtol_residual * max(wrench, matrix * tension, _TINY)
+    scratch[6] = bound_tol
+    res, vio, _, passed = check_tensions_into(W, w, t_lo, t_hi, T, scratch[5:6], scratch[6:7], scratch)
     figures[0], figures[1], figures[2], figures[3], figures[4] = res, vio, low, high, chosen
     if code == kernels.INFEASIBLE:
         return INFEASIBLE
@@ -412,6 +415,7 @@ def batch_closed_form(W: np.ndarray, w: np.ndarray, t_lo: np.ndarray, t_hi: np.n
     multipliers = np.empty(n)
     work = np.empty((3, n))
     figures = np.empty(5)
+    scratch = np.empty(7)
     problem_terms = np.empty((q, n + 2))
     # Bounds, weights and references given once for all problems (broadcast views) fill the lanes once.
     shared = t_lo.strides[0] == 0 and t_hi.strides[0] == 0 and weights.strides[0] == 0 and t_ref.strides[0] == 0
@@ -473,7 +477,8 @@ def batch_closed_form(W: np.ndarray, w: np.ndarray, t_lo: np.ndarray, t_hi: np.n
                 problem_terms[p, n] = term_b[k, p]
                 problem_terms[p, n + 1] = rho[p]
             status[k] = problem_closed_form(W[k], w[k], t_lo[k], t_hi[k], weights[k], t_ref[k], problem_terms,
-                                            rtol_residual, rtol_bound, qr, y, multipliers, work, tensions[k], figures)
+                                            rtol_residual, rtol_bound, qr, y, multipliers, work, tensions[k], figures,
+                                            scratch)
             residual[k], violation[k], m_lo[k], m_hi[k], m_chosen[k] = figures[0], figures[1], figures[2], \
                 figures[3], figures[4]
 

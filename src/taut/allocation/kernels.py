@@ -99,7 +99,22 @@ def scales(W: np.ndarray, w: np.ndarray, t_lo: np.ndarray, t_hi: np.ndarray) -> 
     t_lo, t_hi : (n,) arrays
         Bounds, N.
     """
-    out = np.empty((4, 1))
+    return scales_into(W, w, t_lo, t_hi, np.empty(4))
+
+
+@inner
+def scales_into(W: np.ndarray, w: np.ndarray, t_lo: np.ndarray, t_hi: np.ndarray,
+                scratch: np.ndarray) -> tuple[float, float, float]:
+    """:func:`scales` with the caller's scratch, so that a tick allocates nothing for it.
+
+    Parameters
+    ----------
+    W, w, t_lo, t_hi : arrays
+        As :func:`scales`.
+    scratch : (>= 4,) array
+        Overwritten.
+    """
+    out = scratch[:4][:, None]
     lane_scales(W[:, :, None], w[:, None], t_lo[:, None], t_hi[:, None], 1, out)
     return out[0, 0], out[1, 0], out[2, 0]
 
@@ -444,10 +459,29 @@ def check_tensions(W: np.ndarray, w: np.ndarray, t_lo: np.ndarray, t_hi: np.ndar
     (residual, violation, margin, passed)
         As :func:`lane_check`'s rows (non-finite tensions: inf, inf, -inf, False).
     """
-    out = np.empty((7, 1))
-    out[5, 0] = residual_tol
-    out[6, 0] = bound_tol
-    lane_check(W[:, :, None], w[:, None], t_lo[:, None], t_hi[:, None], T[:, None], out[5], out[6], 1, out)
+    scratch = np.empty(7)
+    scratch[5] = residual_tol
+    scratch[6] = bound_tol
+    return check_tensions_into(W, w, t_lo, t_hi, T, scratch[5:6], scratch[6:7], scratch)
+
+
+@inner
+def check_tensions_into(W: np.ndarray, w: np.ndarray, t_lo: np.ndarray, t_hi: np.ndarray, T: np.ndarray,
+                        residual_tol: np.ndarray, bound_tol: np.ndarray,
+                        scratch: np.ndarray) -> tuple[float, float, float, bool]:
+    """:func:`check_tensions` with the tolerances as one-entry arrays and the caller's scratch (a tick's workspace).
+
+    Parameters
+    ----------
+    W, w, t_lo, t_hi, T : arrays
+        As :func:`check_tensions`.
+    residual_tol, bound_tol : (1,) arrays
+        The tolerances.
+    scratch : (>= 5,) array
+        Overwritten (not overlapping the other arguments).
+    """
+    out = scratch[:5][:, None]
+    lane_check(W[:, :, None], w[:, None], t_lo[:, None], t_hi[:, None], T[:, None], residual_tol, bound_tol, 1, out)
     return out[0, 0], out[1, 0], out[2, 0], out[3, 0] != 0.0
 
 

@@ -48,13 +48,13 @@ import numpy as np
 
 from taut.allocation.kernels import (
     TWO_NORM,
-    check_tensions,
+    check_tensions_into,
     interval_limits,
     norm_objective,
     objective,
     prepare,
     quadratic,
-    scales,
+    scales_into,
 )
 from taut.allocation.qp_data import QPData, is_constant_vector
 from taut.allocation.qr import null_direction, particular_solution
@@ -186,7 +186,7 @@ def begin(W: np.ndarray, w: np.ndarray, t_min: np.ndarray, t_max: np.ndarray, te
         As :func:`prepare_tick`.
     """
     m, n = W.shape
-    W0, w0, vectors0, qr0, lower0, upper0, _, _, _, prev0, terms0 = layout(m, n)
+    W0, w0, vectors0, qr0, lower0, upper0, _, _, work0, prev0, terms0 = layout(m, n)
     for i in range(m):
         for j in range(n):
             ws[W0 + i * n + j] = W[i, j]
@@ -214,7 +214,7 @@ def begin(W: np.ndarray, w: np.ndarray, t_min: np.ndarray, t_max: np.ndarray, te
             ws[VALUE] = value
             return code
     else:
-        wrench, matrix, tension = scales(W, w, t_min, t_max)
+        wrench, matrix, tension = scales_into(W, w, t_min, t_max, ws[work0:work0 + 4 * n])
     ws[RESIDUAL_UNIT] = max(wrench, matrix * tension, _TINY)
     ws[TENSION_UNIT] = max(tension, _TINY)
     ws[RESIDUAL_TOL] = ws[RESIDUAL_RTOL] * ws[RESIDUAL_UNIT]
@@ -276,12 +276,14 @@ def verify(ws: np.ndarray, T: np.ndarray, final: np.ndarray) -> int:
     m, n = int(ws[ROWS]), int(ws[CABLES])
     if T.shape[0] != n or final.shape[0] != n:
         return NOT_FINITE
-    W0, w0, _, _, lower0, upper0, _, _, _, _, _ = layout(m, n)
+    W0, w0, _, _, lower0, upper0, _, _, work0, _, _ = layout(m, n)
     W = ws[W0:w0].reshape((m, n))
     w = ws[w0:w0 + m]
     t_lo, t_hi = ws[lower0 + m:lower0 + m + n], ws[upper0 + m:upper0 + m + n]
-    residual_tol, bound_tol = ws[RESIDUAL_TOL], ws[BOUND_TOL]
-    residual, violation, margin, passed = check_tensions(W, w, t_lo, t_hi, T, residual_tol, bound_tol)
+    # the tolerances as views of the workspace, and scratch from its work rows 0-2 (row 3 may hold T)
+    residual_tol, bound_tol = ws[RESIDUAL_TOL:RESIDUAL_TOL + 1], ws[BOUND_TOL:BOUND_TOL + 1]
+    scratch = ws[work0:work0 + 3 * n] if 3 * n >= 5 else np.empty(5)
+    residual, violation, margin, passed = check_tensions_into(W, w, t_lo, t_hi, T, residual_tol, bound_tol, scratch)
     if residual == math.inf:
         return NOT_FINITE
     for j in range(n):
@@ -291,7 +293,8 @@ def verify(ws: np.ndarray, T: np.ndarray, final: np.ndarray) -> int:
         # limit hold exactly, and the clipped tensions checked.
         for j in range(n):
             final[j] = min(max(final[j], t_lo[j]), t_hi[j])
-        residual, violation, margin, passed = check_tensions(W, w, t_lo, t_hi, final, residual_tol, bound_tol)
+        residual, violation, margin, passed = check_tensions_into(W, w, t_lo, t_hi, final, residual_tol, bound_tol,
+                                                                  scratch)
     ws[RESIDUAL] = residual
     ws[VIOLATION] = violation
     ws[MARGIN] = margin
