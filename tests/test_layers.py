@@ -26,7 +26,7 @@ ROWS: list[set[str]] = [
     {"allocation", "robots"},
     {"cables"},
     {"settings", "layering", "io", "figures", "quantities", "budget", "optional", "atomic", "jit", "products",
-     "lazy", "typing", "errors", "command_line", "machine"},
+     "typing", "errors", "command_line", "machine"},
 ]
 FOUNDATION = len(ROWS) - 1
 ROW = {name: number for number, names in enumerate(ROWS) for name in names}

@@ -5,25 +5,6 @@ platform, tensions, paths, cells); :func:`write_page` writes the page (plotly.js
 :func:`build_figure` gives the plotly figure as data.  Needs the ``view`` extra (plotly).
 """
 
-from __future__ import annotations
+import lazy_loader
 
-from typing import TYPE_CHECKING
-
-from taut.lazy import lazy_exports
-
-_LAZY = {
-    "Scene": "taut.view.scene",
-    "load_scene": "taut.view.scene",
-    "build_figure": "taut.view.page",
-    "write_page": "taut.view.page",
-}
-
-if TYPE_CHECKING:
-    from taut.view.page import build_figure, write_page
-    from taut.view.scene import Scene, load_scene
-
-
-__getattr__, __dir__ = lazy_exports(__name__, _LAZY, globals())
-
-
-__all__ = ["Scene", "build_figure", "load_scene", "write_page"]
+__getattr__, __dir__, __all__ = lazy_loader.attach_stub(__name__, __file__)

@@ -1,0 +1,17 @@
+from .allocator import Allocator as Allocator
+from .allocator import allocate as allocate
+from .allocator_settings import AllocatorConfig as AllocatorConfig
+from .batch import BatchAllocation as BatchAllocation
+from .batch import allocate_batch as allocate_batch
+from .feasibility import feasible_tensions as feasible_tensions
+from .feasibility import tension_margin as tension_margin
+from .nullspace import NullSpaceInterval as NullSpaceInterval
+from .nullspace import null_space_interval as null_space_interval
+from .problem import AllocationProblem as AllocationProblem
+from .problem import QuadraticTerm as QuadraticTerm
+from .qp_data import QPData as QPData
+from .registry import available_backends as available_backends
+from .registry import make_backend as make_backend
+from .result import AllocationResult as AllocationResult
+from .result import BackendSolution as BackendSolution
+from .result import Status as Status

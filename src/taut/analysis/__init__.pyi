@@ -1,0 +1,4 @@
+from .feasibility import required_wrench as required_wrench
+from .report import trajectory_feasibility as trajectory_feasibility
+from .singularity import straight_through_crossings as straight_through_crossings
+from .trajectory import paper_desired_trajectory as paper_desired_trajectory

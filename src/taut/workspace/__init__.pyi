@@ -1,0 +1,12 @@
+from .conditions import ConditionResult as ConditionResult
+from .conditions import evaluate_conditions as evaluate_conditions
+from .conditions import jointly as jointly
+from .conditions import pose_metrics as pose_metrics
+from .feasibility import FeasibilityResult as FeasibilityResult
+from .feasibility import certify as certify
+from .feasibility import wrench_feasible as wrench_feasible
+from .grid import GridWorkspace as GridWorkspace
+from .grid import PositionGrid as PositionGrid
+from .grid import grid_workspace as grid_workspace
+from .orientation import orientation_grid as orientation_grid
+from .orientation import orientation_workspace as orientation_workspace
