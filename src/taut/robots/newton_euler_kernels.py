@@ -110,14 +110,8 @@ def spatial_inertia(rotation: np.ndarray, mass: float, center_of_mass: np.ndarra
 
     Parameters
     ----------
-    rotation : (3, 3) array
-        ``R``, base <- platform.
-    mass : float
-        kg.
-    center_of_mass : (3,) array
-        ``c``, platform frame, m.
-    inertia : (3, 3) array
-        ``I_G``, platform axes, kg m^2.
+    rotation, mass, center_of_mass, inertia
+        As for :func:`bias_wrench`.
     out : (6, 6) array
         Overwritten.
     """
@@ -179,26 +173,14 @@ def forward_dynamics(position: np.ndarray, rotation: np.ndarray, twist: np.ndarr
 
     Parameters
     ----------
-    position : (3,) array
-        ``p``, m.
-    rotation : (3, 3) array
-        ``R``, base <- platform.
-    twist : (6,) array
-        ``(v, omega)``, m/s and rad/s.
+    position, rotation, twist, mass, center_of_mass, inertia, gravity
+        As for :func:`bias_wrench`.
+    base_acceleration, base_angular_velocity, base_angular_acceleration
+        As for :func:`bias_wrench`.
     wrench : (6,) array
         The cable wrench ``W T``, N and N m about ``P``.
-    mass : float
-        kg.
-    center_of_mass : (3,) array
-        ``c``, platform frame, m.
-    inertia : (3, 3) array
-        ``I_G``, platform axes, kg m^2.
     inertia_inverse : (3, 3) array
         ``I_G^-1``, platform axes.
-    gravity : (3,) array
-        ``g_base``, m/s^2.
-    base_acceleration, base_angular_velocity, base_angular_acceleration : (3,) arrays
-        ``a_base``, ``Omega``, ``Omega'`` (zeros on a fixed base).
     acceleration : (6,) array
         Overwritten.
     """
@@ -224,24 +206,12 @@ def inverse_dynamics(position: np.ndarray, rotation: np.ndarray, twist: np.ndarr
 
     Parameters
     ----------
-    position : (3,) array
-        ``p``, m.
-    rotation : (3, 3) array
-        ``R``, base <- platform.
-    twist : (6,) array
-        ``(v, omega)``, m/s and rad/s.
     acceleration : (6,) array
         ``(a, alpha)``, m/s^2 of ``P`` and rad/s^2.
-    mass : float
-        kg.
-    center_of_mass : (3,) array
-        ``c``, platform frame, m.
-    inertia : (3, 3) array
-        ``I_G``, platform axes, kg m^2.
-    gravity : (3,) array
-        ``g_base``, m/s^2.
-    base_acceleration, base_angular_velocity, base_angular_acceleration : (3,) arrays
-        ``a_base``, ``Omega``, ``Omega'`` (zeros on a fixed base).
+    position, rotation, twist, mass, center_of_mass, inertia, gravity
+        As for :func:`bias_wrench`.
+    base_acceleration, base_angular_velocity, base_angular_acceleration
+        As for :func:`bias_wrench`.
     wrench : (6,) array
         Overwritten: N and N m about ``P``, base coordinates.
     """
