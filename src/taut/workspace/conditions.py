@@ -134,16 +134,8 @@ def static(robot: SpatialRobot, poses: Pose, *, payload: float = 0.0, t_min: Arr
 
     Parameters
     ----------
-    robot : SpatialRobot
-        The robot.
-    poses : Pose
-        One pose or a batch (base frame).
-    payload : float
-        A point mass at the centre of mass, kg.
-    t_min, t_max : float or (n,) array, optional
-        Tension limits, N (default the robot's).
-    method, chunk_size, progress
-        As for :func:`~taut.workspace.wrench_feasible`.
+    robot, poses, payload, t_min, t_max, method, chunk_size, progress
+        As for :func:`wrench_feasible_condition`.
 
     Returns
     -------
@@ -173,7 +165,7 @@ def wrench_feasible_condition(robot: SpatialRobot, poses: Pose, *, payload: floa
     wrench_box : (lower, upper), optional
         Offsets of the wrench box (:func:`~taut.workspace.wrench_feasible`).
     t_min, t_max : float or (n,) array, optional
-        Tension limits, N.
+        Tension limits, N (default the robot's).
     method, chunk_size, progress
         As for :func:`~taut.workspace.wrench_feasible`.
 
@@ -269,18 +261,11 @@ def dynamic_feasible(robot: SpatialRobot, poses: Pose, accelerations: ArrayLike,
     ----------
     robot : SpatialRobot
         With an inertia (its file's ``platform.inertia``).
-    poses : Pose
-        One pose or a batch (base frame).
     accelerations : array_like
         (6,) half-widths of a box or (K, 6) vertices (:func:`acceleration_vertices`).
-    payload : float
-        A point mass at the centre of mass, kg (in the weight and the inertia).
-    wrench : (6,) array, optional
-        A constant wrench on top, N and N m about ``P``.
-    t_min, t_max : float or (n,) array, optional
-        Tension limits, N.
-    method, chunk_size, progress
-        As for :func:`~taut.workspace.wrench_feasible` (``progress`` counts poses once over all vertices).
+    poses, payload, wrench, t_min, t_max, method, chunk_size, progress
+        As for :func:`wrench_feasible_condition`; the payload is in the weight and the inertia, and ``progress``
+        counts poses once over all vertices.
 
     Returns
     -------
@@ -303,12 +288,8 @@ def singular_values(robot: SpatialRobot, poses: Pose, chunk_size: int = DEFAULT_
 
     Parameters
     ----------
-    robot : SpatialRobot
-        The robot.
-    poses : Pose
-        One pose or a batch.
-    chunk_size : int
-        Poses per block.
+    robot, poses, chunk_size
+        As for :func:`wrench_feasible_condition`.
 
     Returns
     -------
@@ -328,16 +309,10 @@ def wrench_closure(robot: SpatialRobot, poses: Pose, *, method: str = "auto", ch
 
     Parameters
     ----------
-    robot : SpatialRobot
-        The robot.
-    poses : Pose
-        One pose or a batch (base frame).
     method : {"auto", "exact", "lp"}
         As for :func:`~taut.workspace.wrench_feasible`, for the redundancy ``n - 7`` of the normalised problem.
-    chunk_size : int
-        Poses per block.
-    progress : callable, optional
-        Called with the number of poses done after each block.
+    robot, poses, chunk_size, progress
+        As for :func:`wrench_feasible_condition`.
 
     Returns
     -------
@@ -386,16 +361,10 @@ def interference_free(robot: SpatialRobot, poses: Pose, *, clearance: float | No
 
     Parameters
     ----------
-    robot : SpatialRobot
-        The robot.
-    poses : Pose
-        One pose or a batch (base frame).
     clearance : float, optional
         m (default ``robot.cable.clearance``).
-    chunk_size : int
-        Poses per block.
-    progress : callable, optional
-        Called with the number of poses done after each block.
+    robot, poses, chunk_size, progress
+        As for :func:`wrench_feasible_condition`.
 
     Returns
     -------
@@ -439,14 +408,10 @@ def evaluate_conditions(robot: SpatialRobot, poses: Pose, conditions: Sequence[s
 
     Parameters
     ----------
-    robot : SpatialRobot
-        The robot.
-    poses : Pose
-        One pose or a batch (base frame).
     conditions : sequence of str
         Names from :data:`CONDITIONS` (each once).
-    payload, wrench, wrench_box, t_min, t_max, method, chunk_size
-        As for the tension conditions.
+    robot, poses, payload, wrench, wrench_box, t_min, t_max, method, chunk_size
+        As for :func:`wrench_feasible_condition`.
     accelerations : array_like, optional
         The set of ``dynamic-feasible`` (required by it).
     clearance : float, optional
@@ -534,16 +499,8 @@ def pose_metrics(robot: SpatialRobot, poses: Pose, *, payload: float = 0.0, t_mi
 
     Parameters
     ----------
-    robot : SpatialRobot
-        The robot; with ideal cables the stiffness is NaN.
-    poses : Pose
-        One pose or a batch (base frame).
-    payload : float
-        A point mass at the centre of mass, kg.
-    t_min, t_max : float or (n,) array, optional
-        Tension limits, N.
-    method, chunk_size
-        As for :func:`~taut.workspace.wrench_feasible`.
+    robot, poses, payload, t_min, t_max, method, chunk_size
+        As for :func:`wrench_feasible_condition` (with ideal cables the stiffness is NaN).
 
     Returns
     -------
