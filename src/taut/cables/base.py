@@ -140,6 +140,7 @@ def unit_vector(name: str, value: ArrayLike) -> FloatArray:
     Returns
     -------
     ndarray
+        (3,), read-only.
 
     Raises
     ------
@@ -214,6 +215,14 @@ class CableModel:
     def _tension(self, tension_at_b: ArrayLike, shape: tuple[int, ...]) -> FloatArray:
         return per_cable("tension_at_b", tension_at_b, shape, positive=self.weight_per_length > 0.0)
 
+    def _at_length(self, a: ArrayLike, b: ArrayLike, unstrained_length: ArrayLike) -> tuple[
+            tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, FloatArray], FloatArray, FloatArray,
+            FloatArray]:
+        """The plane of ``a, b`` (:meth:`_plane`), the checked ``L0`` and ``(H, V)`` at ``b`` for it."""
+        plane = self._plane(a, b)
+        length = per_cable("unstrained_length", unstrained_length, plane[2].shape, positive=True)
+        return (plane, length, *self._forces_from_length(plane[2], plane[3], length))
+
     # ---------------------------------------------------------------- the public methods
     def direction(self, a: ArrayLike, b: ArrayLike, tension_at_b: ArrayLike) -> FloatArray:
         """Unit vector of the force on the platform at ``b`` when its magnitude is ``tension_at_b``.
@@ -248,10 +257,8 @@ class CableModel:
 
         Parameters
         ----------
-        a, b : array_like
-            ``(..., 3)`` anchor and platform end, m (base frame).
-        tension_at_b : array_like
-            ``(...)`` N.
+        a, b, tension_at_b
+            As for :meth:`direction`.
 
         Returns
         -------
@@ -286,9 +293,7 @@ class CableModel:
         CableModelError
             Bad input, a model whose tension is no function of its length (ideal), or no equilibrium found.
         """
-        _, _, X, Z, e_h, _ = self._plane(a, b)
-        length = per_cable("unstrained_length", unstrained_length, X.shape, positive=True)
-        H, V = self._forces_from_length(X, Z, length)
+        (_, _, _, _, e_h, _), length, H, V = self._at_length(a, b, unstrained_length)
         on_b = self._force(e_h, H, V)
         return on_b, -on_b - (self.weight_per_length * length)[..., None] * self.up
 
@@ -297,10 +302,8 @@ class CableModel:
 
         Parameters
         ----------
-        a, b : array_like
-            ``(..., 3)`` anchor and platform end, m (base frame).
-        unstrained_length : array_like
-            ``(...)`` ``L0``, m (> 0).
+        a, b, unstrained_length
+            As for :meth:`end_forces`.
 
         Returns
         -------
@@ -312,9 +315,7 @@ class CableModel:
         CableModelError
             As :meth:`end_forces`.
         """
-        _, _, X, Z, e_h, chord = self._plane(a, b)
-        length = per_cable("unstrained_length", unstrained_length, X.shape, positive=True)
-        H, V = self._forces_from_length(X, Z, length)
+        (_, _, X, Z, e_h, chord), length, H, V = self._at_length(a, b, unstrained_length)
         kxx, kxz, kzz = self._plane_stiffness(X, Z, H, V, length)
         # the plane turns about the vertical through a; a vertical cable's lateral stiffness is its mean
         # tension over its length (exact without weight)
@@ -333,10 +334,8 @@ class CableModel:
 
         Parameters
         ----------
-        a, b : array_like
-            ``(..., 3)`` anchor and platform end, m (base frame).
-        unstrained_length : array_like
-            ``(...)`` ``L0``, m (> 0).
+        a, b, unstrained_length
+            As for :meth:`end_forces`.
 
         Returns
         -------
@@ -348,7 +347,5 @@ class CableModel:
         CableModelError
             As :meth:`end_forces`.
         """
-        _, b_array, X, Z, _, _ = self._plane(a, b)
-        length = per_cable("unstrained_length", unstrained_length, X.shape, positive=True)
-        H, V = self._forces_from_length(X, Z, length)
+        (_, b_array, X, Z, _, _), length, H, V = self._at_length(a, b, unstrained_length)
         return self._plane_energy(X, Z, H, V, length) + self.weight_per_length * length * (b_array @ self.up)
