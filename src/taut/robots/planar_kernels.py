@@ -314,14 +314,10 @@ def biases(poses: np.ndarray, velocities: np.ndarray, bodies: np.ndarray, body_m
     ----------
     poses, velocities : (K, n_dof) arrays
         Poses and velocities relative to frame A (m, rad; m/s, rad/s).
-    bodies, body_mass : arrays
-        The body tables (module docstring).
-    angle, angular_velocity, angular_acceleration : float
-        ``psi_A`` (rad), ``psi_A'`` (rad/s), ``psi_A''`` (rad/s^2) of frame A in N.
-    acceleration_y, acceleration_z : float
-        ``p_A''`` in N, m/s^2.
-    gravity_y, gravity_z : float
-        ``g_N``, m/s^2.
+    bodies, body_mass, angle, angular_velocity, angular_acceleration
+        As for :func:`pose_bias`.
+    acceleration_y, acceleration_z, gravity_y, gravity_z
+        As for :func:`pose_bias`.
     bias : (K, n_dof) array
         Overwritten with ``D`` (N, N m).
 

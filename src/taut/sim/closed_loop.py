@@ -276,7 +276,7 @@ def _between(scenario: Scenario, row: TickRow, ticks: TickLog, references: _Refe
     if bound is None or bound[0] is not compiled.dual_stage_request:
         return None
     load(compiled.planar_between)
-    tables = (*plant._period_tables(None), *bound[1])
+    tables = (*plant.period_tables(), *bound[1])
     parts = np.array([getattr(row.parts[name], end) for name in ("state", "reference", "request", "tensions")
                       for end in ("start", "stop")], dtype=np.int64)
     data, substeps, kernel = row.row, scenario.substeps, compiled.planar_between

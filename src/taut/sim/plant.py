@@ -121,14 +121,27 @@ class Plant:
             frames = np.array([robot._frame_motion(self.ship_state(tau))[:5]
                                for tau in plant_kernels.stage_times(t, period, substeps)])
         out = np.empty(self._size)
-        if _planar_period(state, tensions, float(t), float(period), substeps, *self._period_tables(frames),
+        if _planar_period(state, tensions, float(t), float(period), substeps, *self.period_tables(frames),
                           out) != plant_kernels.OK:
             return advance_rk4(self.derivative, t, state, tensions, period, substeps)
         return out
 
-    def _period_tables(self, frames: FloatArray | None) -> tuple[Any, ...]:
+    def period_tables(self, frames: FloatArray | None = None) -> tuple[Any, ...]:
         """:func:`~taut.sim.plant_kernels.planar_period`'s arguments after ``substeps``, but ``out``: the ship's
-        sinusoids, or ``frames`` (frame A's motion at the stages) for any other motion."""
+        sinusoids, or ``frames`` for any other motion, then gravity and the robot's tables.
+
+        A compiled caller that runs the period itself (:mod:`taut.sim.between`) passes these on unchanged.
+
+        Parameters
+        ----------
+        frames : (S, FRAME_COLUMNS) array, optional
+            Frame A's motion at the period's stages (:func:`~taut.sim.plant_kernels.stage_times`); None: the
+            ship's sinusoids.
+
+        Returns
+        -------
+        tuple
+        """
         robot = self.robot
         sinusoids = self.ship._sinusoids
         amplitude, omega, phase, starts = _NO_SINUSOIDS if frames is not None or sinusoids is None else sinusoids
@@ -171,7 +184,7 @@ class Plant:
                 or tensions.shape != (len(self.robot.cables),) or type(substeps) is not int or substeps < 1
                 or not 0.0 < period < math.inf):
             return None
-        kernel, period, tables = _planar_period, float(period), (*self._period_tables(None), out)
+        kernel, period, tables = _planar_period, float(period), (*self.period_tables(), out)
         return lambda t: kernel(state, tensions, t, period, substeps, *tables)
 
     def ship_state(self, t: float) -> ShipState:
@@ -268,16 +281,10 @@ class SpatialPlant:
 
         Parameters
         ----------
-        t : float
-            Start of the period, s.
         state : ndarray
             ``[p, q, v, omega]`` (13,): m, unit quaternion (scalar last), m/s, rad/s, relative to the base.
-        tensions : ndarray
-            (n,) N, held over the period.
-        period : float
-            The control period, s.
-        substeps : int
-            Integration steps per period.
+        t, tensions, period, substeps
+            As for :meth:`Plant.advance`.
 
         Returns
         -------
@@ -320,14 +327,10 @@ class SpatialPlant:
         ----------
         state : (13,) float array
             Read at each call: ``[p, q, v, omega]``, m, unit quaternion (scalar last), m/s, rad/s, base frame.
-        tensions : (n,) float array
-            Read at each call, N.
-        period : float
-            The control period, s.
-        substeps : int
-            Steps per period.
         out : (13,) float array
             Written at each call (not ``state``: a failed period leaves it written).
+        tensions, period, substeps
+            As for :meth:`Plant.compiled_period`.
 
         Returns
         -------
