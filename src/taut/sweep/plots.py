@@ -25,7 +25,7 @@ import numpy as np
 
 from taut.atomic import save_figure
 from taut.errors import ConfigError
-from taut.figures import legend_outside
+from taut.figures import legend_outside, new_figure
 from taut.quantities import label, quantity, reduced_label
 from taut.sweep.run import COMPLETED
 from taut.sweep.spec import PlotSpec, SweepFile
@@ -136,10 +136,8 @@ def heatmap_grid(table: pa.Table, plot: PlotSpec) -> tuple[list[str], list[str],
 
     Parameters
     ----------
-    table : pyarrow.Table
-        The sweep's table.
-    plot : PlotSpec
-        The plot's settings.
+    table, plot
+        As for :func:`figure_values`.
 
     Raises
     ------
@@ -166,10 +164,8 @@ def heatmap(table: pa.Table, plot: PlotSpec, path: Path) -> Path:
 
     Parameters
     ----------
-    table : pyarrow.Table
-        The sweep's table.
-    plot : PlotSpec
-        The plot's settings.
+    table, plot
+        As for :func:`figure_values`.
     path : Path
         The PNG file to write.
 
@@ -177,15 +173,10 @@ def heatmap(table: pa.Table, plot: PlotSpec, path: Path) -> Path:
     -------
     Path
     """
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     x_labels, y_labels, grid, failed = heatmap_grid(table, plot)
     grid = quantity(plot.figure).shown(grid)
-    figure, axes = plt.subplots(figsize=(2.5 + 0.9 * max(4, len(x_labels)), 1.4 + 0.6 * max(4, len(y_labels))),
-                                layout="constrained")
+    figure = new_figure(2.5 + 0.9 * max(4, len(x_labels)), 1.4 + 0.6 * max(4, len(y_labels)))
+    axes = figure.add_subplot()
     image = axes.imshow(np.ma.masked_invalid(grid), origin="lower", aspect="auto", cmap="viridis")
     figure.colorbar(image, ax=axes, label=reduced_label(plot.figure, plot.reduce))
     axes.set_xticks(range(len(x_labels)), x_labels)
@@ -203,9 +194,7 @@ def heatmap(table: pa.Table, plot: PlotSpec, path: Path) -> Path:
                 axes.text(j, i, text, ha="center", va="center", fontsize=8,
                           color="black" if grid[i, j] > middle else "white")
     axes.set_title(f"each square: the {plot.statistic} over its completed cells", fontsize=9)
-    save_figure(figure, path, dpi=120)
-    plt.close(figure)
-    return path
+    return save_figure(figure, path, dpi=120)
 
 
 def quantile_bands(table: pa.Table, plot: PlotSpec, path: Path) -> Path:
@@ -213,22 +202,13 @@ def quantile_bands(table: pa.Table, plot: PlotSpec, path: Path) -> Path:
 
     Parameters
     ----------
-    table : pyarrow.Table
-        The sweep's table.
-    plot : PlotSpec
-        The plot's settings.
-    path : Path
-        The PNG file to write.
+    table, plot, path
+        As for :func:`heatmap`.
 
     Returns
     -------
     Path
     """
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     values = quantity(plot.figure).shown(figure_values(table, plot))
     completed = np.array([s == COMPLETED for s in table.column("status").to_pylist()])
     x_values = table.column(plot.x).to_pylist()
@@ -237,7 +217,8 @@ def quantile_bands(table: pa.Table, plot: PlotSpec, path: Path) -> Path:
     positions = np.array([float(label) for label in x_labels]) if numeric else np.arange(len(x_labels))
     y_index, y_labels = _levels(table.column(plot.y).to_pylist(), plot.bins)
     low, mid, high = plot.quantiles
-    figure, axes = plt.subplots(figsize=(8.5, 4.5), layout="constrained")
+    figure = new_figure(8.5, 4.5)
+    axes = figure.add_subplot()
     for i, level in enumerate(y_labels):
         bands = []
         for j in range(len(x_labels)):
@@ -254,9 +235,7 @@ def quantile_bands(table: pa.Table, plot: PlotSpec, path: Path) -> Path:
     axes.set_title(f"line: quantile {mid:g}, band: quantiles {low:g} to {high:g} of the completed cells", fontsize=9)
     axes.grid(alpha=0.3)
     legend_outside(axes)
-    save_figure(figure, path, dpi=120)
-    plt.close(figure)
-    return path
+    return save_figure(figure, path, dpi=120)
 
 
 def plot_sweep(table: pa.Table, sweep: SweepFile, folder: Path) -> list[Path]:
@@ -265,7 +244,7 @@ def plot_sweep(table: pa.Table, sweep: SweepFile, folder: Path) -> list[Path]:
     Parameters
     ----------
     table : pyarrow.Table
-        The sweep's table.
+        The sweep's table (:func:`figure_values`).
     sweep : SweepFile
         The sweep file (its ``plots``).
     folder : Path
