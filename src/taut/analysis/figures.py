@@ -64,6 +64,13 @@ def draw_robot(ax: Axes, robot: PlanarRobot, x: np.ndarray, title: str) -> None:
     ax.grid(alpha=0.3)
 
 
+def _mark_crossings(ax: Axes) -> None:
+    """Red lines where the paper robot's cable 5 runs straight through its pulley along ``x_d(t)``."""
+    for crossing in straight_through_crossings(dual_stage("paper"), lambda t: paper_desired_trajectory(t)[0],
+                                               0.0, PAPER_DURATION):
+        ax.axvline(crossing.time, color="r", lw=0.6, alpha=0.6)
+
+
 def geometry_figure(out: Path) -> Path:
     """Both scenarios' robots at the first desired pose, ``geometry.png``.
 
@@ -83,9 +90,7 @@ def geometry_figure(out: Path) -> Path:
     for ax, scenario in zip(axes, SCENARIOS):
         draw_robot(ax, dual_stage(scenario), x0, f"{scenario}: pose $x_d(0)$")
     legend_outside(axes[1])
-    path = out / "geometry.png"
-    save_figure(fig, path, dpi=120)
-    return path
+    return save_figure(fig, out / "geometry.png", dpi=120)
 
 
 def margin_figure(out: Path) -> Path:
@@ -96,13 +101,12 @@ def margin_figure(out: Path) -> Path:
 
     Parameters
     ----------
-    out : Path
-        Folder to write into.
+    out
+        As for :func:`geometry_figure`.
 
     Returns
     -------
     Path
-        The figure's file.
     """
     fig = new_figure(11, 7)
     axes = fig.subplots(2, 1, sharex=True)
@@ -119,13 +123,9 @@ def margin_figure(out: Path) -> Path:
         ax.grid(alpha=0.3)
         legend_outside(ax)
         if scenario == "paper":
-            for crossing in straight_through_crossings(dual_stage(scenario), lambda t: paper_desired_trajectory(t)[0],
-                                                       0.0, PAPER_DURATION):
-                ax.axvline(crossing.time, color="r", lw=0.6, alpha=0.6)
+            _mark_crossings(ax)
     axes[-1].set_xlabel(label("t"))
-    path = out / "margin_trajectory.png"
-    save_figure(fig, path, dpi=120)
-    return path
+    return save_figure(fig, out / "margin_trajectory.png", dpi=120)
 
 
 def margin_map_figure(out: Path, n_grid: int = 31) -> Path:
@@ -133,15 +133,14 @@ def margin_map_figure(out: Path, n_grid: int = 31) -> Path:
 
     Parameters
     ----------
-    out : Path
-        Folder to write into.
+    out
+        As for :func:`geometry_figure`.
     n_grid : int
         Grid points per axis.
 
     Returns
     -------
     Path
-        The figure's file.
     """
     fig = new_figure(11, 9)
     axes = fig.subplots(2, 2)
@@ -169,9 +168,7 @@ def margin_map_figure(out: Path, n_grid: int = 31) -> Path:
             fig.colorbar(image, ax=ax, label=label("margin"))
     fig.suptitle(f"static tension margin s above {T_MIN:.0f} N over positions of C (B at $x_d(0)$, ψ = 0; "
                  "clipped to ±2000 N; black: s = 0; dotted: the desired path)", fontsize=10)
-    out_path = out / "margin_map.png"
-    save_figure(fig, out_path, dpi=110)
-    return out_path
+    return save_figure(fig, out / "margin_map.png", dpi=110)
 
 
 def singular_value_figure(out: Path) -> Path:
@@ -179,13 +176,12 @@ def singular_value_figure(out: Path) -> Path:
 
     Parameters
     ----------
-    out : Path
-        Folder to write into.
+    out
+        As for :func:`geometry_figure`.
 
     Returns
     -------
     Path
-        The figure's file.
     """
     times = np.linspace(0.0, PAPER_DURATION, 2001)
     poses = paper_desired_trajectory(times)[0]
@@ -197,17 +193,13 @@ def singular_value_figure(out: Path) -> Path:
         keep = [i for i in range(robot.n_dof) if robot.dof_names[i] != REDUCED_DROP]
         ax.semilogy(times, np.linalg.svd(W, compute_uv=False)[:, -1], label=f"{scenario}, full 6x6")
         ax.semilogy(times, np.linalg.svd(W[:, keep], compute_uv=False)[:, -1], "--", label=f"{scenario}, reduced 5x6")
-    for crossing in straight_through_crossings(dual_stage("paper"), lambda t: paper_desired_trajectory(t)[0],
-                                               0.0, PAPER_DURATION):
-        ax.axvline(crossing.time, color="r", lw=0.6, alpha=0.6)
+    _mark_crossings(ax)
     ax.set_xlabel(label("t"))
     ax.set_ylabel(label("sigma_min"))
     ax.set_title("along $x_d(t)$; red: cable 5 straight through its pulley (paper)", loc="left", fontsize=10)
     ax.grid(alpha=0.3, which="both")
     legend_outside(ax)
-    path = out / "singular_values.png"
-    save_figure(fig, path, dpi=120)
-    return path
+    return save_figure(fig, out / "singular_values.png", dpi=120)
 
 
 def main(argv: list[str] | None = None) -> None:
