@@ -188,10 +188,8 @@ class PlanarStateLayout:
 
         Parameters
         ----------
-        name : str
-            The argument's name, for messages.
-        x : array_like
-            The states.
+        name, x
+            As for :meth:`shaped`.
 
         Returns
         -------
@@ -200,7 +198,7 @@ class PlanarStateLayout:
         Raises
         ------
         RobotModelError
-            Not numeric, the last axis is not ``n_dof`` long, or an entry is NaN or inf.
+            As :meth:`shaped`, or an entry is NaN or inf.
         """
         array = self.shaped(name, x)
         if not np.isfinite(array).all():
