@@ -350,10 +350,8 @@ class SpatialRobot:
 
         Parameters
         ----------
-        position : ndarray
-            (3,) ``p``, m (base frame).
-        rotation : ndarray
-            (3, 3) ``R``, base <- platform.
+        position, rotation
+            As for :meth:`lengths_at`.
         tensions : array_like, optional
             (n,) tensions at the platform anchors, N (as for :meth:`structure_matrix`).
 
@@ -459,7 +457,7 @@ class SpatialRobot:
         pose : Pose
             One pose or a batch.
         twist : array_like
-            (6,) or (N, 6).
+            (6,) or (N, 6): m/s, rad/s, base frame.
 
         Returns
         -------
@@ -475,17 +473,15 @@ class SpatialRobot:
 
         Parameters
         ----------
-        pose : Pose
-            One pose or a batch.
-        twist : array_like
-            (6,) or (N, 6): m/s, rad/s, base frame.
+        pose, twist
+            As for :meth:`length_rates`.
         twist_rate : array_like
             (6,) or (N, 6): m/s^2, rad/s^2.
 
         Returns
         -------
         ndarray
-            (n,) or (N, n).
+            As :meth:`length_rates`.
         """
         from taut.robots.kinematics import length_accelerations
 
@@ -501,7 +497,7 @@ class SpatialRobot:
         Parameters
         ----------
         pose : Pose
-            One pose or a batch (base frame).
+            As for :meth:`lengths`.
 
         Returns
         -------
@@ -521,7 +517,7 @@ class SpatialRobot:
         Parameters
         ----------
         pose : Pose
-            One pose or a batch (base frame).
+            As for :meth:`lengths`.
 
         Returns
         -------

@@ -188,19 +188,15 @@ def advance_rigid_body(acceleration: RigidBodyAcceleration, t: float, state: Arr
     ----------
     acceleration : callable
         ``acceleration(t, p, R, xi)``: ``(a, alpha)`` (6,), inputs held.
-    t : float
-        Start time, s.
     state : array_like
         (13,) ``[p, q, v, omega]``: m, unit quaternion (scalar last), m/s, rad/s.
-    period : float
-        The control period, s.
-    substeps : int
-        Steps per period.
+    t, period, substeps
+        As for :func:`advance_rk4`.
 
     Returns
     -------
     ndarray
-        The state after ``period``.
+        (13,), ``period`` later.
 
     Raises
     ------
