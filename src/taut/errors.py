@@ -206,10 +206,8 @@ def did_you_mean(word: str, choices: Iterable[str]) -> str:
 
     Parameters
     ----------
-    word : str
-        What was given.
-    choices : iterable of str
-        What would have been understood.
+    word, choices
+        As for :func:`closest_match`.
 
     Returns
     -------

@@ -187,13 +187,10 @@ class SpatialDynamics:
 
         Parameters
         ----------
-        position, rotation, twist : array_like
-            The platform's state: ``p`` (3,), m; ``R`` (3, 3), base <- platform; ``(v, omega)`` (6,), m/s
-            and rad/s (base coordinates).
         acceleration : array_like
             (6,) ``(a, alpha)``, m/s^2 and rad/s^2.
-        base : RigidMotion, optional
-            The base frame's motion in the inertial frame (None: fixed).
+        position, rotation, twist, base
+            As for :meth:`accelerations`.
 
         Returns
         -------

@@ -119,14 +119,10 @@ def measure_conditions(robot: SpatialRobot, positions: np.ndarray, lp_count: int
 
     Parameters
     ----------
-    robot : SpatialRobot
-        The robot.
-    positions : ndarray
-        (N, 3) positions of the platform, m (base frame).
-    lp_count : int
-        Poses the LPs are timed on per round.
     rounds : int
         Rounds (each runs the conditions and the LPs in an order turned by one from the last).
+    robot, positions, lp_count
+        As for :func:`measure` (``lp_count`` poses for the LPs).
 
     Returns
     -------
