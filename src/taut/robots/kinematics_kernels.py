@@ -178,14 +178,8 @@ def solve_lengths(lengths: FloatArray, frame: FloatArray, platform: FloatArray, 
 
     Parameters
     ----------
-    lengths : ndarray
-        (n,) measured lengths, m.
-    frame, platform : ndarray
-        (n, 3) frame anchors (entry points) and platform anchors, m.
-    axes : ndarray
-        (n, 3) unit swivel axes.
-    radii : ndarray
-        (n,) pulley radii, m (0: straight).
+    lengths, frame, platform, axes, radii
+        As for :func:`length_residual`.
     scale : float
         ``L``, m: the rotation's share of a step is ``L |dphi|``.
     max_iterations : int

@@ -146,7 +146,7 @@ class PlanarRobot:
         Parameters
         ----------
         x : array_like
-            Poses ``(..., n_dof)``: positions in m, angles in rad, frame A.
+            As for :meth:`lengths`.
 
         Returns
         -------

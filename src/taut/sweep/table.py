@@ -275,10 +275,8 @@ class SweepStore:
 
         Parameters
         ----------
-        cell : Cell
-            The cell.
-        outcome : CellOutcome
-            What its run gave.
+        cell, outcome
+            As for :func:`row`.
 
         Returns
         -------

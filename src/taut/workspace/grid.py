@@ -496,11 +496,8 @@ def orientation_set_margin(robot: SpatialRobot, positions: FloatArray, rotations
 
     Parameters
     ----------
-    robot : SpatialRobot
-    positions : (N, 3) array
-        Positions of the reference point, m, base frame.
-    rotations : (K, 3, 3) array
-        The orientation set (:func:`orientation_array`).
+    robot, positions, rotations
+        As for :func:`orientation_set_conditions`.
     payload, wrench, wrench_box, t_min, t_max, method, chunk_size, progress
         As for :func:`grid_workspace`.
 
