@@ -288,7 +288,7 @@ class CompiledRouting:
         Parameters
         ----------
         x : ndarray
-            Validated poses ``(..., n_dof)``: m, rad, frame A.
+            As for :meth:`segments`.
 
         Returns
         -------

@@ -276,10 +276,8 @@ def check_options(backend: str, options: dict[str, Any], allowed: dict[str, type
 
     Parameters
     ----------
-    backend : str
-        The back-end's name, for messages.
-    options : dict
-        The user's options.
+    backend, options
+        As for :func:`check_option_values`.
     allowed : dict
         Option name -> the type (or tuple of types) its value must have.
 
