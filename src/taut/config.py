@@ -411,12 +411,10 @@ def attribute(message: str, source: str, labels: Mapping[str, str]) -> str:
 
     Parameters
     ----------
-    message : str
-        Problems joined by ``"; "``, each starting with its key path.
+    message, labels
+        As for :func:`taut.layering.attribute`.
     source : str
         The scenario file.
-    labels : mapping
-        Override key -> how the user gave it (``{"allocation.backend": "--backend interval"}``).
 
     Returns
     -------
