@@ -622,9 +622,10 @@ def test_curve_admits_only_clients_with_the_keys(tmp_path, capsys):
 
 def test_bench_round_trips_compare_the_same_answers(server, tmp_path):
     """taut bench --service's interleaved loop: every path solves the same ticks with the same result."""
-    from taut_bench.service import ServiceBenchSettings, _start_echo, round_trips
+    from taut_bench.service_settings import ServiceBenchSettings
+    from taut_bench.service_trips import round_trips, start_echo
 
-    echo, echo_endpoint = _start_echo(f"ipc://{tmp_path / 'echo.ipc'}", 60.0)
+    echo, echo_endpoint = start_echo(f"ipc://{tmp_path / 'echo.ipc'}", 60.0)
     try:
         settings = ServiceBenchSettings(backend="osqp", rounds=2)
         trips = round_trips(FEASIBLE[:6], {"ipc": server.endpoint}, echo_endpoint, settings)

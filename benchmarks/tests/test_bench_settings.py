@@ -9,7 +9,7 @@ import pytest
 
 from taut.errors import ConfigError
 from taut.settings import validate_table
-from taut_bench.service import ServiceBenchSettings
+from taut_bench.service_settings import ServiceBenchSettings
 from taut_bench.suite import load_suite, suite_path
 from taut_bench.summary import rounded
 
