@@ -144,10 +144,8 @@ def platform_stiffness(robot: SpatialRobot, pose: Pose, tensions: ArrayLike, *, 
         One pose or a batch (base frame).
     tensions : array_like
         (n,) or (N, n) tensions at the platform anchors, N (e.g. the allocation's).
-    payload : float
-        A point mass (kg) at ``payload_point`` (platform frame, default the centre of mass).
-    payload_point : array_like, optional
-        (3,) m.
+    payload, payload_point
+        As for :meth:`taut.robots.SpatialRobot.static_wrench` (a point mass, kg, in the platform frame).
 
     Returns
     -------
@@ -215,10 +213,8 @@ def potential_energy(robot: SpatialRobot, pose: Pose, unstrained_lengths: ArrayL
         One pose (base frame).
     unstrained_lengths : array_like
         (n,) m.
-    payload : float
-        A point mass (kg) at ``payload_point`` (platform frame, default the centre of mass).
-    payload_point : array_like, optional
-        (3,) m.
+    payload, payload_point
+        As for :meth:`taut.robots.SpatialRobot.static_wrench` (a point mass, kg, in the platform frame).
     load : array_like, optional
         (3,) a constant force, N, base frame, at ``load_point``.
     load_point : array_like, optional

@@ -540,9 +540,9 @@ class SpatialRobot:
         pose : Pose
             One pose or a batch (base frame).
         payload : float
-            Extra mass, kg.
+            A point mass, kg.
         payload_point : array_like, optional
-            Where it sits, platform frame, m.
+            (3,) where it sits, platform frame, m (default the centre of mass).
 
         Returns
         -------

@@ -208,10 +208,8 @@ class SpatialDynamics:
 
         Parameters
         ----------
-        position : ndarray
-            (3,) ``p``, m (base frame).
-        rotation : ndarray
-            (3, 3) ``R``, base <- platform.
+        position, rotation
+            As for :meth:`taut.robots.SpatialRobot.lengths_at`.
         tensions : ndarray
             (n,) N.
 

@@ -228,10 +228,8 @@ def inertial_wrenches(robot: SpatialRobot, rotations: FloatArray, accelerations:
         (N, 3, 3) base <- platform.
     accelerations : ndarray
         (K, 6) ``(a, alpha)``, m/s^2 of ``P`` and rad/s^2.
-    payload : float
-        A point mass (kg) at ``payload_point`` (platform frame, default the centre of mass).
-    payload_point : array_like, optional
-        (3,) m.
+    payload, payload_point
+        As for :meth:`taut.robots.SpatialRobot.static_wrench`.
 
     Returns
     -------
