@@ -100,7 +100,7 @@ def paced_echo(echo_endpoint: str, problems: list[AllocationProblem], settings: 
     echo_endpoint : str
         The echo server's endpoint.
     problems : list of AllocationProblem
-        The crane problems (:func:`crane_problems`).
+        The crane problems (:func:`~taut_bench.service_settings.crane_problems`).
     settings : ServiceBenchSettings
         The run's sizes.
 
@@ -136,7 +136,7 @@ def paced_in_process(problems: list[AllocationProblem], settings: ServiceBenchSe
     Parameters
     ----------
     problems : list of AllocationProblem
-        The crane problems (:func:`crane_problems`).
+        The crane problems (:func:`~taut_bench.service_settings.crane_problems`).
     settings : ServiceBenchSettings
         The run's sizes.
 
@@ -201,7 +201,7 @@ def throughput(endpoint: str, settings: ServiceBenchSettings, problems: list[All
     settings : ServiceBenchSettings
         The run's sizes.
     problems : list of AllocationProblem
-        The crane problems (:func:`crane_problems`).
+        The crane problems (:func:`~taut_bench.service_settings.crane_problems`).
 
     Returns
     -------
@@ -227,12 +227,8 @@ def paced(endpoint: str, settings: ServiceBenchSettings, problems: list[Allocati
 
     Parameters
     ----------
-    endpoint : str
-        The server's endpoint.
-    settings : ServiceBenchSettings
-        The run's sizes.
-    problems : list of AllocationProblem
-        The crane problems (:func:`crane_problems`).
+    endpoint, settings, problems
+        As for :func:`throughput`.
 
     Returns
     -------

@@ -90,7 +90,7 @@ def round_trips(problems: list[AllocationProblem], endpoints: dict[str, str], ec
     Parameters
     ----------
     problems : list of AllocationProblem
-        The crane problems (:func:`crane_problems`).
+        The crane problems (:func:`~taut_bench.service_settings.crane_problems`).
     endpoints : dict
         Transport name (``ipc``, ``tcp``) -> a ``taut serve`` endpoint.
     echo_endpoint : str
@@ -198,7 +198,7 @@ def breakdown(problems: list[AllocationProblem], backend: str, repeats: int = 20
     Parameters
     ----------
     problems : list of AllocationProblem
-        The crane problems (:func:`crane_problems`).
+        The crane problems (:func:`~taut_bench.service_settings.crane_problems`).
     backend : str
         The back-end.
     repeats : int
