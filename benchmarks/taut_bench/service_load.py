@@ -135,10 +135,8 @@ def paced_in_process(problems: list[AllocationProblem], settings: ServiceBenchSe
 
     Parameters
     ----------
-    problems : list of AllocationProblem
-        The crane problems (:func:`~taut_bench.service_settings.crane_problems`).
-    settings : ServiceBenchSettings
-        The run's sizes.
+    problems, settings
+        As for :func:`paced_echo`.
 
     Returns
     -------
