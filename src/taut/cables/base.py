@@ -159,6 +159,10 @@ def unit_vector(name: str, value: ArrayLike) -> FloatArray:
     return result
 
 
+#: ``(a, b, X, Z, e_h, chord)`` of :meth:`CableModel._plane`.
+_Plane = tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]
+
+
 class CableModel:
     """Base of the cable models (:class:`~taut.cables.IdealCable`, :class:`~taut.cables.ElasticCable`,
     :class:`~taut.cables.SaggingCable`): end points in, forces, lengths, stiffnesses and energies out.
@@ -179,8 +183,7 @@ class CableModel:
     weight_per_length: float = 0.0
 
     # ---------------------------------------------------------------- geometry of the plane
-    def _plane(self, a: ArrayLike, b: ArrayLike) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray,
-                                                              FloatArray, FloatArray]:
+    def _plane(self, a: ArrayLike, b: ArrayLike) -> _Plane:
         """``(a, b, X, Z, e_h, chord)`` of broadcast end points (module docstring)."""
         a_array, b_array, span, chord = end_points(a, b)
         rise = span @ self.up
@@ -215,9 +218,8 @@ class CableModel:
     def _tension(self, tension_at_b: ArrayLike, shape: tuple[int, ...]) -> FloatArray:
         return per_cable("tension_at_b", tension_at_b, shape, positive=self.weight_per_length > 0.0)
 
-    def _at_length(self, a: ArrayLike, b: ArrayLike, unstrained_length: ArrayLike) -> tuple[
-            tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, FloatArray], FloatArray, FloatArray,
-            FloatArray]:
+    def _at_length(self, a: ArrayLike, b: ArrayLike,
+                   unstrained_length: ArrayLike) -> tuple[_Plane, FloatArray, FloatArray, FloatArray]:
         """The plane of ``a, b`` (:meth:`_plane`), the checked ``L0`` and ``(H, V)`` at ``b`` for it."""
         plane = self._plane(a, b)
         length = per_cable("unstrained_length", unstrained_length, plane[2].shape, positive=True)
