@@ -24,15 +24,11 @@ from taut import errors
 
 __version__ = "0.1.0"
 
-_attribute, _listed, __all__ = lazy_loader.attach_stub(__name__, __file__)
-
-
-def __getattr__(name: str) -> object:
-    # Every error class resolves from the top level; only TautError is listed.
-    if name in errors.__all__:
-        return getattr(errors, name)
-    return _attribute(name)
+__getattr__, _, _names = lazy_loader.attach_stub(__name__, __file__)
+# Every name of taut.errors resolves from the top level (the stub declares them for type checkers);
+# __all__ and dir(taut) list only TautError of them.
+__all__ = [name for name in _names if name == "TautError" or name not in errors.__all__]
 
 
 def __dir__() -> list[str]:
-    return sorted({*_listed(), "__version__"})
+    return sorted({*__all__, "__version__"})
