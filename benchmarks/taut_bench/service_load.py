@@ -189,6 +189,17 @@ def _run_clients(endpoint: str, settings: ServiceBenchSettings, problems: list[A
     return collected
 
 
+def _per_client_count(endpoint: str, settings: ServiceBenchSettings, problems: list[AllocationProblem],
+                      counts: tuple[int, ...], seconds: float, rate_hz: float | None,
+                      row: Callable[[int, list[dict[str, Any]], list[float] | None], dict[str, Any]]) -> list[dict]:
+    """One run of ``count`` clients per count, each summarised by ``row(count, collected, load_before)``."""
+    rows = []
+    for count in counts:
+        load_before = load_average()
+        rows.append(row(count, _run_clients(endpoint, settings, problems, count, seconds, rate_hz), load_before))
+    return rows
+
+
 def throughput(endpoint: str, settings: ServiceBenchSettings, problems: list[AllocationProblem]) -> list[dict]:
     """Part 2: replies per second with 1, 4, 16 client processes solving back to back.
 
@@ -206,18 +217,16 @@ def throughput(endpoint: str, settings: ServiceBenchSettings, problems: list[All
     list of dict
         One row per client count.
     """
-    rows = []
-    for count in settings.client_counts:
-        load_before = load_average()
-        collected = _run_clients(endpoint, settings, problems, count, settings.throughput_s, None)
+    def row(count: int, collected: list[dict[str, Any]], load_before: list[float] | None) -> dict[str, Any]:
         latencies = np.concatenate([np.asarray(item["latencies"]) for item in collected])
         total = sum(len(item["latencies"]) for item in collected)
         server = [value for item in collected for value in item["server_times"]]
-        rows.append({"clients": count, "replies": total, "server_time": summary_us(server),
-                     "replies_per_s": total / max(item["wall_s"] for item in collected),
-                     "latency": summary_us(latencies), "not_optimal": sum(item["not_optimal"] for item in collected),
-                     "load_before": load_before, "load_after": load_average()})
-    return rows
+        return {"clients": count, "replies": total, "server_time": summary_us(server),
+                "replies_per_s": total / max(item["wall_s"] for item in collected),
+                "latency": summary_us(latencies), "not_optimal": sum(item["not_optimal"] for item in collected),
+                "load_before": load_before, "load_after": load_average()}
+
+    return _per_client_count(endpoint, settings, problems, settings.client_counts, settings.throughput_s, None, row)
 
 
 def paced(endpoint: str, settings: ServiceBenchSettings, problems: list[AllocationProblem]) -> list[dict]:
@@ -233,9 +242,7 @@ def paced(endpoint: str, settings: ServiceBenchSettings, problems: list[Allocati
     list of dict
         One row per client count.
     """
-    rows = []
-    for count in settings.paced_clients:
-        load_before = load_average()
-        collected = _run_clients(endpoint, settings, problems, count, settings.paced_s, settings.rate_hz)
-        rows.append(_paced_row(f"taut serve (ipc), {settings.backend}", count, collected, settings, load_before))
-    return rows
+    name = f"taut serve (ipc), {settings.backend}"
+    return _per_client_count(endpoint, settings, problems, settings.paced_clients, settings.paced_s, settings.rate_hz,
+                             lambda count, collected, load_before: _paced_row(name, count, collected, settings,
+                                                                              load_before))
