@@ -35,7 +35,7 @@ infeasibility with its own LP.
 from __future__ import annotations
 
 import warnings
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from typing import Any
 
 import numpy as np
@@ -197,7 +197,7 @@ _OPTION_NAME_CHECKS: dict[str, Callable[[str], bool]] = {
 }
 
 
-def _solver_words(extras: dict[str, Any], caught: list[warnings.WarningMessage]) -> str:
+def _solver_words(extras: dict[str, Any], caught: Sequence[warnings.WarningMessage]) -> str:
     """The solver's own status words, from qpsolvers' extras and warnings."""
     if not extras and not caught:
         return ""
@@ -225,13 +225,25 @@ def _iterations(extras: dict[str, Any]) -> int | None:
     return None
 
 
+def _box_multipliers(z: FloatArray | None, box_rows: FloatArray, n: int) -> FloatArray:
+    """The bounds' multipliers ``z_box`` (n,) from the multipliers ``z`` of the bound rows ``G T <= h`` of a
+    finite-bounds-only solver (``box_rows``: their cables and signs)."""
+    z_box = np.zeros(n)
+    if box_rows.shape[1] and z is not None:
+        # Row -T_i <= -lo_i with multiplier z >= 0 contributes -z to z_i.
+        np.add.at(z_box, box_rows[0].astype(int), box_rows[1] * np.asarray(z, dtype=float))
+    return z_box
+
+
 class QpsolversBackend(Backend):
     """One qpsolvers solver behind taut's :class:`~taut.allocation.backends.base.Backend` interface.
 
-    Each solve is one ``qpsolvers.solve_problem`` call.  Stateless apart from
-    the options: qpsolvers builds the solver's data on every call (it has no
-    persistent workspace); ``qp.t_warm`` is passed as ``initvals`` to the
-    solvers in :data:`WARM_START_SOLVERS` only.
+    Each solve is one ``qpsolvers.solve_problem`` call on one
+    ``qpsolvers.Problem`` whose fields it refills (one call at a time, as an
+    allocator makes them); nothing of a call is kept for the next: qpsolvers
+    builds the solver's data on every call (it has no persistent workspace).
+    ``qp.t_warm`` is passed as ``initvals`` to the solvers in
+    :data:`WARM_START_SOLVERS` only.
 
     Parameters
     ----------
@@ -248,7 +260,9 @@ class QpsolversBackend(Backend):
     def __init__(self, solver: str, options: dict[str, Any], time_limit: float = DEFAULT_TIME_LIMIT) -> None:
         import qpsolvers
 
-        self._qpsolvers_problem, self._solve_qpsolvers_problem = qpsolvers.Problem, qpsolvers.solve_problem
+        self._solve_qpsolvers_problem = qpsolvers.solve_problem
+        # One Problem whose fields each call replaces (:meth:`_problem`), made here with placeholders.
+        self._prepared = qpsolvers.Problem(np.zeros((1, 1)), np.zeros(1))
         self.solver = solver
         self.name = f"qpsolvers:{solver}"
         self.options: dict[str, Any] = LIMITS.get(solver, NO_LIMITS).settings(time_limit, options,
@@ -277,7 +291,7 @@ class QpsolversBackend(Backend):
 
         probe = AllocationProblem(np.ones((1, 2)), np.ones(1), 0.0, 2.0).qp()
         try:
-            self._solve_problem(probe)
+            self.solve(probe)
         # ParamError: proxqp's wrapper on an unknown value (backend = "x"); SolverError: cvxopt's on
         # one it refuses (refinement = -1).  On a 1x2 probe neither can be the problem's fault.
         except (TypeError, ValueError, AttributeError, KeyError, ParamError, SolverError) as error:
@@ -286,16 +300,23 @@ class QpsolversBackend(Backend):
             ) from error
 
     def _problem(self, qp: QPData, scale: float) -> tuple[Any, FloatArray | None]:
-        """qpsolvers Problem of ``qp`` (objective divided by ``scale``) and, for finite-bounds-only
-        solvers, the bound rows' signs."""
-        Problem = self._qpsolvers_problem
+        """The back-end's qpsolvers Problem holding ``qp`` (objective divided by ``scale``) and, for
+        finite-bounds-only solvers, the bound rows' signs.
+
+        The Problem is filled in place, not made anew: its constructor only reshapes a one-row matrix
+        given flat and flattens a vector given as a column, and QPData's matrices are 2-D and its
+        vectors flat already; qpsolvers reads the fields during ``solve_problem`` only.
+        """
+        problem = self._prepared
         H = 0.5 * (qp.H + qp.H.T) if self._exact_symmetry else qp.H
         f = qp.f
         if scale != 1.0:
             H, f = H / scale, f / scale
         H, W = (sp.csc_matrix(H), sp.csc_matrix(qp.W)) if self._sparse else (H, qp.W)
+        problem.P, problem.q, problem.A, problem.b = H, f, W, qp.w
         if not self._finite_bounds_only:
-            return Problem(P=H, q=f, A=W, b=qp.w, lb=qp.t_lo, ub=qp.t_hi), None
+            problem.lb, problem.ub = qp.t_lo, qp.t_hi
+            return problem, None
         lower = np.flatnonzero(np.isfinite(qp.t_lo))
         upper = np.flatnonzero(np.isfinite(qp.t_hi))
         rows = np.concatenate([lower, upper])
@@ -305,42 +326,24 @@ class QpsolversBackend(Backend):
         h = np.concatenate([-qp.t_lo[lower], qp.t_hi[upper]])
         if self._sparse:
             G = sp.csc_matrix(G)
-        problem = Problem(P=H, q=f, G=G if rows.size else None, h=h if rows.size else None, A=W, b=qp.w)
+        problem.G, problem.h = (G, h) if rows.size else (None, None)
         return problem, np.stack([rows.astype(float), signs]) if rows.size else np.zeros((2, 0))
 
-    def cost_scale(self, qp: QPData) -> float:
-        """What the objective of ``qp`` is divided by for this solver (1 unless :data:`COST_NORMALISED`).
-
-        Parameters
-        ----------
-        qp : QPData
-            The problem.
-
-        Returns
-        -------
-        float
-            The divisor of ``H`` and ``f`` (the multipliers are scaled back by it).
-        """
-        return cost_scale(qp) if self._normalise_cost else 1.0
-
-    def _solve_problem(self, qp: QPData, scale: float = 1.0
-                   ) -> tuple[Any, list[warnings.WarningMessage], FloatArray | None]:
-        """``qpsolvers.solve_problem`` on ``qp`` with the objective divided by ``scale``."""
+    def solve(self, qp: QPData) -> BackendSolution:
+        scale = cost_scale(qp) if self._normalise_cost else 1.0
         solve_problem = self._solve_qpsolvers_problem
         problem, box_rows = self._problem(qp, scale)
         initvals = qp.t_warm if self._warm_start else None
+        caught: list[warnings.WarningMessage] | tuple[()] = ()
         if self._silent:
-            return solve_problem(problem, solver=self.solver, initvals=initvals, **self.options), [], box_rows
-        with warnings.catch_warnings(record=True) as caught:
-            warnings.simplefilter("always")
             solution = solve_problem(problem, solver=self.solver, initvals=initvals, **self.options)
-        return solution, caught, box_rows
-
-    def solve(self, qp: QPData) -> BackendSolution:
-        scale = self.cost_scale(qp)
-        solution, caught, box_rows = self._solve_problem(qp, scale)
-        words = _solver_words(solution.extras, caught)
-        iterations = _iterations(solution.extras)
+        else:
+            with warnings.catch_warnings(record=True) as caught:
+                warnings.simplefilter("always")
+                solution = solve_problem(problem, solver=self.solver, initvals=initvals, **self.options)
+        extras = solution.extras
+        words = _solver_words(extras, caught) if extras or caught else ""
+        iterations = _iterations(extras) if extras else None
         x = solution.x
         has_x = x is not None and all_finite(x)
         if not solution.found:
@@ -357,22 +360,17 @@ class QpsolversBackend(Backend):
                                    iterations=iterations)
         if not has_x:
             return BackendSolution(None, Status.FAILED, f"found but non-finite x; {words}", iterations=iterations)
-        z_box = self._bound_multipliers(solution, box_rows, qp.n)
-        y = None if solution.y is None else np.asarray(solution.y, dtype=float)
+        y, z_box = solution.y, solution.z_box
+        if box_rows is not None:
+            z_box = _box_multipliers(solution.z, box_rows, qp.n)
+        if y is not None:
+            y = np.asarray(y, dtype=float)
+        if z_box is not None:
+            z_box = np.asarray(z_box, dtype=float)
         if scale != 1.0:
             y = None if y is None else y * scale
             z_box = None if z_box is None else z_box * scale
         return BackendSolution(x, Status.OPTIMAL, words or "found", y, z_box, iterations)
-
-    @staticmethod
-    def _bound_multipliers(solution: Any, box_rows: FloatArray | None, n: int) -> FloatArray | None:
-        if box_rows is None:
-            return None if solution.z_box is None else np.asarray(solution.z_box, dtype=float)
-        z_box = np.zeros(n)
-        if box_rows.shape[1] and solution.z is not None:
-            # Row -T_i <= -lo_i with multiplier z >= 0 contributes -z to z_i.
-            np.add.at(z_box, box_rows[0].astype(int), box_rows[1] * np.asarray(solution.z, dtype=float))
-        return z_box
 
     def reset(self) -> None:
         """Nothing to forget: qpsolvers keeps no state between calls."""
