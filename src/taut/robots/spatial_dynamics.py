@@ -187,13 +187,10 @@ class SpatialDynamics:
 
         Parameters
         ----------
-        position, rotation, twist : array_like
-            The platform's state: ``p`` (3,), m; ``R`` (3, 3), base <- platform; ``(v, omega)`` (6,), m/s
-            and rad/s (base coordinates).
         acceleration : array_like
             (6,) ``(a, alpha)``, m/s^2 and rad/s^2.
-        base : RigidMotion, optional
-            The base frame's motion in the inertial frame (None: fixed).
+        position, rotation, twist, base
+            As for :meth:`accelerations`.
 
         Returns
         -------
@@ -211,10 +208,8 @@ class SpatialDynamics:
 
         Parameters
         ----------
-        position : ndarray
-            (3,) ``p``, m (base frame).
-        rotation : ndarray
-            (3, 3) ``R``, base <- platform.
+        position, rotation
+            As for :meth:`taut.robots.SpatialRobot.lengths_at`.
         tensions : ndarray
             (n,) N.
 
