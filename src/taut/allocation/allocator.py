@@ -39,15 +39,16 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from taut.allocation import kernels, tick, verify
-from taut.allocation.allocator_settings import DEFAULT_BACKEND, DEFAULT_FALLBACK, AllocatorConfig
+from taut.allocation.allocator_settings import DEFAULT_BACKEND, DEFAULT_FALLBACK, AllocatorConfig, AllocatorSetting
 from taut.allocation.backends.base import DEFAULT_TIME_LIMIT, Backend, compiled_tick
 from taut.allocation.backends.scaling import largest_coefficient
+from taut.allocation.door import check_buffers, door_arguments, written
 from taut.allocation.kernels import OPTIMAL
 from taut.allocation.problem import AllocationProblem, input_error, quadratic_terms
 from taut.allocation.qp_data import OBJECTIVE_CODES, TWO_NORM
 from taut.allocation.qr import factorize, null_direction, particular_solution
 from taut.allocation.registry import Capabilities, capabilities, make_backend, spec_of
-from taut.allocation.result import FIGURES, STATUSES, AllocationResult, BackendSolution, Status
+from taut.allocation.result import AllocationResult, BackendSolution, Status
 from taut.allocation.tick import (
     BOUND_RTOL,
     CHECK,
@@ -83,34 +84,7 @@ from taut.typing import FloatArray
 
 __all__ = ["DEFAULT_BACKEND", "DEFAULT_FALLBACK", "Allocator", "AllocatorConfig", "allocate"]
 
-_FLOAT64 = np.dtype(np.float64)
-
-#: Markers of the array door's terms: none, or the one given as ``term_a, term_b, rho``; and its modes of
-#: :meth:`Allocator._tick` (checked, the one term given or none, the 2-norm, the number of terms).
-_NO_TERMS, _ONE_TERM = np.zeros((0, 0)), np.zeros((1, 0))
-_DOOR_TERM: tuple[bool, bool, str, float | None, int] = (True, True, TWO_NORM, None, 1)
-_DOOR_BARE: tuple[bool, bool, str, float | None, int] = (True, False, TWO_NORM, None, 0)
 _OPTIMAL = Status.OPTIMAL
-_CODES = {status: code for code, status in enumerate(STATUSES)}
-_FIGURE_COUNT = len(FIGURES)
-_FIGURE_SHAPE = (_FIGURE_COUNT,)
-
-
-class _Setting:
-    """An allocator setting: checked as the constructor checks it (a ``ConfigError`` naming it), kept in its
-    :class:`~taut.allocation.verdict.Policy` and written into its workspaces."""
-
-    def __set_name__(self, owner: type, name: str) -> None:
-        self.name = name
-
-    def __get__(self, allocator: Any, owner: type | None = None) -> Any:
-        return self if allocator is None else getattr(allocator._policy, self.name)
-
-    def __set__(self, allocator: Any, value: Any) -> None:
-        # The constructor's checks: a setting changed later is refused as the same one given to it would be.
-        checked = validate_table(AllocatorConfig, {self.name: value})
-        setattr(allocator._policy, self.name, getattr(checked, self.name))
-        allocator._write_settings()
 
 
 class Allocator:
@@ -275,19 +249,19 @@ class Allocator:
         return last.t_prev.copy() if last is not None and last.warm else None
 
     #: What an infeasible problem's result is (:data:`DEFAULT_FALLBACK`).
-    fallback = _Setting()
+    fallback = AllocatorSetting()
     #: Wall-time budget of one back-end call, s.
-    time_limit = _Setting()
+    time_limit = AllocatorSetting()
     #: Duality-gap tolerance certifying optima other than the 2-norm's (:mod:`taut.allocation.certificate`).
-    rtol_gap = _Setting()
+    rtol_gap = AllocatorSetting()
     #: Largest change of any tension between two calls, N per tick (None: no rate limit).
-    max_rate = _Setting()
+    max_rate = AllocatorSetting()
     #: Relative tolerance of the wrench residual (:mod:`taut.allocation.verify`).
-    rtol_residual = _Setting()
+    rtol_residual = AllocatorSetting()
     #: Relative tolerance of the bound violation (:mod:`taut.allocation.verify`).
-    rtol_bound = _Setting()
+    rtol_bound = AllocatorSetting()
     #: Whether r = 1 results carry ``info["m_interval"]`` and ``info["m"]``.
-    null_space_info = _Setting()
+    null_space_info = AllocatorSetting()
 
     def _write_settings(self, *workspaces: Workspace) -> None:
         """The settings the kernels read, into the given workspaces (all of them without any)."""
@@ -394,7 +368,7 @@ class Allocator:
             As :meth:`solve`.
         """
         with self._lock:
-            short = self._short(W, w, t_min, t_max, term_a, term_b, rho, weights, t_ref)
+            short = door_arguments(self, W, w, t_min, t_max, term_a, term_b, rho, weights, t_ref)
             if short is not None:
                 workspace, lower, upper, a, b, r, mode = short
                 return self._tick(workspace, W, w, lower, upper, workspace.no_terms, a, b, r, mode)
@@ -448,14 +422,14 @@ class Allocator:
             As :meth:`solve_arrays`.
         """
         with self._lock:
-            short = self._short(W, w, t_min, t_max, term_a, term_b, rho, weights, t_ref)
+            short = door_arguments(self, W, w, t_min, t_max, term_a, term_b, rho, weights, t_ref)
             if short is not None:
                 workspace, lower, upper, a, b, r, mode = short
-                _check_buffers(tensions, figures, workspace.vector_shape)
+                check_buffers(tensions, figures, workspace.vector_shape)
                 self._enter(workspace, W, w, mode)
                 policy = self._policy
                 if not (workspace.compiled and (policy.null_space_info or not workspace.interval)):
-                    return _written(self._tick(workspace, W, w, lower, upper, workspace.no_terms, a, b, r, mode),
+                    return written(self._tick(workspace, W, w, lower, upper, workspace.no_terms, a, b, r, mode),
                                     tensions, figures)
                 flat = workspace.flat
                 y, z = self._multipliers(workspace)
@@ -474,43 +448,11 @@ class Allocator:
                         figures[5:8] = math.nan
                     figures[8] = flat[ITERATIONS]
                     return 0
-                return _written(self._compiled_result(workspace, code, solve_time, lower, upper, tensions, y.copy(),
+                return written(self._compiled_result(workspace, code, solve_time, lower, upper, tensions, y.copy(),
                                                       z.copy()), tensions, figures)
         problem = AllocationProblem(W, w, t_min, t_max, weights, t_ref, terms=quadratic_terms(term_a, term_b, rho))
-        _check_buffers(tensions, figures, (problem.n,))
-        return _written(self.solve(problem), tensions, figures)
-
-    def _short(self, W: object, w: object, t_min: object, t_max: object, term_a: object, term_b: object,
-               rho: object, weights: object, t_ref: object) -> tuple[Any, ...] | None:
-        """The array doors' short way, under the lock: ``(workspace, t_lo, t_hi, term_a, term_b, rho, mode)`` of
-        :meth:`_tick` for float64 arrays and floats the back-end takes as they are, else None (the problem's
-        checking conversion)."""
-        if type(W) is np.ndarray and type(w) is np.ndarray and W.dtype is _FLOAT64 and w.dtype is _FLOAT64 \
-                and W.ndim == 2 and w.ndim == 1:
-            m, n = W.shape
-            if term_a is None:
-                terms = _NO_TERMS if term_b is None else None
-            elif type(term_a) is np.ndarray and term_a.dtype is _FLOAT64 and term_a.shape == (n,) \
-                    and type(term_b) is float and type(rho) is float:
-                terms = _ONE_TERM                    # the kernel takes [term_a, term_b, rho] as the one term
-            else:
-                terms = None
-            if terms is not None and w.shape[0] == m:
-                workspace = self._workspaces.get((m, n)) or self._workspace(m, n, 1)
-                constants = workspace.constants
-                lower = constants.get(t_min) if type(t_min) is float else None
-                upper = constants.get(t_max) if type(t_max) is float else None
-                if lower is None:
-                    lower = workspace.vector(t_min)
-                if upper is None:
-                    upper = workspace.vector(t_max)
-                if lower is not None and upper is not None and workspace.door and (
-                        (weights is None and t_ref is None and workspace.cost is None
-                         and workspace.reference is None) or workspace.costs(weights, t_ref)):
-                    if terms is _NO_TERMS:
-                        return workspace, lower, upper, workspace.zeros, 0.0, 0.0, _DOOR_BARE
-                    return workspace, lower, upper, term_a, term_b, rho, _DOOR_TERM
-        return None
+        check_buffers(tensions, figures, (problem.n,))
+        return written(self.solve(problem), tensions, figures)
 
     def _multipliers(self, workspace: Workspace) -> tuple[FloatArray, FloatArray]:
         """The door's buffers of a compiled tick's multipliers ``y``, ``z`` for the workspace's shape."""
@@ -630,34 +572,6 @@ class Allocator:
             self._policy.note = (f"previous tensions were for {last.n} cables, this problem has {workspace.n}: "
                                  f"warm start and rate limit restart from here")
         workspace.flat[HAVE_PREV] = 1.0 if workspace.warm else 0.0
-
-
-def _check_buffers(tensions: Any, figures: Any, shape: tuple[int]) -> None:
-    """Refuse buffers :meth:`Allocator.solve_into` cannot write into: a ``ProblemTypeError`` naming the buffer."""
-    if type(tensions) is np.ndarray and type(figures) is np.ndarray and tensions.dtype is _FLOAT64 \
-            and figures.dtype is _FLOAT64 and tensions.shape == shape and figures.shape == _FIGURE_SHAPE \
-            and tensions.flags.writeable and figures.flags.writeable:
-        return
-    for name, buffer, wanted in (("tensions", tensions, shape), ("figures", figures, _FIGURE_SHAPE)):
-        if not (type(buffer) is np.ndarray and buffer.dtype is _FLOAT64 and buffer.shape == wanted
-                and buffer.flags.writeable):
-            described = (f"a {'read-only ' if not buffer.flags.writeable else ''}{buffer.dtype} array of shape "
-                         f"{buffer.shape}" if isinstance(buffer, np.ndarray) else type(buffer).__name__)
-            raise ProblemTypeError(f"{name}: must be a writable float64 array of shape {wanted}, got {described}")
-
-
-def _written(outcome: AllocationResult, tensions: FloatArray, figures: FloatArray) -> int:
-    """The result's tensions and figures into the buffers (:data:`~taut.allocation.result.FIGURES`); its code."""
-    tensions[...] = outcome.tensions
-    info = outcome.info
-    interval = info.get("m_interval")
-    m = info.get("m")
-    figures[0], figures[1], figures[2] = outcome.solve_time, outcome.wrench_residual, outcome.bound_violation
-    figures[3], figures[4] = outcome.margin, outcome.objective
-    figures[5], figures[6] = (math.nan, math.nan) if interval is None else interval
-    figures[7] = math.nan if m is None else m
-    figures[8] = outcome.iterations or 0
-    return _CODES[outcome.status]
 
 
 def allocate(problem: AllocationProblem, backend: str | Backend = DEFAULT_BACKEND,

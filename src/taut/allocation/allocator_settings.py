@@ -1,4 +1,5 @@
-"""The settings of an :class:`~taut.allocation.allocator.Allocator`: their defaults and their validated table."""
+"""The settings of an :class:`~taut.allocation.allocator.Allocator`: their defaults, their validated table and
+the descriptor that checks one set after construction."""
 
 from __future__ import annotations
 
@@ -10,7 +11,7 @@ from taut.allocation import verify
 from taut.allocation.backends.base import DEFAULT_TIME_LIMIT
 from taut.allocation.registry import spec_of
 from taut.allocation.verify import RTOL_GAP
-from taut.settings import SettingsTable
+from taut.settings import SettingsTable, validate_table
 
 #: The project's default back-end (``Allocator()``, ``allocate()``, the packaged scenarios).
 DEFAULT_BACKEND = "daqp"
@@ -45,3 +46,20 @@ class AllocatorConfig(SettingsTable):
     def _known_family(cls, value: str) -> str:
         spec_of(value)  # the family must exist; the back-end itself is built by the Allocator
         return value
+
+
+class AllocatorSetting:
+    """An allocator setting: checked as the constructor checks it (a ``ConfigError`` naming it), kept in its
+    :class:`~taut.allocation.verdict.Policy` and written into its workspaces."""
+
+    def __set_name__(self, owner: type, name: str) -> None:
+        self.name = name
+
+    def __get__(self, allocator: Any, owner: type | None = None) -> Any:
+        return self if allocator is None else getattr(allocator._policy, self.name)
+
+    def __set__(self, allocator: Any, value: Any) -> None:
+        # The constructor's checks: a setting changed later is refused as the same one given to it would be.
+        checked = validate_table(AllocatorConfig, {self.name: value})
+        setattr(allocator._policy, self.name, getattr(checked, self.name))
+        allocator._write_settings()
