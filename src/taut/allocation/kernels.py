@@ -102,7 +102,8 @@ def scales(W: np.ndarray, w: np.ndarray, t_lo: np.ndarray, t_hi: np.ndarray) -> 
     return scales_into(W, w, t_lo, t_hi, np.empty(4))
 
 
-@inner
+# declared, not inner: every caller's arrays take this one version, so the one-lane kernel is compiled once
+@kernel("f2 f1 f1 f1 w1")
 def scales_into(W: np.ndarray, w: np.ndarray, t_lo: np.ndarray, t_hi: np.ndarray,
                 scratch: np.ndarray) -> tuple[float, float, float]:
     """:func:`scales` with the caller's scratch, so that a tick allocates nothing for it.
@@ -465,7 +466,8 @@ def check_tensions(W: np.ndarray, w: np.ndarray, t_lo: np.ndarray, t_hi: np.ndar
     return check_tensions_into(W, w, t_lo, t_hi, T, scratch[5:6], scratch[6:7], scratch)
 
 
-@inner
+# declared, not inner: every caller's arrays take this one version, so the one-lane kernel is compiled once
+@kernel("f2 f1 f1 f1 f1 f1 f1 w1")
 def check_tensions_into(W: np.ndarray, w: np.ndarray, t_lo: np.ndarray, t_hi: np.ndarray, T: np.ndarray,
                         residual_tol: np.ndarray, bound_tol: np.ndarray,
                         scratch: np.ndarray) -> tuple[float, float, float, bool]:

@@ -187,8 +187,9 @@ def closed_form_into(qr: np.ndarray, w: np.ndarray, t_lo: np.ndarray, t_hi: np.n
         if multipliers:
             for i in range(n):
                 z[i] = 0.0
+            # a C-contiguous scratch row, as line_optimum's, so that lane_gradient is compiled once for one lane
             lane_gradient(T[:, None], weights[:, None], t_ref[:, None], terms[:, :, None], 1, gradient[:, None],
-                          work[1][:1])
+                          np.empty((1, 1))[0])
             for i in range(n):
                 gradient[i] = -gradient[i]
             transpose_solve(qr, gradient, y)
