@@ -17,6 +17,7 @@ import os
 import subprocess
 import sys
 import tomllib
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -26,6 +27,7 @@ from scipy.spatial.transform import Rotation
 from taut.allocation import Allocator
 from taut.allocation.backends.daqp_backend import DaqpBackend
 from taut.config import load_config, parse_config
+from taut.errors import ProblemError
 from taut.jit import COMPILED
 from taut.robots import ShipMotion, dual_stage, load_robot
 from taut.robots.base_motion import BaseMotion
@@ -193,6 +195,27 @@ def test_a_compiled_tracking_or_paper_law_is_its_python_composition_to_the_bit(n
                 continue
             np.testing.assert_array_equal(a, b, err_msg=f"{field}, tick {k}")
         assert (compiled.term_b, compiled.rho) == (python.term_b, python.rho)
+
+
+def test_a_request_packed_is_unpacked_unchanged_and_a_part_numpy_would_broadcast_is_refused():
+    """``RequestLayout.pack`` then ``unpack`` gives the controller's request back to the bit; a wrench of one
+    row, or a term of one cable, which numpy would broadcast over the layout's rows or cables, is refused
+    naming the part, and nothing of the request is written."""
+    scenario = build_scenario(_config("crane-reduced"))
+    layout = scenario.request_layout
+    request = scenario.controller.request_for_state(scenario.initial_state, scenario.trajectory(0.5))
+    packed = np.empty(layout.size)
+    layout.pack(request, packed)
+    back = layout.unpack(packed)
+    for field in ("W", "w", "sliding", "gains", "disturbance_bound"):
+        np.testing.assert_array_equal(getattr(back, field), getattr(request, field), err_msg=field)
+    assert (back.term_b, back.rho, back.psi_target) == (request.term_b, request.rho, request.psi_target)
+    wrong_term = request.term_a if request.term_a is not None else np.ones(layout.cables)
+    for field, bad in (("w", request.w[:1]), ("W", request.W[:, :1]), ("term_a", wrong_term[:1])):
+        before = packed.copy()
+        with pytest.raises(ProblemError, match=f"request {field}: shape"):
+            layout.pack(replace(request, **{field: bad}), packed)
+        np.testing.assert_array_equal(packed, before)
 
 
 class UserPlanarPlant:

@@ -43,7 +43,7 @@ from taut.control.disturbance import (
 )
 from taut.control.settings import ControllerConfig, per_state
 from taut.control.sliding_mode import SlidingModeLaw, sliding_mode_force
-from taut.errors import ConfigError, RobotModelError
+from taut.errors import ConfigError, ProblemError, RobotModelError
 from taut.jit import kernel, load
 from taut.robots.gravity import G
 from taut.robots.planar_kernels import BAD_X, OK, pose_structure_matrix
@@ -221,13 +221,19 @@ class RequestLayout:
 
         Raises
         ------
-        ValueError
-            A part of the wrong shape.
+        ProblemError
+            A part whose shape is not the layout's (naming it): numpy would broadcast a scalar or a
+            length-1 part over the layout's instead of refusing it.
         """
         views = self.views(packed)
+        has_term = request.term_a is not None
+        for name, part in (("W", request.W), ("w", request.w), ("term_a", request.term_a if has_term else None),
+                           ("sliding", request.sliding), ("gains", request.gains),
+                           ("disturbance_bound", request.disturbance_bound)):
+            if part is not None and np.shape(part) != views[name].shape:
+                raise ProblemError(f"request {name}: shape {np.shape(part)}, the layout's is {views[name].shape}")
         views["W"][...] = request.W
         views["w"][...] = request.w
-        has_term = request.term_a is not None
         views["term_a"][...] = request.term_a if has_term else 0.0
         views["term_b"][0] = request.term_b
         views["rho"][0] = request.rho
@@ -536,7 +542,7 @@ class CableController:
 
         Raises
         ------
-        ValueError
+        RobotModelError
             A non-finite state, or a pose that puts a segment at zero length (naming the cable).
         """
         n = self.masses.size

@@ -486,7 +486,7 @@ class TrackingController:
 
         Raises
         ------
-        ValueError
+        RobotModelError
             A state the model refuses (not finite, a zero quaternion, a segment or a cable at zero length).
         """
         model = self.model

@@ -154,7 +154,7 @@ class PlanarRobot:
 
         Raises
         ------
-        ValueError
+        RobotModelError
             ``x`` has the wrong length, holds NaN or inf, or puts a segment at zero length.
         """
         return self.routing.structure_matrix(self.layout.shaped("x", x))
@@ -241,7 +241,7 @@ class PlanarRobot:
 
         Raises
         ------
-        ValueError
+        RobotModelError
             ``x`` or ``xdot`` has the wrong length or holds NaN or inf.
         """
         x, xdot = self.layout.shaped("x", x), self.layout.shaped("xdot", xdot)
@@ -279,9 +279,7 @@ class PlanarRobot:
         ------
         RobotModelError
             A negative or non-finite payload, or a payload on a robot of several bodies
-            (which body carries it is then not said).
-        ValueError
-            ``x`` has the wrong length or holds NaN or inf.
+            (which body carries it is then not said); ``x`` of the wrong length or holding NaN or inf.
         """
         x = self.layout.shaped("x", x)
         wrench = self.bias(x, np.zeros_like(x))
@@ -319,7 +317,7 @@ class PlanarRobot:
 
         Raises
         ------
-        ValueError
+        RobotModelError
             An argument of the wrong shape or holding NaN or inf (naming it), or
             a segment at zero length.
         """

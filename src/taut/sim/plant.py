@@ -98,8 +98,10 @@ class Plant:
 
         Raises
         ------
-        ValueError
-            A bad period, substep count or shape, or a non-finite stage (naming what).
+        ConfigError
+            A period that is not finite and > 0 s, or a substep count < 1.
+        RobotModelError
+            A state or tensions of the wrong shape, or a non-finite stage (naming what).
         FloatingPointError
             If the state stops being finite.
 
