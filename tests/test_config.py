@@ -60,6 +60,7 @@ def test_full_scenarios_are_unbounded_and_reduced_ones_are_not():
     (lambda d: d["controller"].update(gravity_compensation=1), "controller.gravity_compensation"),
     (lambda d: d["allocation"].update(max_rate=100.0) or d["simulation"].update(integrator="continuous"),
      "allocation.max_rate: a rate limit needs simulation.integrator"),
+    (lambda d: d["trajectory"]["omega"].__setitem__(1, 1e160), "trajectory.omega[1]: 1e+160 rad/s with amplitude"),
 ])
 def test_invalid_settings_name_the_key_path(mutate, expected):
     data = _crane_reduced()

@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import math
 from typing import TYPE_CHECKING, Literal
 
 from pydantic import Field, model_validator
@@ -20,6 +21,16 @@ class TrajectoryConfig(SettingsTable):
     amplitude: list[float] = Field(description="m or rad per state")
     omega: list[float] = Field(description="rad/s per state")
     phase: PerState = Field(0.0, description="rad per state")
+
+    @model_validator(mode="after")
+    def _finite_motion(self) -> TrajectoryConfig:
+        # Finite parts can still give an infinite desired velocity or acceleration (amplitude omega^2
+        # overflows past 1.8e308): refused here, naming the state, instead of inf reaching the controller.
+        for k, (amplitude, omega) in enumerate(zip(self.amplitude, self.omega)):
+            if not math.isfinite(abs(amplitude) * omega * omega):
+                raise ConfigError(f"trajectory.omega[{k}]: {omega} rad/s with amplitude {amplitude} gives a "
+                                  f"desired acceleration amplitude omega^2 beyond a float")
+        return self
 
 
 class WaypointsConfig(SettingsTable):
