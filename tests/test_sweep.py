@@ -126,8 +126,8 @@ def test_a_worker_killed_mid_sweep_changes_nothing(cluster, reference, small, tm
     assert killed and run.computed == 8 and not run.lost
     with pytest.raises(ProcessLookupError):
         os.kill(killed[0], 0)
-    workers = {row["worker"] for row in read_table(tmp_path).to_pylist()}
-    assert len(workers) >= 2           # the cells left were done by the survivor and the restarted worker
+    # Which workers did the seven cells left is the scheduler's (the survivor may finish them all before the
+    # nanny's restarted worker joins); what must not change is the table.
     assert _rows(read_table(tmp_path)) == _rows(reference)
     assert _rows(pq.read_table(tmp_path / TABLE)) == _rows(reference)
 
