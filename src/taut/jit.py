@@ -268,6 +268,21 @@ def kernel(signature: str) -> Callable[[F], F]:
     return decorate
 
 
+def as_python(function: F) -> F:
+    """The plain Python function of a kernel or an inner helper (the function itself with ``NUMBA_DISABLE_JIT=1``).
+
+    For a Python caller of a small helper that kernels also call: calling the
+    compiled helper from Python would compile it at the first call, in the
+    middle of a run; its Python function is the same code.
+
+    Parameters
+    ----------
+    function : callable
+        Decorated with :func:`kernel` or :func:`inner`.
+    """
+    return cast(F, getattr(function, "py_func", function))
+
+
 def inner(function: F) -> F:
     """A helper only kernels call: compiled into each caller for its argument types, or left as Python.
 

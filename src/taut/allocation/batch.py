@@ -40,7 +40,7 @@ from numpy.typing import ArrayLike
 
 from taut.allocation import kernels
 from taut.allocation.backends.closed_form import closed_form_into, line_optimum
-from taut.allocation.kernels import check_tensions_into, lane_check, lane_scales, scales_into
+from taut.allocation.kernels import check_tensions_into, lane_check, lane_scales, scales_into, tolerance_units
 from taut.allocation.qr import RANK_TOL, factorize, null_sign
 from taut.allocation.result import Status
 from taut.allocation.verify import RTOL_BOUND, RTOL_RESIDUAL
@@ -51,8 +51,6 @@ from taut.typing import FloatArray
 #: ``BatchAllocation.status[k]`` indexes this tuple.
 STATUS_CODES: tuple[Status, ...] = (Status.OPTIMAL, Status.INFEASIBLE, Status.INACCURATE, Status.FAILED)
 OPTIMAL, INFEASIBLE, INACCURATE, FAILED = range(4)
-
-_TINY = np.finfo(np.float64).tiny
 
 
 @dataclass(frozen=True)
@@ -340,11 +338,11 @@ def problem_closed_form(W: np.ndarray, w: np.ndarray, t_lo: np.ndarray, t_hi: np
         for i in range(5):
             figures[i] = math.nan
         return FAILED
-    wrench, matrix, tension = scales_into(W, w, t_lo, t_hi, scratch)
-    bound_tol = rtol_bound * max(tension, _TINY)
+    residual_unit, tension_unit = tolerance_units(*scales_into(W, w, t_lo, t_hi, scratch))
+    bound_tol = rtol_bound * tension_unit
     code, low, high, chosen, _ = closed_form_into(qr, w, t_lo, t_hi, weights, t_ref, terms, bound_tol, False, T, y,
                                                   multipliers, work)
-    scratch[5] = rtol_residual * max(wrench, matrix * tension, _TINY)
+    scratch[5] = rtol_residual * residual_unit
     scratch[6] = bound_tol
     res, vio, _, passed = check_tensions_into(W, w, t_lo, t_hi, T, scratch[5:6], scratch[6:7], scratch)
     figures[0], figures[1], figures[2], figures[3], figures[4] = res, vio, low, high, chosen
@@ -453,8 +451,9 @@ def batch_closed_form(W: np.ndarray, w: np.ndarray, t_lo: np.ndarray, t_hi: np.n
                     direction[j, b] *= sign
             lane_scales(W_lanes, w_lanes, lower, upper, count, magnitudes)
             for b in range(count):
-                tolerance[0, b] = rtol_residual * max(magnitudes[0, b], magnitudes[1, b] * magnitudes[2, b], _TINY)
-                tolerance[1, b] = rtol_bound * max(magnitudes[2, b], _TINY)
+                residual_unit, tension_unit = tolerance_units(magnitudes[0, b], magnitudes[1, b], magnitudes[2, b])
+                tolerance[0, b] = rtol_residual * residual_unit
+                tolerance[1, b] = rtol_bound * tension_unit
             line_optimum(T, direction, lower, upper, cost, reference, terms, count, gradient, Hn, optimum)
             lane_check(W_lanes, w_lanes, lower, upper, T, tolerance[0], tolerance[1], count, check)
         for b in range(count):

@@ -41,6 +41,29 @@ OPTIMAL, INFEASIBLE, FAILED = 0, 1, 2
 #: Objective codes (:data:`taut.allocation.qp_data.OBJECTIVE_CODES` names them).
 TWO_NORM, ONE_NORM, INF_NORM, MAX_MARGIN, P_NORM = range(5)
 
+#: The smallest normal double, the floor of the tolerances' units (a Python float: numpy scalars are slow in
+#: Python arithmetic).
+TINY = float(np.finfo(np.float64).tiny)
+
+
+@inner
+def tolerance_units(wrench: float, matrix: float, tension: float) -> tuple[float, float]:
+    """The units the verification's tolerances are relative to: ``(max(||w||, ||W|| tau, tiny), max(tau, tiny))``.
+
+    The residual tolerance is ``rtol_residual`` times the first, the bound
+    tolerance ``rtol_bound`` times the second (:mod:`taut.allocation.verify`);
+    the floor at the smallest normal double lets a zero problem pass
+    exactly.  Compiled callers call this; Python callers call its Python
+    function (:func:`taut.jit.as_python`), the same code, which a call from
+    Python does not compile in the middle of a run.
+
+    Parameters
+    ----------
+    wrench, matrix, tension : float
+        ``||w||_inf``, ``||W||_inf`` and ``tau`` (N) of :func:`scales`.
+    """
+    return max(wrench, matrix * tension, TINY), max(tension, TINY)
+
 
 @inner
 def lane_scales(W: np.ndarray, w: np.ndarray, t_lo: np.ndarray, t_hi: np.ndarray, count: int,

@@ -52,11 +52,10 @@ from taut.allocation.qp_data import (
     constant_vector,
     no_terms,
 )
-from taut.allocation.verify import ProblemScale
+from taut.allocation.verify import ProblemScale, tolerance_units
 from taut.errors import ProblemError, ProblemTypeError, RankDeficientError
 from taut.typing import FloatArray
 
-_TINY = float(np.finfo(float).tiny)
 
 def all_finite(array: FloatArray) -> bool:
     """True when every entry is finite.
@@ -340,7 +339,7 @@ class AllocationProblem:
         setter(self, "_packed_terms", packed)
         setter(self, "_qr", qr)
         setter(self, "_scales", (wrench, matrix, tension))
-        setter(self, "tolerance_units", (max(wrench, matrix * tension, _TINY), max(tension, _TINY)))
+        setter(self, "tolerance_units", tolerance_units(wrench, matrix, tension))
         setter(self, "_scale", None)
 
     def __setattr__(self, name: str, value: object) -> None:

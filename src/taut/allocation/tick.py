@@ -55,6 +55,7 @@ from taut.allocation.kernels import (
     prepare,
     quadratic,
     scales_into,
+    tolerance_units,
 )
 from taut.allocation.qp_data import QPData, is_constant_vector
 from taut.allocation.qr import null_direction, particular_solution
@@ -74,8 +75,6 @@ HEAD = 31
 #: Codes of :func:`finish_tick`: the tensions passed the checks, failed them, or were not finite; and of a
 #: compiled method's tick, the method gave no tensions.
 PASSED, FAILED_CHECK, NOT_FINITE, NO_TENSIONS = 0, 1, 2, 3
-
-_TINY = np.finfo(np.float64).tiny
 
 
 @kernel("i i")
@@ -215,8 +214,7 @@ def begin(W: np.ndarray, w: np.ndarray, t_min: np.ndarray, t_max: np.ndarray, te
             return code
     else:
         wrench, matrix, tension = scales_into(W, w, t_min, t_max, ws[work0:work0 + 4 * n])
-    ws[RESIDUAL_UNIT] = max(wrench, matrix * tension, _TINY)
-    ws[TENSION_UNIT] = max(tension, _TINY)
+    ws[RESIDUAL_UNIT], ws[TENSION_UNIT] = tolerance_units(wrench, matrix, tension)
     ws[RESIDUAL_TOL] = ws[RESIDUAL_RTOL] * ws[RESIDUAL_UNIT]
     ws[BOUND_TOL] = ws[BOUND_RTOL] * ws[TENSION_UNIT]
     tightened = limit_bounds(t_min, t_max, ws[prev0:terms0], ws[HAVE_PREV] != 0.0, ws[MAX_RATE],

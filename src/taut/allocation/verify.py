@@ -30,9 +30,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import NamedTuple
 
-import numpy as np
-
 from taut.allocation import kernels
+from taut.jit import as_python
 from taut.typing import FloatArray
 
 #: Default relative tolerance of the wrench residual.
@@ -43,7 +42,8 @@ RTOL_BOUND = 1e-6
 #: than the 2-norm's (:mod:`taut.allocation.certificate`).
 RTOL_GAP = 1e-6
 
-_TINY = float(np.finfo(float).tiny)  # a Python float: numpy scalars are slow in Python arithmetic
+#: The units of the tolerances for Python callers: the compiled callers' helper run as Python.
+tolerance_units = as_python(kernels.tolerance_units)
 
 
 @dataclass(frozen=True)
@@ -86,8 +86,8 @@ class ProblemScale:
         rtol_residual, rtol_bound : float
             Relative tolerances.
         """
-        return (rtol_residual * max(self.wrench, self.matrix * self.tension, _TINY),
-                rtol_bound * max(self.tension, _TINY))
+        residual_unit, tension_unit = tolerance_units(self.wrench, self.matrix, self.tension)
+        return rtol_residual * residual_unit, rtol_bound * tension_unit
 
 
 def tension_scale(W: FloatArray, w: FloatArray, t_lo: FloatArray, t_hi: FloatArray) -> float:

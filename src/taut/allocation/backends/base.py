@@ -12,7 +12,7 @@ import numpy as np
 from taut.allocation import kernels
 from taut.allocation.qp_data import QPData
 from taut.allocation.result import BackendSolution
-from taut.allocation.verify import RTOL_BOUND
+from taut.allocation.verify import RTOL_BOUND, tolerance_units
 from taut.errors import BackendOptionError
 
 
@@ -134,7 +134,6 @@ def compiled_tick(backend: Backend) -> Any:
 #: Wall-time budget of one back-end call, s (``Allocator(time_limit=...)``).
 DEFAULT_TIME_LIMIT = 1.0
 
-_TINY = float(np.finfo(float).tiny)
 
 
 class FixedWorkMethod(Backend):
@@ -164,7 +163,7 @@ class FixedWorkMethod(Backend):
         qp : QPData
             The problem.
         """
-        return self.bound_rtol * max(kernels.scales(qp.W, qp.w, qp.t_lo, qp.t_hi)[2], _TINY)
+        return self.bound_rtol * tolerance_units(*kernels.scales(qp.W, qp.w, qp.t_lo, qp.t_hi))[1]
 
 
 @dataclass(frozen=True)

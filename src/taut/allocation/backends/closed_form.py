@@ -48,7 +48,7 @@ from typing import Any
 import numpy as np
 
 from taut.allocation.backends.base import CompiledTick, FixedWorkMethod, check_options
-from taut.allocation.kernels import FAILED, INFEASIBLE, OPTIMAL, lane_gradient, lane_interval, scales
+from taut.allocation.kernels import FAILED, INFEASIBLE, OPTIMAL, lane_gradient, lane_interval, scales, tolerance_units
 from taut.allocation.qp_data import QPData
 from taut.allocation.qr import RANK_TOL, factorize, null_direction, particular_solution, transpose_solve
 from taut.allocation.result import BackendSolution, Status
@@ -69,8 +69,6 @@ from taut.allocation.tick import (
 )
 from taut.errors import BackendError, UnknownBackendError
 from taut.jit import inner, kernel
-
-_TINY = np.finfo(np.float64).tiny
 
 _OPTIONS: dict[str, type | tuple[type, ...]] = {"bound_rtol": (float, int)}
 
@@ -436,7 +434,7 @@ def closed_form_tick(W: np.ndarray, w: np.ndarray, t_min: np.ndarray, t_max: np.
     qr = ws[qr0:lower0].reshape((n + 2, m))
     t_lo, t_hi = ws[lower0 + m:lower0 + m + n], ws[upper0 + m:upper0 + m + n]
     work = ws[work0:prev0].reshape((4, n))
-    bound_tol = ws[METHOD_BOUND_RTOL] * max(scales(W, w, t_lo, t_hi)[2], _TINY) if n == m else 0.0
+    bound_tol = ws[METHOD_BOUND_RTOL] * tolerance_units(*scales(W, w, t_lo, t_hi))[1] if n == m else 0.0
     T = work[3]
     status, m_lo, m_hi, m_opt, extra = closed_form_into(qr, w, t_lo, t_hi, weights, t_ref, terms_of(ws), bound_tol,
                                                         True, T, y, z, work)
