@@ -36,9 +36,8 @@ spaces: ``f`` a float, ``i`` an integer, ``b`` a bool, ``f1``/``f2``/``f3`` a
 float array of 1, 2 or 3 dimensions that the kernel only reads (any layout,
 read-only or not: one compiled version serves every caller), ``i1`` an integer
 array it only reads, ``w1``/``w2``/``w3`` float arrays it writes into,
-``wi1`` an integer array it writes into, ``c1``/``c2``/``c3`` a C-contiguous
-float array it writes into and views parts of (a workspace, or the one-lane
-arrays of the lane kernels, which are views of C-contiguous arrays).  Read-only arrays are slower to
+``wi1`` an integer array it writes into, ``c1`` a C-contiguous float array it
+writes into and views parts of (a workspace).  Read-only arrays are slower to
 pass (numba's dispatcher types them in Python), so the arrays passed on every
 tick are writable.
 """

@@ -322,16 +322,15 @@ def problem_closed_form(W: np.ndarray, w: np.ndarray, t_lo: np.ndarray, t_hi: np
         Overwritten with the tensions (0 for a rank-deficient W).
     figures : (5,) array
         Overwritten: residual, violation, ``m_lo``, ``m_hi``, m (NaN where they do not apply).
-    scratch : (>= m n + m + 5 n + 9,) C-contiguous array
-        Scratch: the problem's arrays copied C-contiguous, as the one-lane calls of the lane kernels take them
-        (:func:`~taut.allocation.kernels.scales_into`), and their output rows.
+    scratch : (7,) array
+        Scratch of the scales and the check.
 
     Returns
     -------
     int
         The status code (:data:`STATUS_CODES`).
     """
-    m, n = W.shape
+    n = T.shape[0]
     ratio = factorize(W, qr)
     if not ratio > RANK_TOL:
         for i in range(n):
@@ -339,25 +338,13 @@ def problem_closed_form(W: np.ndarray, w: np.ndarray, t_lo: np.ndarray, t_hi: np
         for i in range(5):
             figures[i] = math.nan
         return FAILED
-    held_W, held_w = scratch[:m * n].reshape((m, n)), scratch[m * n:m * n + m]
-    held = scratch[m * n + m:m * n + m + 5 * n].reshape((5, n))
-    lanes = scratch[m * n + m + 5 * n:]
-    for i in range(m):
-        for j in range(n):
-            held_W[i, j] = W[i, j]
-        held_w[i] = w[i]
-    for j in range(n):
-        held[0, j], held[1, j], held[2, j], held[3, j] = t_lo[j], t_hi[j], weights[j], t_ref[j]
-    lower, upper, T_held = held[0], held[1], held[4]
-    residual_unit, tension_unit = tolerance_units(*scales_into(held_W, held_w, lower, upper, lanes))
+    residual_unit, tension_unit = tolerance_units(*scales_into(W, w, t_lo, t_hi, scratch))
     bound_tol = rtol_bound * tension_unit
-    code, low, high, chosen, _ = closed_form_into(qr, held_w, lower, upper, held[2], held[3], terms, bound_tol, False,
-                                                  T_held, y, multipliers, work, lanes)
-    lanes[5] = rtol_residual * residual_unit
-    lanes[6] = bound_tol
-    res, vio, _, passed = check_tensions_into(held_W, held_w, lower, upper, T_held, lanes[5:6], lanes[6:7], lanes)
-    for j in range(n):
-        T[j] = T_held[j]
+    code, low, high, chosen, _ = closed_form_into(qr, w, t_lo, t_hi, weights, t_ref, terms, bound_tol, False, T, y,
+                                                  multipliers, work)
+    scratch[5] = rtol_residual * residual_unit
+    scratch[6] = bound_tol
+    res, vio, _, passed = check_tensions_into(W, w, t_lo, t_hi, T, scratch[5:6], scratch[6:7], scratch)
     figures[0], figures[1], figures[2], figures[3], figures[4] = res, vio, low, high, chosen
     if code == kernels.INFEASIBLE:
         return INFEASIBLE
@@ -426,7 +413,7 @@ def batch_closed_form(W: np.ndarray, w: np.ndarray, t_lo: np.ndarray, t_hi: np.n
     multipliers = np.empty(n)
     work = np.empty((3, n))
     figures = np.empty(5)
-    scratch = np.empty(m * n + m + 5 * n + 9)
+    scratch = np.empty(7)
     problem_terms = np.empty((q, n + 2))
     # Bounds, weights and references given once for all problems (broadcast views) fill the lanes once.
     shared = t_lo.strides[0] == 0 and t_hi.strides[0] == 0 and weights.strides[0] == 0 and t_ref.strides[0] == 0

@@ -5,12 +5,8 @@ a :func:`taut.jit.inner` helper): compiled by numba, or plain Python with
 ``NUMBA_DISABLE_JIT=1`` (the same code, :mod:`taut.jit`).  The scales, the
 interval, the gradient and the check are written lane by lane (``lane_*``):
 every array has the problem as its last index, so a batch runs them on a block
-of problems at once, vectorised, and one problem's kernel (:func:`scales_into`,
-:func:`interval_into`, :func:`check_tensions_into`) is the call with one lane:
-C-contiguous ``(k, 1)`` views of C-contiguous arrays (a tick's workspace), the
-type of the batch's lane arrays, so that each lane kernel is compiled once for
-both.  :func:`scales`, :func:`interval_limits` and :func:`check_tensions` are
-the same for Python callers, on copies of their arrays.
+of problems at once, vectorised, and one problem's kernel (:func:`scales`,
+:func:`interval_limits`, :func:`check_tensions`) is the call with one lane.
 :mod:`taut.allocation.problem`, every method's kernel (the closed forms of
 :mod:`taut.allocation.backends.closed_form`, the puncture and barycentric
 methods), the :class:`~taut.allocation.allocator.Allocator`'s verification,
@@ -119,9 +115,6 @@ def lane_scales(W: np.ndarray, w: np.ndarray, t_lo: np.ndarray, t_hi: np.ndarray
 def scales(W: np.ndarray, w: np.ndarray, t_lo: np.ndarray, t_hi: np.ndarray) -> tuple[float, float, float]:
     """``(||w||_inf, ||W||_inf, tau)`` of one problem: :func:`lane_scales` with one lane.
 
-    For Python callers: the arrays are copied into C-contiguous ones
-    (:func:`scales_into` takes the tick's own).
-
     Parameters
     ----------
     W, w : arrays
@@ -129,30 +122,24 @@ def scales(W: np.ndarray, w: np.ndarray, t_lo: np.ndarray, t_hi: np.ndarray) -> 
     t_lo, t_hi : (n,) arrays
         Bounds, N.
     """
-    return scales_into(W.copy(), w.copy(), t_lo.copy(), t_hi.copy(), np.empty(4))
+    return scales_into(W, w, t_lo, t_hi, np.empty(4))
 
 
 # declared, not inner: every caller's arrays take this one version, so the one-lane kernel is compiled once
-@kernel("c2 c1 c1 c1 c1")
+@kernel("f2 f1 f1 f1 w1")
 def scales_into(W: np.ndarray, w: np.ndarray, t_lo: np.ndarray, t_hi: np.ndarray,
                 scratch: np.ndarray) -> tuple[float, float, float]:
-    """:func:`scales` of C-contiguous arrays with the caller's scratch, so that a tick allocates nothing for it.
-
-    The one-lane arrays are views of the C-contiguous arguments, of the type
-    of the batch's lane arrays, so :func:`lane_scales` is compiled once for
-    both.
+    """:func:`scales` with the caller's scratch, so that a tick allocates nothing for it.
 
     Parameters
     ----------
-    W, w, t_lo, t_hi : C-contiguous arrays
+    W, w, t_lo, t_hi : arrays
         As :func:`scales`.
-    scratch : (>= 4,) C-contiguous array
+    scratch : (>= 4,) array
         Overwritten.
     """
-    m, n = W.shape
-    out = scratch[:4].reshape((4, 1))
-    lane_scales(W.reshape((m, n, 1)), w.reshape((m, 1)), t_lo.reshape((n, 1)), t_hi.reshape((n, 1)), out.shape[1],
-                out)
+    out = scratch[:4][:, None]
+    lane_scales(W[:, :, None], w[:, None], t_lo[:, None], t_hi[:, None], 1, out)
     return out[0, 0], out[1, 0], out[2, 0]
 
 
@@ -207,35 +194,10 @@ def check_inputs(W: np.ndarray, w: np.ndarray, t_lo: np.ndarray, t_hi: np.ndarra
     return 0, -1, 0.0
 
 
-@inner
-def checked_factorization(W: np.ndarray, w: np.ndarray, t_lo: np.ndarray, t_hi: np.ndarray, weights: np.ndarray,
-                          t_ref: np.ndarray, terms: np.ndarray, qr: np.ndarray) -> tuple[int, int, float]:
-    """:func:`check_inputs`, then :func:`~taut.allocation.qr.factorize` and its rank test: ``(code, index, value)``.
-
-    Parameters
-    ----------
-    W, w, t_lo, t_hi, weights, t_ref, terms, qr
-        As :func:`prepare`.
-
-    Returns
-    -------
-    (code, index, value)
-        As :func:`check_inputs`, or ``BAD_W_RANK`` with the rank estimate in
-        ``value``; with code 0, ``value`` is the rank estimate.
-    """
-    code, index, value = check_inputs(W, w, t_lo, t_hi, weights, t_ref, terms)
-    if code != 0:
-        return code, index, value
-    ratio = factorize(W, qr)
-    if not ratio > RANK_TOL:
-        return BAD_W_RANK, -1, ratio
-    return 0, -1, ratio
-
-
 @kernel("f2 f1 f1 f1 f1 f1 f2 w2")
 def prepare(W: np.ndarray, w: np.ndarray, t_lo: np.ndarray, t_hi: np.ndarray, weights: np.ndarray,
             t_ref: np.ndarray, terms: np.ndarray, qr: np.ndarray) -> tuple[int, int, float, float, float, float]:
-    """What a new problem needs, in one call: :func:`checked_factorization`, :func:`scales`.
+    """What a new problem needs, in one call: :func:`check_inputs`, :func:`factorize`, :func:`scales`.
 
     Parameters
     ----------
@@ -252,11 +214,14 @@ def prepare(W: np.ndarray, w: np.ndarray, t_lo: np.ndarray, t_hi: np.ndarray, we
         ``code`` 0 or a ``BAD_*`` code (``BAD_W_RANK`` with the rank estimate
         in ``value``), then the three scales of :func:`scales`.
     """
-    code, index, value = checked_factorization(W, w, t_lo, t_hi, weights, t_ref, terms, qr)
+    code, index, value = check_inputs(W, w, t_lo, t_hi, weights, t_ref, terms)
     if code != 0:
         return code, index, value, 0.0, 0.0, 0.0
+    ratio = factorize(W, qr)
+    if not ratio > RANK_TOL:
+        return BAD_W_RANK, -1, ratio, 0.0, 0.0, 0.0
     wrench, matrix, tension = scales(W, w, t_lo, t_hi)
-    return 0, -1, value, wrench, matrix, tension
+    return 0, -1, ratio, wrench, matrix, tension
 
 
 @inner
@@ -332,9 +297,6 @@ def interval_limits(t_particular: np.ndarray, direction: np.ndarray, t_lo: np.nd
                     t_hi: np.ndarray) -> tuple[float, float, int, int]:
     """The interval ``[m_lo, m_hi]`` of one problem and the cables at its ends: :func:`lane_interval`, one lane.
 
-    For Python callers: the arrays are copied into C-contiguous ones
-    (:func:`interval_into` takes the tick's own).
-
     Parameters
     ----------
     t_particular, direction : (n,) arrays
@@ -348,26 +310,8 @@ def interval_limits(t_particular: np.ndarray, direction: np.ndarray, t_lo: np.nd
         The interval (N) and the first cable setting each end (-1 for an
         infinite end, both -1 when a fixed cable empties the interval).
     """
-    return interval_into(t_particular.copy(), direction.copy(), t_lo.copy(), t_hi.copy(), np.empty(6))
-
-
-# declared, not inner: every caller's arrays take this one version, so the one-lane kernel is compiled once
-@kernel("c1 c1 c1 c1 c1")
-def interval_into(t_particular: np.ndarray, direction: np.ndarray, t_lo: np.ndarray, t_hi: np.ndarray,
-                  scratch: np.ndarray) -> tuple[float, float, int, int]:
-    """:func:`interval_limits` of C-contiguous arrays with the caller's scratch (a tick's workspace).
-
-    Parameters
-    ----------
-    t_particular, direction, t_lo, t_hi : (n,) C-contiguous arrays
-        As :func:`interval_limits`.
-    scratch : (>= 6,) C-contiguous array
-        Overwritten.
-    """
-    n = t_particular.shape[0]
-    out = scratch[:6].reshape((6, 1))
-    lane_interval(t_particular.reshape((n, 1)), direction.reshape((n, 1)), t_lo.reshape((n, 1)),
-                  t_hi.reshape((n, 1)), out.shape[1], out)
+    out = np.empty((6, 1))
+    lane_interval(t_particular[:, None], direction[:, None], t_lo[:, None], t_hi[:, None], 1, out)
     return out[0, 0], out[1, 0], int(out[2, 0]), int(out[3, 0])
 
 
@@ -523,9 +467,6 @@ def check_tensions(W: np.ndarray, w: np.ndarray, t_lo: np.ndarray, t_hi: np.ndar
                    residual_tol: float, bound_tol: float) -> tuple[float, float, float, bool]:
     """The check of one problem's tensions: :func:`lane_check` with one lane.
 
-    For Python callers: the arrays are copied into C-contiguous ones
-    (:func:`check_tensions_into` takes the tick's own).
-
     Parameters
     ----------
     W, w : arrays
@@ -545,34 +486,27 @@ def check_tensions(W: np.ndarray, w: np.ndarray, t_lo: np.ndarray, t_hi: np.ndar
     scratch = np.empty(7)
     scratch[5] = residual_tol
     scratch[6] = bound_tol
-    return check_tensions_into(W.copy(), w.copy(), t_lo.copy(), t_hi.copy(), T.copy(), scratch[5:6], scratch[6:7],
-                               scratch)
+    return check_tensions_into(W, w, t_lo, t_hi, T, scratch[5:6], scratch[6:7], scratch)
 
 
 # declared, not inner: every caller's arrays take this one version, so the one-lane kernel is compiled once
-@kernel("c2 c1 c1 c1 c1 c1 c1 c1")
+@kernel("f2 f1 f1 f1 f1 f1 f1 w1")
 def check_tensions_into(W: np.ndarray, w: np.ndarray, t_lo: np.ndarray, t_hi: np.ndarray, T: np.ndarray,
                         residual_tol: np.ndarray, bound_tol: np.ndarray,
                         scratch: np.ndarray) -> tuple[float, float, float, bool]:
-    """:func:`check_tensions` of C-contiguous arrays, the tolerances one-entry arrays, the caller's scratch.
-
-    The one-lane arrays are views of the C-contiguous arguments, of the type
-    of the batch's lane arrays, so :func:`lane_check` is compiled once for
-    both.
+    """:func:`check_tensions` with the tolerances as one-entry arrays and the caller's scratch (a tick's workspace).
 
     Parameters
     ----------
-    W, w, t_lo, t_hi, T : C-contiguous arrays
+    W, w, t_lo, t_hi, T : arrays
         As :func:`check_tensions`.
-    residual_tol, bound_tol : (1,) C-contiguous arrays
+    residual_tol, bound_tol : (1,) arrays
         The tolerances.
-    scratch : (>= 5,) C-contiguous array
-        Overwritten (its first five entries, not overlapping the other arguments).
+    scratch : (>= 5,) array
+        Overwritten (not overlapping the other arguments).
     """
-    m, n = W.shape
-    out = scratch[:5].reshape((5, 1))
-    lane_check(W.reshape((m, n, 1)), w.reshape((m, 1)), t_lo.reshape((n, 1)), t_hi.reshape((n, 1)),
-               T.reshape((n, 1)), residual_tol, bound_tol, out.shape[1], out)
+    out = scratch[:5][:, None]
+    lane_check(W[:, :, None], w[:, None], t_lo[:, None], t_hi[:, None], T[:, None], residual_tol, bound_tol, 1, out)
     return out[0, 0], out[1, 0], out[2, 0], out[3, 0] != 0.0
 
 

@@ -48,22 +48,12 @@ from typing import Any
 import numpy as np
 
 from taut.allocation.backends.base import CompiledTick, FixedWorkMethod, check_options
-from taut.allocation.kernels import (
-    FAILED,
-    INFEASIBLE,
-    OPTIMAL,
-    lane_gradient,
-    lane_interval,
-    scales_into,
-    tolerance_units,
-)
+from taut.allocation.kernels import FAILED, INFEASIBLE, OPTIMAL, lane_gradient, lane_interval, scales, tolerance_units
 from taut.allocation.qp_data import QPData
 from taut.allocation.qr import RANK_TOL, factorize, null_direction, particular_solution, transpose_solve
 from taut.allocation.result import BackendSolution, Status
 from taut.allocation.tick import (
     EXTRA,
-    HEAD,
-    LANE,
     M_HI,
     M_LO,
     METHOD_BOUND_RTOL,
@@ -168,17 +158,11 @@ def line_optimum(T: np.ndarray, direction: np.ndarray, t_lo: np.ndarray, t_hi: n
             T[i, b] += direction[i, b] * m_opt[b]
 
 
-# declared, not inner: every caller's arrays take this one version, so the one-lane kernels are compiled once
-@kernel("c2 c1 c1 c1 c1 c1 c2 f b c1 w1 w1 c2 c1")
+@kernel("f2 f1 f1 f1 f1 f1 f2 f b w1 w1 w1 w2")
 def closed_form_into(qr: np.ndarray, w: np.ndarray, t_lo: np.ndarray, t_hi: np.ndarray, weights: np.ndarray,
                      t_ref: np.ndarray, terms: np.ndarray, bound_tol: float, multipliers: bool, T: np.ndarray,
-                     y: np.ndarray, z: np.ndarray, work: np.ndarray,
-                     scratch: np.ndarray) -> tuple[int, float, float, float, float]:
-    """:func:`closed_form` of C-contiguous arrays with the caller's workspace, the multipliers optional.
-
-    The one-lane arrays of :func:`line_optimum` are views of the C-contiguous
-    arguments, of the type of the batch's lane arrays, so the lane kernels
-    are compiled once for both (a batch needs no multipliers).
+                     y: np.ndarray, z: np.ndarray, work: np.ndarray) -> tuple[int, float, float, float, float]:
+    """:func:`closed_form` with the caller's workspace, the multipliers optional (a batch needs none).
 
     Parameters
     ----------
@@ -186,13 +170,10 @@ def closed_form_into(qr: np.ndarray, w: np.ndarray, t_lo: np.ndarray, t_hi: np.n
         As :func:`closed_form` (``y`` and ``z`` untouched without ``multipliers``).
     multipliers : bool
         Compute y and z.
-    work : (3, n) C-contiguous array
+    work : (3, n) array
         Scratch space.
-    scratch : (>= 9,) C-contiguous array
-        Scratch space: the one-lane output rows.
     """
     n, m = qr.shape[0] - 2, qr.shape[1]
-    k = terms.shape[0]
     particular_solution(qr, w, T)
     gradient = work[0]
     if n == m:
@@ -204,9 +185,9 @@ def closed_form_into(qr: np.ndarray, w: np.ndarray, t_lo: np.ndarray, t_hi: np.n
         if multipliers:
             for i in range(n):
                 z[i] = 0.0
-            lane = gradient.reshape((n, 1))
-            lane_gradient(T.reshape((n, 1)), weights.reshape((n, 1)), t_ref.reshape((n, 1)),
-                          terms.reshape((k, n + 2, 1)), lane.shape[1], lane, scratch[:1])
+            # a C-contiguous scratch row, as line_optimum's, so that lane_gradient is compiled once for one lane
+            lane_gradient(T[:, None], weights[:, None], t_ref[:, None], terms[:, :, None], 1, gradient[:, None],
+                          np.empty((1, 1))[0])
             for i in range(n):
                 gradient[i] = -gradient[i]
             transpose_solve(qr, gradient, y)
@@ -214,10 +195,9 @@ def closed_form_into(qr: np.ndarray, w: np.ndarray, t_lo: np.ndarray, t_hi: np.n
     direction = work[1]
     null_direction(qr, direction)
     Hn = work[2]
-    out = scratch[:9].reshape((9, 1))
-    line_optimum(T.reshape((n, 1)), direction.reshape((n, 1)), t_lo.reshape((n, 1)), t_hi.reshape((n, 1)),
-                 weights.reshape((n, 1)), t_ref.reshape((n, 1)), terms.reshape((k, n + 2, 1)), out.shape[1],
-                 gradient.reshape((n, 1)), Hn.reshape((n, 1)), out)
+    out = np.empty((9, 1))
+    line_optimum(T[:, None], direction[:, None], t_lo[:, None], t_hi[:, None], weights[:, None], t_ref[:, None],
+                 terms[:, :, None], 1, gradient[:, None], Hn[:, None], out)
     m_lo, m_hi, m_opt, m_free, active = out[1, 0], out[2, 0], out[3, 0], out[4, 0], int(out[5, 0])
     if out[0, 0] == INFEASIBLE:
         return INFEASIBLE, m_lo, m_hi, m_free, m_free
@@ -275,13 +255,8 @@ def closed_form(qr: np.ndarray, w: np.ndarray, t_lo: np.ndarray, t_hi: np.ndarra
         unclipped m); for r = 0 NaN and, in ``extra``, the worst bound
         violation of ``W^-1 w`` (T is ``W^-1 w`` either way).
     """
-    n = T.shape[0]
-    tensions = np.empty(n)
-    answer = closed_form_into(qr.copy(), w.copy(), t_lo.copy(), t_hi.copy(), weights.copy(), t_ref.copy(),
-                              terms.copy(), bound_tol, True, tensions, y, z, np.empty((3, n)), np.empty(9))
-    for i in range(n):
-        T[i] = tensions[i]
-    return answer
+    return closed_form_into(qr, w, t_lo, t_hi, weights, t_ref, terms, bound_tol, True, T, y, z,
+                            np.empty((3, T.shape[0])))
 
 
 @kernel("f2 f2 f1 f1 f1 f w1")
@@ -454,17 +429,15 @@ def closed_form_tick(W: np.ndarray, w: np.ndarray, t_min: np.ndarray, t_max: np.
     if code != 0:
         return -code
     m, n = W.shape
-    W0, w0, vectors0, qr0, lower0, upper0, _, _, work0, prev0, _ = layout(m, n)
+    _, _, vectors0, qr0, lower0, upper0, _, _, work0, prev0, _ = layout(m, n)
     weights, t_ref = ws[vectors0 + 2 * n:vectors0 + 3 * n], ws[vectors0 + 3 * n:qr0]
     qr = ws[qr0:lower0].reshape((n + 2, m))
     t_lo, t_hi = ws[lower0 + m:lower0 + m + n], ws[upper0 + m:upper0 + m + n]
     work = ws[work0:prev0].reshape((4, n))
-    W_held, w_held = ws[W0:w0].reshape((m, n)), ws[w0:w0 + m]       # the C-contiguous copies the lane kernels take
-    bound_tol = ws[METHOD_BOUND_RTOL] * tolerance_units(*scales_into(W_held, w_held, t_lo, t_hi, ws[LANE:HEAD]))[1] \
-        if n == m else 0.0
+    bound_tol = ws[METHOD_BOUND_RTOL] * tolerance_units(*scales(W, w, t_lo, t_hi))[1] if n == m else 0.0
     T = work[3]
-    status, m_lo, m_hi, m_opt, extra = closed_form_into(qr, w_held, t_lo, t_hi, weights, t_ref, terms_of(ws),
-                                                        bound_tol, True, T, y, z, work[:3], ws[LANE:HEAD])
+    status, m_lo, m_hi, m_opt, extra = closed_form_into(qr, w, t_lo, t_hi, weights, t_ref, terms_of(ws), bound_tol,
+                                                        True, T, y, z, work)
     ws[STATUS] = status
     ws[M_LO] = m_lo
     ws[M_HI] = m_hi
