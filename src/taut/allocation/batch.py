@@ -322,8 +322,8 @@ def problem_closed_form(W: np.ndarray, w: np.ndarray, t_lo: np.ndarray, t_hi: np
         Overwritten with the tensions (0 for a rank-deficient W).
     figures : (5,) array
         Overwritten: residual, violation, ``m_lo``, ``m_hi``, m (NaN where they do not apply).
-    scratch : (7,) array
-        Scratch of the scales and the check.
+    scratch : (9,) array
+        Scratch of the scales, the closed form and the check.
 
     Returns
     -------
@@ -341,7 +341,7 @@ def problem_closed_form(W: np.ndarray, w: np.ndarray, t_lo: np.ndarray, t_hi: np
     residual_unit, tension_unit = tolerance_units(*scales_into(W, w, t_lo, t_hi, scratch))
     bound_tol = rtol_bound * tension_unit
     code, low, high, chosen, _ = closed_form_into(qr, w, t_lo, t_hi, weights, t_ref, terms, bound_tol, False, T, y,
-                                                  multipliers, work)
+                                                  multipliers, work, scratch)
     scratch[5] = rtol_residual * residual_unit
     scratch[6] = bound_tol
     res, vio, _, passed = check_tensions_into(W, w, t_lo, t_hi, T, scratch[5:6], scratch[6:7], scratch)
@@ -413,7 +413,7 @@ def batch_closed_form(W: np.ndarray, w: np.ndarray, t_lo: np.ndarray, t_hi: np.n
     multipliers = np.empty(n)
     work = np.empty((3, n))
     figures = np.empty(5)
-    scratch = np.empty(7)
+    scratch = np.empty(9)
     problem_terms = np.empty((q, n + 2))
     # Bounds, weights and references given once for all problems (broadcast views) fill the lanes once.
     shared = t_lo.strides[0] == 0 and t_hi.strides[0] == 0 and weights.strides[0] == 0 and t_ref.strides[0] == 0

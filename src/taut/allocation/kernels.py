@@ -6,7 +6,10 @@ a :func:`taut.jit.inner` helper): compiled by numba, or plain Python with
 interval, the gradient and the check are written lane by lane (``lane_*``):
 every array has the problem as its last index, so a batch runs them on a block
 of problems at once, vectorised, and one problem's kernel (:func:`scales`,
-:func:`interval_limits`, :func:`check_tensions`) is the call with one lane.
+:func:`interval_limits`, :func:`check_tensions`) is the call with one lane;
+a tick calls them with its workspace as scratch (:func:`scales_into`,
+:func:`interval_into`, :func:`check_tensions_into`), so that it allocates
+nothing.
 :mod:`taut.allocation.problem`, every method's kernel (the closed forms of
 :mod:`taut.allocation.backends.closed_form`, the puncture and barycentric
 methods), the :class:`~taut.allocation.allocator.Allocator`'s verification,
@@ -194,10 +197,35 @@ def check_inputs(W: np.ndarray, w: np.ndarray, t_lo: np.ndarray, t_hi: np.ndarra
     return 0, -1, 0.0
 
 
+@inner
+def checked_factorization(W: np.ndarray, w: np.ndarray, t_lo: np.ndarray, t_hi: np.ndarray, weights: np.ndarray,
+                          t_ref: np.ndarray, terms: np.ndarray, qr: np.ndarray) -> tuple[int, int, float]:
+    """:func:`check_inputs`, then :func:`~taut.allocation.qr.factorize` and its rank test: ``(code, index, value)``.
+
+    Parameters
+    ----------
+    W, w, t_lo, t_hi, weights, t_ref, terms, qr
+        As :func:`prepare`.
+
+    Returns
+    -------
+    (code, index, value)
+        As :func:`check_inputs`, or ``BAD_W_RANK`` with the rank estimate in
+        ``value``; with code 0, ``value`` is the rank estimate.
+    """
+    code, index, value = check_inputs(W, w, t_lo, t_hi, weights, t_ref, terms)
+    if code != 0:
+        return code, index, value
+    ratio = factorize(W, qr)
+    if not ratio > RANK_TOL:
+        return BAD_W_RANK, -1, ratio
+    return 0, -1, ratio
+
+
 @kernel("f2 f1 f1 f1 f1 f1 f2 w2")
 def prepare(W: np.ndarray, w: np.ndarray, t_lo: np.ndarray, t_hi: np.ndarray, weights: np.ndarray,
             t_ref: np.ndarray, terms: np.ndarray, qr: np.ndarray) -> tuple[int, int, float, float, float, float]:
-    """What a new problem needs, in one call: :func:`check_inputs`, :func:`factorize`, :func:`scales`.
+    """What a new problem needs, in one call: :func:`checked_factorization`, :func:`scales`.
 
     Parameters
     ----------
@@ -214,14 +242,11 @@ def prepare(W: np.ndarray, w: np.ndarray, t_lo: np.ndarray, t_hi: np.ndarray, we
         ``code`` 0 or a ``BAD_*`` code (``BAD_W_RANK`` with the rank estimate
         in ``value``), then the three scales of :func:`scales`.
     """
-    code, index, value = check_inputs(W, w, t_lo, t_hi, weights, t_ref, terms)
+    code, index, value = checked_factorization(W, w, t_lo, t_hi, weights, t_ref, terms, qr)
     if code != 0:
         return code, index, value, 0.0, 0.0, 0.0
-    ratio = factorize(W, qr)
-    if not ratio > RANK_TOL:
-        return BAD_W_RANK, -1, ratio, 0.0, 0.0, 0.0
     wrench, matrix, tension = scales(W, w, t_lo, t_hi)
-    return 0, -1, ratio, wrench, matrix, tension
+    return 0, -1, value, wrench, matrix, tension
 
 
 @inner
@@ -310,7 +335,24 @@ def interval_limits(t_particular: np.ndarray, direction: np.ndarray, t_lo: np.nd
         The interval (N) and the first cable setting each end (-1 for an
         infinite end, both -1 when a fixed cable empties the interval).
     """
-    out = np.empty((6, 1))
+    return interval_into(t_particular.copy(), direction.copy(), t_lo, t_hi, np.empty(6))
+
+
+# declared, not inner: every caller's arrays take this one version, and its one-lane call of lane_interval is
+# of the types of the closed form's (writable T_bar and n), so lane_interval has one one-lane version
+@kernel("w1 w1 f1 f1 w1")
+def interval_into(t_particular: np.ndarray, direction: np.ndarray, t_lo: np.ndarray, t_hi: np.ndarray,
+                  scratch: np.ndarray) -> tuple[float, float, int, int]:
+    """:func:`interval_limits` with the caller's scratch, so that a tick allocates nothing for it.
+
+    Parameters
+    ----------
+    t_particular, direction, t_lo, t_hi : (n,) arrays
+        As :func:`interval_limits` (the first two writable, not written).
+    scratch : (>= 6,) array
+        Overwritten.
+    """
+    out = scratch[:6][:, None]
     lane_interval(t_particular[:, None], direction[:, None], t_lo[:, None], t_hi[:, None], 1, out)
     return out[0, 0], out[1, 0], int(out[2, 0]), int(out[3, 0])
 

@@ -29,14 +29,16 @@ uses its factorisation, which the allocator copies in (``CHECK`` 0).
 Everything a tick keeps lives in one C-contiguous float array per problem
 shape, the *workspace* (:func:`layout`): the settings the allocator writes
 (``ROWS`` ... ``NULL_INFO``), the figures the kernels write (``INDEX`` ...
-``EXTRA``), and the tick's arrays: copies of W, w and the problem's vectors
+``ITERATIONS``), the scratch of the lane kernels' one-lane calls (``LANE``),
+and the tick's arrays: copies of W, w and the problem's vectors
 (t_min, t_max; weights and t_ref, which the allocator writes), the
 factorisation, the rows ``[w, t_lo, w]`` and ``[w, t_hi, w]`` (so that
 ``[t_lo; w]``, DAQP's layout, and ``[w; t_lo]``, OSQP's, are views of them),
 H, f, scratch, the previous tensions, the quadratic terms (``TERM_COUNT``
 rows) and last a compiled method's own area (:func:`method_area`: what its
 solver reads and writes, e.g. DAQP's C structures).  One array is one argument: numba's dispatcher spends more per
-argument of a call than the arithmetic of a small tick takes.
+argument of a call than the arithmetic of a small tick takes; and a
+tick allocates no array of its own.
 """
 
 from __future__ import annotations
@@ -49,10 +51,10 @@ import numpy as np
 from taut.allocation.kernels import (
     TWO_NORM,
     check_tensions_into,
-    interval_limits,
+    checked_factorization,
+    interval_into,
     norm_objective,
     objective,
-    prepare,
     quadratic,
     scales_into,
     tolerance_units,
@@ -65,12 +67,17 @@ from taut.typing import FloatArray
 #: The workspace's first entries: its shape and the settings (written by the allocator), then the figures of a
 #: tick (written by the kernels): a failed check's index and value; the units the tolerances are relative to and
 #: the tolerances; whether the rate limit tightened a bound; the verification's figures; the objective; for
-#: r = 1 the interval of m and m; a compiled method's status, one figure of its own and its iterations.
+#: r = 1 the interval of m and m; a compiled method's status, one figure of its own and its iterations; then
+#: ``LANE_ROOM`` entries of scratch for the one-lane calls of the lane kernels (their output rows).
 ROWS, CABLES, TERM_CAPACITY, HAVE_PREV, MAX_RATE, CHECK, TERM_GIVEN, RESIDUAL_RTOL, BOUND_RTOL, METHOD_BOUND_RTOL, \
     OBJECTIVE, P, NULL_INFO, TERM_COUNT, INDEX, VALUE, RESIDUAL_UNIT, TENSION_UNIT, RESIDUAL_TOL, BOUND_TOL, \
-    RATE_LIMITED, RESIDUAL, VIOLATION, MARGIN, OBJECTIVE_VALUE, M_LO, M_HI, M, STATUS, EXTRA, ITERATIONS = range(31)
+    RATE_LIMITED, RESIDUAL, VIOLATION, MARGIN, OBJECTIVE_VALUE, M_LO, M_HI, M, STATUS, EXTRA, ITERATIONS, \
+    LANE = range(32)
+#: The rows of the largest one-lane output, the closed form's
+#: (:func:`~taut.allocation.backends.closed_form.line_optimum`).
+LANE_ROOM = 9
 #: Where the tick's arrays start.
-HEAD = 31
+HEAD = LANE + LANE_ROOM
 
 #: Codes of :func:`finish_tick`: the tensions passed the checks, failed them, or were not finite; and of a
 #: compiled method's tick, the method gave no tensions.
@@ -185,7 +192,7 @@ def begin(W: np.ndarray, w: np.ndarray, t_min: np.ndarray, t_max: np.ndarray, te
         As :func:`prepare_tick`.
     """
     m, n = W.shape
-    W0, w0, vectors0, qr0, lower0, upper0, _, _, work0, prev0, terms0 = layout(m, n)
+    W0, w0, vectors0, qr0, lower0, upper0, _, _, _, prev0, terms0 = layout(m, n)
     for i in range(m):
         for j in range(n):
             ws[W0 + i * n + j] = W[i, j]
@@ -207,14 +214,12 @@ def begin(W: np.ndarray, w: np.ndarray, t_min: np.ndarray, t_max: np.ndarray, te
     weights, t_ref = ws[vectors0 + 2 * n:vectors0 + 3 * n], ws[vectors0 + 3 * n:qr0]
     qr = ws[qr0:lower0].reshape((n + 2, m))
     if ws[CHECK] != 0.0:
-        code, index, value, wrench, matrix, tension = prepare(W, w, t_min, t_max, weights, t_ref, terms_of(ws), qr)
+        code, index, value = checked_factorization(W, w, t_min, t_max, weights, t_ref, terms_of(ws), qr)
         if code != 0:
             ws[INDEX] = index
             ws[VALUE] = value
             return code
-    else:
-        wrench, matrix, tension = scales_into(W, w, t_min, t_max, ws[work0:work0 + 4 * n])
-    ws[RESIDUAL_UNIT], ws[TENSION_UNIT] = tolerance_units(wrench, matrix, tension)
+    ws[RESIDUAL_UNIT], ws[TENSION_UNIT] = tolerance_units(*scales_into(W, w, t_min, t_max, ws[LANE:HEAD]))
     ws[RESIDUAL_TOL] = ws[RESIDUAL_RTOL] * ws[RESIDUAL_UNIT]
     ws[BOUND_TOL] = ws[BOUND_RTOL] * ws[TENSION_UNIT]
     tightened = limit_bounds(t_min, t_max, ws[prev0:terms0], ws[HAVE_PREV] != 0.0, ws[MAX_RATE],
@@ -274,13 +279,13 @@ def verify(ws: np.ndarray, T: np.ndarray, final: np.ndarray) -> int:
     m, n = int(ws[ROWS]), int(ws[CABLES])
     if T.shape[0] != n or final.shape[0] != n:
         return NOT_FINITE
-    W0, w0, _, _, lower0, upper0, _, _, work0, _, _ = layout(m, n)
+    W0, w0, _, _, lower0, upper0, _, _, _, _, _ = layout(m, n)
     W = ws[W0:w0].reshape((m, n))
     w = ws[w0:w0 + m]
     t_lo, t_hi = ws[lower0 + m:lower0 + m + n], ws[upper0 + m:upper0 + m + n]
-    # the tolerances as views of the workspace, and scratch from its work rows 0-2 (row 3 may hold T)
+    # the tolerances as views of the workspace, and its scratch of the one-lane calls
     residual_tol, bound_tol = ws[RESIDUAL_TOL:RESIDUAL_TOL + 1], ws[BOUND_TOL:BOUND_TOL + 1]
-    scratch = ws[work0:work0 + 3 * n] if 3 * n >= 5 else np.empty(5)
+    scratch = ws[LANE:HEAD]
     residual, violation, margin, passed = check_tensions_into(W, w, t_lo, t_hi, T, residual_tol, bound_tol, scratch)
     if residual == math.inf:
         return NOT_FINITE
@@ -311,7 +316,7 @@ def describe(ws: np.ndarray, final: np.ndarray, interval: bool) -> None:
         Compute the interval of m and m (r = 1 and ``NULL_INFO``).
     """
     m, n = int(ws[ROWS]), int(ws[CABLES])
-    _, w0, vectors0, qr0, lower0, upper0, _, _, _, prev0, _ = layout(m, n)
+    _, w0, vectors0, qr0, lower0, upper0, _, _, work0, prev0, _ = layout(m, n)
     t_min, t_max = ws[vectors0:vectors0 + n], ws[vectors0 + n:vectors0 + 2 * n]
     weights, t_ref = ws[vectors0 + 2 * n:vectors0 + 3 * n], ws[vectors0 + 3 * n:qr0]
     code = int(ws[OBJECTIVE])
@@ -322,11 +327,11 @@ def describe(ws: np.ndarray, final: np.ndarray, interval: bool) -> None:
     if interval:
         qr = ws[qr0:lower0].reshape((n + 2, m))
         w = ws[w0:w0 + m]
-        t_particular, direction = np.empty(n), np.empty(n)
+        t_particular, direction = ws[work0:work0 + n], ws[work0 + n:work0 + 2 * n]    # work rows 0 and 1
         particular_solution(qr, w, t_particular)
         null_direction(qr, direction)
-        m_lo, m_hi, _, _ = interval_limits(t_particular, direction, ws[lower0 + m:lower0 + m + n],
-                                           ws[upper0 + m:upper0 + m + n])
+        m_lo, m_hi, _, _ = interval_into(t_particular, direction, ws[lower0 + m:lower0 + m + n],
+                                         ws[upper0 + m:upper0 + m + n], ws[LANE:HEAD])
         value = 0.0
         for j in range(n):
             value += direction[j] * (final[j] - t_particular[j])

@@ -48,12 +48,22 @@ from typing import Any
 import numpy as np
 
 from taut.allocation.backends.base import CompiledTick, FixedWorkMethod, check_options
-from taut.allocation.kernels import FAILED, INFEASIBLE, OPTIMAL, lane_gradient, lane_interval, scales, tolerance_units
+from taut.allocation.kernels import (
+    FAILED,
+    INFEASIBLE,
+    OPTIMAL,
+    lane_gradient,
+    lane_interval,
+    scales_into,
+    tolerance_units,
+)
 from taut.allocation.qp_data import QPData
 from taut.allocation.qr import RANK_TOL, factorize, null_direction, particular_solution, transpose_solve
 from taut.allocation.result import BackendSolution, Status
 from taut.allocation.tick import (
     EXTRA,
+    HEAD,
+    LANE,
     M_HI,
     M_LO,
     METHOD_BOUND_RTOL,
@@ -158,10 +168,11 @@ def line_optimum(T: np.ndarray, direction: np.ndarray, t_lo: np.ndarray, t_hi: n
             T[i, b] += direction[i, b] * m_opt[b]
 
 
-@kernel("f2 f1 f1 f1 f1 f1 f2 f b w1 w1 w1 w2")
+@kernel("f2 f1 f1 f1 f1 f1 f2 f b w1 w1 w1 w2 w1")
 def closed_form_into(qr: np.ndarray, w: np.ndarray, t_lo: np.ndarray, t_hi: np.ndarray, weights: np.ndarray,
                      t_ref: np.ndarray, terms: np.ndarray, bound_tol: float, multipliers: bool, T: np.ndarray,
-                     y: np.ndarray, z: np.ndarray, work: np.ndarray) -> tuple[int, float, float, float, float]:
+                     y: np.ndarray, z: np.ndarray, work: np.ndarray,
+                     scratch: np.ndarray) -> tuple[int, float, float, float, float]:
     """:func:`closed_form` with the caller's workspace, the multipliers optional (a batch needs none).
 
     Parameters
@@ -172,6 +183,8 @@ def closed_form_into(qr: np.ndarray, w: np.ndarray, t_lo: np.ndarray, t_hi: np.n
         Compute y and z.
     work : (3, n) array
         Scratch space.
+    scratch : (>= 9,) array
+        Scratch space: the output rows of the one-lane :func:`line_optimum`.
     """
     n, m = qr.shape[0] - 2, qr.shape[1]
     particular_solution(qr, w, T)
@@ -185,9 +198,9 @@ def closed_form_into(qr: np.ndarray, w: np.ndarray, t_lo: np.ndarray, t_hi: np.n
         if multipliers:
             for i in range(n):
                 z[i] = 0.0
-            # a C-contiguous scratch row, as line_optimum's, so that lane_gradient is compiled once for one lane
+            # a scratch row of the type of line_optimum's, so that lane_gradient has one one-lane version
             lane_gradient(T[:, None], weights[:, None], t_ref[:, None], terms[:, :, None], 1, gradient[:, None],
-                          np.empty((1, 1))[0])
+                          scratch[:1])
             for i in range(n):
                 gradient[i] = -gradient[i]
             transpose_solve(qr, gradient, y)
@@ -195,7 +208,7 @@ def closed_form_into(qr: np.ndarray, w: np.ndarray, t_lo: np.ndarray, t_hi: np.n
     direction = work[1]
     null_direction(qr, direction)
     Hn = work[2]
-    out = np.empty((9, 1))
+    out = scratch[:9][:, None]
     line_optimum(T[:, None], direction[:, None], t_lo[:, None], t_hi[:, None], weights[:, None], t_ref[:, None],
                  terms[:, :, None], 1, gradient[:, None], Hn[:, None], out)
     m_lo, m_hi, m_opt, m_free, active = out[1, 0], out[2, 0], out[3, 0], out[4, 0], int(out[5, 0])
@@ -256,7 +269,7 @@ def closed_form(qr: np.ndarray, w: np.ndarray, t_lo: np.ndarray, t_hi: np.ndarra
         violation of ``W^-1 w`` (T is ``W^-1 w`` either way).
     """
     return closed_form_into(qr, w, t_lo, t_hi, weights, t_ref, terms, bound_tol, True, T, y, z,
-                            np.empty((3, T.shape[0])))
+                            np.empty((3, T.shape[0])), np.empty(9))
 
 
 @kernel("f2 f2 f1 f1 f1 f w1")
@@ -434,10 +447,11 @@ def closed_form_tick(W: np.ndarray, w: np.ndarray, t_min: np.ndarray, t_max: np.
     qr = ws[qr0:lower0].reshape((n + 2, m))
     t_lo, t_hi = ws[lower0 + m:lower0 + m + n], ws[upper0 + m:upper0 + m + n]
     work = ws[work0:prev0].reshape((4, n))
-    bound_tol = ws[METHOD_BOUND_RTOL] * tolerance_units(*scales(W, w, t_lo, t_hi))[1] if n == m else 0.0
+    scratch = ws[LANE:HEAD]
+    bound_tol = ws[METHOD_BOUND_RTOL] * tolerance_units(*scales_into(W, w, t_lo, t_hi, scratch))[1] if n == m else 0.0
     T = work[3]
     status, m_lo, m_hi, m_opt, extra = closed_form_into(qr, w, t_lo, t_hi, weights, t_ref, terms_of(ws), bound_tol,
-                                                        True, T, y, z, work)
+                                                        True, T, y, z, work, scratch)
     ws[STATUS] = status
     ws[M_LO] = m_lo
     ws[M_HI] = m_hi
