@@ -8,8 +8,8 @@ every array has the problem as its last index, so a batch runs them on a block
 of problems at once, vectorised, and one problem's kernel (:func:`scales`,
 :func:`interval_limits`, :func:`check_tensions`) is the call with one lane;
 a tick calls them with its workspace as scratch (:func:`scales_into`,
-:func:`interval_into`, :func:`check_tensions_into`), so that it allocates
-nothing.
+:func:`check_tensions_into`, :func:`prepare` and :func:`interval_limits` take
+it), so that it allocates nothing.
 :mod:`taut.allocation.problem`, every method's kernel (the closed forms of
 :mod:`taut.allocation.backends.closed_form`, the puncture and barycentric
 methods), the :class:`~taut.allocation.allocator.Allocator`'s verification,
@@ -197,35 +197,11 @@ def check_inputs(W: np.ndarray, w: np.ndarray, t_lo: np.ndarray, t_hi: np.ndarra
     return 0, -1, 0.0
 
 
-@inner
-def checked_factorization(W: np.ndarray, w: np.ndarray, t_lo: np.ndarray, t_hi: np.ndarray, weights: np.ndarray,
-                          t_ref: np.ndarray, terms: np.ndarray, qr: np.ndarray) -> tuple[int, int, float]:
-    """:func:`check_inputs`, then :func:`~taut.allocation.qr.factorize` and its rank test: ``(code, index, value)``.
-
-    Parameters
-    ----------
-    W, w, t_lo, t_hi, weights, t_ref, terms, qr
-        As :func:`prepare`.
-
-    Returns
-    -------
-    (code, index, value)
-        As :func:`check_inputs`, or ``BAD_W_RANK`` with the rank estimate in
-        ``value``; with code 0, ``value`` is the rank estimate.
-    """
-    code, index, value = check_inputs(W, w, t_lo, t_hi, weights, t_ref, terms)
-    if code != 0:
-        return code, index, value
-    ratio = factorize(W, qr)
-    if not ratio > RANK_TOL:
-        return BAD_W_RANK, -1, ratio
-    return 0, -1, ratio
-
-
-@kernel("f2 f1 f1 f1 f1 f1 f2 w2")
+@kernel("f2 f1 f1 f1 f1 f1 f2 w2 w1")
 def prepare(W: np.ndarray, w: np.ndarray, t_lo: np.ndarray, t_hi: np.ndarray, weights: np.ndarray,
-            t_ref: np.ndarray, terms: np.ndarray, qr: np.ndarray) -> tuple[int, int, float, float, float, float]:
-    """What a new problem needs, in one call: :func:`checked_factorization`, :func:`scales`.
+            t_ref: np.ndarray, terms: np.ndarray, qr: np.ndarray,
+            scratch: np.ndarray) -> tuple[int, int, float, float, float, float]:
+    """What a new problem needs, in one call: :func:`check_inputs`, :func:`factorize`, :func:`scales`.
 
     Parameters
     ----------
@@ -235,6 +211,8 @@ def prepare(W: np.ndarray, w: np.ndarray, t_lo: np.ndarray, t_hi: np.ndarray, we
         Its quadratic terms, ``[a_k, b_k, rho_k]`` per row.
     qr : (n + 2, m) array
         Overwritten with the factorisation (when the checks pass).
+    scratch : (>= 4,) array
+        Overwritten (:func:`scales_into`'s; a tick's workspace, so that it allocates nothing).
 
     Returns
     -------
@@ -242,11 +220,14 @@ def prepare(W: np.ndarray, w: np.ndarray, t_lo: np.ndarray, t_hi: np.ndarray, we
         ``code`` 0 or a ``BAD_*`` code (``BAD_W_RANK`` with the rank estimate
         in ``value``), then the three scales of :func:`scales`.
     """
-    code, index, value = checked_factorization(W, w, t_lo, t_hi, weights, t_ref, terms, qr)
+    code, index, value = check_inputs(W, w, t_lo, t_hi, weights, t_ref, terms)
     if code != 0:
         return code, index, value, 0.0, 0.0, 0.0
-    wrench, matrix, tension = scales(W, w, t_lo, t_hi)
-    return 0, -1, value, wrench, matrix, tension
+    ratio = factorize(W, qr)
+    if not ratio > RANK_TOL:
+        return BAD_W_RANK, -1, ratio, 0.0, 0.0, 0.0
+    wrench, matrix, tension = scales_into(W, w, t_lo, t_hi, scratch)
+    return 0, -1, ratio, wrench, matrix, tension
 
 
 @inner
@@ -317,40 +298,27 @@ def lane_interval(t_particular: np.ndarray, direction: np.ndarray, t_lo: np.ndar
         cable_hi[b] = -1.0 if blocked else cable_hi[b]
 
 
-@kernel("f1 f1 f1 f1")
-def interval_limits(t_particular: np.ndarray, direction: np.ndarray, t_lo: np.ndarray,
-                    t_hi: np.ndarray) -> tuple[float, float, int, int]:
+# its one-lane call of lane_interval is of the types of the closed form's (writable T_bar and n), so that
+# lane_interval has one one-lane version
+@kernel("w1 w1 f1 f1 w1")
+def interval_limits(t_particular: np.ndarray, direction: np.ndarray, t_lo: np.ndarray, t_hi: np.ndarray,
+                    scratch: np.ndarray) -> tuple[float, float, int, int]:
     """The interval ``[m_lo, m_hi]`` of one problem and the cables at its ends: :func:`lane_interval`, one lane.
 
     Parameters
     ----------
-    t_particular, direction : (n,) arrays
-        ``T_bar`` and the unit null vector n.
+    t_particular, direction : (n,) writable arrays
+        ``T_bar`` and the unit null vector n (not written).
     t_lo, t_hi : (n,) arrays
         Bounds, N.
+    scratch : (>= 6,) array
+        Overwritten (a tick's workspace, so that it allocates nothing).
 
     Returns
     -------
     (m_lo, m_hi, cable_lo, cable_hi)
         The interval (N) and the first cable setting each end (-1 for an
         infinite end, both -1 when a fixed cable empties the interval).
-    """
-    return interval_into(t_particular.copy(), direction.copy(), t_lo, t_hi, np.empty(6))
-
-
-# declared, not inner: every caller's arrays take this one version, and its one-lane call of lane_interval is
-# of the types of the closed form's (writable T_bar and n), so lane_interval has one one-lane version
-@kernel("w1 w1 f1 f1 w1")
-def interval_into(t_particular: np.ndarray, direction: np.ndarray, t_lo: np.ndarray, t_hi: np.ndarray,
-                  scratch: np.ndarray) -> tuple[float, float, int, int]:
-    """:func:`interval_limits` with the caller's scratch, so that a tick allocates nothing for it.
-
-    Parameters
-    ----------
-    t_particular, direction, t_lo, t_hi : (n,) arrays
-        As :func:`interval_limits` (the first two writable, not written).
-    scratch : (>= 6,) array
-        Overwritten.
     """
     out = scratch[:6][:, None]
     lane_interval(t_particular[:, None], direction[:, None], t_lo[:, None], t_hi[:, None], 1, out)

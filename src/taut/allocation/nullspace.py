@@ -102,5 +102,5 @@ def null_space_interval(W: ArrayLike, w: ArrayLike, t_lo: ArrayLike, t_hi: Array
     t_particular, direction = np.empty(n), np.empty(n)
     particular_solution(qr, w, t_particular)
     null_direction(qr, direction)
-    m_lo, m_hi, _, _ = kernels.interval_limits(t_particular, direction, t_lo, t_hi)
+    m_lo, m_hi, _, _ = kernels.interval_limits(t_particular, direction, t_lo, t_hi, np.empty(6))
     return NullSpaceInterval(t_particular, direction, float(m_lo), float(m_hi))

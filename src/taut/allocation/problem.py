@@ -320,7 +320,8 @@ class AllocationProblem:
         if objective != TWO_NORM or p is not None:    # the default needs no check (a control loop's tick)
             p = _checked_objective(objective, p, terms_tuple, cost, reference)
         qr = np.empty((n + 2, m))
-        code, index, value, wrench, matrix, tension = kernels.prepare(W, w, lower, upper, cost, reference, packed, qr)
+        code, index, value, wrench, matrix, tension = kernels.prepare(W, w, lower, upper, cost, reference, packed,
+                                                                      qr, np.empty(4))
         if code:
             raise input_error(code, index, value, lower, upper)
         setter = object.__setattr__

@@ -51,10 +51,10 @@ import numpy as np
 from taut.allocation.kernels import (
     TWO_NORM,
     check_tensions_into,
-    checked_factorization,
-    interval_into,
+    interval_limits,
     norm_objective,
     objective,
+    prepare,
     quadratic,
     scales_into,
     tolerance_units,
@@ -214,12 +214,15 @@ def begin(W: np.ndarray, w: np.ndarray, t_min: np.ndarray, t_max: np.ndarray, te
     weights, t_ref = ws[vectors0 + 2 * n:vectors0 + 3 * n], ws[vectors0 + 3 * n:qr0]
     qr = ws[qr0:lower0].reshape((n + 2, m))
     if ws[CHECK] != 0.0:
-        code, index, value = checked_factorization(W, w, t_min, t_max, weights, t_ref, terms_of(ws), qr)
+        code, index, value, wrench, matrix, tension = prepare(W, w, t_min, t_max, weights, t_ref, terms_of(ws), qr,
+                                                              ws[LANE:HEAD])
         if code != 0:
             ws[INDEX] = index
             ws[VALUE] = value
             return code
-    ws[RESIDUAL_UNIT], ws[TENSION_UNIT] = tolerance_units(*scales_into(W, w, t_min, t_max, ws[LANE:HEAD]))
+    else:
+        wrench, matrix, tension = scales_into(W, w, t_min, t_max, ws[LANE:HEAD])
+    ws[RESIDUAL_UNIT], ws[TENSION_UNIT] = tolerance_units(wrench, matrix, tension)
     ws[RESIDUAL_TOL] = ws[RESIDUAL_RTOL] * ws[RESIDUAL_UNIT]
     ws[BOUND_TOL] = ws[BOUND_RTOL] * ws[TENSION_UNIT]
     tightened = limit_bounds(t_min, t_max, ws[prev0:terms0], ws[HAVE_PREV] != 0.0, ws[MAX_RATE],
@@ -330,8 +333,8 @@ def describe(ws: np.ndarray, final: np.ndarray, interval: bool) -> None:
         t_particular, direction = ws[work0:work0 + n], ws[work0 + n:work0 + 2 * n]    # work rows 0 and 1
         particular_solution(qr, w, t_particular)
         null_direction(qr, direction)
-        m_lo, m_hi, _, _ = interval_into(t_particular, direction, ws[lower0 + m:lower0 + m + n],
-                                         ws[upper0 + m:upper0 + m + n], ws[LANE:HEAD])
+        m_lo, m_hi, _, _ = interval_limits(t_particular, direction, ws[lower0 + m:lower0 + m + n],
+                                           ws[upper0 + m:upper0 + m + n], ws[LANE:HEAD])
         value = 0.0
         for j in range(n):
             value += direction[j] * (final[j] - t_particular[j])

@@ -76,7 +76,7 @@ class IntervalBackend(Backend):
         t_particular, direction = np.empty(qp.n), np.empty(qp.n)
         particular_solution(qp.qr, qp.w, t_particular)
         null_direction(qp.qr, direction)
-        m_lo, m_hi, _, _ = kernels.interval_limits(t_particular, direction, qp.t_lo, qp.t_hi)
+        m_lo, m_hi, _, _ = kernels.interval_limits(t_particular, direction, qp.t_lo, qp.t_hi, np.empty(6))
         info: dict[str, Any] = {"m_interval": (m_lo, m_hi), "rule": self.rule}
         if m_lo > m_hi:
             return BackendSolution(None, Status.INFEASIBLE, f"empty interval of m: [{m_lo:.6g}, {m_hi:.6g}]",
