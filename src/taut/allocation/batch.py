@@ -416,29 +416,34 @@ def batch_closed_form(W: np.ndarray, w: np.ndarray, t_lo: np.ndarray, t_hi: np.n
     work = np.empty((3, n))
     figures = np.empty(5)
     scratch = np.empty(7)
-    problem_terms = np.empty((q, n + 2))
+    for p in range(q):
+        for b in range(LANES):
+            terms[p, n + 1, b] = rho[p]
     # Bounds, weights and references given once for all problems (broadcast views) fill the lanes once.
     shared = t_lo.strides[0] == 0 and t_hi.strides[0] == 0 and weights.strides[0] == 0 and t_ref.strides[0] == 0
     for first in range(0, K, LANES):
         count = min(LANES, K - first)
         used = False
-        if lanes:
+        # Into the lanes entry by entry, the lanes innermost: each loop streams into one row of lanes.
+        for p in range(q):
+            for j in range(n):
+                for b in range(count):
+                    terms[p, j, b] = term_a[first + b, p, j]
             for b in range(count):
-                k = first + b
-                W_k, w_k = W[k], w[k]
-                for i in range(m):
-                    for j in range(n):
-                        W_lanes[i, j, b] = W_k[i, j]
-                    w_lanes[i, b] = w_k[i]
-                if first == 0 or not shared:
-                    lo_k, hi_k, c_k, ref_k = t_lo[k], t_hi[k], weights[k], t_ref[k]
-                    for j in range(n):
-                        lower[j, b], upper[j, b], cost[j, b], reference[j, b] = lo_k[j], hi_k[j], c_k[j], ref_k[j]
-                for p in range(q):
-                    for j in range(n):
-                        terms[p, j, b] = term_a[k, p, j]
-                    terms[p, n, b] = term_b[k, p]
-                    terms[p, n + 1, b] = rho[p]
+                terms[p, n, b] = term_b[first + b, p]
+        if lanes:
+            for i in range(m):
+                for j in range(n):
+                    for b in range(count):
+                        W_lanes[i, j, b] = W[first + b, i, j]
+                for b in range(count):
+                    w_lanes[i, b] = w[first + b, i]
+            if first == 0 or not shared:
+                for j in range(n):
+                    for b in range(count):
+                        k = first + b
+                        lower[j, b], upper[j, b], cost[j, b], reference[j, b] = t_lo[k, j], t_hi[k, j], \
+                            weights[k, j], t_ref[k, j]
             lane_lines(W_lanes, w_lanes, count, order, A, inverse, particular, null, lane)
             for b in range(count):
                 # a block whose every problem takes the QR path skips the lane kernels
@@ -471,12 +476,7 @@ def batch_closed_form(W: np.ndarray, w: np.ndarray, t_lo: np.ndarray, t_hi: np.n
                 else:
                     status[k] = OPTIMAL
                 continue
-            for p in range(q):
-                for j in range(n):
-                    problem_terms[p, j] = term_a[k, p, j]
-                problem_terms[p, n] = term_b[k, p]
-                problem_terms[p, n + 1] = rho[p]
-            status[k] = problem_closed_form(W[k], w[k], t_lo[k], t_hi[k], weights[k], t_ref[k], problem_terms,
+            status[k] = problem_closed_form(W[k], w[k], t_lo[k], t_hi[k], weights[k], t_ref[k], terms[:, :, b],
                                             rtol_residual, rtol_bound, qr, y, multipliers, work, tensions[k], figures,
                                             scratch)
             residual[k], violation[k], m_lo[k], m_hi[k], m_chosen[k] = figures[0], figures[1], figures[2], \
