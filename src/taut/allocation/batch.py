@@ -263,12 +263,22 @@ def lane_lines(W: np.ndarray, w: np.ndarray, count: int, order: np.ndarray, A: n
             # A zero pivot rejects the lane (its ratio is 0); 1 keeps the arithmetic finite meanwhile.
             inverse[j, b] = 1.0 / (A[j, j, b] if size > 0.0 else 1.0)
         # Row n, w' (never a pivot), is eliminated with the others: its multipliers solve U'u = w.
+        # Two columns per loop over the lanes, the multiplier with the first (fewer, longer loops).
         for p in range(j + 1, n + 1):
-            for b in range(count):
-                A[p, j, b] *= inverse[j, b]
-            for i in range(j + 1, m):
+            if j + 1 < m:
+                for b in range(count):
+                    A[p, j, b] *= inverse[j, b]
+                    A[p, j + 1, b] -= A[p, j, b] * A[j, j + 1, b]
+            else:
+                for b in range(count):
+                    A[p, j, b] *= inverse[j, b]
+            for i in range(j + 2, m - 1, 2):
                 for b in range(count):
                     A[p, i, b] -= A[p, j, b] * A[j, i, b]
+                    A[p, i + 1, b] -= A[p, j, b] * A[j, i + 1, b]
+            if (m - j) % 2 == 1 and j + 2 < m:
+                for b in range(count):
+                    A[p, m - 1, b] -= A[p, j, b] * A[j, m - 1, b]
     for b in range(count):
         particular[m, b] = 0.0
         null[m, b] = 1.0
