@@ -166,7 +166,10 @@ def lane_lines(W: np.ndarray, w: np.ndarray, count: int, order: np.ndarray, A: n
     tick's parametrisation once :func:`batch_closed_form` has signed n.  The
     problems sit side by side (the last axis of every array is the lane), so
     each step is a loop over the lanes with no branch that depends on a lane,
-    which numba vectorises; a row swap is a per-lane exchange.
+    which numba vectorises; a row swap is a per-lane exchange.  A loop over
+    the lanes has a fixed cost of its own beside its arithmetic, so the
+    elimination updates two columns per loop (the multipliers with the
+    first): the same operations in the same order as column by column.
 
     Parameters
     ----------
@@ -263,7 +266,6 @@ def lane_lines(W: np.ndarray, w: np.ndarray, count: int, order: np.ndarray, A: n
             # A zero pivot rejects the lane (its ratio is 0); 1 keeps the arithmetic finite meanwhile.
             inverse[j, b] = 1.0 / (A[j, j, b] if size > 0.0 else 1.0)
         # Row n, w' (never a pivot), is eliminated with the others: its multipliers solve U'u = w.
-        # Two columns per loop over the lanes, the multiplier with the first (fewer, longer loops).
         for p in range(j + 1, n + 1):
             if j + 1 < m:
                 for b in range(count):
@@ -372,7 +374,8 @@ def batch_closed_form(W: np.ndarray, w: np.ndarray, t_lo: np.ndarray, t_hi: np.n
     """The closed form and the check on K problems of one shape, :data:`LANES` at a time, in one compiled call.
 
     Each block of problems is copied into lane-major arrays (the problem the
-    last index) and, for r = 1, factorised by :func:`lane_lines`; n is signed
+    last index; the quadratic terms also for r = 0, where the QR path reads
+    its problem's lane) and, for r = 1, factorised by :func:`lane_lines`; n is signed
     by :func:`~taut.allocation.qr.null_sign`, the rule of
     :func:`~taut.allocation.qr.null_direction`, in the cables' order (its
     tie-break is by cable index; ``T_bar`` does not depend on it).  Then the
