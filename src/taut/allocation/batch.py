@@ -166,10 +166,7 @@ def lane_lines(W: np.ndarray, w: np.ndarray, count: int, order: np.ndarray, A: n
     tick's parametrisation once :func:`batch_closed_form` has signed n.  The
     problems sit side by side (the last axis of every array is the lane), so
     each step is a loop over the lanes with no branch that depends on a lane,
-    which numba vectorises; a row swap is a per-lane exchange.  A loop over
-    the lanes has a fixed cost of its own beside its arithmetic, so the
-    elimination updates two columns per loop (the multipliers with the
-    first): the same operations in the same order as column by column.
+    which numba vectorises; a row swap is a per-lane exchange.
 
     Parameters
     ----------
@@ -267,20 +264,11 @@ def lane_lines(W: np.ndarray, w: np.ndarray, count: int, order: np.ndarray, A: n
             inverse[j, b] = 1.0 / (A[j, j, b] if size > 0.0 else 1.0)
         # Row n, w' (never a pivot), is eliminated with the others: its multipliers solve U'u = w.
         for p in range(j + 1, n + 1):
-            if j + 1 < m:
-                for b in range(count):
-                    A[p, j, b] *= inverse[j, b]
-                    A[p, j + 1, b] -= A[p, j, b] * A[j, j + 1, b]
-            else:
-                for b in range(count):
-                    A[p, j, b] *= inverse[j, b]
-            for i in range(j + 2, m - 1, 2):
+            for b in range(count):
+                A[p, j, b] *= inverse[j, b]
+            for i in range(j + 1, m):
                 for b in range(count):
                     A[p, i, b] -= A[p, j, b] * A[j, i, b]
-                    A[p, i + 1, b] -= A[p, j, b] * A[j, i + 1, b]
-            if (m - j) % 2 == 1 and j + 2 < m:
-                for b in range(count):
-                    A[p, m - 1, b] -= A[p, j, b] * A[j, m - 1, b]
     for b in range(count):
         particular[m, b] = 0.0
         null[m, b] = 1.0
