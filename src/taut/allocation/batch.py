@@ -248,10 +248,12 @@ def lane_lines(W: np.ndarray, w: np.ndarray, count: int, order: np.ndarray, A: n
                 size = abs(A[p, j, b])
                 best[b] = p if size > scale[b] else best[b]
                 scale[b] = max(scale[b], size)
+        for i in range(m):
+            for b in range(count):
+                pivot = int(best[b])
+                A[j, i, b], A[pivot, i, b] = A[pivot, i, b], A[j, i, b]
         for b in range(count):
             pivot = int(best[b])
-            for i in range(m):
-                A[j, i, b], A[pivot, i, b] = A[pivot, i, b], A[j, i, b]
             order[j, b], order[pivot, b] = order[pivot, b], order[j, b]
         for i in range(j, m):                # row j of U is final now
             for b in range(count):
