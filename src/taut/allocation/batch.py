@@ -166,7 +166,9 @@ def lane_lines(W: np.ndarray, w: np.ndarray, count: int, order: np.ndarray, A: n
     tick's parametrisation once :func:`batch_closed_form` has signed n.  The
     problems sit side by side (the last axis of every array is the lane), so
     each step is a loop over the lanes with no branch that depends on a lane,
-    which numba vectorises; a row swap is a per-lane exchange.
+    which numba vectorises.  A row exchange is the one step whose addresses
+    differ by lane (each lane's pivot row); it too runs with the lanes
+    innermost, one column of every lane per loop.
 
     Parameters
     ----------
