@@ -166,7 +166,9 @@ def lane_lines(W: np.ndarray, w: np.ndarray, count: int, order: np.ndarray, A: n
     tick's parametrisation once :func:`batch_closed_form` has signed n.  The
     problems sit side by side (the last axis of every array is the lane), so
     each step is a loop over the lanes with no branch that depends on a lane,
-    which numba vectorises; a row swap is a per-lane exchange.
+    which numba vectorises.  A row exchange is the one step whose addresses
+    differ by lane (each lane's pivot row); it too runs with the lanes
+    innermost, one column of every lane per loop.
 
     Parameters
     ----------
@@ -248,10 +250,12 @@ def lane_lines(W: np.ndarray, w: np.ndarray, count: int, order: np.ndarray, A: n
                 size = abs(A[p, j, b])
                 best[b] = p if size > scale[b] else best[b]
                 scale[b] = max(scale[b], size)
+        for i in range(m):
+            for b in range(count):
+                pivot = int(best[b])
+                A[j, i, b], A[pivot, i, b] = A[pivot, i, b], A[j, i, b]
         for b in range(count):
             pivot = int(best[b])
-            for i in range(m):
-                A[j, i, b], A[pivot, i, b] = A[pivot, i, b], A[j, i, b]
             order[j, b], order[pivot, b] = order[pivot, b], order[j, b]
         for i in range(j, m):                # row j of U is final now
             for b in range(count):
@@ -362,7 +366,8 @@ def batch_closed_form(W: np.ndarray, w: np.ndarray, t_lo: np.ndarray, t_hi: np.n
     """The closed form and the check on K problems of one shape, :data:`LANES` at a time, in one compiled call.
 
     Each block of problems is copied into lane-major arrays (the problem the
-    last index) and, for r = 1, factorised by :func:`lane_lines`; n is signed
+    last index; the quadratic terms also for r = 0, where the QR path reads
+    its problem's lane) and, for r = 1, factorised by :func:`lane_lines`; n is signed
     by :func:`~taut.allocation.qr.null_sign`, the rule of
     :func:`~taut.allocation.qr.null_direction`, in the cables' order (its
     tie-break is by cable index; ``T_bar`` does not depend on it).  Then the
@@ -416,29 +421,34 @@ def batch_closed_form(W: np.ndarray, w: np.ndarray, t_lo: np.ndarray, t_hi: np.n
     work = np.empty((3, n))
     figures = np.empty(5)
     scratch = np.empty(7)
-    problem_terms = np.empty((q, n + 2))
+    for p in range(q):
+        for b in range(LANES):
+            terms[p, n + 1, b] = rho[p]
     # Bounds, weights and references given once for all problems (broadcast views) fill the lanes once.
     shared = t_lo.strides[0] == 0 and t_hi.strides[0] == 0 and weights.strides[0] == 0 and t_ref.strides[0] == 0
     for first in range(0, K, LANES):
         count = min(LANES, K - first)
         used = False
-        if lanes:
+        # Into the lanes entry by entry, the lanes innermost: each loop streams into one row of lanes.
+        for p in range(q):
+            for j in range(n):
+                for b in range(count):
+                    terms[p, j, b] = term_a[first + b, p, j]
             for b in range(count):
-                k = first + b
-                W_k, w_k = W[k], w[k]
-                for i in range(m):
-                    for j in range(n):
-                        W_lanes[i, j, b] = W_k[i, j]
-                    w_lanes[i, b] = w_k[i]
-                if first == 0 or not shared:
-                    lo_k, hi_k, c_k, ref_k = t_lo[k], t_hi[k], weights[k], t_ref[k]
-                    for j in range(n):
-                        lower[j, b], upper[j, b], cost[j, b], reference[j, b] = lo_k[j], hi_k[j], c_k[j], ref_k[j]
-                for p in range(q):
-                    for j in range(n):
-                        terms[p, j, b] = term_a[k, p, j]
-                    terms[p, n, b] = term_b[k, p]
-                    terms[p, n + 1, b] = rho[p]
+                terms[p, n, b] = term_b[first + b, p]
+        if lanes:
+            for i in range(m):
+                for j in range(n):
+                    for b in range(count):
+                        W_lanes[i, j, b] = W[first + b, i, j]
+                for b in range(count):
+                    w_lanes[i, b] = w[first + b, i]
+            if first == 0 or not shared:
+                for j in range(n):
+                    for b in range(count):
+                        k = first + b
+                        lower[j, b], upper[j, b], cost[j, b], reference[j, b] = t_lo[k, j], t_hi[k, j], \
+                            weights[k, j], t_ref[k, j]
             lane_lines(W_lanes, w_lanes, count, order, A, inverse, particular, null, lane)
             for b in range(count):
                 # a block whose every problem takes the QR path skips the lane kernels
@@ -471,12 +481,7 @@ def batch_closed_form(W: np.ndarray, w: np.ndarray, t_lo: np.ndarray, t_hi: np.n
                 else:
                     status[k] = OPTIMAL
                 continue
-            for p in range(q):
-                for j in range(n):
-                    problem_terms[p, j] = term_a[k, p, j]
-                problem_terms[p, n] = term_b[k, p]
-                problem_terms[p, n + 1] = rho[p]
-            status[k] = problem_closed_form(W[k], w[k], t_lo[k], t_hi[k], weights[k], t_ref[k], problem_terms,
+            status[k] = problem_closed_form(W[k], w[k], t_lo[k], t_hi[k], weights[k], t_ref[k], terms[:, :, b],
                                             rtol_residual, rtol_bound, qr, y, multipliers, work, tensions[k], figures,
                                             scratch)
             residual[k], violation[k], m_lo[k], m_hi[k], m_chosen[k] = figures[0], figures[1], figures[2], \
