@@ -519,9 +519,11 @@ def allocate_batch(W: ArrayLike, w: ArrayLike, t_min: ArrayLike = 0.0, t_max: Ar
 
     Raises
     ------
-    ValueError
+    ProblemError
         Wrong shapes, NaN/inf in W or w, ``t_min > t_max``, non-positive
-        weights, or r not in {0, 1}.  A rank-deficient ``W_k`` is not an error:
+        weights.
+    UnsupportedProblemError
+        r not in {0, 1}.  A rank-deficient ``W_k`` is not an error:
         its status is FAILED.
     """
     W = np.asarray(W, dtype=float)

@@ -85,7 +85,7 @@ def null_space_interval(W: ArrayLike, w: ArrayLike, t_lo: ArrayLike, t_hi: Array
 
     Raises
     ------
-    ValueError
+    ProblemError
         If ``n - m != 1`` or the shapes do not match.
     """
     W = np.asarray(W, dtype=float)

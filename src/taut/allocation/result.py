@@ -153,7 +153,7 @@ class AllocationResult:
 
     Raises
     ------
-    ValueError
+    ProblemError
         Non-finite tensions (the allocator never returns them).
     """
 

@@ -394,7 +394,7 @@ class TrackingController:
 
     Raises
     ------
-    ValueError
+    ConfigError
         A per-coordinate setting with the wrong number of values, naming its key
         (``controller.kp: expected 6 values (one per coordinate x, y, z, rx, ry, rz), got 3``).
     """

@@ -114,7 +114,7 @@ def endpoint_host(endpoint: str) -> str | None:
 
     Raises
     ------
-    ValueError
+    ConfigError
         Any other transport, or a tcp endpoint without ``:PORT``.
     """
     if endpoint.startswith("ipc://") and len(endpoint) > len("ipc://"):

@@ -235,9 +235,8 @@ def build_scenario(config: ScenarioConfig) -> Scenario:
         robot, a trajectory or initial state outside the workspace box, a
         spatial robot without inertia, a law or a trajectory kind the robot
         cannot have, an unknown back-end or a bad option, a robot file or a
-        ship CSV that cannot be read (``robot.file: ...``, ``ship.csv: ...``).
-    ValueError
-        A missing robot or ship file, naming its key.
+        ship CSV that cannot be read or does not exist (``robot.file: ...``,
+        ``ship.csv: ...``).
     UnsupportedProblemError
         The back-end cannot solve the redundancy the controller asks for
         (``interval`` needs r = 1), does not solve the loop's 2-norm QP

@@ -105,8 +105,10 @@ def conic_form(qp: QPData) -> ConicForm:
 
     Raises
     ------
-    ValueError
+    UnsupportedProblemError
         For the 2-norm (a QP, not a conic form of this module).
+    ProblemError
+        A p-norm problem without its exponent p.
     """
     m, n = qp.m, qp.n
     unit = tension_scale(qp.W, qp.w, qp.t_min, qp.t_max)
