@@ -6,7 +6,10 @@ a :func:`taut.jit.inner` helper): compiled by numba, or plain Python with
 interval, the gradient and the check are written lane by lane (``lane_*``):
 every array has the problem as its last index, so a batch runs them on a block
 of problems at once, vectorised, and one problem's kernel (:func:`scales`,
-:func:`interval_limits`, :func:`check_tensions`) is the call with one lane.
+:func:`interval_limits`, :func:`check_tensions`) is the call with one lane;
+a tick calls them with its workspace as scratch (:func:`scales_into`,
+:func:`check_tensions_into`, :func:`prepare` and :func:`interval_limits` take
+it), so that it allocates nothing.
 :mod:`taut.allocation.problem`, every method's kernel (the closed forms of
 :mod:`taut.allocation.backends.closed_form`, the puncture and barycentric
 methods), the :class:`~taut.allocation.allocator.Allocator`'s verification,
@@ -40,6 +43,29 @@ OPTIMAL, INFEASIBLE, FAILED = 0, 1, 2
 
 #: Objective codes (:data:`taut.allocation.qp_data.OBJECTIVE_CODES` names them).
 TWO_NORM, ONE_NORM, INF_NORM, MAX_MARGIN, P_NORM = range(5)
+
+#: The smallest normal double, the floor of the tolerances' units (a Python float: numpy scalars are slow in
+#: Python arithmetic).
+TINY = float(np.finfo(np.float64).tiny)
+
+
+@inner
+def tolerance_units(wrench: float, matrix: float, tension: float) -> tuple[float, float]:
+    """The units the verification's tolerances are relative to: ``(max(||w||, ||W|| tau, tiny), max(tau, tiny))``.
+
+    The residual tolerance is ``rtol_residual`` times the first, the bound
+    tolerance ``rtol_bound`` times the second (:mod:`taut.allocation.verify`);
+    the floor at the smallest normal double lets a zero problem pass
+    exactly.  Compiled callers call this; Python callers call its Python
+    function (:func:`taut.jit.as_python`), the same code, which a call from
+    Python does not compile in the middle of a run.
+
+    Parameters
+    ----------
+    wrench, matrix, tension : float
+        ``||w||_inf``, ``||W||_inf`` and ``tau`` (N) of :func:`scales`.
+    """
+    return max(wrench, matrix * tension, TINY), max(tension, TINY)
 
 
 @inner
@@ -171,9 +197,10 @@ def check_inputs(W: np.ndarray, w: np.ndarray, t_lo: np.ndarray, t_hi: np.ndarra
     return 0, -1, 0.0
 
 
-@kernel("f2 f1 f1 f1 f1 f1 f2 w2")
+@kernel("f2 f1 f1 f1 f1 f1 f2 w2 w1")
 def prepare(W: np.ndarray, w: np.ndarray, t_lo: np.ndarray, t_hi: np.ndarray, weights: np.ndarray,
-            t_ref: np.ndarray, terms: np.ndarray, qr: np.ndarray) -> tuple[int, int, float, float, float, float]:
+            t_ref: np.ndarray, terms: np.ndarray, qr: np.ndarray,
+            scratch: np.ndarray) -> tuple[int, int, float, float, float, float]:
     """What a new problem needs, in one call: :func:`check_inputs`, :func:`factorize`, :func:`scales`.
 
     Parameters
@@ -184,6 +211,8 @@ def prepare(W: np.ndarray, w: np.ndarray, t_lo: np.ndarray, t_hi: np.ndarray, we
         Its quadratic terms, ``[a_k, b_k, rho_k]`` per row.
     qr : (n + 2, m) array
         Overwritten with the factorisation (when the checks pass).
+    scratch : (>= 4,) array
+        Overwritten (:func:`scales_into`'s; a tick's workspace, so that it allocates nothing).
 
     Returns
     -------
@@ -197,7 +226,7 @@ def prepare(W: np.ndarray, w: np.ndarray, t_lo: np.ndarray, t_hi: np.ndarray, we
     ratio = factorize(W, qr)
     if not ratio > RANK_TOL:
         return BAD_W_RANK, -1, ratio, 0.0, 0.0, 0.0
-    wrench, matrix, tension = scales(W, w, t_lo, t_hi)
+    wrench, matrix, tension = scales_into(W, w, t_lo, t_hi, scratch)
     return 0, -1, ratio, wrench, matrix, tension
 
 
@@ -269,17 +298,21 @@ def lane_interval(t_particular: np.ndarray, direction: np.ndarray, t_lo: np.ndar
         cable_hi[b] = -1.0 if blocked else cable_hi[b]
 
 
-@kernel("f1 f1 f1 f1")
-def interval_limits(t_particular: np.ndarray, direction: np.ndarray, t_lo: np.ndarray,
-                    t_hi: np.ndarray) -> tuple[float, float, int, int]:
+# its one-lane call of lane_interval is of the types of the closed form's (writable T_bar and n), so that
+# lane_interval has one one-lane version
+@kernel("w1 w1 f1 f1 w1")
+def interval_limits(t_particular: np.ndarray, direction: np.ndarray, t_lo: np.ndarray, t_hi: np.ndarray,
+                    scratch: np.ndarray) -> tuple[float, float, int, int]:
     """The interval ``[m_lo, m_hi]`` of one problem and the cables at its ends: :func:`lane_interval`, one lane.
 
     Parameters
     ----------
-    t_particular, direction : (n,) arrays
-        ``T_bar`` and the unit null vector n.
+    t_particular, direction : (n,) writable arrays
+        ``T_bar`` and the unit null vector n (not written).
     t_lo, t_hi : (n,) arrays
         Bounds, N.
+    scratch : (>= 6,) array
+        Overwritten (a tick's workspace, so that it allocates nothing).
 
     Returns
     -------
@@ -287,7 +320,7 @@ def interval_limits(t_particular: np.ndarray, direction: np.ndarray, t_lo: np.nd
         The interval (N) and the first cable setting each end (-1 for an
         infinite end, both -1 when a fixed cable empties the interval).
     """
-    out = np.empty((6, 1))
+    out = scratch[:6][:, None]
     lane_interval(t_particular[:, None], direction[:, None], t_lo[:, None], t_hi[:, None], 1, out)
     return out[0, 0], out[1, 0], int(out[2, 0]), int(out[3, 0])
 

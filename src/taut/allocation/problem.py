@@ -52,11 +52,10 @@ from taut.allocation.qp_data import (
     constant_vector,
     no_terms,
 )
-from taut.allocation.verify import ProblemScale
+from taut.allocation.verify import ProblemScale, tolerance_units
 from taut.errors import ProblemError, ProblemTypeError, RankDeficientError
 from taut.typing import FloatArray
 
-_TINY = float(np.finfo(float).tiny)
 
 def all_finite(array: FloatArray) -> bool:
     """True when every entry is finite.
@@ -321,7 +320,8 @@ class AllocationProblem:
         if objective != TWO_NORM or p is not None:    # the default needs no check (a control loop's tick)
             p = _checked_objective(objective, p, terms_tuple, cost, reference)
         qr = np.empty((n + 2, m))
-        code, index, value, wrench, matrix, tension = kernels.prepare(W, w, lower, upper, cost, reference, packed, qr)
+        code, index, value, wrench, matrix, tension = kernels.prepare(W, w, lower, upper, cost, reference, packed,
+                                                                      qr, np.empty(4))
         if code:
             raise input_error(code, index, value, lower, upper)
         setter = object.__setattr__
@@ -340,7 +340,7 @@ class AllocationProblem:
         setter(self, "_packed_terms", packed)
         setter(self, "_qr", qr)
         setter(self, "_scales", (wrench, matrix, tension))
-        setter(self, "tolerance_units", (max(wrench, matrix * tension, _TINY), max(tension, _TINY)))
+        setter(self, "tolerance_units", tolerance_units(wrench, matrix, tension))
         setter(self, "_scale", None)
 
     def __setattr__(self, name: str, value: object) -> None:
