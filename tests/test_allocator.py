@@ -38,6 +38,33 @@ class LyingBackend:
         pass
 
 
+class HandingBackend:
+    """Returns the exact tensions in the form ``shape`` names: a read-only array, float32, a list or a
+    writable array (the form the allocator checks in place)."""
+
+    name = "hander"
+
+    def __init__(self, shape: str) -> None:
+        self.shape = shape
+        load(closed_form)
+        self.exact = ClosedFormBackend()
+
+    def solve(self, qp: QPData) -> BackendSolution:
+        exact = self.exact.solve(qp).tensions
+        assert exact is not None
+        handed: object = exact
+        if self.shape == "read-only":
+            exact.flags.writeable = False
+        elif self.shape == "float32":
+            handed = exact.astype(np.float32)
+        elif self.shape == "list":
+            handed = exact.tolist()
+        return BackendSolution(handed, Status.OPTIMAL, "solved")  # type: ignore[arg-type]
+
+    def reset(self) -> None:
+        pass
+
+
 class RaisingBackend:
     name = "raiser"
 
@@ -403,3 +430,18 @@ def test_settings_of_the_wrong_type_are_refused_naming_the_key(settings: dict, k
         Allocator("closed-form", **settings)
     with pytest.raises(ConfigError, match=f"^allocation.{key}: "):
         Allocator.from_config({"backend": "closed-form", **settings}, path="allocation")
+
+
+@pytest.mark.parametrize("shape", ["writable", "read-only", "float32", "list"])
+def test_tensions_a_back_end_hands_back_in_any_form_are_verified_the_same(shape: str) -> None:
+    """Whatever array a back-end returns, the allocator verifies it: a writable float64 vector in place, any
+    other form (read-only, float32, a list) the general way, with the compiled kernels and as Python
+    alike.  Float32 rounding (relative 6e-8 of the tensions) stays within the default tolerances
+    (1e-6), so every form is OPTIMAL with the exact answer's wrench residual, and a read-only answer is
+    left unwritten."""
+    reference = allocate(FEASIBLE, backend="closed-form")
+    result = Allocator(HandingBackend(shape)).solve(FEASIBLE)
+    assert result.status is Status.OPTIMAL, result.message
+    scale = float(np.max(np.abs(reference.tensions)))
+    assert np.max(np.abs(result.tensions - reference.tensions)) <= 1e-7 * scale
+    assert np.max(np.abs(FEASIBLE.W @ result.tensions - FEASIBLE.w)) <= 1e-6 * np.max(np.abs(FEASIBLE.W)) * scale

@@ -1,7 +1,9 @@
 """The compiled kernels also run as plain Python (``NUMBA_DISABLE_JIT=1``), where a debugger can step through them.
 
-The allocation layer's tests, the spatial dynamics' (whose Newton-Euler
-kernels the plant and the tracking laws call), the planar robot's, ship's
+The allocation layer's tests (with the conformance suite of every
+back-end, whose answers the tick's verification checks), the spatial
+dynamics' (whose Newton-Euler kernels the plant and the tracking laws
+call), the planar robot's, ship's
 and sliding-mode law's (structure matrix, D, accelerations, the ship's axes,
 the computed bound, eq. 21) and the closed loop's compiled periods, laws and
 rotation conversions run again in a subprocess with numba's switch
@@ -22,7 +24,7 @@ from pathlib import Path
 import pytest
 
 TESTS = Path(__file__).parent
-SUBSET = ["test_problem.py", "test_closed_forms.py", "test_batch.py", "test_allocator.py",
+SUBSET = ["test_problem.py", "test_closed_forms.py", "test_batch.py", "test_allocator.py", "test_backends_suite.py",
           "test_reliability_allocation.py", "test_spatial_dynamics.py", "test_robots.py", "test_dynamics.py",
           "test_control.py", "test_planar_kernels.py", "test_loop_kernels.py"]
 

@@ -85,6 +85,7 @@ from taut.typing import FloatArray
 __all__ = ["DEFAULT_BACKEND", "DEFAULT_FALLBACK", "Allocator", "AllocatorConfig", "allocate"]
 
 _OPTIMAL = Status.OPTIMAL
+_FLOAT64 = np.dtype(np.float64)
 
 
 class Allocator:
@@ -514,11 +515,10 @@ class Allocator:
         solve_time = time.perf_counter() - start
         if solution.status is _OPTIMAL and workspace.fast and solve_time <= policy.time_limit:
             tensions = solution.tensions
-            try:
-                # A back-end's tensions are its answer to this call: checked (and clipped) in place.
-                passed = tensions is not None and finish_tick(tensions, tensions, flat) == PASSED
-            except TypeError:                   # not a writable float64 vector: the general way
-                passed = False
+            # A back-end's tensions are its answer to this call: checked (and clipped) in place when they are a
+            # writable float64 vector (the kernel's argument type); any other answer takes the general way.
+            passed = type(tensions) is np.ndarray and tensions.dtype == _FLOAT64 and tensions.ndim == 1 \
+                and tensions.flags.writeable and finish_tick(tensions, tensions, flat) == PASSED
             if passed:
                 return result(policy, workspace, tensions, _OPTIMAL, solve_time,  # type: ignore[arg-type]
                               policy.backend_name, solution.message, solution)
