@@ -38,19 +38,18 @@ class LyingBackend:
         pass
 
 
-class HandingBackend:
+class HandingBackend(LyingBackend):
     """Returns the exact tensions in the form ``shape`` names: a read-only array, float32, a list or a
     writable array (the form the allocator checks in place)."""
 
     name = "hander"
 
     def __init__(self, shape: str) -> None:
+        super().__init__(error=0.0)
         self.shape = shape
-        load(closed_form)
-        self.exact = ClosedFormBackend()
 
     def solve(self, qp: QPData) -> BackendSolution:
-        exact = self.exact.solve(qp).tensions
+        exact = super().solve(qp).tensions
         assert exact is not None
         handed: object = exact
         if self.shape == "read-only":
@@ -60,9 +59,6 @@ class HandingBackend:
         elif self.shape == "list":
             handed = exact.tolist()
         return BackendSolution(handed, Status.OPTIMAL, "solved")  # type: ignore[arg-type]
-
-    def reset(self) -> None:
-        pass
 
 
 class RaisingBackend:
