@@ -35,6 +35,7 @@ from taut.allocation.kernels import FAILED, INFEASIBLE, NULL_COMPONENT_TOL, OPTI
 from taut.allocation.qp_data import QPData
 from taut.allocation.qr import null_basis, particular_solution
 from taut.allocation.result import BackendSolution, Status
+from taut.allocation.verify import tolerance_units
 from taut.errors import BackendOptionError
 from taut.jit import kernel
 
@@ -197,7 +198,7 @@ class BarycentricMethod(FixedWorkMethod):
         if qp.n - qp.m != 2:
             return BackendSolution(None, Status.FAILED, f"barycentric needs r = 2, got r = {qp.n - qp.m}")
         tensions = np.empty(qp.n)
-        tension_unit = max(scales(qp.W, qp.w, qp.t_lo, qp.t_hi)[2], 1e-300)
+        tension_unit = tolerance_units(*scales(qp.W, qp.w, qp.t_lo, qp.t_hi))[1]
         status, vertices, area = polygon_centroid(qp.qr, qp.w, qp.t_lo, qp.t_hi, tension_unit,
                                                           self.centroid == "area", tensions)
         info = {"vertices": int(vertices), "area": float(area)}
