@@ -14,6 +14,7 @@ from taut.allocation import BackendSolution, QPData
 from taut.allocation.backends import closed_form
 from taut.allocation.backends.closed_form import ClosedFormBackend
 from taut.allocation.fallback import least_squares_tensions
+from taut.allocation.verify import check_tensions
 from taut.errors import BackendUnavailable, ConfigError, UnsupportedProblemError
 from taut.jit import load
 
@@ -118,6 +119,22 @@ def test_tiny_rounding_is_not_downgraded() -> None:
     # An error of 1e-10 relative is within the 1e-6 tolerances.
     result = allocate(FEASIBLE, backend=LyingBackend(error=1e-10 * FEASIBLE.t_max.max()))
     assert result.status is Status.OPTIMAL
+
+
+@pytest.mark.parametrize("t_max", [1e3, 1e6, 1e10])
+def test_a_rating_far_above_the_tensions_does_not_widen_the_residual_tolerance(t_max) -> None:
+    # Tensions 100-300 N, a wrench of about 460 N: a miss of 1 N is 2e-3 of it, far above the 1e-6 tolerance,
+    # whatever t_max (a rating of 1e10 standing for "no limit" made the tolerance 1e4 N: this answer passed).
+    W = np.array([[1.0, 0.5, -0.3], [0.2, 1.0, 0.8]])
+    problem = AllocationProblem(W, W @ np.array([100.0, 200.0, 300.0]), 10.0, t_max)
+    missed = allocate(problem, backend=LyingBackend(error=1.0))
+    assert missed.status is Status.INACCURATE and "wrench residual" in missed.message
+    accurate = allocate(problem, backend=LyingBackend(error=1e-9))     # rounding-sized: still optimal
+    assert accurate.status is Status.OPTIMAL
+    assert accurate.wrench_residual <= 1e-6 * np.abs(W).sum(axis=1).max() * np.abs(accurate.tensions).max()
+    # the Python callers' check applies the same rule
+    check = check_tensions(problem.W, problem.w, problem.t_min, problem.t_max, missed.tensions, problem.scale)
+    assert not check.passed and check.residual_tol < 1e-3
 
 
 @pytest.mark.parametrize("backend, words", [(RaisingBackend(), "segfault imminent"), (NaNBackend(), "non-finite"),

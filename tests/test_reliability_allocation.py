@@ -358,6 +358,20 @@ def _inputs(draw):
     return W, w, low, high
 
 
+@pytest.mark.parametrize("W, t_min", [(np.array([[771.0]]), 2.3316383072144174e305),   # found by the test below
+                                        (np.array([[1.0, 2.0], [3.0, -1.0]]), 1e154)])
+def test_bounds_whose_cable_forces_overflow_are_refused_by_name(W, t_min) -> None:
+    # ||W|| t is finite (1.8e308, 4e154) but its square is not: the least-squares fallback returned T = 0,
+    # outside the bounds, for the first one, labelled infeasible.
+    w = np.zeros(W.shape[0])
+    with pytest.raises(ProblemError, match="cable forces too large for float64 arithmetic"):
+        AllocationProblem(W, w, t_min, t_min)
+    with pytest.raises(ProblemError, match="cable forces too large for float64 arithmetic"):
+        Allocator("daqp").solve_arrays(W, w, t_min, t_min)
+    fine = AllocationProblem(W, w, 1e140, 1e140)     # forces of 1e141: allocated, and verified
+    assert Allocator("daqp", fallback="none").solve(fine).status is Status.INFEASIBLE
+
+
 @pytest.mark.slow
 @settings(max_examples=400, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(inputs=_inputs(), backend=st.sampled_from(["daqp", "closed-form", "osqp"]))

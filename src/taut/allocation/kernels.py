@@ -36,7 +36,7 @@ FIXED_CABLE_RTOL = 1e-9
 
 #: Codes of :func:`check_inputs` (0: all good); the Python side turns them into messages.
 BAD_W, BAD_W_RANK, BAD_WRENCH, NAN_T_MIN, NAN_T_MAX, INF_T_MIN, NEG_INF_T_MAX, T_MIN_ABOVE_T_MAX, BAD_WEIGHTS, \
-    BAD_T_REF, BAD_TERM_ROW, BAD_TERM_TARGET, BAD_TERM_WEIGHT = range(1, 14)
+    BAD_T_REF, BAD_TERM_ROW, BAD_TERM_TARGET, BAD_TERM_WEIGHT, FORCES_OVERFLOW = range(1, 15)
 
 #: Status codes of the kernels (the Python side maps them to :class:`~taut.allocation.result.Status`).
 OPTIMAL, INFEASIBLE, FAILED = 0, 1, 2
@@ -47,6 +47,9 @@ TWO_NORM, ONE_NORM, INF_NORM, MAX_MARGIN, P_NORM = range(5)
 #: The smallest normal double, the floor of the tolerances' units (a Python float: numpy scalars are slow in
 #: Python arithmetic).
 TINY = float(np.finfo(np.float64).tiny)
+#: The largest cable force ``||W||_inf tau`` a problem may set: its square is the largest double.  Norms, the
+#: least-squares fallback and the LP square the forces or sum them; above this they overflow.
+LARGEST_FORCE = math.sqrt(float(np.finfo(np.float64).max))
 
 
 @inner
@@ -217,8 +220,9 @@ def prepare(W: np.ndarray, w: np.ndarray, t_lo: np.ndarray, t_hi: np.ndarray, we
     Returns
     -------
     (code, index, value, wrench, matrix, tension)
-        ``code`` 0 or a ``BAD_*`` code (``BAD_W_RANK`` with the rank estimate
-        in ``value``), then the three scales of :func:`scales`.
+        ``code`` 0, a ``BAD_*`` code (``BAD_W_RANK`` with the rank estimate
+        in ``value``) or ``FORCES_OVERFLOW`` (``||W||_inf tau`` above
+        :data:`LARGEST_FORCE`, in ``value``), then the three scales of :func:`scales`.
     """
     code, index, value = check_inputs(W, w, t_lo, t_hi, weights, t_ref, terms)
     if code != 0:
@@ -227,6 +231,8 @@ def prepare(W: np.ndarray, w: np.ndarray, t_lo: np.ndarray, t_hi: np.ndarray, we
     if not ratio > RANK_TOL:
         return BAD_W_RANK, -1, ratio, 0.0, 0.0, 0.0
     wrench, matrix, tension = scales_into(W, w, t_lo, t_hi, scratch)
+    if not matrix * tension <= LARGEST_FORCE:
+        return FORCES_OVERFLOW, -1, matrix * tension, 0.0, 0.0, 0.0
     return 0, -1, ratio, wrench, matrix, tension
 
 
@@ -418,13 +424,18 @@ def quadratic(weights: np.ndarray, t_ref: np.ndarray, terms: np.ndarray, H: np.n
 
 @inner
 def lane_check(W: np.ndarray, w: np.ndarray, t_lo: np.ndarray, t_hi: np.ndarray, T: np.ndarray,
-               residual_tol: np.ndarray, bound_tol: np.ndarray, count: int, out: np.ndarray) -> None:
+               residual_tol: np.ndarray, bound_tol: np.ndarray, residual_rtol: float, count: int,
+               out: np.ndarray) -> None:
     """Residual ``||W T - w||_inf``, worst bound violation, margin, and whether both are within tolerance, by lane.
 
-    Non-finite tensions give an infinite residual and ``passed`` False.  Lane
-    b is the problem in the last index of every array; each step is a loop
-    over the lanes without a branch, which numba vectorises;
-    :func:`check_tensions` is the one-lane call.
+    The residual must be within ``min(residual_tol, residual_rtol max(||w||_inf,
+    ||W||_inf ||T||_inf, tiny))``: the problem's tolerance, and no more than
+    the same relative tolerance of the answer's own size, where the rounding
+    of ``W T`` lives (:mod:`taut.allocation.verify`).  Non-finite tensions
+    give an infinite residual and ``passed`` False.  Lane b is the problem in
+    the last index of every array; each step is a loop over the lanes without
+    a branch, which numba vectorises; :func:`check_tensions` is the one-lane
+    call.
 
     Parameters
     ----------
@@ -435,46 +446,60 @@ def lane_check(W: np.ndarray, w: np.ndarray, t_lo: np.ndarray, t_hi: np.ndarray,
     T : (n, L) array
         Tensions, N.
     residual_tol, bound_tol : (L,) arrays
-        Tolerances (:mod:`taut.allocation.verify`).
+        The problems' tolerances (:mod:`taut.allocation.verify`).
+    residual_rtol : float
+        The relative residual tolerance they were made with.
     count : int
         Lanes to check.
-    out : (5, L) array
+    out : (6, L) array
         Overwritten: rows residual, violation, ``margin = min_i min(T_i -
         t_lo,i, t_hi,i - T_i)`` (N; inf when no bound is finite, negative when
-        one is violated) and passed (1.0 or 0.0); row 4 scratch.
+        one is violated), passed (1.0 or 0.0) and the residual tolerance
+        applied; row 5 scratch.
     """
     m, n = W.shape[0], W.shape[1]
-    residual, violation, margin, passed, total = out[0], out[1], out[2], out[3], out[4]
+    residual, violation, margin, passed, applied, largest = out[0], out[1], out[2], out[3], out[4], out[5]
+    total, row_sum, size = applied, violation, margin      # scratch until the rows are written
     for b in range(count):
         residual[b] = 0.0
-        margin[b] = -math.inf          # the worst excess over a bound until the end
+        size[b] = 0.0
+        largest[b] = 0.0
         passed[b] = 1.0                # all finite until the end
     for j in range(n):
         for b in range(count):
             passed[b] = passed[b] if abs(T[j, b]) < math.inf else 0.0
+            size[b] = max(size[b], abs(T[j, b]))
     for i in range(m):
         for b in range(count):
             total[b] = -w[i, b]
+            row_sum[b] = 0.0
         for j in range(n):
             for b in range(count):
                 total[b] += W[i, j, b] * T[j, b]
+                row_sum[b] += abs(W[i, j, b])
         for b in range(count):
             residual[b] = max(residual[b], abs(total[b]))
+            largest[b] = max(largest[b], row_sum[b] * size[b], abs(w[i, b]))
+    for b in range(count):
+        applied[b] = min(residual_tol[b], residual_rtol * max(largest[b], TINY))
+        margin[b] = -math.inf          # the worst excess over a bound until the end
     for j in range(n):
         for b in range(count):
             margin[b] = max(margin[b], t_lo[j, b] - T[j, b], T[j, b] - t_hi[j, b])
     for b in range(count):
         finite = passed[b] != 0.0
         worst = margin[b]
+        applied[b] = applied[b] if finite else residual_tol[b]
         violation[b] = max(worst, 0.0) if finite else math.inf
         residual[b] = residual[b] if finite else math.inf
         margin[b] = -worst if finite else -math.inf
-        passed[b] = 1.0 if finite and residual[b] <= residual_tol[b] and violation[b] <= bound_tol[b] else 0.0
+        passed[b] = 1.0 if finite and residual[b] <= applied[b] and violation[b] <= bound_tol[b] else 0.0
 
 
-@kernel("f2 f1 f1 f1 f1 f f")
+@kernel("f2 f1 f1 f1 f1 f f f")
 def check_tensions(W: np.ndarray, w: np.ndarray, t_lo: np.ndarray, t_hi: np.ndarray, T: np.ndarray,
-                   residual_tol: float, bound_tol: float) -> tuple[float, float, float, bool]:
+                   residual_tol: float, bound_tol: float,
+                   residual_rtol: float) -> tuple[float, float, float, bool, float]:
     """The check of one problem's tensions: :func:`lane_check` with one lane.
 
     Parameters
@@ -486,38 +511,41 @@ def check_tensions(W: np.ndarray, w: np.ndarray, t_lo: np.ndarray, t_hi: np.ndar
     T : (n,) array
         Tensions, N.
     residual_tol, bound_tol : float
-        Tolerances (:mod:`taut.allocation.verify`).
+        The problem's tolerances (:mod:`taut.allocation.verify`).
+    residual_rtol : float
+        The relative residual tolerance they were made with.
 
     Returns
     -------
-    (residual, violation, margin, passed)
-        As :func:`lane_check`'s rows (non-finite tensions: inf, inf, -inf, False).
+    (residual, violation, margin, passed, applied residual tolerance)
+        As :func:`lane_check`'s rows (non-finite tensions: inf, inf, -inf, False, ``residual_tol``).
     """
-    scratch = np.empty(7)
-    scratch[5] = residual_tol
-    scratch[6] = bound_tol
-    return check_tensions_into(W, w, t_lo, t_hi, T, scratch[5:6], scratch[6:7], scratch)
+    scratch = np.empty(8)
+    scratch[6] = residual_tol
+    scratch[7] = bound_tol
+    return check_tensions_into(W, w, t_lo, t_hi, T, scratch[6:7], scratch[7:8], residual_rtol, scratch)
 
 
 # declared, not inner: every caller's arrays take this one version, so the one-lane kernel is compiled once
-@kernel("f2 f1 f1 f1 f1 f1 f1 w1")
+@kernel("f2 f1 f1 f1 f1 f1 f1 f w1")
 def check_tensions_into(W: np.ndarray, w: np.ndarray, t_lo: np.ndarray, t_hi: np.ndarray, T: np.ndarray,
-                        residual_tol: np.ndarray, bound_tol: np.ndarray,
-                        scratch: np.ndarray) -> tuple[float, float, float, bool]:
+                        residual_tol: np.ndarray, bound_tol: np.ndarray, residual_rtol: float,
+                        scratch: np.ndarray) -> tuple[float, float, float, bool, float]:
     """:func:`check_tensions` with the tolerances as one-entry arrays and the caller's scratch (a tick's workspace).
 
     Parameters
     ----------
-    W, w, t_lo, t_hi, T : arrays
+    W, w, t_lo, t_hi, T, residual_rtol
         As :func:`check_tensions`.
     residual_tol, bound_tol : (1,) arrays
         The tolerances.
-    scratch : (>= 5,) array
+    scratch : (>= 6,) array
         Overwritten (not overlapping the other arguments).
     """
-    out = scratch[:5][:, None]
-    lane_check(W[:, :, None], w[:, None], t_lo[:, None], t_hi[:, None], T[:, None], residual_tol, bound_tol, 1, out)
-    return out[0, 0], out[1, 0], out[2, 0], out[3, 0] != 0.0
+    out = scratch[:6][:, None]
+    lane_check(W[:, :, None], w[:, None], t_lo[:, None], t_hi[:, None], T[:, None], residual_tol, bound_tol,
+               residual_rtol, 1, out)
+    return out[0, 0], out[1, 0], out[2, 0], out[3, 0] != 0.0, out[4, 0]
 
 
 @kernel("f1")

@@ -501,7 +501,8 @@ def input_error(code: int, index: int, value: float, lower: FloatArray, upper: F
     code : int
         The ``BAD_*`` code of :mod:`taut.allocation.kernels`.
     index, value : int, float
-        The entry that failed and its value (for ``BAD_W_RANK``, the rank estimate).
+        The entry that failed and its value (for ``BAD_W_RANK``, the rank estimate; for ``FORCES_OVERFLOW``,
+        ``||W||_inf tau``).
     lower, upper : (n,) arrays
         The problem's bounds, N (for the message).
 
@@ -519,6 +520,10 @@ def input_error(code: int, index: int, value: float, lower: FloatArray, upper: F
                                   f"estimated by the pivoted QR of W'): the wrench cannot be allocated")
     if code == kernels.T_MIN_ABOVE_T_MAX:
         return ProblemError(f"t_min > t_max for cable {index}: {lower[index]} > {upper[index]}")
+    if code == kernels.FORCES_OVERFLOW:
+        return ProblemError(f"W and the bounds set cable forces too large for float64 arithmetic (||W||_inf times "
+                            f"the tension scale is {value:.3g}, above {kernels.LARGEST_FORCE:.3g}, whose square "
+                            f"overflows): scale W, w and the bounds to other units")
     if code == kernels.BAD_TERM_WEIGHT:
         return ProblemError(f"QuadraticTerm.rho must be finite and >= 0, got {value}")
     return ProblemError(_CHECK_MESSAGES[code])

@@ -27,6 +27,7 @@ from taut.allocation.result import (
 )
 from taut.allocation.tick import (
     BOUND_TOL,
+    CHECKED_RESIDUAL_TOL,
     MARGIN,
     NOT_FINITE,
     PASSED,
@@ -195,7 +196,7 @@ def verified(policy: Policy, workspace: Workspace, qp: QPData, solution: Backend
 def _figures(workspace: Workspace) -> Check:
     """The verification's figures of the workspace's last check and their tolerances."""
     flat = workspace.flat
-    return Check(float(flat[RESIDUAL]), float(flat[VIOLATION]), float(flat[MARGIN]), float(flat[RESIDUAL_TOL]),
+    return Check(float(flat[RESIDUAL]), float(flat[VIOLATION]), float(flat[MARGIN]), float(flat[CHECKED_RESIDUAL_TOL]),
                  float(flat[BOUND_TOL]))
 
 

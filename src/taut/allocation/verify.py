@@ -4,7 +4,7 @@ The allocator never trusts a solver's word: it recomputes the wrench residual
 and the bound violation itself and compares them with tolerances scaled to
 the *problem*, never to the answer being checked:
 
-    residual  = ||W T - w||_inf              <= rtol_residual * max(||w||_inf, ||W||_inf tau)
+    residual  = ||W T - w||_inf              <= rtol_residual * max(||w||_inf, ||W||_inf min(tau, ||T||_inf))
     violation = max_i max(t_lo,i - T_i, T_i - t_hi,i, 0)
                                              <= rtol_bound * tau
     tau = max(largest finite |t_min|, |t_max|,   max_i |w_i| / sum_j |W_ij|)
@@ -23,6 +23,19 @@ huge answer.  Near a singular pose (the paper's printed geometry at t =
 by ``||W|| ||T||`` that residual passed as "optimal".  Scaled by the problem it
 fails, and the LP decides the status.  Both scales are floored at the smallest
 normal double so that a zero problem (``w = 0``, ``T = 0``) passes exactly.
+
+Why ``min(tau, ||T||_inf)`` and not tau alone: a rating far above the
+tensions (``t_max = 1e10`` written for "no limit") makes tau, and the
+tolerance with it, as large.  With tau alone, a back-end answer of tensions
+100-300 N that missed a 230 N wrench by 200 N passed as optimal under
+``t_max = 1e10``, one that missed it by 2 N under ``t_max = 1e6``.  The
+rounding of ``W T`` lives at ``||W|| ||T||``, so an accurate answer passes the
+smaller unit as well, and capped at tau a huge answer still cannot pass.
+The bound tolerance needs no such cap: tensions within it but outside a
+bound are clipped onto it and checked again, residual included.
+``feasibility``'s certificates and LP keep the problem's tolerance (an
+infeasibility is claimed only when no tensions the verification could accept
+exist).
 """
 
 from __future__ import annotations
@@ -115,7 +128,8 @@ class Check(NamedTuple):
     margin : float
         Smallest distance to a bound, N (negative when one is violated).
     residual_tol, bound_tol : float
-        The tolerances the two were compared with.
+        The tolerances the two were compared with (the residual's the smaller of the problem's and that of
+        the tensions' own size, see the module docstring).
     """
 
     residual: float
@@ -165,5 +179,6 @@ def check_tensions(W: FloatArray, w: FloatArray, t_lo: FloatArray, t_hi: FloatAr
         no bound is finite, negative when one is violated).
     """
     residual_tol, bound_tol = scale.tolerances(rtol_residual, rtol_bound)
-    residual, violation, margin, _ = kernels.check_tensions(W, w, t_lo, t_hi, tensions, residual_tol, bound_tol)
-    return Check(residual, violation, margin, residual_tol, bound_tol)
+    residual, violation, margin, _, applied = kernels.check_tensions(W, w, t_lo, t_hi, tensions, residual_tol,
+                                                                     bound_tol, rtol_residual)
+    return Check(residual, violation, margin, applied, bound_tol)
