@@ -27,7 +27,7 @@ normal double so that a zero problem (``w = 0``, ``T = 0``) passes exactly.
 Why ``min(tau, ||T||_inf)`` and not tau alone: a rating far above the
 tensions (``t_max = 1e10`` written for "no limit") makes tau, and the
 tolerance with it, as large.  With tau alone, a back-end answer of tensions
-100-300 N that missed a 230 N wrench by 200 N passed as optimal under
+100-300 N that missed a 460 N wrench by 200 N passed as optimal under
 ``t_max = 1e10``, one that missed it by 2 N under ``t_max = 1e6``.  The
 rounding of ``W T`` lives at ``||W|| ||T||``, so an accurate answer passes the
 smaller unit as well, and capped at tau a huge answer still cannot pass.
