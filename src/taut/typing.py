@@ -1,4 +1,4 @@
-"""The array types of taut's signatures, defined once: ``FloatArray``, ``IntArray``, ``BoolArray``."""
+"""The array types of taut's signatures, defined once: ``FloatArray``, ``IntArray``, ``BoolArray``, ``FLOAT64``."""
 
 from __future__ import annotations
 
@@ -13,3 +13,7 @@ IntArray = NDArray[np.int64]
 
 #: An array of bool: per-pose verdicts, masks.
 BoolArray = NDArray[np.bool_]
+
+#: The dtype of a FloatArray, for the hot path's type checks (``array.dtype is FLOAT64``: numpy's built-in
+#: dtypes are singletons).
+FLOAT64 = np.dtype(np.float64)

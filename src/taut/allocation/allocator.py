@@ -80,12 +80,11 @@ from taut.errors import (
 )
 from taut.jit import load
 from taut.settings import validate_table
-from taut.typing import FloatArray
+from taut.typing import FLOAT64, FloatArray
 
 __all__ = ["DEFAULT_BACKEND", "DEFAULT_FALLBACK", "Allocator", "AllocatorConfig", "allocate"]
 
 _OPTIMAL = Status.OPTIMAL
-_FLOAT64 = np.dtype(np.float64)
 
 
 class Allocator:
@@ -517,7 +516,7 @@ class Allocator:
             tensions = solution.tensions
             # A back-end's tensions are its answer to this call: checked (and clipped) in place when they are a
             # writable float64 vector (the kernel's argument type); any other answer takes the general way.
-            passed = type(tensions) is np.ndarray and tensions.dtype == _FLOAT64 and tensions.ndim == 1 \
+            passed = type(tensions) is np.ndarray and tensions.dtype == FLOAT64 and tensions.ndim == 1 \
                 and tensions.flags.writeable and finish_tick(tensions, tensions, flat) == PASSED
             if passed:
                 return result(policy, workspace, tensions, _OPTIMAL, solve_time,  # type: ignore[arg-type]

@@ -17,12 +17,11 @@ import numpy as np
 from taut.allocation.qp_data import TWO_NORM
 from taut.allocation.result import FIGURES, STATUSES, AllocationResult
 from taut.errors import ProblemTypeError
-from taut.typing import FloatArray
+from taut.typing import FLOAT64, FloatArray
 
 if TYPE_CHECKING:
     from taut.allocation.allocator import Allocator
 
-_FLOAT64 = np.dtype(np.float64)
 _CODES = {status: code for code, status in enumerate(STATUSES)}
 _FIGURE_SHAPE = (len(FIGURES),)
 
@@ -50,12 +49,12 @@ def door_arguments(allocator: Allocator, W: object, w: object, t_min: object, t_
     tuple or None
         The tick's arguments for float64 arrays and floats the back-end takes as they are, else None.
     """
-    if type(W) is np.ndarray and type(w) is np.ndarray and W.dtype is _FLOAT64 and w.dtype is _FLOAT64 \
+    if type(W) is np.ndarray and type(w) is np.ndarray and W.dtype is FLOAT64 and w.dtype is FLOAT64 \
             and W.ndim == 2 and w.ndim == 1:
         m, n = W.shape
         if term_a is None:
             terms = _NO_TERMS if term_b is None else None
-        elif type(term_a) is np.ndarray and term_a.dtype is _FLOAT64 and term_a.shape == (n,) \
+        elif type(term_a) is np.ndarray and term_a.dtype is FLOAT64 and term_a.shape == (n,) \
                 and type(term_b) is float and type(rho) is float:
             terms = _ONE_TERM                    # the kernel takes [term_a, term_b, rho] as the one term
         else:
@@ -93,12 +92,12 @@ def check_buffers(tensions: Any, figures: Any, shape: tuple[int]) -> None:
     ProblemTypeError
         Naming the buffer that is not such an array.
     """
-    if type(tensions) is np.ndarray and type(figures) is np.ndarray and tensions.dtype is _FLOAT64 \
-            and figures.dtype is _FLOAT64 and tensions.shape == shape and figures.shape == _FIGURE_SHAPE \
+    if type(tensions) is np.ndarray and type(figures) is np.ndarray and tensions.dtype is FLOAT64 \
+            and figures.dtype is FLOAT64 and tensions.shape == shape and figures.shape == _FIGURE_SHAPE \
             and tensions.flags.writeable and figures.flags.writeable:
         return
     for name, buffer, wanted in (("tensions", tensions, shape), ("figures", figures, _FIGURE_SHAPE)):
-        if not (type(buffer) is np.ndarray and buffer.dtype is _FLOAT64 and buffer.shape == wanted
+        if not (type(buffer) is np.ndarray and buffer.dtype is FLOAT64 and buffer.shape == wanted
                 and buffer.flags.writeable):
             described = (f"a {'read-only ' if not buffer.flags.writeable else ''}{buffer.dtype} array of shape "
                          f"{buffer.shape}" if isinstance(buffer, np.ndarray) else type(buffer).__name__)

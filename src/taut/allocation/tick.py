@@ -62,7 +62,7 @@ from taut.allocation.kernels import (
 from taut.allocation.qp_data import QPData, is_constant_vector
 from taut.allocation.qr import null_direction, particular_solution
 from taut.jit import inner, kernel
-from taut.typing import FloatArray
+from taut.typing import FLOAT64, FloatArray
 
 #: The workspace's first entries: its shape and the settings (written by the allocator), then the figures of a
 #: tick (written by the kernels): a failed check's index and value; the units the tolerances are relative to and
@@ -378,9 +378,6 @@ def finish_tick(T: np.ndarray, final: np.ndarray, ws: np.ndarray) -> int:
     return code
 
 
-_FLOAT64 = np.dtype(np.float64)
-
-
 class Workspace:
     """The arrays of one problem shape ``(m, n)``, reused from tick to tick (an allocator runs one at a time).
 
@@ -468,7 +465,7 @@ class Workspace:
                 target[:] = default
                 setattr(self, name, None)
             return True
-        if type(value) is float or (type(value) is np.ndarray and value.dtype is _FLOAT64
+        if type(value) is float or (type(value) is np.ndarray and value.dtype is FLOAT64
                                     and value.shape == self.vector_shape):
             target[:] = value
             setattr(self, name, value)
@@ -491,7 +488,7 @@ class Workspace:
                     self.constants.clear()
                 vector = self.constants[value] = np.full(self.n, value)
             return vector
-        if type(value) is np.ndarray and value.dtype is _FLOAT64 and value.shape == self.vector_shape:
+        if type(value) is np.ndarray and value.dtype is FLOAT64 and value.shape == self.vector_shape:
             return self.writable(value)
         return None
 

@@ -40,9 +40,7 @@ from taut.allocation.tick import (
     finish_tick,
 )
 from taut.allocation.verify import Check
-from taut.typing import FloatArray
-
-_FLOAT64 = np.dtype(np.float64)
+from taut.typing import FLOAT64, FloatArray
 
 
 @dataclass(slots=True)
@@ -160,7 +158,7 @@ def verified(policy: Policy, workspace: Workspace, qp: QPData, solution: Backend
     tensions = solution.tensions
     check = None
     if tensions is not None:
-        if type(tensions) is not np.ndarray or tensions.dtype is not _FLOAT64:
+        if type(tensions) is not np.ndarray or tensions.dtype is not FLOAT64:
             tensions = np.asarray(tensions, dtype=float)
         code = NOT_FINITE
         if tensions.ndim == 1 and tensions.shape[0] == qp.n:
