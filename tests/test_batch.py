@@ -8,7 +8,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from conftest import ProblemSpec, problem_with_fixed_cable, random_problem
-from taut.allocation import AllocationProblem, QuadraticTerm, Status, allocate_batch, null_space_interval
+from taut.allocation import AllocationProblem, Allocator, QuadraticTerm, Status, allocate_batch, null_space_interval
 from taut.allocation.backends.closed_form import ClosedFormBackend
 from taut.allocation.batch import FAILED, INFEASIBLE, OPTIMAL, STATUS_CODES
 from taut.allocation.feasibility import feasible_tensions
@@ -242,6 +242,18 @@ def test_singular_lanes_fail_alone() -> None:
         assert batch.statuses()[k] is single.status
         if single.status is Status.OPTIMAL:
             assert np.abs(batch.tensions[k] - single.tensions).max() <= 1e-9 * np.abs(single.tensions).max()
+
+
+def test_a_rating_far_above_the_tensions_does_not_admit_a_pushing_cable() -> None:
+    # r = 0: T = W^-1 w has a cable at -50 N against t_min = 0. With t_max = 1e10 the bound tolerance of the
+    # problem alone, 1e-6 tau = 1e4 N, admitted it: the batch said optimal with a violation of 50 N.
+    W = np.random.default_rng(0).normal(size=(6, 6))
+    w = W @ np.array([-50.0, 100.0, 100.0, 100.0, 100.0, 100.0])
+    for t_max in (1e3, 1e10):
+        batch = allocate_batch(W[None], w[None], 0.0, t_max)
+        single = Allocator("closed-form").solve(AllocationProblem(W=W, w=w, t_min=0.0, t_max=t_max))
+        assert batch.statuses()[0] is not Status.OPTIMAL and batch.bound_violation[0] == pytest.approx(50.0)
+        assert single.status is not Status.OPTIMAL and np.all(single.tensions >= 0.0)
 
 
 def test_a_null_vector_with_opposite_components_of_equal_size_is_signed_as_the_tick_signs_it() -> None:

@@ -346,10 +346,10 @@ def problem_closed_form(W: np.ndarray, w: np.ndarray, t_lo: np.ndarray, t_hi: np
     bound_tol = rtol_bound * tension_unit
     code, low, high, chosen, _ = closed_form_into(qr, w, t_lo, t_hi, weights, t_ref, terms, bound_tol, False, T, y,
                                                   multipliers, work, scratch)
-    scratch[6] = rtol_residual * residual_unit
-    scratch[7] = bound_tol
-    res, vio, _, passed, _ = check_tensions_into(W, w, t_lo, t_hi, T, scratch[6:7], scratch[7:8], rtol_residual,
-                                                 scratch)
+    scratch[7] = rtol_residual * residual_unit
+    scratch[8] = bound_tol
+    res, vio, _, passed, _, _ = check_tensions_into(W, w, t_lo, t_hi, T, scratch[7:8], scratch[8:9], rtol_residual,
+                                                    rtol_bound, scratch)
     figures[0], figures[1], figures[2], figures[3], figures[4] = res, vio, low, high, chosen
     if code == kernels.INFEASIBLE:
         return INFEASIBLE
@@ -407,7 +407,7 @@ def batch_closed_form(W: np.ndarray, w: np.ndarray, t_lo: np.ndarray, t_hi: np.n
                                                                  vectors[4], vectors[5], vectors[6], vectors[7])
     terms = np.empty((q, n + 2, LANES))
     optimum, magnitudes, tolerance, check = np.empty((9, LANES)), np.empty((4, LANES)), np.empty((2, LANES)), \
-        np.empty((6, LANES))
+        np.empty((7, LANES))
     order = np.empty((n, LANES), dtype=np.int64)
     A = np.empty((n + 1, m, LANES))
     inverse = np.empty((m, LANES))
@@ -466,7 +466,8 @@ def batch_closed_form(W: np.ndarray, w: np.ndarray, t_lo: np.ndarray, t_hi: np.n
                 tolerance[0, b] = rtol_residual * residual_unit
                 tolerance[1, b] = rtol_bound * tension_unit
             line_optimum(T, direction, lower, upper, cost, reference, terms, count, gradient, Hn, optimum)
-            lane_check(W_lanes, w_lanes, lower, upper, T, tolerance[0], tolerance[1], rtol_residual, count, check)
+            lane_check(W_lanes, w_lanes, lower, upper, T, tolerance[0], tolerance[1], rtol_residual, rtol_bound, count,
+                       check)
         for b in range(count):
             k = first + b
             if used and lane[0, b] == 1.0:

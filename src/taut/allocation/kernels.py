@@ -424,18 +424,19 @@ def quadratic(weights: np.ndarray, t_ref: np.ndarray, terms: np.ndarray, H: np.n
 
 @inner
 def lane_check(W: np.ndarray, w: np.ndarray, t_lo: np.ndarray, t_hi: np.ndarray, T: np.ndarray,
-               residual_tol: np.ndarray, bound_tol: np.ndarray, residual_rtol: float, count: int,
+               residual_tol: np.ndarray, bound_tol: np.ndarray, residual_rtol: float, bound_rtol: float, count: int,
                out: np.ndarray) -> None:
     """Residual ``||W T - w||_inf``, worst bound violation, margin, and whether both are within tolerance, by lane.
 
-    The residual must be within ``min(residual_tol, residual_rtol max(||w||_inf,
-    ||W||_inf ||T||_inf, tiny))``: the problem's tolerance, and no more than
-    the same relative tolerance of the answer's own size, where the rounding
-    of ``W T`` lives (:mod:`taut.allocation.verify`).  Non-finite tensions
-    give an infinite residual and ``passed`` False.  Lane b is the problem in
-    the last index of every array; each step is a loop over the lanes without
-    a branch, which numba vectorises; :func:`check_tensions` is the one-lane
-    call.
+    The tolerances applied are the problem's, and no more than the same
+    relative tolerances of the answer's own size, where its rounding lives
+    (:mod:`taut.allocation.verify`): the residual within ``min(residual_tol,
+    residual_rtol max(||w||_inf, ||W||_inf ||T||_inf, tiny))``, the violation
+    within ``min(bound_tol, bound_rtol max(||T||_inf, tiny))``.  Non-finite
+    tensions give an infinite residual and ``passed`` False.  Lane b is the
+    problem in the last index of every array; each step is a loop over the
+    lanes without a branch, which numba vectorises; :func:`check_tensions` is
+    the one-lane call.
 
     Parameters
     ----------
@@ -447,18 +448,19 @@ def lane_check(W: np.ndarray, w: np.ndarray, t_lo: np.ndarray, t_hi: np.ndarray,
         Tensions, N.
     residual_tol, bound_tol : (L,) arrays
         The problems' tolerances (:mod:`taut.allocation.verify`).
-    residual_rtol : float
-        The relative residual tolerance they were made with.
+    residual_rtol, bound_rtol : float
+        The relative tolerances they were made with.
     count : int
         Lanes to check.
-    out : (6, L) array
+    out : (7, L) array
         Overwritten: rows residual, violation, ``margin = min_i min(T_i -
         t_lo,i, t_hi,i - T_i)`` (N; inf when no bound is finite, negative when
-        one is violated), passed (1.0 or 0.0) and the residual tolerance
-        applied; row 5 scratch.
+        one is violated), passed (1.0 or 0.0), the residual and the bound
+        tolerance applied; row 6 scratch.
     """
     m, n = W.shape[0], W.shape[1]
-    residual, violation, margin, passed, applied, largest = out[0], out[1], out[2], out[3], out[4], out[5]
+    residual, violation, margin, passed = out[0], out[1], out[2], out[3]
+    applied, applied_bound, largest = out[4], out[5], out[6]
     total, row_sum, size = applied, violation, margin      # scratch until the rows are written
     for b in range(count):
         residual[b] = 0.0
@@ -482,6 +484,7 @@ def lane_check(W: np.ndarray, w: np.ndarray, t_lo: np.ndarray, t_hi: np.ndarray,
             largest[b] = max(largest[b], row_sum[b] * size[b], abs(w[i, b]))
     for b in range(count):
         applied[b] = min(residual_tol[b], residual_rtol * max(largest[b], TINY))
+        applied_bound[b] = min(bound_tol[b], bound_rtol * max(size[b], TINY))
         margin[b] = -math.inf          # the worst excess over a bound until the end
     for j in range(n):
         for b in range(count):
@@ -490,16 +493,17 @@ def lane_check(W: np.ndarray, w: np.ndarray, t_lo: np.ndarray, t_hi: np.ndarray,
         finite = passed[b] != 0.0
         worst = margin[b]
         applied[b] = applied[b] if finite else residual_tol[b]
+        applied_bound[b] = applied_bound[b] if finite else bound_tol[b]
         violation[b] = max(worst, 0.0) if finite else math.inf
         residual[b] = residual[b] if finite else math.inf
         margin[b] = -worst if finite else -math.inf
-        passed[b] = 1.0 if finite and residual[b] <= applied[b] and violation[b] <= bound_tol[b] else 0.0
+        passed[b] = 1.0 if finite and residual[b] <= applied[b] and violation[b] <= applied_bound[b] else 0.0
 
 
-@kernel("f2 f1 f1 f1 f1 f f f")
+@kernel("f2 f1 f1 f1 f1 f f f f")
 def check_tensions(W: np.ndarray, w: np.ndarray, t_lo: np.ndarray, t_hi: np.ndarray, T: np.ndarray,
-                   residual_tol: float, bound_tol: float,
-                   residual_rtol: float) -> tuple[float, float, float, bool, float]:
+                   residual_tol: float, bound_tol: float, residual_rtol: float,
+                   bound_rtol: float) -> tuple[float, float, float, bool, float, float]:
     """The check of one problem's tensions: :func:`lane_check` with one lane.
 
     Parameters
@@ -512,40 +516,40 @@ def check_tensions(W: np.ndarray, w: np.ndarray, t_lo: np.ndarray, t_hi: np.ndar
         Tensions, N.
     residual_tol, bound_tol : float
         The problem's tolerances (:mod:`taut.allocation.verify`).
-    residual_rtol : float
-        The relative residual tolerance they were made with.
+    residual_rtol, bound_rtol : float
+        The relative tolerances they were made with.
 
     Returns
     -------
-    (residual, violation, margin, passed, applied residual tolerance)
-        As :func:`lane_check`'s rows (non-finite tensions: inf, inf, -inf, False, ``residual_tol``).
+    (residual, violation, margin, passed, residual tolerance applied, bound tolerance applied)
+        As :func:`lane_check`'s rows (non-finite tensions: inf, inf, -inf, False and the problem's tolerances).
     """
-    scratch = np.empty(8)
-    scratch[6] = residual_tol
-    scratch[7] = bound_tol
-    return check_tensions_into(W, w, t_lo, t_hi, T, scratch[6:7], scratch[7:8], residual_rtol, scratch)
+    scratch = np.empty(9)
+    scratch[7] = residual_tol
+    scratch[8] = bound_tol
+    return check_tensions_into(W, w, t_lo, t_hi, T, scratch[7:8], scratch[8:9], residual_rtol, bound_rtol, scratch)
 
 
 # declared, not inner: every caller's arrays take this one version, so the one-lane kernel is compiled once
-@kernel("f2 f1 f1 f1 f1 f1 f1 f w1")
+@kernel("f2 f1 f1 f1 f1 f1 f1 f f w1")
 def check_tensions_into(W: np.ndarray, w: np.ndarray, t_lo: np.ndarray, t_hi: np.ndarray, T: np.ndarray,
-                        residual_tol: np.ndarray, bound_tol: np.ndarray, residual_rtol: float,
-                        scratch: np.ndarray) -> tuple[float, float, float, bool, float]:
+                        residual_tol: np.ndarray, bound_tol: np.ndarray, residual_rtol: float, bound_rtol: float,
+                        scratch: np.ndarray) -> tuple[float, float, float, bool, float, float]:
     """:func:`check_tensions` with the tolerances as one-entry arrays and the caller's scratch (a tick's workspace).
 
     Parameters
     ----------
-    W, w, t_lo, t_hi, T, residual_rtol
+    W, w, t_lo, t_hi, T, residual_rtol, bound_rtol
         As :func:`check_tensions`.
     residual_tol, bound_tol : (1,) arrays
         The tolerances.
-    scratch : (>= 6,) array
+    scratch : (>= 7,) array
         Overwritten (not overlapping the other arguments).
     """
-    out = scratch[:6][:, None]
+    out = scratch[:7][:, None]
     lane_check(W[:, :, None], w[:, None], t_lo[:, None], t_hi[:, None], T[:, None], residual_tol, bound_tol,
-               residual_rtol, 1, out)
-    return out[0, 0], out[1, 0], out[2, 0], out[3, 0] != 0.0, out[4, 0]
+               residual_rtol, bound_rtol, 1, out)
+    return out[0, 0], out[1, 0], out[2, 0], out[3, 0] != 0.0, out[4, 0], out[5, 0]
 
 
 @kernel("f1")

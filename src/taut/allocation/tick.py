@@ -66,14 +66,14 @@ from taut.typing import FLOAT64, FloatArray
 
 #: The workspace's first entries: its shape and the settings (written by the allocator), then the figures of a
 #: tick (written by the kernels): a failed check's index and value; the units the tolerances are relative to and
-#: the problem's tolerances and the residual tolerance the last check applied (``kernels.lane_check``);
+#: the problem's tolerances and those the last check applied (``kernels.lane_check``);
 #: whether the rate limit tightened a bound; the verification's figures; the objective; for r = 1 the interval
 #: of m and m; a compiled method's status, one figure of its own and its iterations; then ``LANE_ROOM``
 #: entries of scratch for the one-lane calls of the lane kernels (their output rows).
 ROWS, CABLES, TERM_CAPACITY, HAVE_PREV, MAX_RATE, CHECK, TERM_GIVEN, RESIDUAL_RTOL, BOUND_RTOL, METHOD_BOUND_RTOL, \
     OBJECTIVE, P, NULL_INFO, TERM_COUNT, INDEX, VALUE, RESIDUAL_UNIT, TENSION_UNIT, RESIDUAL_TOL, BOUND_TOL, \
-    CHECKED_RESIDUAL_TOL, RATE_LIMITED, RESIDUAL, VIOLATION, MARGIN, OBJECTIVE_VALUE, M_LO, M_HI, M, STATUS, EXTRA, \
-    ITERATIONS, LANE = range(33)
+    CHECKED_RESIDUAL_TOL, CHECKED_BOUND_TOL, RATE_LIMITED, RESIDUAL, VIOLATION, MARGIN, OBJECTIVE_VALUE, M_LO, M_HI, \
+    M, STATUS, EXTRA, ITERATIONS, LANE = range(34)
 #: The rows of the largest one-lane output, the closed form's
 #: (:func:`~taut.allocation.backends.closed_form.line_optimum`).
 LANE_ROOM = 9
@@ -290,9 +290,9 @@ def verify(ws: np.ndarray, T: np.ndarray, final: np.ndarray) -> int:
     # the tolerances as views of the workspace, and its scratch of the one-lane calls
     residual_tol, bound_tol = ws[RESIDUAL_TOL:RESIDUAL_TOL + 1], ws[BOUND_TOL:BOUND_TOL + 1]
     scratch = ws[LANE:HEAD]
-    rtol = ws[RESIDUAL_RTOL]
-    residual, violation, margin, passed, applied = check_tensions_into(W, w, t_lo, t_hi, T, residual_tol, bound_tol,
-                                                                       rtol, scratch)
+    rtol, bound_rtol = ws[RESIDUAL_RTOL], ws[BOUND_RTOL]
+    residual, violation, margin, passed, applied, applied_bound = check_tensions_into(
+        W, w, t_lo, t_hi, T, residual_tol, bound_tol, rtol, bound_rtol, scratch)
     if residual == math.inf:
         return NOT_FINITE
     for j in range(n):
@@ -302,12 +302,13 @@ def verify(ws: np.ndarray, T: np.ndarray, final: np.ndarray) -> int:
         # limit hold exactly, and the clipped tensions checked.
         for j in range(n):
             final[j] = min(max(final[j], t_lo[j]), t_hi[j])
-        residual, violation, margin, passed, applied = check_tensions_into(W, w, t_lo, t_hi, final, residual_tol,
-                                                                           bound_tol, rtol, scratch)
+        residual, violation, margin, passed, applied, applied_bound = check_tensions_into(
+            W, w, t_lo, t_hi, final, residual_tol, bound_tol, rtol, bound_rtol, scratch)
     ws[RESIDUAL] = residual
     ws[VIOLATION] = violation
     ws[MARGIN] = margin
     ws[CHECKED_RESIDUAL_TOL] = applied
+    ws[CHECKED_BOUND_TOL] = applied_bound
     return PASSED if passed else FAILED_CHECK
 
 

@@ -27,6 +27,7 @@ from taut.allocation.result import (
 )
 from taut.allocation.tick import (
     BOUND_TOL,
+    CHECKED_BOUND_TOL,
     CHECKED_RESIDUAL_TOL,
     MARGIN,
     NOT_FINITE,
@@ -195,7 +196,7 @@ def _figures(workspace: Workspace) -> Check:
     """The verification's figures of the workspace's last check and their tolerances."""
     flat = workspace.flat
     return Check(float(flat[RESIDUAL]), float(flat[VIOLATION]), float(flat[MARGIN]), float(flat[CHECKED_RESIDUAL_TOL]),
-                 float(flat[BOUND_TOL]))
+                 float(flat[CHECKED_BOUND_TOL]))
 
 
 def _checked(workspace: Workspace, qp: QPData, tensions: FloatArray) -> tuple[FloatArray, Check]:

@@ -2,40 +2,43 @@
 
 The allocator never trusts a solver's word: it recomputes the wrench residual
 and the bound violation itself and compares them with tolerances scaled to
-the *problem*, never to the answer being checked:
+the *problem*, and no larger than those of the answer's own size:
 
     residual  = ||W T - w||_inf              <= rtol_residual * max(||w||_inf, ||W||_inf min(tau, ||T||_inf))
     violation = max_i max(t_lo,i - T_i, T_i - t_hi,i, 0)
-                                             <= rtol_bound * tau
+                                             <= rtol_bound * min(tau, ||T||_inf)
     tau = max(largest finite |t_min|, |t_max|,   max_i |w_i| / sum_j |W_ij|)
 
 ``||W||_inf`` is the largest absolute row sum of W.  ``tau`` is the tension
 level the problem itself sets: the bounds (the pretension ``t_min``, the
 rating ``t_max``), or, if larger, the smallest ``||T||_inf`` any exact
 solution can have (row i of ``W T = w`` gives ``|w_i| <= ||W_i||_1 ||T||_inf``).
-So ``||W||_inf tau`` is the size of the cable forces the problem asks for,
-where the rounding of ``W T`` lives for any reasonable answer.
+So ``||W||_inf tau`` is the size of the cable forces the problem asks for.
 
-Why not ``||T||``: a tolerance that grows with the answer can be passed by a
-huge answer.  Near a singular pose (the paper's printed geometry at t =
+Why not ``||T||`` alone: a tolerance that grows with the answer can be passed
+by a huge answer.  Near a singular pose (the paper's printed geometry at t =
 2.857908 s, smallest/largest singular value 2.8e-10) ``T = W^-1 w`` reaches
 4.7e11 N with a wrench residual of 4.45e4 N, nine times the wrench; scaled
-by ``||W|| ||T||`` that residual passed as "optimal".  Scaled by the problem it
-fails, and the LP decides the status.  Both scales are floored at the smallest
-normal double so that a zero problem (``w = 0``, ``T = 0``) passes exactly.
+by ``||W|| ||T||`` that residual passed as "optimal".  Capped at the
+problem's tau it fails, and the LP decides the status.
 
-Why ``min(tau, ||T||_inf)`` and not tau alone: a rating far above the
-tensions (``t_max = 1e10`` written for "no limit") makes tau, and the
-tolerance with it, as large.  With tau alone, a back-end answer of tensions
-100-300 N that missed a 460 N wrench by 200 N passed as optimal under
-``t_max = 1e10``, one that missed it by 2 N under ``t_max = 1e6``.  The
-rounding of ``W T`` lives at ``||W|| ||T||``, so an accurate answer passes the
-smaller unit as well, and capped at tau a huge answer still cannot pass.
-The bound tolerance needs no such cap: tensions within it but outside a
-bound are clipped onto it and checked again, residual included.
-``feasibility``'s certificates and LP keep the problem's tolerance (an
-infeasibility is claimed only when no tensions the verification could accept
-exist).
+Why not tau alone: a rating far above the tensions (``t_max = 1e10`` written
+for "no limit") makes tau, and the tolerances with it, as large.  With tau
+alone, tensions of 100-300 N that missed a 460 N wrench by 200 N passed as
+optimal under ``t_max = 1e10`` (by 2 N under ``t_max = 1e6``), and so did
+``T = W^-1 w`` with a cable pushing at -50 N against ``t_min = 0`` (a bound
+tolerance of 1e4 N).  The rounding of ``W T`` lives at ``||W|| ||T||`` and that
+of T at ``||T||``, so an accurate answer passes the smaller units as well.
+Where ``t_max`` is infinite and the answer exact, ``||T||_inf >= tau`` and the
+tolerances are the problem's.  Both units are floored at the smallest normal
+double so that a zero problem (``w = 0``, ``T = 0``) passes exactly; near it,
+an answer from a solver with absolute stopping tolerances (about 1e-9) does
+not (SCS, PROXQP and SIP on ``w = 0`` with ``t_min = 0``: residuals 2e-10 to
+2e-8 N, reported inaccurate, as they were with ``t_max = inf``).
+
+``feasibility``'s certificates and LP keep the problem's tolerances (an
+infeasibility is claimed only when no tensions any answer's check could
+accept exist).
 """
 
 from __future__ import annotations
@@ -128,8 +131,8 @@ class Check(NamedTuple):
     margin : float
         Smallest distance to a bound, N (negative when one is violated).
     residual_tol, bound_tol : float
-        The tolerances the two were compared with (the residual's the smaller of the problem's and that of
-        the tensions' own size, see the module docstring).
+        The tolerances the two were compared with (the smaller of the problem's and those of the
+        tensions' own size, see the module docstring).
     """
 
     residual: float
@@ -179,6 +182,6 @@ def check_tensions(W: FloatArray, w: FloatArray, t_lo: FloatArray, t_hi: FloatAr
         no bound is finite, negative when one is violated).
     """
     residual_tol, bound_tol = scale.tolerances(rtol_residual, rtol_bound)
-    residual, violation, margin, _, applied = kernels.check_tensions(W, w, t_lo, t_hi, tensions, residual_tol,
-                                                                     bound_tol, rtol_residual)
-    return Check(residual, violation, margin, applied, bound_tol)
+    residual, violation, margin, _, applied, applied_bound = kernels.check_tensions(
+        W, w, t_lo, t_hi, tensions, residual_tol, bound_tol, rtol_residual, rtol_bound)
+    return Check(residual, violation, margin, applied, applied_bound)
