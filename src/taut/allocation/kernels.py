@@ -456,16 +456,19 @@ def lane_check(W: np.ndarray, w: np.ndarray, t_lo: np.ndarray, t_hi: np.ndarray,
         Overwritten: rows residual, violation, ``margin = min_i min(T_i -
         t_lo,i, t_hi,i - T_i)`` (N; inf when no bound is finite, negative when
         one is violated), passed (1.0 or 0.0), the residual and the bound
-        tolerance applied; row 6 scratch.
+        tolerance applied (:func:`tolerance_units` of the answer, capped by the
+        problem's); row 6 scratch.
     """
     m, n = W.shape[0], W.shape[1]
     residual, violation, margin, passed = out[0], out[1], out[2], out[3]
-    applied, applied_bound, largest = out[4], out[5], out[6]
-    total, row_sum, size = applied, violation, margin      # scratch until the rows are written
+    applied, applied_bound, matrix = out[4], out[5], out[6]
+    # scratch until the rows are written: W T - w and |W_i|_1 of a row, ||T||_inf, ||w||_inf
+    total, row_sum, size, wrench = applied, violation, margin, applied_bound
     for b in range(count):
         residual[b] = 0.0
         size[b] = 0.0
-        largest[b] = 0.0
+        matrix[b] = 0.0
+        wrench[b] = 0.0
         passed[b] = 1.0                # all finite until the end
     for j in range(n):
         for b in range(count):
@@ -481,10 +484,12 @@ def lane_check(W: np.ndarray, w: np.ndarray, t_lo: np.ndarray, t_hi: np.ndarray,
                 row_sum[b] += abs(W[i, j, b])
         for b in range(count):
             residual[b] = max(residual[b], abs(total[b]))
-            largest[b] = max(largest[b], row_sum[b] * size[b], abs(w[i, b]))
+            matrix[b] = max(matrix[b], row_sum[b])
+            wrench[b] = max(wrench[b], abs(w[i, b]))
     for b in range(count):
-        applied[b] = min(residual_tol[b], residual_rtol * max(largest[b], TINY))
-        applied_bound[b] = min(bound_tol[b], bound_rtol * max(size[b], TINY))
+        residual_unit, tension_unit = tolerance_units(wrench[b], matrix[b], size[b])
+        applied[b] = min(residual_tol[b], residual_rtol * residual_unit)
+        applied_bound[b] = min(bound_tol[b], bound_rtol * tension_unit)
         margin[b] = -math.inf          # the worst excess over a bound until the end
     for j in range(n):
         for b in range(count):

@@ -135,7 +135,6 @@ def compiled_tick(backend: Backend) -> Any:
 DEFAULT_TIME_LIMIT = 1.0
 
 
-
 class FixedWorkMethod(Backend):
     """Base of the closed forms and classic methods: a fixed amount of work, no state, a bound tolerance.
 
